@@ -1,0 +1,108 @@
+"""Closed-loop analysis and the pass/fail checks of a design."""
+
+from __future__ import annotations
+
+import math
+
+import control
+import numpy as np
+
+from .loops import LoopDesign, reference_to_position
+
+
+def bandwidth(loop: LoopDesign, drop_db: float = -3.0) -> float:
+    """-3 dB bandwidth (rad/s) of the reference-to-position closed loop of a position loop.
+
+    The lowest frequency above which ``|T(e^{j w T})|`` stays below ``10^(drop/20)``;
+    between DC and omega the internal model holds the gain at 1.
+    """
+    sys = reference_to_position(loop)
+    w = np.geomspace(1e-3, math.pi / loop.ts * 0.999, 20000)
+    mag = np.abs(sys(np.exp(1j * w * loop.ts)))
+    level = 10.0 ** (drop_db / 20.0)
+    above = np.nonzero(mag >= level)[0]
+    if len(above) == 0:
+        return 0.0
+    i = above[-1]
+    if i + 1 >= len(w):
+        return float(w[-1])
+    # interpolate the crossing in log frequency
+    m0, m1 = mag[i], mag[i + 1]
+    t = (m0 - level) / (m0 - m1)
+    return float(np.exp(np.log(w[i]) + t * (np.log(w[i + 1]) - np.log(w[i]))))
+
+
+def tracking_error_gain(loop: LoopDesign, omega: float) -> tuple[float, float]:
+    """``|1 - T(z)|`` at z = 1 and z = e^{j omega T}: the steady-state error per unit of bias
+    and per unit of sinusoid amplitude.  Zero (to rounding) when the internal model works."""
+    sys = reference_to_position(loop)
+    at_dc = abs(1.0 - complex(sys(1.0 + 0j)))
+    at_w = abs(1.0 - complex(sys(np.exp(1j * omega * loop.ts))))
+    return at_dc, at_w
+
+
+def float32_internal_model(loop: LoopDesign, omega: float) -> tuple[float, float]:
+    """Pole radius and relative frequency error of ``I + fl32(Phi_d - I)``, the firmware's model."""
+    m = np.eye(3) + loop.im_delta.astype(np.float32).astype(np.float64)
+    ev = np.linalg.eigvals(m)
+    osc = ev[np.argmax(np.abs(np.angle(ev)))]
+    freq = abs(np.angle(osc)) / loop.ts
+    return float(np.max(np.abs(ev))), float(abs(freq - omega) / omega)
+
+
+def float32_spectral_radius(loop: LoopDesign) -> float:
+    """Spectral radius of the closed loop with the gain rounded to binary32, as flown."""
+    k32 = loop.gain.astype(np.float32).astype(np.float64)
+    return float(np.max(np.abs(np.linalg.eigvals(loop.a_aug - loop.b_aug @ k32))))
+
+
+def run_checks(d) -> list:
+    """All pass/fail checks of a :class:`design.design.Design`, each with its numbers."""
+    from .design import TRIG_RANGE, Check, POSITION_LOOPS
+    cfg = d.config
+    out = []
+    rho_max = cfg.llc.spectral_radius_max
+    for name, loop in d.loops.items():
+        rho, rho32 = loop.spectral_radius, float32_spectral_radius(loop)
+        out.append(Check(f"stable:{name}", rho < rho_max and rho32 < rho_max,
+                         f"spectral radius {rho:.6f} (binary32 gains {rho32:.6f}) < {rho_max}"))
+    need = cfg.llc.bandwidth_ratio_min
+    for name in POSITION_LOOPS:
+        ratio = d.bandwidth_ratio[name]
+        out.append(Check(f"time_scale:{name}", ratio >= need,
+                         f"bandwidth {d.bandwidth_rad_s[name]:.3f} rad/s = {ratio:.1f} x omega "
+                         f"(need >= {need:g} x)"))
+    for name in POSITION_LOOPS:
+        e_dc, e_w = tracking_error_gain(d.loops[name], d.es.omega)
+        out.append(Check(f"tracking:{name}", e_dc < 1e-9 and e_w < 1e-9,
+                         f"|1-T| at DC {e_dc:.2e}, at omega {e_w:.2e} (need < 1e-9)"))
+        radius, ferr = float32_internal_model(d.loops[name], d.es.omega)
+        out.append(Check(f"internal_model_f32:{name}", abs(radius - 1.0) < 1e-6 and ferr < 1e-4,
+                         f"binary32 model: pole radius 1{radius - 1.0:+.2e}, frequency error "
+                         f"{ferr:.2e} (need |r-1| < 1e-6, < 1e-4)"))
+    v = cfg.vehicle
+    out.append(Check("speed", d.es.speed_mps <= v.v_max_mps,
+                     f"reference speed {d.es.speed_mps:.3f} m/s <= v_max {v.v_max_mps:g} m/s"))
+    out.append(Check("acceleration", d.max_ref_accel_mps2 <= v.a_max_mps2,
+                     f"worst reference acceleration {d.max_ref_accel_mps2:.3f} m/s^2 "
+                     f"(centripetal {d.es.centripetal_mps2:.3f}) <= a_max {v.a_max_mps2:g} m/s^2"))
+    lim = d.limits
+    per_rotor = lim.hover_thrust_n / 4.0
+    out.append(Check("hover_thrust", lim.thrust_min_n < lim.hover_thrust_n < lim.thrust_max_n
+                     and per_rotor < (1.0 - cfg.llc.thrust_margin) * lim.rotor_max_n,
+                     f"hover {lim.hover_thrust_n:.3f} N in [{lim.thrust_min_n:.3f}, "
+                     f"{lim.thrust_max_n:.3f}] N; {per_rotor:.3f} N per rotor of {lim.rotor_max_n:.3f} N"))
+    out.append(Check("hover_torque", min(lim.torque_max_nm) > 0.0,
+                     "torque limits at hover (after margin) "
+                     + ", ".join(f"{t:.3f}" for t in lim.torque_max_nm) + " N m > 0"))
+    for label, filt in (("alpha_filter", d.es.alpha_filter), ("arva_filter", d.arva.lowpass)):
+        out.append(Check(f"dc_gain:{label}", abs(filt.dc_gain - 1.0) < 1e-12 and 0.0 < filt.a < 1.0,
+                         f"DC gain 1{filt.dc_gain - 1.0:+.1e}, pole {filt.a:.9f} in (0, 1)"))
+    arg_max = math.pi + d.es.kappa * d.arva.y_max
+    out.append(Check("trig_range", arg_max <= TRIG_RANGE,
+                     f"largest ES argument pi + kappa/cbrt(min_field) = {arg_max:.1f} <= {TRIG_RANGE:g}"))
+    r32 = d.geometry.plane_rotation.astype(np.float32).astype(np.float64)
+    orth = float(np.max(np.abs(r32.T @ r32 - np.eye(3))))
+    out.append(Check("plane_rotation_f32", orth < 1e-6,
+                     f"max |R^T R - I| of the binary32 rotation {orth:.1e} < 1e-6"))
+    return out

@@ -1,0 +1,303 @@
+"""Typed configuration: one TOML file describes the scenario, the vehicle and every tuning choice.
+
+The schema is a tree of frozen dataclasses.  Each field carries its unit, its allowed range
+and a one-line description in ``metadata``; :func:`load_config` checks every value against
+them and raises :class:`ConfigError` naming the field, the value and the allowed range.
+Nothing downstream reads the raw TOML dictionary.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, get_args, get_origin
+
+#: The configuration shipped with the toolkit: the paper's scenario.
+DEFAULT_CONFIG_PATH = Path(__file__).resolve().parent.parent / "configs" / "paper.toml"
+
+
+class ConfigError(ValueError):
+    """A configuration value is missing, of the wrong type, out of range or unknown."""
+
+
+def _spec(lo=None, hi=None, *, unit="", doc="", lo_open=False, hi_open=False, length=None):
+    return {"lo": lo, "hi": hi, "unit": unit, "doc": doc, "lo_open": lo_open,
+            "hi_open": hi_open, "length": length}
+
+
+def _f(lo=None, hi=None, **kw):
+    """A field with range metadata; no default, so every value must be in the file."""
+    return field(metadata=_spec(lo, hi, **kw))
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """The paper's Table "Simulation parameters" (NED inertial frame, ZYX angles)."""
+
+    victim_ned_m: tuple[float, float, float] = _f(-1e4, 1e4, unit="m", length=3,
+                                                  doc="victim (transmitter) position, inertial NED")
+    transmitter_rpy_rad: tuple[float, float, float] = _f(-2 * math.pi, 2 * math.pi, unit="rad", length=3,
+                                                         doc="transmitter roll, pitch, yaw to inertial")
+    plane_origin_ned_m: tuple[float, float, float] = _f(-1e4, 1e4, unit="m", length=3,
+                                                        doc="search-plane origin iO_p, inertial NED")
+    plane_rpy_rad: tuple[float, float, float] = _f(-math.pi / 2, math.pi / 2, unit="rad", length=3,
+                                                   doc="search-plane roll, pitch, yaw to inertial")
+    start_ned_m: tuple[float, float, float] = _f(-1e4, 1e4, unit="m", length=3,
+                                                 doc="drone start position, inertial NED")
+
+
+@dataclass(frozen=True)
+class Rates:
+    """Loop rates; the ES and ARVA periods must be whole multiples of the low-level period."""
+
+    llc_hz: int = _f(50, 2000, unit="Hz", doc="low-level controller rate")
+    es_hz: int = _f(1, 100, unit="Hz", doc="extremum-seeking rate")
+    arva_hz: int = _f(1, 10, unit="Hz", doc="ARVA receiver sample rate")
+
+
+@dataclass(frozen=True)
+class ES:
+    """Bounded-update-rate extremum seeking (paper eq. ChosenES) and its alpha filter."""
+
+    alpha_max: float = _f(0.0, 1000.0, lo_open=True, doc="final value of alpha (m^2/s)")
+    kappa: float = _f(0.0, 10.0, lo_open=True, unit="rad", doc="gain on the conditioned signal")
+    omega_rad_s: float = _f(0.0, 10.0, lo_open=True, unit="rad/s", doc="dither (orbit) frequency")
+    alpha_filter_lambda_s: float = _f(0.1, 1000.0, unit="s", doc="alpha-filter time constant lambda")
+    signal_timeout_s: float = _f(0.0, 600.0, lo_open=True, unit="s",
+                                 doc="ARVA silence after which the ES holds the loiter centre")
+
+
+@dataclass(frozen=True)
+class Arva:
+    """The receiver signal chain: validity window and the low-pass filter on y."""
+
+    lowpass_cutoff_hz: float = _f(0.0, 0.5, lo_open=True, unit="Hz",
+                                  doc="cutoff of the first-order low-pass on y (at most Nyquist of 1 Hz)")
+    min_field: float = _f(1e-20, 1.0, lo_open=False, doc="smallest |h_m| accepted as a valid sample")
+    max_field: float = _f(1e-12, 1e6, doc="largest |h_m| accepted as a valid sample")
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """3DR Iris as in PX4's classic Gazebo model (reference-facts section 4); body frame FRD."""
+
+    mass_kg: float = _f(0.05, 50.0, unit="kg", doc="mass M")
+    inertia_kgm2: tuple[float, float, float] = _f(1e-5, 10.0, unit="kg m^2", length=3,
+                                                  doc="principal inertia Jxx, Jyy, Jzz")
+    gravity_mps2: float = _f(9.0, 10.0, unit="m/s^2", doc="gravity g")
+    rotor_xy_m: tuple[tuple[float, float], ...] = _f(-2.0, 2.0, unit="m", length=4,
+                                                     doc="rotor positions (x forward, y right), FRD body")
+    rotor_spin: tuple[int, ...] = _f(-1, 1, length=4,
+                                     doc="+1 if the rotor's reaction torque is +z (down), -1 otherwise")
+    rotor_constant: float = _f(1e-9, 1e-2, unit="N/(rad/s)^2", doc="thrust = k * w^2")
+    max_rotor_speed_rad_s: float = _f(10.0, 1e5, unit="rad/s", doc="rotor speed limit")
+    moment_constant: float = _f(0.0, 1.0, unit="m", doc="reaction torque per newton of thrust")
+    motor_tau_up_s: float = _f(1e-4, 1.0, unit="s", doc="rotor lag time constant, spinning up")
+    motor_tau_down_s: float = _f(1e-4, 1.0, unit="s", doc="rotor lag time constant, spinning down")
+    v_max_mps: float = _f(0.1, 30.0, unit="m/s", doc="platform speed limit")
+    a_max_mps2: float = _f(0.1, 30.0, unit="m/s^2", doc="reference acceleration limit")
+
+
+@dataclass(frozen=True)
+class LoopWeights:
+    """LQR weights of one loop: diagonal Q over [plant states, internal-model states], scalar R."""
+
+    q: tuple[float, ...] = _f(0.0, 1e9, doc="diagonal of Q")
+    r: float = _f(0.0, 1e9, lo_open=True, doc="input weight R")
+
+
+@dataclass(frozen=True)
+class LLC:
+    """Low-level controller: LQR weights per loop and the protections around it."""
+
+    roll: LoopWeights = _f(doc="lateral (y) loop: [e_y, v_y, phi, phi_dot, eta1..3]")
+    pitch: LoopWeights = _f(doc="longitudinal (x) loop: [e_x, v_x, theta, theta_dot, eta1..3]")
+    yaw: LoopWeights = _f(doc="heading loop: [psi, psi_dot]")
+    vertical: LoopWeights = _f(doc="vertical loop: [e_z, v_z, eta1..3]")
+    max_position_error_m: float = _f(0.1, 100.0, unit="m",
+                                     doc="position error clamp fed to the loops")
+    torque_margin: float = _f(0.0, 0.9, doc="fraction of the hover torque authority held back")
+    thrust_margin: float = _f(0.0, 0.9, doc="fraction of the total thrust range held back")
+    spectral_radius_max: float = _f(0.5, 1.0, hi_open=True,
+                                    doc="largest allowed closed-loop spectral radius")
+    bandwidth_ratio_min: float = _f(1.0, 1000.0, doc="required position bandwidth / omega")
+
+
+@dataclass(frozen=True)
+class Config:
+    """The whole configuration; ``source`` and ``sha256`` identify the file it came from."""
+
+    scenario: Scenario
+    rates: Rates
+    es: ES
+    arva: Arva
+    vehicle: Vehicle
+    llc: LLC
+    source: str = field(default="", compare=False, metadata={"internal": True})
+    sha256: str = field(default="", metadata={"internal": True})
+
+    @property
+    def hash(self) -> str:
+        """Short identifier of the configuration, written into every generated file."""
+        return self.sha256[:16]
+
+
+def _describe(spec: dict) -> str:
+    lo, hi = spec["lo"], spec["hi"]
+    left = "(" if spec["lo_open"] else "["
+    right = ")" if spec["hi_open"] else "]"
+    unit = f" {spec['unit']}" if spec["unit"] else ""
+    return f"{left}{lo:g}, {hi:g}{right}{unit}"
+
+
+def _check_number(path: str, value: Any, spec: dict, want_int: bool) -> float | int:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        kind = "an integer" if want_int else "a number"
+        raise ConfigError(f"{path}: expected {kind} in {_describe(spec)}, got {value!r}")
+    if want_int and not isinstance(value, int):
+        raise ConfigError(f"{path}: expected an integer in {_describe(spec)}, got {value!r}")
+    if not math.isfinite(value):
+        raise ConfigError(f"{path}: value {value!r} is not finite; allowed {_describe(spec)}")
+    lo, hi = spec["lo"], spec["hi"]
+    below = value <= lo if spec["lo_open"] else value < lo
+    above = value >= hi if spec["hi_open"] else value > hi
+    if (lo is not None and below) or (hi is not None and above):
+        raise ConfigError(f"{path}: value {value!r} is out of range; allowed {_describe(spec)}")
+    return int(value) if want_int else float(value)
+
+
+def _build(cls, raw: Any, path: str):
+    if not isinstance(raw, dict):
+        raise ConfigError(f"{path}: expected a table, got {raw!r}")
+    fields = {f.name: f for f in dataclasses.fields(cls) if not f.metadata.get("internal")}
+    unknown = sorted(set(raw) - set(fields))
+    if unknown:
+        raise ConfigError(f"{path}.{unknown[0]}: unknown key; allowed keys are {', '.join(fields)}")
+    values = {}
+    for name, f in fields.items():
+        sub = f"{path}.{name}" if path else name
+        if name not in raw:
+            raise ConfigError(f"{sub}: missing ({f.metadata.get('doc', '')})")
+        values[name] = _convert(f.type if not isinstance(f.type, str) else eval(f.type, globals()),
+                                raw[name], sub, f.metadata)
+    return cls(**values)
+
+
+def _convert(tp, value, path, spec):
+    origin = get_origin(tp)
+    if dataclasses.is_dataclass(tp):
+        return _build(tp, value, path)
+    if origin is tuple:
+        args = get_args(tp)
+        if not isinstance(value, list):
+            raise ConfigError(f"{path}: expected a list, got {value!r}")
+        n = spec.get("length")
+        if args and args[-1] is not Ellipsis:
+            n = len(args)
+        if n is not None and len(value) != n:
+            raise ConfigError(f"{path}: expected {n} entries, got {len(value)} ({value!r})")
+        item_type = args[0]
+        return tuple(_convert(item_type, v, f"{path}[{i}]", {**spec, "length": None})
+                     for i, v in enumerate(value))
+    if tp is float:
+        return _check_number(path, value, spec, want_int=False)
+    if tp is int:
+        return _check_number(path, value, spec, want_int=True)
+    raise TypeError(f"unsupported schema type {tp!r} at {path}")  # pragma: no cover
+
+
+def _cross_checks(cfg: Config) -> None:
+    r = cfg.rates
+    for name, hz in (("es_hz", r.es_hz), ("arva_hz", r.arva_hz)):
+        if r.llc_hz % hz:
+            raise ConfigError(f"rates.{name}: value {hz} does not divide rates.llc_hz = {r.llc_hz}; "
+                              f"allowed: a divisor of {r.llc_hz}")
+    if r.es_hz % r.arva_hz:
+        raise ConfigError(f"rates.arva_hz: value {r.arva_hz} does not divide rates.es_hz = {r.es_hz}; "
+                          f"allowed: a divisor of {r.es_hz}")
+    nyq = 0.5 * r.arva_hz
+    if cfg.arva.lowpass_cutoff_hz >= nyq:
+        raise ConfigError(f"arva.lowpass_cutoff_hz: value {cfg.arva.lowpass_cutoff_hz!r} is out of range; "
+                          f"allowed (0, {nyq:g}) Hz (below the ARVA Nyquist frequency)")
+    if cfg.arva.min_field >= cfg.arva.max_field:
+        raise ConfigError(f"arva.min_field: value {cfg.arva.min_field!r} must be below "
+                          f"arva.max_field = {cfg.arva.max_field!r}")
+    for name, spin in enumerate(cfg.vehicle.rotor_spin):
+        if spin not in (-1, 1):
+            raise ConfigError(f"vehicle.rotor_spin[{name}]: value {spin!r} is out of range; allowed -1 or 1")
+    if sum(cfg.vehicle.rotor_spin) != 0:
+        raise ConfigError(f"vehicle.rotor_spin: value {list(cfg.vehicle.rotor_spin)!r} must have two +1 "
+                          "and two -1 entries (a quadrotor needs balanced reaction torques)")
+    expected = {"roll": 7, "pitch": 7, "yaw": 2, "vertical": 5}
+    for loop, n in expected.items():
+        q = getattr(cfg.llc, loop).q
+        if len(q) != n:
+            raise ConfigError(f"llc.{loop}.q: expected {n} entries, got {len(q)} ({list(q)!r})")
+
+
+def values_hash(obj: Any) -> str:
+    """SHA-256 of the canonical JSON of a config (sub)tree: comments and layout do not count."""
+    data = dataclasses.asdict(obj) if dataclasses.is_dataclass(obj) else obj
+    if isinstance(data, dict):
+        data = {k: v for k, v in data.items() if k not in ("source", "sha256")}
+    text = json.dumps(data, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def parse_config(text: str, source: str = "<string>") -> Config:
+    """Parse and validate a configuration from TOML text.
+
+    Parameters
+    ----------
+    text : str
+        The TOML document.
+    source : str
+        Where it came from, for error messages.
+
+    Returns
+    -------
+    Config
+
+    Raises
+    ------
+    ConfigError
+        On a TOML syntax error or any invalid, missing or unknown value.
+    """
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{source}: not valid TOML: {exc}") from None
+    base = _build(Config, raw, "")
+    cfg = dataclasses.replace(base, source=source, sha256=values_hash(base))
+    _cross_checks(cfg)
+    return cfg
+
+
+def load_config(path: str | Path | None = None) -> Config:
+    """Load and validate a configuration file (default: ``configs/paper.toml``).
+
+    Parameters
+    ----------
+    path : str or Path, optional
+        The TOML file.
+
+    Returns
+    -------
+    Config
+
+    Raises
+    ------
+    ConfigError
+        If the file cannot be read or any value is invalid.
+    """
+    p = Path(path) if path is not None else DEFAULT_CONFIG_PATH
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"{p}: cannot read configuration: {exc.strerror}") from None
+    return parse_config(text, source=str(p))

@@ -1,0 +1,226 @@
+"""The design computation: one validated :class:`Config` in, one immutable :class:`Design` out.
+
+Everything the generated C, the host simulator and the PX4 module use is an attribute of
+:class:`Design`; nothing downstream recomputes or types in a constant.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import Config
+from .filters import FirstOrderTustin, first_order_lowpass, lowpass_from_cutoff
+from .geometry import SearchGeometry, search_geometry
+from .loops import LoopDesign, design_loop
+from .rigid_body import decoupled_subsystems, hover_jacobians, newton_euler
+from .vehicle import ActuatorLimits, actuator_limits, mixer_matrix
+
+#: Input plausibility limits of the low-level step (not tuning: protections against absurd
+#: inputs; see firmware/CONTROLLER.md).  |position| m, |velocity| m/s, |angle| rad, |rate| rad/s.
+INPUT_LIMITS = {"position": 1e5, "velocity": 100.0, "angle": 2.0 * math.pi, "rate": 50.0}
+
+#: Largest |x| for which the generated sine/cosine are specified and tested.
+TRIG_RANGE = 1024.0
+
+LOOP_ORDER = ("roll", "pitch", "yaw", "vertical")
+POSITION_LOOPS = ("roll", "pitch", "vertical")
+
+
+@dataclass(frozen=True)
+class Rates:
+    llc_hz: int
+    es_hz: int
+    arva_hz: int
+
+    @property
+    def ts_llc(self) -> float:
+        return 1.0 / self.llc_hz
+
+    @property
+    def ts_es(self) -> float:
+        return 1.0 / self.es_hz
+
+    @property
+    def ts_arva(self) -> float:
+        return 1.0 / self.arva_hz
+
+    @property
+    def ticks_per_es(self) -> int:
+        return self.llc_hz // self.es_hz
+
+    @property
+    def ticks_per_arva(self) -> int:
+        return self.llc_hz // self.arva_hz
+
+
+@dataclass(frozen=True)
+class ESDesign:
+    """The ES reference generator, discretised by forward Euler at the ES rate."""
+
+    alpha_max: float
+    kappa: float
+    omega: float
+    ts: float
+    alpha_filter: FirstOrderTustin
+    timeout_steps: int
+    hold_step_m: float
+
+    @property
+    def omega_ts(self) -> float:
+        return self.omega * self.ts
+
+    @property
+    def speed_mps(self) -> float:
+        """Reference speed on the plane, ``sqrt(alpha_max omega)``."""
+        return math.sqrt(self.alpha_max * self.omega)
+
+    @property
+    def radius_m(self) -> float:
+        """Orbit radius ``speed / omega = sqrt(alpha_max / omega)`` (the paper's 3.6 m is an erratum)."""
+        return math.sqrt(self.alpha_max / self.omega)
+
+    @property
+    def centripetal_mps2(self) -> float:
+        return self.speed_mps * self.omega
+
+    @property
+    def period_s(self) -> float:
+        return 2.0 * math.pi / self.omega
+
+
+@dataclass(frozen=True)
+class ArvaDesign:
+    """Receiver chain: sample validity window and the Tustin low-pass on y at the ARVA rate."""
+
+    lowpass: FirstOrderTustin
+    min_field: float
+    max_field: float
+
+    @property
+    def y_max(self) -> float:
+        return 1.0 / np.cbrt(self.min_field)
+
+
+@dataclass(frozen=True)
+class Check:
+    """One pass/fail design check with the numbers behind it."""
+
+    name: str
+    ok: bool
+    detail: str
+
+
+@dataclass(frozen=True, eq=False)
+class Design:
+    """Every discrete-time constant and derived figure of one configuration."""
+
+    config: Config
+    rates: Rates
+    es: ESDesign
+    arva: ArvaDesign
+    geometry: SearchGeometry
+    loops: dict[str, LoopDesign]
+    limits: ActuatorLimits
+    mixer: np.ndarray
+    hover_a: np.ndarray
+    hover_b: np.ndarray
+    max_ref_accel_mps2: float
+    bandwidth_rad_s: dict[str, float]
+    checks: tuple[Check, ...]
+
+    @property
+    def config_hash(self) -> str:
+        return self.config.hash
+
+    @property
+    def ok(self) -> bool:
+        return all(c.ok for c in self.checks)
+
+    @property
+    def failed(self) -> list[Check]:
+        return [c for c in self.checks if not c.ok]
+
+    @property
+    def bandwidth_ratio(self) -> dict[str, float]:
+        return {k: v / self.es.omega for k, v in self.bandwidth_rad_s.items()}
+
+
+def reference_acceleration(es: ESDesign) -> float:
+    """Worst ``|v_{k+1} - v_k| / T`` of the noise-free discrete ES reference (alpha ramp + orbit).
+
+    The recursion is run with the design's own alpha filter from alpha = 0 until alpha is
+    within 1e-9 of alpha_max, with the argument advancing by ``omega T`` per step (y constant).
+    """
+    a_f = es.alpha_filter
+    e, u_prev, phase = 0.0, 0.0, 0.0
+    v_prev = np.zeros(2)
+    worst = 0.0
+    n = int(40 * a_f.tau_s / es.ts) + 10 * int(es.period_s / es.ts) + 10
+    for _ in range(n):
+        e = a_f.a * e + a_f.c * (es.alpha_max - u_prev)
+        u_prev = es.alpha_max
+        speed = math.sqrt((es.alpha_max - e) * es.omega)
+        v = speed * np.array([math.cos(phase), math.sin(phase)])
+        worst = max(worst, float(np.linalg.norm(v - v_prev)) / es.ts)
+        v_prev = v
+        phase += es.omega_ts
+    return worst
+
+
+def compute_design(cfg: Config) -> Design:
+    """Run the whole design for one configuration.
+
+    Parameters
+    ----------
+    cfg : Config
+        A validated configuration (:func:`design.config.load_config`).
+
+    Returns
+    -------
+    Design
+        Immutable; check ``design.ok`` (or ``design.failed``) before generating code.
+    """
+    v = cfg.vehicle
+    rates = Rates(cfg.rates.llc_hz, cfg.rates.es_hz, cfg.rates.arva_hz)
+    f = newton_euler(v.mass_kg, v.inertia_kgm2, v.gravity_mps2)
+    a_h, b_h = hover_jacobians(f, v.mass_kg, v.gravity_mps2)
+    subs = decoupled_subsystems(a_h, b_h)
+    limits = actuator_limits(v, cfg.llc.torque_margin, cfg.llc.thrust_margin)
+
+    names = {"roll": (("e_y", "v_y", "phi", "phi_dot"), "tau_x"),
+             "pitch": (("e_x", "v_x", "theta", "theta_dot"), "tau_y"),
+             "yaw": (("psi", "psi_dot"), "tau_z"),
+             "vertical": (("e_z", "v_z"), "T")}
+    loops = {}
+    for i, name in enumerate(LOOP_ORDER):
+        a_c, b_c = subs[name]
+        w = getattr(cfg.llc, name)
+        if name == "vertical":
+            lo, hi, off = limits.thrust_min_n, limits.thrust_max_n, limits.hover_thrust_n
+        else:
+            tmax = limits.torque_max_nm[i]
+            lo, hi, off = -tmax, tmax, 0.0
+        loops[name] = design_loop(name, names[name][0], names[name][1], a_c, b_c, rates.ts_llc,
+                                  cfg.es.omega_rad_s, w.q, w.r, lo, hi, off,
+                                  with_internal_model=(name != "yaw"))
+
+    es_speed = math.sqrt(cfg.es.alpha_max * cfg.es.omega_rad_s)
+    es = ESDesign(alpha_max=cfg.es.alpha_max, kappa=cfg.es.kappa, omega=cfg.es.omega_rad_s,
+                  ts=rates.ts_es,
+                  alpha_filter=first_order_lowpass(cfg.es.alpha_filter_lambda_s, rates.ts_es),
+                  timeout_steps=max(1, int(round(cfg.es.signal_timeout_s * rates.es_hz))),
+                  hold_step_m=es_speed * rates.ts_es)
+    arva = ArvaDesign(lowpass=lowpass_from_cutoff(cfg.arva.lowpass_cutoff_hz, rates.ts_arva),
+                      min_field=cfg.arva.min_field, max_field=cfg.arva.max_field)
+    geometry = search_geometry(cfg.scenario)
+
+    from .analysis import bandwidth, run_checks  # local: analysis needs the classes above
+    bw = {name: bandwidth(loops[name]) for name in POSITION_LOOPS}
+    acc = reference_acceleration(es)
+    partial = Design(config=cfg, rates=rates, es=es, arva=arva, geometry=geometry, loops=loops,
+                     limits=limits, mixer=mixer_matrix(v), hover_a=a_h, hover_b=b_h,
+                     max_ref_accel_mps2=acc, bandwidth_rad_s=bw, checks=())
+    return Design(**{**partial.__dict__, "checks": tuple(run_checks(partial))})

@@ -1,0 +1,46 @@
+"""Discretisation by the methods the paper names: ZOH for plants, Tustin for the rest.
+
+Thin wrappers over python-control so that every caller states the method explicitly.
+"""
+
+from __future__ import annotations
+
+import control
+import numpy as np
+
+
+def zoh(a: np.ndarray, b: np.ndarray, ts: float) -> tuple[np.ndarray, np.ndarray]:
+    """Zero-order-hold discretisation of ``x' = A x + B u`` with period ``ts``."""
+    sys = control.ss(a, b, np.eye(a.shape[0]), np.zeros((a.shape[0], b.shape[1])))
+    d = control.sample_system(sys, ts, method="zoh")
+    return np.asarray(d.A), np.asarray(d.B)
+
+
+def tustin(a: np.ndarray, b: np.ndarray, ts: float, prewarp_rad_s: float | None = None
+           ) -> tuple[np.ndarray, np.ndarray]:
+    """Tustin (bilinear) discretisation, optionally prewarped so that ``prewarp_rad_s`` maps exactly.
+
+    Only the state recursion ``x+ = Ad x + Bd u`` is returned: the internal model's state is
+    the controller state itself, so its output map is not needed.
+    """
+    n = a.shape[0]
+    sys = control.ss(a, b, np.eye(n), np.zeros((n, b.shape[1])))
+    d = control.sample_system(sys, ts, method="tustin", prewarp_frequency=prewarp_rad_s)
+    return np.asarray(d.A), np.asarray(d.B)
+
+
+def first_order_tustin(tau_s: float, ts: float) -> tuple[float, float]:
+    """Tustin discretisation of ``1/(tau s + 1)``: ``out_k = a out_{k-1} + b (u_k + u_{k-1})``.
+
+    Returns
+    -------
+    a, b : float
+        Pole and input coefficient, read off python-control's discrete transfer function.
+    """
+    d = control.sample_system(control.tf([1.0], [tau_s, 1.0]), ts, method="tustin")
+    num = np.atleast_1d(np.squeeze(d.num[0][0]))
+    den = np.atleast_1d(np.squeeze(d.den[0][0]))
+    num, den = num / den[0], den / den[0]
+    if len(num) != 2 or len(den) != 2 or not np.isclose(num[0], num[1], rtol=1e-12, atol=0):
+        raise ValueError(f"unexpected Tustin form for tau={tau_s}, ts={ts}: {num} / {den}")
+    return float(-den[1]), float(num[0])

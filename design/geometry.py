@@ -1,0 +1,94 @@
+"""Frames of the scenario: the search plane, the transmitter, and the optimum p* on the plane."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import minimize
+
+from .arva_field import conditioned, field_magnitude
+from .rigid_body import rotation_zyx
+
+
+def rotation_from_rpy(rpy) -> np.ndarray:
+    """``Rz(yaw) Ry(pitch) Rx(roll)`` from (roll, pitch, yaw)."""
+    return rotation_zyx(float(rpy[0]), float(rpy[1]), float(rpy[2]))
+
+
+@dataclass(frozen=True, eq=False)
+class SearchGeometry:
+    """The plane ``iH_p``, the transmitter and the optimum, all from the scenario table.
+
+    Attributes are numpy arrays (read-only).  Plane coordinates: ``p_ned = R p_plane + O``.
+    """
+
+    plane_rotation: np.ndarray
+    plane_origin: np.ndarray
+    moment_dir_ned: np.ndarray
+    victim_ned: np.ndarray
+    victim_plane: np.ndarray
+    start_plane: np.ndarray
+    p_star_plane: np.ndarray
+
+    @property
+    def homogeneous(self) -> np.ndarray:
+        """``iH_p`` (4 x 4)."""
+        h = np.eye(4)
+        h[:3, :3] = self.plane_rotation
+        h[:3, 3] = self.plane_origin
+        return h
+
+    @property
+    def victim_projection_plane(self) -> np.ndarray:
+        return self.victim_plane[:2].copy()
+
+    @property
+    def p_star_offset_m(self) -> float:
+        return float(np.linalg.norm(self.p_star_plane - self.victim_projection_plane))
+
+    def plane_to_ned(self, xy) -> np.ndarray:
+        xy = np.asarray(xy, dtype=float)
+        return xy[..., :1] * self.plane_rotation[:, 0] + xy[..., 1:2] * self.plane_rotation[:, 1] \
+            + self.plane_origin
+
+    def ned_to_plane(self, p) -> np.ndarray:
+        return (np.asarray(p, dtype=float) - self.plane_origin) @ self.plane_rotation
+
+    def field_on_plane(self, xy) -> np.ndarray:
+        """Noise-free ``|h|`` at plane points ``xy`` (... x 2)."""
+        p_ned = self.plane_to_ned(xy)
+        return field_magnitude(p_ned - self.victim_ned, self.moment_dir_ned)
+
+    def conditioned_on_plane(self, xy) -> np.ndarray:
+        """Noise-free conditioned map ``y = 1/cbrt(|h|)`` on the plane, the map the ES minimises."""
+        return conditioned(self.field_on_plane(xy))
+
+
+def _argmin_on_plane(geo_partial: SearchGeometry, start) -> np.ndarray:
+    fun = lambda xy: float(geo_partial.conditioned_on_plane(np.asarray(xy))[()])  # noqa: E731
+    res = minimize(fun, np.asarray(start, dtype=float), method="Nelder-Mead",
+                   options={"xatol": 1e-10, "fatol": 1e-14, "maxiter": 20000})
+    res = minimize(fun, res.x, method="BFGS", options={"gtol": 1e-12})
+    return np.asarray(res.x, dtype=float)
+
+
+def search_geometry(scenario) -> SearchGeometry:
+    """Build the search geometry from a :class:`design.config.Scenario`.
+
+    p* is found numerically (Nelder-Mead then BFGS from the victim's projection) on the
+    noise-free conditioned map.
+    """
+    r_p = rotation_from_rpy(scenario.plane_rpy_rad)
+    o_p = np.asarray(scenario.plane_origin_ned_m, dtype=float)
+    r_t = rotation_from_rpy(scenario.transmitter_rpy_rad)
+    victim = np.asarray(scenario.victim_ned_m, dtype=float)
+    victim_plane = (victim - o_p) @ r_p
+    start_plane = (np.asarray(scenario.start_ned_m, dtype=float) - o_p) @ r_p
+    partial = SearchGeometry(r_p, o_p, r_t[:, 0].copy(), victim, victim_plane, start_plane,
+                             np.zeros(2))
+    p_star = _argmin_on_plane(partial, victim_plane[:2])
+    arrays = [r_p, o_p, r_t[:, 0].copy(), victim, victim_plane, start_plane, p_star]
+    for a in arrays:
+        a.setflags(write=False)
+    return SearchGeometry(*arrays)
