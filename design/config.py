@@ -129,6 +129,21 @@ class LLC:
 
 
 @dataclass(frozen=True)
+class Sim:
+    """Host simulation: integration, ARVA interference, wind and sensor noise (not flown)."""
+
+    rk4_substeps: int = _f(1, 64, doc="RK4 steps per low-level tick")
+    arva_noise_max: float = _f(0.0, 1e-3, doc="radius of the uniform per-sample EMI vector")
+    arva_bias: tuple[float, float, float] = _f(-1e-3, 1e-3, length=3, doc="quasi-constant EMI vector (NED)")
+    wind_ned_mps: tuple[float, float, float] = _f(-30.0, 30.0, unit="m/s", length=3, doc="constant wind")
+    linear_drag_ns_per_m: float = _f(0.0, 10.0, unit="N s/m", doc="drag per m/s of air-relative speed")
+    noise_position_m: float = _f(0.0, 10.0, unit="m", doc="position noise standard deviation")
+    noise_velocity_mps: float = _f(0.0, 10.0, unit="m/s", doc="velocity noise standard deviation")
+    noise_angle_rad: float = _f(0.0, 1.0, unit="rad", doc="attitude noise standard deviation")
+    noise_rate_rps: float = _f(0.0, 10.0, unit="rad/s", doc="body-rate noise standard deviation")
+
+
+@dataclass(frozen=True)
 class Config:
     """The whole configuration; ``source`` and ``sha256`` identify the file it came from."""
 
@@ -138,6 +153,7 @@ class Config:
     arva: Arva
     vehicle: Vehicle
     llc: LLC
+    sim: Sim
     source: str = field(default="", compare=False, metadata={"internal": True})
     sha256: str = field(default="", metadata={"internal": True})
 
