@@ -42,12 +42,13 @@ def tracking_error_gain(loop: LoopDesign, omega: float) -> tuple[float, float]:
 
 
 def float32_internal_model(loop: LoopDesign, omega: float) -> tuple[float, float]:
-    """Pole radius and relative frequency error of ``I + fl32(Phi_d - I)``, the firmware's model."""
+    """Radius and relative frequency error of the oscillatory pole pair of ``I + fl32(Phi_d - I)``,
+    the internal model as the firmware stores it (delta form, binary32)."""
     m = np.eye(3) + loop.im_delta.astype(np.float32).astype(np.float64)
     ev = np.linalg.eigvals(m)
     osc = ev[np.argmax(np.abs(np.angle(ev)))]
     freq = abs(np.angle(osc)) / loop.ts
-    return float(np.max(np.abs(ev))), float(abs(freq - omega) / omega)
+    return float(np.abs(osc)), float(abs(freq - omega) / omega)
 
 
 def float32_spectral_radius(loop: LoopDesign) -> float:

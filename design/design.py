@@ -112,6 +112,9 @@ class Check:
     ok: bool
     detail: str
 
+    def __post_init__(self):
+        object.__setattr__(self, "ok", bool(self.ok))
+
 
 @dataclass(frozen=True, eq=False)
 class Design:

@@ -1,0 +1,74 @@
+"""Configuration loading and every validation error path (issue 2)."""
+
+import re
+import subprocess
+import sys
+
+import pytest
+
+from design.config import DEFAULT_CONFIG_PATH, ConfigError, load_config, parse_config
+
+TEXT = DEFAULT_CONFIG_PATH.read_text()
+
+
+def _edit(pattern: str, repl: str, count: int = 1) -> str:
+    new, n = re.subn(pattern, repl, TEXT, count=count, flags=re.M)
+    assert n == count, f"pattern {pattern!r} not found"
+    return new
+
+
+def test_default_config_is_the_paper():
+    cfg = load_config()
+    assert cfg.es.alpha_max == 20.0 and cfg.es.kappa == 0.07 and cfg.es.omega_rad_s == 0.65
+    assert (cfg.rates.llc_hz, cfg.rates.es_hz, cfg.rates.arva_hz) == (250, 10, 1)
+    assert cfg.scenario.victim_ned_m == (24.0866, 34.0866, -16.8773)
+    assert cfg.vehicle.mass_kg == 1.5 and cfg.vehicle.v_max_mps == 4.0
+    assert len(cfg.hash) == 16
+
+
+def test_hash_ignores_comments_but_not_values():
+    a = parse_config(TEXT)
+    b = parse_config("# another comment\n" + TEXT)
+    c = parse_config(_edit(r"^kappa = 0\.07", "kappa = 0.08"))
+    assert a.sha256 == b.sha256
+    assert a.sha256 != c.sha256
+
+
+@pytest.mark.parametrize("pattern, repl, message", [
+    (r"^kappa = 0\.07", 'kappa = "high"', r"es\.kappa: expected a number .*'high'"),
+    (r"^kappa = 0\.07", "kappa = -1.0", r"es\.kappa: value -1\.0 is out of range; allowed \(0, 10\]"),
+    (r"^llc_hz = 250", "llc_hz = 250.5", r"rates\.llc_hz: expected an integer"),
+    (r"^llc_hz = 250", "llc_hz = 10000", r"rates\.llc_hz: value 10000 is out of range; allowed \[50, 2000\] Hz"),
+    (r"^es_hz = 10", "es_hz = 7", r"rates\.es_hz: value 7 does not divide rates\.llc_hz = 250"),
+    (r"^arva_hz = 1", "arva_hz = 4", r"rates\.arva_hz: value 4 does not divide"),
+    (r"^alpha_max = 20\.0", "alpha_max = 20.0\nalpha_min = 1.0", r"es\.alpha_min: unknown key"),
+    (r"^kappa = 0\.07.*$", "", r"es\.kappa: missing"),
+    (r"^mass_kg = 1\.5", "mass_kg = true", r"vehicle\.mass_kg: expected a number"),
+    (r"^mass_kg = 1\.5", "mass_kg = nan", r"vehicle\.mass_kg: value nan is not finite"),
+    (r"^inertia_kgm2 = .*$", "inertia_kgm2 = [0.03, 0.03]", r"vehicle\.inertia_kgm2: expected 3 entries"),
+    (r"^rotor_spin = .*$", "rotor_spin = [1, 1, 1, -1]", r"vehicle\.rotor_spin: .*two \+1"),
+    (r"^rotor_spin = .*$", "rotor_spin = [1, 0, -1, -1]", r"vehicle\.rotor_spin\[1\]: value 0"),
+    (r"^lowpass_cutoff_hz = .*$", "lowpass_cutoff_hz = 0.5", r"arva\.lowpass_cutoff_hz: value 0\.5 is out of range"),
+    (r"^roll = \{ q = \[1000\.0, ", "roll = { q = [", r"llc\.roll\.q: expected 7 entries"),
+    (r"^\[sim\]", "[simulation]", r"simulation: unknown key"),
+    (r"^victim_ned_m = \[24\.0866", "victim_ned_m = [\"a\"", r"scenario\.victim_ned_m\[0\]: expected a number"),
+])
+def test_validation_errors_name_field_value_and_range(pattern, repl, message):
+    with pytest.raises(ConfigError, match=message):
+        parse_config(_edit(pattern, repl))
+
+
+def test_bad_toml_and_missing_file(tmp_path):
+    with pytest.raises(ConfigError, match="not valid TOML"):
+        parse_config("this is = = not toml")
+    with pytest.raises(ConfigError, match="cannot read configuration"):
+        load_config(tmp_path / "absent.toml")
+
+
+def test_cli_exit_code_2_names_the_field(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(_edit(r"^omega_rad_s = 0\.65", "omega_rad_s = 50.0"))
+    proc = subprocess.run([sys.executable, "-m", "host_sim.cli", "design", "--config", str(bad)],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert "es.omega_rad_s" in proc.stderr and "50.0" in proc.stderr and "(0, 10]" in proc.stderr
