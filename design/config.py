@@ -78,8 +78,8 @@ class Arva:
 
     lowpass_cutoff_hz: float = _f(0.0, 0.5, lo_open=True, unit="Hz",
                                   doc="cutoff of the first-order low-pass on y (at most Nyquist of 1 Hz)")
-    min_field: float = _f(1e-20, 1.0, lo_open=False, doc="smallest |h_m| accepted as a valid sample")
-    max_field: float = _f(1e-12, 1e6, doc="largest |h_m| accepted as a valid sample")
+    min_field: float = _f(1e-20, 1.0, lo_open=False, doc="smallest field magnitude accepted as a valid sample")
+    max_field: float = _f(1e-12, 1e6, doc="largest field magnitude accepted as a valid sample")
 
 
 @dataclass(frozen=True)
@@ -317,3 +317,32 @@ def load_config(path: str | Path | None = None) -> Config:
     except OSError as exc:
         raise ConfigError(f"{p}: cannot read configuration: {exc.strerror}") from None
     return parse_config(text, source=str(p))
+
+
+def reference_markdown() -> str:
+    """The configuration reference (section, key, range, meaning) as a markdown table.
+
+    The README embeds this table; a test keeps the two in step.
+    """
+    rows = ["| key | allowed | meaning |", "|---|---|---|"]
+
+    def walk(cls, prefix):
+        for f in dataclasses.fields(cls):
+            if f.metadata.get("internal"):
+                continue
+            tp = eval(f.type, globals()) if isinstance(f.type, str) else f.type
+            key = f"{prefix}{f.name}"
+            if dataclasses.is_dataclass(tp) and prefix:
+                rows.append(f"| `{key}` | table `{{ q = [...], r = ... }}` | {f.metadata.get('doc', '')} |")
+                continue
+            if dataclasses.is_dataclass(tp):
+                walk(tp, f"{f.name}.")
+                continue
+            spec = f.metadata
+            allowed = _describe(spec) if spec.get("lo") is not None else ""
+            if spec.get("length"):
+                allowed = f"{spec['length']} x {allowed}"
+            rows.append(f"| `{key}` | {allowed} | {spec.get('doc', '')} |")
+
+    walk(Config, "")
+    return "\n".join(rows)
