@@ -1,0 +1,50 @@
+"""Measured cost of the host simulation (printed, not asserted): ``python -m host_sim.benchmark``.
+
+Target: the 600 s SIL closed loop in <= 10 s wall (real-time factor >= 60) on a 2-core machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+from design import compute_design, load_config
+
+from .closed_loop import simulate
+from .quadrotor import Quadrotor
+
+
+def plant_cost_us(design, ticks: int = 50_000) -> float:
+    """Wall microseconds per plant tick (allocation + RK4 substeps + measurement), hovering."""
+    plant = Quadrotor(design)
+    plant.reset(design.config.scenario.start_ned_m)
+    hover = design.limits.hover_thrust_n
+    t0 = time.perf_counter()
+    for _ in range(ticks):
+        plant.step(hover, (0.0, 0.0, 0.0))
+    return (time.perf_counter() - t0) / ticks * 1e6
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--config", default=None)
+    p.add_argument("--duration", type=float, default=600.0)
+    p.add_argument("--sil-runs", type=int, default=3)
+    a = p.parse_args(argv)
+    design = compute_design(load_config(a.config))
+    from .mil import MILController
+    from .sil import SILController
+    print(f"plant only: {plant_cost_us(design):.2f} us per 4 ms tick "
+          f"({design.config.sim.rk4_substeps} RK4 substeps)")
+    walls = [simulate(design, SILController(design), a.duration).wall_s for _ in range(a.sil_runs)]
+    w = statistics.median(walls)
+    print(f"SIL {a.duration:.0f} s closed loop: median {w:.2f} s wall of {a.sil_runs} "
+          f"(real-time factor {a.duration / w:.0f}; target <= 10 s, RTF >= 60)")
+    w = simulate(design, MILController(design), a.duration).wall_s
+    print(f"MIL {a.duration:.0f} s closed loop: {w:.2f} s wall (real-time factor {a.duration / w:.0f})")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,182 @@
+"""The closed loop: plant, ARVA receiver and one controller implementation, tick by tick at 250 Hz.
+
+Each tick: the receiver hands over its held reading, the measured state (true state plus the
+configured sensor noise) is rounded to float32 into an INPUT_DTYPE record, the controller
+ticks, and its thrust and torques are held over the plant's RK4 substeps.  Everything is
+recorded at the controller rate (about 100 bytes per tick: 15 MB for 600 s), so metrics and
+figures see exactly what the controller saw and did.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .arva_sensor import ArvaSensor
+from .controller import INPUT_DTYPE, OUTPUT_DTYPE, Controller
+from .quadrotor import N_MEAS, Quadrotor
+
+_NOISE_CHUNK = 5000
+
+
+@dataclass
+class SimResult:
+    """Recorded closed-loop run; arrays are indexed by controller tick ``k`` (time ``k * dt``).
+
+    Attributes
+    ----------
+    time_s : (n,) float64
+    true_state : (n, 12) float64
+        True ``[p, v, ZYX euler, w]`` of the vehicle when tick ``k`` was computed.
+    inputs, outputs : (n,) INPUT_DTYPE / OUTPUT_DTYPE
+        What the controller received and returned.
+    arva_time_s, arva_field, arva_y : (m,) float64
+        The ARVA samples delivered (``arva_new`` ticks), ``|h_m|`` and ``1/cbrt(|h_m|)``.
+    """
+
+    design: object
+    controller: str
+    seed: int
+    dt: float
+    time_s: np.ndarray
+    true_state: np.ndarray
+    inputs: np.ndarray
+    outputs: np.ndarray
+    wall_s: float
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def steps(self) -> int:
+        return len(self.time_s)
+
+    @property
+    def duration_s(self) -> float:
+        return self.steps * self.dt
+
+    @property
+    def pos_ned(self) -> np.ndarray:
+        return self.true_state[:, 0:3]
+
+    @property
+    def vel_ned(self) -> np.ndarray:
+        return self.true_state[:, 3:6]
+
+    @property
+    def ref_ned(self) -> np.ndarray:
+        return self.outputs["ref_ned_m"].astype(float)
+
+    @property
+    def ref_plane(self) -> np.ndarray:
+        return self.outputs["ref_plane_m"].astype(float)
+
+    @property
+    def pos_plane(self) -> np.ndarray:
+        """Drone position in search-plane coordinates ``[x_p, y_p, z_p]``."""
+        return self.design.geometry.ned_to_plane(self.pos_ned)
+
+    @property
+    def arva_mask(self) -> np.ndarray:
+        return self.inputs["arva_new"] != 0
+
+    @property
+    def arva_time_s(self) -> np.ndarray:
+        return self.time_s[self.arva_mask]
+
+    @property
+    def arva_field(self) -> np.ndarray:
+        return self.inputs["field_strength"][self.arva_mask].astype(float)
+
+    @property
+    def arva_y(self) -> np.ndarray:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return 1.0 / np.cbrt(self.arva_field)
+
+    @property
+    def realtime_factor(self) -> float:
+        return self.duration_s / self.wall_s if self.wall_s > 0 else float("inf")
+
+
+def sensor_noise_sigma(design) -> np.ndarray:
+    """Per-component standard deviation of the noise on the 12 measured states."""
+    s = design.config.sim
+    return np.repeat([s.noise_position_m, s.noise_velocity_mps, s.noise_angle_rad, s.noise_rate_rps], 3)
+
+
+def simulate(design, controller: Controller, duration_s: float, seed: int = 1, on_tick=None,
+             sensor: ArvaSensor | None = None, plant: Quadrotor | None = None,
+             start_ned=None) -> SimResult:
+    """Fly ``controller`` against the simulated vehicle and receiver.
+
+    Parameters
+    ----------
+    design : design.Design
+    controller : Controller
+        Any MIL, SIL or PIL implementation; it is reset first.
+    duration_s : float
+        Simulated time; ``round(duration_s / dt)`` ticks.
+    seed : int
+        Seeds one numpy Generator used for the ARVA noise and the sensor noise.
+    on_tick : callable, optional
+        ``on_tick(k, inp, out)`` after every controller tick (0-d records; do not keep them,
+        they are reused: copy what you need).
+    sensor, plant : optional
+        Pre-built receiver (e.g. with dropouts) and vehicle (e.g. with other drag or wind).
+    start_ned : 3 floats, optional
+        Start position (default ``scenario.start_ned_m``); the vehicle starts level, at rest,
+        with its rotors at hover thrust.
+
+    Returns
+    -------
+    SimResult
+    """
+    if not np.isfinite(duration_s) or duration_s <= 0:
+        raise ValueError(f"duration must be a positive number of seconds, got {duration_s}")
+    dt = design.rates.ts_llc
+    n = int(round(duration_s / dt))
+    rng = np.random.default_rng(seed)
+    sensor = sensor if sensor is not None else ArvaSensor(design, rng)
+    plant = plant if plant is not None else Quadrotor(design)
+    start = design.config.scenario.start_ned_m if start_ned is None else start_ned
+    plant.reset(np.asarray(start, dtype=float))
+    controller.reset()
+
+    true_state = np.empty((n, N_MEAS))
+    inputs = np.zeros(n, INPUT_DTYPE)
+    outputs = np.zeros(n, OUTPUT_DTYPE)
+    buf = np.zeros(1, INPUT_DTYPE)
+    inp = buf.reshape(())
+    f_in = buf.view(np.float32)
+    i_in = buf.view(np.int32)
+    sigma = sensor_noise_sigma(design)
+    noisy = bool(np.any(sigma > 0))
+    noise = np.zeros((0, N_MEAS))
+
+    x = plant.x
+    meas = plant.meas
+    wall0 = time.perf_counter()
+    for k in range(n):
+        t = k * dt
+        true_state[k] = meas
+        h, new = sensor.tick(k, t, x[0:3])
+        if noisy:
+            j = k % _NOISE_CHUNK
+            if j == 0:
+                noise = rng.standard_normal((_NOISE_CHUNK, N_MEAS)) * sigma
+            f_in[:12] = meas + noise[j]
+        else:
+            f_in[:12] = meas
+        f_in[12] = h
+        i_in[13] = new
+        out = controller.tick(inp)
+        inputs[k] = inp
+        outputs[k] = out
+        if on_tick is not None:
+            on_tick(k, inp, out)
+        u = out.reshape(1).view(np.float32)
+        meas = plant.step(u[0], u[1:4])
+    wall = time.perf_counter() - wall0
+    return SimResult(design=design, controller=getattr(controller, "name", type(controller).__name__),
+                     seed=seed, dt=dt, time_s=np.arange(n) * dt, true_state=true_state,
+                     inputs=inputs, outputs=outputs, wall_s=wall)

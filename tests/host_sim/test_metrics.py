@@ -1,0 +1,41 @@
+"""Metrics on synthetic trajectories with known answers."""
+
+import numpy as np
+import pytest
+
+from host_sim.metrics import loiter_centre, time_inside_box
+
+
+def test_circle_gives_its_centre():
+    omega = 0.65
+    t = np.arange(0, 60, 0.01)
+    c = np.array([3.0, -7.0])
+    xy = c + 5.5 * np.stack([np.cos(omega * t), np.sin(omega * t)], axis=1)
+    tc, centre = loiter_centre(t, xy, 2 * np.pi / omega)
+    assert tc[0] == pytest.approx(2 * np.pi / omega, abs=0.02)
+    np.testing.assert_allclose(centre, np.broadcast_to(c, centre.shape), atol=0.01)
+
+
+def test_box_times():
+    t = np.arange(0.0, 100.0, 1.0)
+    x = np.where(t < 40, 10.0, np.where(t < 70, 1.5, 0.2))      # 10 m, then 1.5 m, then 0.2 m away
+    pts = np.stack([x, np.zeros_like(x)], axis=1)
+    assert time_inside_box(t, pts, [0, 0], 5.0) == 40.0
+    assert time_inside_box(t, pts, [0, 0], 1.0) == 70.0
+    assert time_inside_box(t, pts, [0, 0], 0.1) is None          # never
+    assert time_inside_box(t, pts, [10, 0], 1.0) is None         # left the box: not "after which"
+    assert time_inside_box(t, pts, [0, 0], 100.0) == 0.0         # inside throughout
+
+
+def test_excursion_resets_the_box_time():
+    t = np.arange(0.0, 10.0, 1.0)
+    pts = np.zeros((10, 2))
+    pts[6, 0] = 3.0
+    assert time_inside_box(t, pts, [0, 0], 1.0) == 7.0
+
+
+def test_short_run_has_no_centre():
+    t = np.arange(0.0, 5.0, 0.1)
+    tc, centre = loiter_centre(t, np.zeros((len(t), 2)), 9.67)
+    assert len(tc) == 0 and centre.shape == (0, 2)
+    assert time_inside_box(tc, centre, [0, 0], 5.0) is None
