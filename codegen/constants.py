@@ -1,0 +1,151 @@
+"""The design values the firmware uses, named as in arva_es_config.h and firmware/CONTROLLER.md.
+
+One function turns a :class:`design.Design` into an ordered list of :class:`Constant`; the
+configuration-header template prints them and nothing else puts a number into the C.  Each
+real constant is printed as the binary32 rounding of its double-precision design value.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from design.design import INPUT_LIMITS, LOOP_ORDER
+
+
+@dataclass(frozen=True)
+class Constant:
+    """One ``#define ARVA_ES_<name>``: ``kind`` is ``real`` (binary32 literal) or ``int``."""
+
+    name: str
+    value: float | int
+    kind: str
+    doc: str
+    group: str
+
+    @property
+    def macro(self) -> str:
+        return f"ARVA_ES_{self.name}"
+
+    @property
+    def float32(self) -> np.float32:
+        """The binary32 value the firmware uses."""
+        return np.float32(self.value)
+
+    @property
+    def literal(self) -> str:
+        """C literal of the binary32 value: 9 significant digits (round-trips), ``f`` suffix."""
+        if self.kind == "int":
+            return str(int(self.value))
+        return f"{float(self.float32):.8e}f"
+
+    @property
+    def exact(self) -> str:
+        """The double-precision design value, shortest round-trip form, for the comment."""
+        return repr(float(self.value)) if self.kind == "real" else str(int(self.value))
+
+
+def _real(group, name, value, doc):
+    v = float(value)
+    if not math.isfinite(v):
+        raise ValueError(f"design value {name} = {v!r} is not finite")
+    if v != 0.0 and not np.isfinite(np.float32(v)):
+        raise ValueError(f"design value {name} = {v!r} overflows binary32")
+    return Constant(name, v, "real", doc, group)
+
+
+def _int(group, name, value, doc):
+    v = int(value)
+    if not -2**31 <= v < 2**31:
+        raise ValueError(f"design value {name} = {v} does not fit int32")
+    return Constant(name, v, "int", doc, group)
+
+
+def loop_has_internal_model(design) -> dict[str, bool]:
+    """Which loops carry an internal model, in loop order (structural, not tuning)."""
+    return {name: design.loops[name].has_internal_model for name in LOOP_ORDER}
+
+
+def loop_sizes(design) -> dict[str, int]:
+    """Length of each loop's state vector z, in loop order (structural, not tuning)."""
+    return {name: int(design.loops[name].gain.shape[1]) for name in LOOP_ORDER}
+
+
+def design_constants(design) -> list[Constant]:
+    """Every constant of arva_es_config.h, in the order it is printed.
+
+    Parameters
+    ----------
+    design : design.Design
+        A computed design.
+
+    Returns
+    -------
+    list of Constant
+
+    Raises
+    ------
+    ValueError
+        If a value is not finite, overflows binary32 or an integer does not fit int32.
+    """
+    es, arva, rates, geo, lim = design.es, design.arva, design.rates, design.geometry, design.limits
+    out = [
+        _int("rates", "LLC_HZ", rates.llc_hz, "low-level (tick) rate, Hz"),
+        _int("rates", "TICKS_PER_ES", rates.ticks_per_es, "ticks per ES step (llc_hz / es_hz)"),
+        _real("es", "ALPHA_MAX", es.alpha_max, "final value of alpha, m^2/s"),
+        _real("es", "KAPPA", es.kappa, "ES gain on the conditioned signal, rad"),
+        _real("es", "OMEGA", es.omega, "dither (orbit) frequency, rad/s"),
+        _real("es", "TS_ES", es.ts, "ES step period, s"),
+        _real("es", "OMEGA_TS", es.omega_ts, "phase advance per ES step omega*Ts, rad"),
+        _real("es", "ALPHA_A", es.alpha_filter.a, "alpha filter (Tustin 1/(lambda s+1)) pole a"),
+        _real("es", "ALPHA_C", es.alpha_filter.c, "alpha filter error-form input gain 1-b"),
+        _int("es", "TIMEOUT_STEPS", es.timeout_steps,
+             "ES steps without a valid sample after which the ES holds the loiter centre"),
+        _int("es", "SINCE_MAX", es.timeout_steps, "saturation of the since_y counter (= TIMEOUT_STEPS)"),
+        _real("es", "HOLD_STEP", es.hold_step_m,
+              "largest reference move per ES step towards the hold point, m"),
+        _real("es", "PI", math.pi, "binary32(pi), phase wrap"),
+        _real("es", "TWO_PI", 2.0 * math.pi, "binary32(2 pi), phase wrap"),
+        _real("arva", "MIN_FIELD", arva.min_field, "smallest accepted field strength"),
+        _real("arva", "MAX_FIELD", arva.max_field, "largest accepted field strength"),
+        _real("arva", "LP_A", arva.lowpass.a, "ARVA low-pass (Tustin) pole a"),
+        _real("arva", "LP_C", arva.lowpass.c, "ARVA low-pass error-form input gain 1-b"),
+    ]
+    for i in range(3):
+        for j in range(3):
+            out.append(_real("plane", f"R_P_{i}_{j}", geo.plane_rotation[i, j],
+                             f"plane-to-NED rotation R_P[{i}][{j}]"))
+    for i, axis in enumerate("NED"):
+        out.append(_real("plane", f"O_P_{i}", geo.plane_origin[i], f"plane origin, {axis}, m"))
+    out += [
+        _real("llc", "MAX_POS_ERR", design.config.llc.max_position_error_m,
+              "clamp of the position error fed to the loops, m"),
+        _real("llc", "HOVER_THRUST", lim.hover_thrust_n,
+              "hover thrust M g, N (vertical loop offset and the safe output)"),
+        _real("llc", "INPUT_LIMIT_POSITION", INPUT_LIMITS["position"], "input check |position|, m"),
+        _real("llc", "INPUT_LIMIT_VELOCITY", INPUT_LIMITS["velocity"], "input check |velocity|, m/s"),
+        _real("llc", "INPUT_LIMIT_ANGLE", INPUT_LIMITS["angle"], "input check |angle|, rad"),
+        _real("llc", "INPUT_LIMIT_RATE", INPUT_LIMITS["rate"], "input check |rate|, rad/s"),
+    ]
+    for name in LOOP_ORDER:
+        loop = design.loops[name]
+        grp = f"loop:{name}"
+        up = name.upper()
+        kn = -np.asarray(loop.gain, dtype=float)[0]
+        for j, (k, s) in enumerate(zip(kn, loop.state_names)):
+            out.append(_real(grp, f"{up}_KN_{j}", k, f"{name} loop -K[{j}] (state {s})"))
+        out.append(_real(grp, f"{up}_U_MIN", loop.u_min, f"{name} loop lower saturation of {loop.input_name}"))
+        out.append(_real(grp, f"{up}_U_MAX", loop.u_max, f"{name} loop upper saturation of {loop.input_name}"))
+        if loop.has_internal_model:
+            dphi, gd = loop.im_delta, loop.im_g_d
+            for r in range(3):
+                for c in range(3):
+                    out.append(_real(grp, f"{up}_DPHI_{r}_{c}", dphi[r, c],
+                                     f"{name} internal model Phi_d - I, [{r}][{c}]"))
+            for r in range(3):
+                out.append(_real(grp, f"{up}_GD_{r}", gd[r, 0], f"{name} internal model G_d[{r}]"))
+    names = [c.name for c in out]
+    assert len(names) == len(set(names)), "duplicate constant name"
+    return out

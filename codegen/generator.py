@@ -1,0 +1,287 @@
+"""Design -> C99 sources: render the templates, write them atomically, check committed output.
+
+The templates (codegen/templates/, one per emitted file) see only what :func:`_context`
+builds from the :class:`design.Design` and codegen/mathlib.py.  Output is deterministic:
+no timestamps, stable ordering, ``\\n`` line endings.
+
+Each file's preamble carries the configuration hash of exactly the values it is generated
+from, so that a changed tuning value changes only the files that depend on it:
+
+* ``arva_es_config.h``: ``Config.hash`` (every configuration value);
+* ``arva_es.h``, ``arva_es.c``: the hash of the structural inputs only (loop state sizes and
+  which loops carry an internal model), which no tuning value changes;
+* ``arva_es_math.h``, ``arva_es_math.c``: the hash of an empty tuple, spelled out as
+  "independent of the configuration".
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import sys
+import tempfile
+from importlib import metadata
+from pathlib import Path
+
+import jinja2
+
+from design.config import values_hash
+
+from . import mathlib
+from .constants import Constant, design_constants, loop_has_internal_model, loop_sizes
+from .layout import INPUT_FIELDS, OUTPUT_FIELDS, STATE_FIELDS
+
+GENERATOR = "arva-es codegen"
+TEMPLATE_DIR = Path(__file__).resolve().parent / "templates"
+#: Committed output for configs/paper.toml.
+DEFAULT_OUT = Path(__file__).resolve().parent.parent / "firmware" / "generated"
+#: Emitted file -> its template, in writing order.
+FILES = {
+    "arva_es_config.h": "arva_es_config.h.j2",
+    "arva_es_math.h": "arva_es_math.h.j2",
+    "arva_es_math.c": "arva_es_math.c.j2",
+    "arva_es.h": "arva_es.h.j2",
+    "arva_es.c": "arva_es.c.j2",
+}
+#: Loop state sizes the arva_es.c template is written for (firmware/CONTROLLER.md).
+EXPECTED_LOOP_SIZES = {"roll": 7, "pitch": 7, "yaw": 2, "vertical": 5}
+EXPECTED_INTERNAL_MODEL = {"roll": True, "pitch": True, "yaw": False, "vertical": True}
+
+GROUP_TITLES = {
+    "rates": "rates",
+    "es": "extremum seeking (bounded update rate, forward Euler at the ES rate)",
+    "arva": "ARVA sample validity and low-pass filter (at the ARVA rate)",
+    "plane": "search plane: p_ned = R_P [x_p, y_p, 0] + O_P",
+    "llc": "low-level controller: protections",
+    "loop:roll": "roll loop (torque x, N m): z = [e_y, v_y, roll, p, xi0, xi1, xi2]",
+    "loop:pitch": "pitch loop (torque y, N m): z = [e_x, v_x, pitch, q, xi0, xi1, xi2]",
+    "loop:yaw": "yaw loop (torque z, N m): z = [wrap(yaw), r]",
+    "loop:vertical": "vertical loop (thrust, N): z = [e_z, v_z, xi0, xi1, xi2]",
+}
+
+
+class DesignRefused(Exception):
+    """The design fails a check: no code is generated from it."""
+
+
+def version() -> str:
+    """Version of the installed arva-es package (written into every preamble)."""
+    try:
+        return metadata.version("arva-es")
+    except metadata.PackageNotFoundError:  # pragma: no cover - running from a bare checkout
+        return "0+unknown"
+
+
+def make_environment(template_dir: Path = TEMPLATE_DIR) -> jinja2.Environment:
+    """The strict Jinja2 environment all codegen templates are rendered with.
+
+    Parameters
+    ----------
+    template_dir : Path
+        Folder of the templates.
+
+    Returns
+    -------
+    jinja2.Environment
+        ``StrictUndefined`` (a missing value is an error, never an empty string),
+        ``trim_blocks``, ``lstrip_blocks``, ``keep_trailing_newline``, no autoescape.
+    """
+    return jinja2.Environment(loader=jinja2.FileSystemLoader(str(template_dir)),
+                              undefined=jinja2.StrictUndefined, trim_blocks=True,
+                              lstrip_blocks=True, keep_trailing_newline=True,
+                              autoescape=False)
+
+
+def structural_inputs(design) -> dict:
+    """What arva_es.h and arva_es.c depend on: dimensions, no tuning values."""
+    return {"loop_sizes": loop_sizes(design), "internal_model": loop_has_internal_model(design)}
+
+
+def file_hashes(design) -> dict[str, dict[str, str]]:
+    """Per generated file, the configuration hash in its preamble and what it covers."""
+    structural = values_hash(structural_inputs(design))[:16]
+    independent = values_hash(())[:16]
+    return {
+        "arva_es_config.h": {"value": design.config.hash, "note": "all configuration values"},
+        "arva_es.h": {"value": structural,
+                      "note": "structural inputs only: loop sizes and internal models"},
+        "arva_es.c": {"value": structural,
+                      "note": "structural inputs only: loop sizes and internal models"},
+        "arva_es_math.h": {"value": independent,
+                           "note": "none: independent of the configuration, hash of ()"},
+        "arva_es_math.c": {"value": independent,
+                           "note": "none: independent of the configuration, hash of ()"},
+    }
+
+
+def _math_constants() -> list[Constant]:
+    out = []
+    for name, value, doc in mathlib.constants():
+        if isinstance(value, int):
+            out.append(Constant(name, value, "int", doc, "math"))
+        else:
+            out.append(Constant(name, float(value), "real", doc, "math"))
+    return out
+
+
+def _context(design) -> dict:
+    sizes, im = loop_sizes(design), loop_has_internal_model(design)
+    if sizes != EXPECTED_LOOP_SIZES or im != EXPECTED_INTERNAL_MODEL:
+        raise ValueError(f"loop structure {sizes}, internal models {im} differ from the "
+                         f"structure the templates implement ({EXPECTED_LOOP_SIZES})")
+    groups: dict[str, list[Constant]] = {}
+    for c in design_constants(design):
+        groups.setdefault(c.group, []).append(c)
+    return {
+        "generator": GENERATOR,
+        "version": version(),
+        "config_name": Path(design.config.source).name if design.config.source else "<string>",
+        "hashes": file_hashes(design),
+        "constant_groups": list(groups.items()),
+        "group_titles": GROUP_TITLES,
+        "math_constants": _math_constants(),
+        "trig_range": mathlib.TRIG_RANGE,
+        "cbrt_ulp": mathlib.CBRT_MAX_ULP,
+        "sin_ulp": mathlib.SIN_MAX_ULP,
+        "cos_ulp": mathlib.COS_MAX_ULP,
+        "cbrt_halley_steps": mathlib.CBRT_HALLEY_STEPS,
+        "cbrt_domain": [f"{v:.0e}" for v in mathlib.CBRT_DOMAIN],
+        "llc_hz": design.rates.llc_hz,
+        "structs": [
+            {"c_name": "arva_es_input_t", "fields": INPUT_FIELDS,
+             "doc": "Measurements of one tick (all float; layout of host_sim INPUT_DTYPE)."},
+            {"c_name": "arva_es_output_t", "fields": OUTPUT_FIELDS,
+             "doc": "Commands and reference of one tick (layout of host_sim OUTPUT_DTYPE)."},
+            {"c_name": "arva_es_state_t", "fields": STATE_FIELDS,
+             "doc": "Caller-owned controller state (layout of host_sim STATE_DTYPE); "
+                    "initialise with arva_es_init()."},
+        ],
+        "state_fields": STATE_FIELDS,
+        "loops": [{"name": n, "upper": n.upper(), "n": sizes[n], "has_im": im[n]} for n in sizes],
+        "sizes": sizes,
+    }
+
+
+def generate_sources(design) -> dict[str, str]:
+    """Render the C99 library of a design.
+
+    Parameters
+    ----------
+    design : design.Design
+        A design whose checks all pass.
+
+    Returns
+    -------
+    dict of str to str
+        File name -> file text, in the order of ``FILES``.
+
+    Raises
+    ------
+    DesignRefused
+        If ``design.ok`` is False; the message lists the failed checks.
+    """
+    if not design.ok:
+        lines = "\n".join(f"  {c.name}: {c.detail}" for c in design.failed)
+        raise DesignRefused(f"the design fails {len(design.failed)} check(s); no code generated:\n{lines}")
+    env = make_environment()
+    ctx = _context(design)
+    return {name: env.get_template(tpl).render(ctx) for name, tpl in FILES.items()}
+
+
+def _default_dir_mode() -> int:
+    """0o777 minus the process umask: what ``mkdir`` would have given (mkdtemp gives 0o700)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o777 & ~mask
+
+
+def write_sources(design, out_dir: str | Path) -> list[Path]:
+    """Generate and write the library into ``out_dir``, atomically.
+
+    The files are written into a temporary folder next to ``out_dir``, which replaces
+    ``out_dir`` by a rename only when every file is complete, so a failure never leaves a
+    half-written tree.  Other files already in ``out_dir`` are carried over unchanged.
+
+    Parameters
+    ----------
+    design : design.Design
+        A design whose checks all pass.
+    out_dir : str or Path
+        Destination folder (created if needed).
+
+    Returns
+    -------
+    list of Path
+        The written files, in the order of ``FILES``.
+
+    Raises
+    ------
+    DesignRefused
+        If the design fails a check (nothing is written).
+    """
+    sources = generate_sources(design)
+    out = Path(out_dir)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
+    os.chmod(staging, _default_dir_mode())
+    try:
+        for name, text in sources.items():
+            with open(staging / name, "w", encoding="utf-8", newline="\n") as fh:
+                fh.write(text)
+        if out.exists():
+            # keep files the generator does not own, then swap whole folders
+            for extra in sorted(out.iterdir()):
+                if extra.name not in sources:
+                    copy = shutil.copytree if extra.is_dir() else shutil.copy2
+                    copy(extra, staging / extra.name)
+            backup = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
+            os.replace(out, backup / out.name)
+            os.replace(staging, out)
+            shutil.rmtree(backup, ignore_errors=True)
+        else:
+            os.replace(staging, out)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    return [out / name for name in sources]
+
+
+def differing_files(design, out_dir: str | Path) -> list[str]:
+    """Names of generated files that are missing from ``out_dir`` or differ from what the
+    design produces (byte for byte)."""
+    out = Path(out_dir)
+    bad = []
+    for name, text in generate_sources(design).items():
+        path = out / name
+        if not path.is_file() or path.read_bytes() != text.encode("utf-8"):
+            bad.append(name)
+    return bad
+
+
+def main(args) -> int:
+    """``arva-es generate [--config PATH] [--out DIR] [--check]``.
+
+    Exit codes: 0 written (or, with ``--check``, up to date); 1 the design fails a check,
+    or ``--check`` found a differing file; 2 a configuration error (raised as ConfigError,
+    mapped by the CLI).
+    """
+    from design import compute_design, load_config
+
+    cfg = load_config(args.config)
+    design = compute_design(cfg)
+    out = Path(args.out) if args.out else DEFAULT_OUT
+    try:
+        if args.check:
+            bad = differing_files(design, out)
+            if bad:
+                print(f"arva-es generate --check: {out} is out of date with {cfg.source}: "
+                      + ", ".join(bad) + " (run `arva-es generate` to update)", file=sys.stderr)
+                return 1
+            print(f"{out}: up to date with {cfg.source} (config hash {cfg.hash})")
+            return 0
+        paths = write_sources(design, out)
+    except DesignRefused as exc:
+        print(f"arva-es generate: {exc}", file=sys.stderr)
+        return 1
+    for p in paths:
+        print(p)
+    return 0

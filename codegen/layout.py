@@ -1,0 +1,80 @@
+"""Field order and types of the three C structs of the generated library.
+
+These are the C side of the record layouts in host_sim/controller.py (INPUT_DTYPE,
+OUTPUT_DTYPE, STATE_DTYPE); codegen cannot import host_sim (data flows one way), so the
+layout is written here once and tests/codegen/test_layout.py checks the two agree field
+by field.  Every field is 4 bytes wide, so there is no padding and the struct bytes equal the
+record bytes.
+
+Field kinds: ``f32`` is always ``float`` (the input and output structs are the interface to
+the autopilot and keep their layout in every build); ``real`` is ``arva_es_real_t`` (float in
+the flown build, double in the ``-DARVA_ES_REAL=double`` cost comparison build); ``i32`` and
+``u32`` are ``int32_t`` and ``uint32_t``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+C_TYPES = {"f32": "float", "real": "arva_es_real_t", "i32": "int32_t", "u32": "uint32_t"}
+
+
+@dataclass(frozen=True)
+class Field:
+    """One struct member: name, kind (see module doc), element count (1: a scalar) and doc."""
+
+    name: str
+    kind: str
+    count: int
+    doc: str
+
+    @property
+    def c_type(self) -> str:
+        return C_TYPES[self.kind]
+
+    @property
+    def declarator(self) -> str:
+        return self.name if self.count == 1 else f"{self.name}[{self.count}]"
+
+
+INPUT_FIELDS = (
+    Field("pos_ned_m", "f32", 3, "position, inertial NED, m"),
+    Field("vel_ned_mps", "f32", 3, "velocity, inertial NED, m/s"),
+    Field("euler_rad", "f32", 3, "roll, pitch, yaw (ZYX), rad"),
+    Field("rates_body_rps", "f32", 3, "body rates p, q, r (FRD), rad/s"),
+    Field("field_strength", "f32", 1, "ARVA receiver field magnitude |h_m| (receiver units)"),
+    Field("arva_new", "i32", 1, "nonzero when field_strength is a new sample"),
+)
+
+OUTPUT_FIELDS = (
+    Field("thrust_n", "f32", 1, "collective thrust along -z body, N"),
+    Field("torque_nm", "f32", 3, "torques about the body x, y, z axes (FRD), N m"),
+    Field("ref_ned_m", "f32", 3, "position reference, inertial NED, m"),
+    Field("ref_plane_m", "f32", 2, "position reference on the search plane (x_p, y_p), m"),
+    Field("status", "u32", 1, "status bits ARVA_ES_STATUS_*, rebuilt every tick"),
+)
+
+STATE_FIELDS = (
+    Field("started", "i32", 1, "nonzero once the ES start point was taken from the position"),
+    Field("tick", "i32", 1, "250 Hz tick counter modulo ARVA_ES_TICKS_PER_ES"),
+    Field("mode", "i32", 1, "ES mode: ARVA_ES_MODE_WAIT, _SEEK or _HOLD"),
+    Field("have_y", "i32", 1, "nonzero once a valid ARVA sample was taken"),
+    Field("since_y", "i32", 1, "ES steps since the last valid sample, saturated at SINCE_MAX"),
+    Field("ref_plane", "real", 2, "ES reference on the plane (x_p, y_p), m"),
+    Field("phase", "real", 1, "dither phase omega t, wrapped to [-pi, pi), rad"),
+    Field("alpha_e", "real", 1, "alpha filter error state (alpha_max - alpha), m^2/s"),
+    Field("alpha_u_prev", "real", 1, "alpha filter previous input, m^2/s"),
+    Field("speed", "real", 1, "reference speed sqrt(alpha omega), m/s"),
+    Field("arg", "real", 1, "last ES argument phase + kappa y_f, rad"),
+    Field("hold", "real", 2, "loiter centre estimate held on signal loss (x_p, y_p), m"),
+    Field("lp_e", "real", 1, "ARVA low-pass error state"),
+    Field("lp_u_prev", "real", 1, "ARVA low-pass previous input"),
+    Field("y_f", "real", 1, "filtered conditioned signal 1/cbrt(|h_m|)"),
+    Field("y_raw", "real", 1, "last unfiltered conditioned signal"),
+    Field("xi_roll", "real", 3, "roll loop internal-model state"),
+    Field("xi_pitch", "real", 3, "pitch loop internal-model state"),
+    Field("xi_vertical", "real", 3, "vertical loop internal-model state"),
+    Field("sat", "i32", 4, "last saturation of roll, pitch, yaw, vertical (-1, 0, +1)"),
+)
+
+STRUCTS = {"input": INPUT_FIELDS, "output": OUTPUT_FIELDS, "state": STATE_FIELDS}
