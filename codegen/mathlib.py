@@ -108,12 +108,11 @@ CBRT_MAGIC = 709958130
 #: Halley iterations after the first guess (then one Newton correction with ONE_THIRD).
 CBRT_HALLEY_STEPS = 2
 
-#: Largest |x| for which sine and cosine are specified (k * PIO2_i exact for |k| < 2^10).
-TRIG_RANGE = 1024.0
-
-#: Range of x over which the cube root is specified (positive normals; outside it the Halley
-#: iteration under- or overflows in binary32: below ~1e-31 and above ~1e27 it breaks down).
-CBRT_DOMAIN = (1e-30, 1e27)
+#: The domains the routines are specified on are part of the design contract (the design
+#: checks that the controller stays inside them): TRIG_RANGE, the largest |x| for sine and
+#: cosine (k * PIO2_i exact for |k| < 2^10), and CBRT_DOMAIN, where the Halley iteration
+#: neither under- nor overflows in binary32.
+from design.design import CBRT_DOMAIN, TRIG_RANGE  # noqa: E402
 
 #: Stated worst-case errors against the correctly rounded result, in units in the last place
 #: of the binary32 result; printed in arva_es_math.h and asserted by the tests.

@@ -59,7 +59,7 @@ def float32_spectral_radius(loop: LoopDesign) -> float:
 
 def run_checks(d) -> list:
     """All pass/fail checks of a :class:`design.design.Design`, each with its numbers."""
-    from .design import TRIG_RANGE, Check, POSITION_LOOPS
+    from .design import CBRT_DOMAIN, TRIG_RANGE, Check, POSITION_LOOPS
     cfg = d.config
     out = []
     rho_max = cfg.llc.spectral_radius_max
@@ -102,6 +102,10 @@ def run_checks(d) -> list:
     arg_max = math.pi + d.es.kappa * d.arva.y_max
     out.append(Check("trig_range", arg_max <= TRIG_RANGE,
                      f"largest ES argument pi + kappa/cbrt(min_field) = {arg_max:.1f} <= {TRIG_RANGE:g}"))
+    lo, hi = CBRT_DOMAIN
+    out.append(Check("cbrt_domain", lo <= d.arva.min_field and d.arva.max_field <= hi,
+                     f"accepted field window [{d.arva.min_field:g}, {d.arva.max_field:g}] inside the "
+                     f"cube root's domain [{lo:g}, {hi:g}]"))
     r32 = d.geometry.plane_rotation.astype(np.float32).astype(np.float64)
     orth = float(np.max(np.abs(r32.T @ r32 - np.eye(3))))
     out.append(Check("plane_rotation_f32", orth < 1e-6,

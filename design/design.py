@@ -22,8 +22,13 @@ from .vehicle import ActuatorLimits, actuator_limits, mixer_matrix
 #: inputs; see firmware/CONTROLLER.md).  |position| m, |velocity| m/s, |angle| rad, |rate| rad/s.
 INPUT_LIMITS = {"position": 1e5, "velocity": 100.0, "angle": 2.0 * math.pi, "rate": 50.0}
 
-#: Largest |x| for which the generated sine/cosine are specified and tested.
+#: Largest |x| for which the generated sine/cosine are specified and tested
+#: (codegen/mathlib.py: k * PIO2_i is exact for |k| < 2^10).
 TRIG_RANGE = 1024.0
+
+#: Range over which the generated cube root is specified: outside it the binary32 Halley
+#: iteration under- or overflows (below ~1e-31, above ~1e27).
+CBRT_DOMAIN = (1e-30, 1e27)
 
 LOOP_ORDER = ("roll", "pitch", "yaw", "vertical")
 POSITION_LOOPS = ("roll", "pitch", "vertical")

@@ -1,0 +1,366 @@
+"""PX4 drop-in module: one :class:`design.Design` in, a complete ``src/modules/<name>/`` folder out.
+
+The folder holds the generated C99 controller library (``lib/``, from
+:func:`codegen.generator.generate_sources`), the frame and unit conversions between PX4's
+uORB messages and the controller (``arva_px4_convert.[ch]``, plain C so the host tests call
+them directly), a thin ``ModuleBase`` + ``ScheduledWorkItem`` C++ class, ``CMakeLists.txt``,
+``Kconfig``, ``module.yaml``, the ARVA measurement message and a README.  Everything is
+rendered from ``codegen/templates/px4/``; every number comes from the design.
+
+Runtime parameters never change what the compiled library does: the plane geometry and
+alpha_max are compiled into it, so their parameters are *verification only* (the module
+refuses the search mode when they differ from the compiled values).
+"""
+
+from __future__ import annotations
+
+import keyword
+import math
+import os
+import re
+import shutil
+import sys
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import jinja2
+import numpy as np
+
+from design import compute_design, load_config
+
+TEMPLATE_DIR = Path(__file__).resolve().parent / "templates" / "px4"
+
+#: Module name used when ``--name`` is not given.
+DEFAULT_NAME = "arva_search"
+
+#: Longest accepted module name (PX4 task names are truncated to 24 characters).
+MAX_NAME_LENGTH = 24
+
+#: C and C++ keywords a module name must not be (it becomes a function and file name).
+_C_KEYWORDS = frozenset("""
+auto break case char const continue default do double else enum extern float for goto if
+inline int long register restrict return short signed sizeof static struct switch typedef
+union unsigned void volatile while _Bool _Complex _Imaginary alignas alignof and and_eq asm
+bitand bitor bool catch class compl concept constexpr consteval constinit const_cast
+decltype delete dynamic_cast explicit export false friend mutable namespace new noexcept not
+not_eq nullptr operator or or_eq private protected public reinterpret_cast requires
+static_assert static_cast template this thread_local throw true try typeid typename using
+virtual wchar_t xor xor_eq main
+""".split())
+
+#: Age limits of the estimator topics before the module treats them as lost, microseconds.
+#: Chosen from PX4's publication rates (attitude and rates at the IMU rate, local position
+#: at >= 50 Hz): a few missed publications are tolerated, a stalled estimator is not.
+MAX_AGE_US = {"rates": 20_000, "attitude": 50_000, "local_position": 100_000}
+
+#: Tolerances of the verification-only parameters against the compiled values (parameters
+#: are float32; these are far above one ULP and far below anything that matters in flight).
+PLANE_TOL_RAD = 1e-4
+PLANE_TOL_M = 1e-3
+ALPHA_TOL = 1e-4
+
+#: The PX4 message files the module's field names and units were checked against.
+PX4_MESSAGES = {
+    "vehicle_local_position": ("msg/versioned/VehicleLocalPosition.msg",
+                               "15c4f0887da95b50c9b17e2a64dabe42dbd7a683"),
+    "vehicle_attitude": ("msg/versioned/VehicleAttitude.msg",
+                         "15c4f0887da95b50c9b17e2a64dabe42dbd7a683"),
+    "vehicle_angular_velocity": ("msg/versioned/VehicleAngularVelocity.msg",
+                                 "0b8496ec0950ba769599fd2f4e2ff29a060223cf"),
+    "vehicle_thrust_setpoint": ("msg/VehicleThrustSetpoint.msg",
+                                "014866564299bf6818138f8591403a208571f100"),
+    "vehicle_torque_setpoint": ("msg/VehicleTorqueSetpoint.msg",
+                                "2d527337b8a3b3ee5d477b52753785d07b0793df"),
+    "trajectory_setpoint": ("msg/versioned/TrajectorySetpoint.msg",
+                            "1009c6e1969d809abecbe71b306d892678038c83"),
+    "register_ext_component_request": ("msg/versioned/RegisterExtComponentRequest.msg",
+                                       "3873b5f943fcbae39e5a318146084b2208671011"),
+    "register_ext_component_reply": ("msg/versioned/RegisterExtComponentReply.msg",
+                                     "50c90af6ff841e0e7c65e9ba527d1ebde7439643"),
+    "unregister_ext_component": ("msg/versioned/UnregisterExtComponent.msg",
+                                 "1e944a5a8cc08b2bd95dc978ce006eb5a1980128"),
+    "config_control_setpoints": ("msg/versioned/VehicleControlMode.msg",
+                                 "10f431b7f55657050f96a5dccedd059dcb71fbea"),
+    "arming_check_request": ("msg/versioned/ArmingCheckRequest.msg",
+                             "0e7ff686c60903dcbbe7ae544ff2431441fcf216"),
+    "arming_check_reply": ("msg/versioned/ArmingCheckReply.msg",
+                           "07a94e8e6e0c14e65e6cc81ccabb663553eb8063"),
+    "vehicle_status": ("msg/versioned/VehicleStatus.msg",
+                       "01a65bfcf63df1aa30bf7354d1b01c6048ee17c6"),
+}
+
+
+class ModuleNameError(ValueError):
+    """The requested module name cannot be a PX4 module (not a C identifier, a keyword, ...)."""
+
+
+def validate_module_name(name: str) -> str:
+    """Check that ``name`` can be a PX4 module, C function and file name.
+
+    Parameters
+    ----------
+    name : str
+        Requested module name, e.g. ``arva_search``.
+
+    Returns
+    -------
+    str
+        The name, unchanged.
+
+    Raises
+    ------
+    ModuleNameError
+        If it is not a C identifier of lower-case letters, digits and underscores starting
+        with a letter, is a C/C++ keyword, or is longer than :data:`MAX_NAME_LENGTH`.
+    """
+    if not isinstance(name, str) or not re.fullmatch(r"[a-z][a-z0-9_]*", name):
+        raise ModuleNameError(
+            f"module name {name!r} is not a valid C identifier of the PX4 kind: use lower-case "
+            "letters, digits and underscores, starting with a letter (e.g. arva_search)")
+    if len(name) > MAX_NAME_LENGTH:
+        raise ModuleNameError(f"module name {name!r} is {len(name)} characters long; "
+                              f"at most {MAX_NAME_LENGTH} are allowed (PX4 task names)")
+    if name in _C_KEYWORDS or keyword.iskeyword(name):
+        raise ModuleNameError(f"module name {name!r} is a C/C++ keyword; choose another name")
+    return name
+
+
+def class_name(name: str) -> str:
+    """C++ class name of a module: ``arva_search`` -> ``ArvaSearch``."""
+    return "".join(part[:1].upper() + part[1:] for part in name.split("_") if part)
+
+
+def c_float(value: float) -> str:
+    """C literal of the binary32 rounding of ``value`` (9 significant digits round-trip)."""
+    v = float(np.float32(value))
+    if not math.isfinite(v):
+        raise ValueError(f"value {value!r} is not finite in binary32")
+    return f"{v:.8e}f"
+
+
+def px4_torque_per_unit(design) -> tuple[float, float, float]:
+    """Torque (N m) about each body axis that PX4 produces for a normalised torque setpoint of 1.
+
+    PX4's multicopter control allocator (``ControlAllocationPseudoInverse`` with
+    ``normalize_rpy``) takes the pseudo-inverse ``P`` of the actuator effectiveness matrix
+    and divides the roll and pitch columns by ``sqrt(max(|P_roll|^2, |P_pitch|^2) / (n/2))``
+    and the yaw column by ``max(P_yaw)``.  Because ``B P = I``, a normalised torque of 1 about
+    an axis then yields ``1 / scale`` of physical torque.  The effectiveness is built from
+    the configured rotor geometry with the rotor thrust at full command equal to the design's
+    ``rotor_max_n`` (PX4: ``CA_ROTORi_CT``, linear thrust model ``THR_MDL_FAC = 0``) and
+    ``CA_ROTORi_KM`` = +-moment_constant.  See the module README for the parameters this
+    assumes.
+
+    Parameters
+    ----------
+    design : design.Design
+
+    Returns
+    -------
+    tuple of float
+        ``(roll, pitch, yaw)`` in N m per unit normalised torque.
+    """
+    b = np.asarray(design.mixer, dtype=float) * design.limits.rotor_max_n  # rows T, tx, ty, tz
+    n = b.shape[1]
+    p = np.linalg.pinv(b[[1, 2, 3, 0], :])  # columns: roll, pitch, yaw, thrust
+    s_rp = math.sqrt(max(float(p[:, 0] @ p[:, 0]), float(p[:, 1] @ p[:, 1])) / (n / 2.0))
+    s_yaw = float(np.max(p[:, 2]))
+    if not (s_rp > 0.0 and s_yaw > 0.0):
+        raise ValueError("the mixer gives no roll/pitch or yaw authority")
+    return (1.0 / s_rp, 1.0 / s_rp, 1.0 / s_yaw)
+
+
+@dataclass(frozen=True)
+class ModuleSpec:
+    """Every value the templates print, computed once from the design."""
+
+    name: str
+    class_name: str
+    config_hash: str
+    config_source: str
+    llc_hz: int
+    tick_us: int
+    es_hz: int
+    arva_hz: int
+    n_rotors: int
+    rotor_max_n: float
+    thrust_max_n: float
+    hover_thrust_n: float
+    torque_scale_nm: tuple[float, float, float]
+    torque_max_nm: tuple[float, float, float]
+    plane_rpy_rad: tuple[float, float, float]
+    plane_origin_m: tuple[float, float, float]
+    alpha_max: float
+    lib_timeout_s: float
+    sig_timeout_default_s: float
+    sig_timeout_max_s: float
+    rotors: tuple[tuple[float, float, int], ...]
+    moment_constant: float
+    max_age_us: dict
+    plane_tol_rad: float
+    plane_tol_m: float
+    alpha_tol: float
+    request_id: int
+    messages: dict
+
+
+def module_spec(design, name: str = DEFAULT_NAME) -> ModuleSpec:
+    """The values of one module folder (see :class:`ModuleSpec`); validates ``name``."""
+    validate_module_name(name)
+    cfg = design.config
+    rates = design.rates
+    if 1_000_000 % rates.llc_hz:
+        raise ValueError(f"rates.llc_hz = {rates.llc_hz} Hz has no whole-microsecond period; "
+                         "PX4 schedules work items in microseconds")
+    lib_timeout = design.es.timeout_steps / rates.es_hz
+    rotors = tuple((float(x), float(y), int(s)) for (x, y), s in
+                   zip(cfg.vehicle.rotor_xy_m, cfg.vehicle.rotor_spin))
+    return ModuleSpec(
+        name=name, class_name=class_name(name), config_hash=design.config_hash,
+        config_source=Path(cfg.source).name if cfg.source else "<string>",
+        llc_hz=rates.llc_hz, tick_us=1_000_000 // rates.llc_hz, es_hz=rates.es_hz,
+        arva_hz=rates.arva_hz, n_rotors=len(rotors), rotor_max_n=design.limits.rotor_max_n,
+        thrust_max_n=len(rotors) * design.limits.rotor_max_n,
+        hover_thrust_n=design.limits.hover_thrust_n,
+        torque_scale_nm=px4_torque_per_unit(design),
+        torque_max_nm=tuple(float(t) for t in design.limits.torque_max_nm),
+        plane_rpy_rad=tuple(float(a) for a in cfg.scenario.plane_rpy_rad),
+        plane_origin_m=tuple(float(a) for a in design.geometry.plane_origin),
+        alpha_max=design.es.alpha_max, lib_timeout_s=lib_timeout,
+        sig_timeout_default_s=max(2.0 * lib_timeout, lib_timeout + 5.0),
+        sig_timeout_max_s=max(600.0, 2.0 * lib_timeout + 5.0),
+        rotors=rotors, moment_constant=cfg.vehicle.moment_constant,
+        max_age_us=dict(MAX_AGE_US), plane_tol_rad=PLANE_TOL_RAD, plane_tol_m=PLANE_TOL_M,
+        alpha_tol=ALPHA_TOL,
+        request_id=int(design.config_hash[:8], 16) if design.config_hash else 0x41525641,
+        messages=dict(PX4_MESSAGES))
+
+
+#: Template -> output path (``{name}`` is the module name).
+TEMPLATES = {
+    "CMakeLists.txt.j2": "CMakeLists.txt",
+    "Kconfig.j2": "Kconfig",
+    "module.yaml.j2": "module.yaml",
+    "README.md.j2": "README.md",
+    "ArvaMeasurement.msg.j2": "msg/ArvaMeasurement.msg",
+    "arva_px4_design.h.j2": "arva_px4_design.h",
+    "arva_px4_convert.h.j2": "arva_px4_convert.h",
+    "arva_px4_convert.c.j2": "arva_px4_convert.c",
+    "module.hpp.j2": "{name}.hpp",
+    "module.cpp.j2": "{name}.cpp",
+}
+
+
+def _environment() -> jinja2.Environment:
+    env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATE_DIR)),
+                             undefined=jinja2.StrictUndefined, keep_trailing_newline=True,
+                             trim_blocks=True, lstrip_blocks=True, autoescape=False)
+    env.filters["cf"] = c_float
+    env.filters["g"] = lambda v, digits=6: f"{float(v):.{digits}g}"
+    return env
+
+
+def render_module(design, name: str = DEFAULT_NAME) -> dict[str, str]:
+    """Render the whole module folder in memory.
+
+    Parameters
+    ----------
+    design : design.Design
+        A computed design; it must pass its checks (``design.ok``).
+    name : str
+        Module name (validated by :func:`validate_module_name`).
+
+    Returns
+    -------
+    dict of str to str
+        Path relative to the folder -> file text, sorted by path; includes ``lib/*`` (the
+        generated controller library).
+
+    Raises
+    ------
+    ModuleNameError
+        If ``name`` is invalid.
+    ValueError
+        If the design failed a check or cannot be expressed for PX4.
+    """
+    spec = module_spec(design, name)
+    if not design.ok:
+        failed = ", ".join(c.name for c in design.failed)
+        raise ValueError(f"the design fails its checks ({failed}); refusing to generate flight code")
+    from codegen.generator import generate_sources, version  # the C library, same package
+
+    lib = generate_sources(design)
+    env = _environment()
+    ctx = {"m": spec, "version": version(), "lib_files": sorted(lib), "lib_sources": sorted(f for f in lib if f.endswith(".c"))}
+    files = {f"lib/{fname}": text for fname, text in lib.items()}
+    for tmpl, out in TEMPLATES.items():
+        files[out.format(name=name)] = env.get_template(tmpl).render(**ctx)
+    return dict(sorted(files.items()))
+
+
+def write_module(design, out_dir: str | Path, name: str = DEFAULT_NAME) -> list[Path]:
+    """Write the module folder atomically: rendered into a temporary folder, then moved.
+
+    An existing ``out_dir`` is replaced only once the new folder is complete; on any error
+    the previous content is left as it was and no partial folder remains.
+
+    Parameters
+    ----------
+    design : design.Design
+    out_dir : str or Path
+        The module folder to create or replace (e.g. ``PX4-Autopilot/src/modules/arva_search``).
+    name : str
+        Module name.
+
+    Returns
+    -------
+    list of Path
+        The written files, sorted.
+    """
+    files = render_module(design, name)
+    out = Path(out_dir).resolve()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    old = None
+    try:
+        for rel, text in files.items():
+            p = tmp / rel
+            p.parent.mkdir(parents=True, exist_ok=True)
+            with open(p, "w", encoding="utf-8", newline="\n") as fh:
+                fh.write(text)
+        os.chmod(tmp, 0o755)
+        if out.exists():
+            if not out.is_dir():
+                raise FileExistsError(f"{out} exists and is not a folder")
+            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=out.parent))
+            old.rmdir()
+            os.replace(out, old)
+        os.replace(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        if old is not None and old.exists() and not out.exists():
+            os.replace(old, out)
+        raise
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+    return sorted(out / rel for rel in files)
+
+
+def main(args) -> int:
+    """``arva-es px4``: write the module folder; exit 2 on a bad name, 1 on a failed design."""
+    try:
+        validate_module_name(args.name)
+    except ModuleNameError as exc:
+        print(f"arva-es px4: {exc}", file=sys.stderr)
+        return 2
+    design = compute_design(load_config(args.config))
+    if not design.ok:
+        for c in design.failed:
+            print(f"arva-es px4: design check failed: {c.name}: {c.detail}", file=sys.stderr)
+        return 1
+    paths = write_module(design, args.out, args.name)
+    out = Path(args.out).resolve()
+    print(f"arva-es px4: wrote {len(paths)} files to {out} (module {args.name}, "
+          f"config {design.config_hash})")
+    return 0

@@ -1,0 +1,299 @@
+"""The PX4 glue conversions (arva_px4_convert.c), compiled on the host and called through cffi.
+
+Hand-computed cases: quaternion <-> ZYX angles, NaN/stale handling of the estimate, thrust and
+torque normalisation with saturation, the trajectory setpoint and the mode supervisor.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import math
+import sys
+
+import numpy as np
+import pytest
+
+from codegen import px4
+from codegen.toolchain import cache_dir, compile_object
+from design.geometry import rotation_from_rpy
+from tests.conftest import require_module, require_tool
+
+CDEF = """
+typedef struct { uint64_t lpos_timestamp_us; int xy_valid, z_valid, v_xy_valid, v_z_valid;
+  float x, y, z, vx, vy, vz; uint64_t att_timestamp_us; float q[4];
+  uint64_t rates_timestamp_us; float xyz[3]; } arva_px4_estimate_t;
+typedef struct { float pos_ned_m[3]; float vel_ned_mps[3]; float euler_rad[3];
+  float rates_body_rps[3]; } arva_px4_state_t;
+typedef struct { uint64_t local_position_us; uint64_t attitude_us; uint64_t rates_us; } arva_px4_max_age_t;
+typedef struct { float position[3]; float velocity[3]; float acceleration[3]; float jerk[3];
+  float yaw; float yawspeed; } arva_px4_trajectory_t;
+typedef enum { ARVA_PX4_IDLE = 0, ARVA_PX4_START = 1, ARVA_PX4_RUN = 2, ARVA_PX4_STOP = 3 } arva_px4_action_t;
+typedef struct { int active; } arva_px4_supervisor_t;
+int arva_px4_is_fresh(uint64_t now_us, uint64_t stamp_us, uint64_t max_age_us);
+uint32_t arva_px4_quat_to_euler(const float q[4], float euler[3]);
+void arva_px4_euler_to_quat(const float euler[3], float q[4]);
+uint32_t arva_px4_convert_estimate(const arva_px4_estimate_t *est, uint64_t now_us,
+                                   const arva_px4_max_age_t *max_age, arva_px4_state_t *out);
+uint32_t arva_px4_thrust_normalise(float thrust_n, float fallback_n, float thrust_max_n, float xyz[3]);
+uint32_t arva_px4_torque_normalise(const float torque_nm[3], const float scale_nm[3], float xyz[3]);
+void arva_px4_trajectory_reference(const float ref_ned_m[3], float yaw_rad, arva_px4_trajectory_t *out);
+int arva_px4_params_match(const float plane_rpy_rad[3], const float plane_origin_m[3], float alpha_max,
+                          const float compiled_rpy_rad[3], const float compiled_origin_m[3],
+                          float compiled_alpha_max, float tol_rad, float tol_m, float tol_alpha);
+arva_px4_action_t arva_px4_supervise(arva_px4_supervisor_t *sup, int mode_selected, int armed);
+"""
+
+BAD_POSITION, BAD_VELOCITY, BAD_ATTITUDE, BAD_RATES = 1, 2, 4, 8
+SATURATED, NONFINITE = 16, 32
+
+
+@pytest.fixture(scope="module")
+def module_files(paper_design):
+    return px4.render_module(paper_design)
+
+
+@pytest.fixture(scope="module")
+def conv(module_files, tmp_path_factory):
+    """(ffi, lib) of arva_px4_convert.c built with the project's C flags, cached by content."""
+    require_tool("gcc")
+    require_module("cffi")
+    import cffi
+
+    src = tmp_path_factory.mktemp("px4conv")
+    for name in ("arva_px4_convert.c", "arva_px4_convert.h"):
+        (src / name).write_text(module_files[name])
+    obj = compile_object(src / "arva_px4_convert.c", extra_flags=["-fPIC"])
+    key = hashlib.sha256(obj.read_bytes() + CDEF.encode()).hexdigest()[:16]
+    mod_name = f"_arva_px4_convert_{key}"
+    build = cache_dir() / "cffi" / mod_name
+    build.mkdir(parents=True, exist_ok=True)
+    found = list(build.glob(f"{mod_name}*.so"))
+    if not found:
+        ffi = cffi.FFI()
+        ffi.cdef(CDEF)
+        ffi.set_source(mod_name, '#include "arva_px4_convert.h"', include_dirs=[str(src)],
+                       extra_objects=[str(obj)], libraries=["m"])
+        found = [build / ffi.compile(tmpdir=str(build))]
+    spec = importlib.util.spec_from_file_location(mod_name, found[0])
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    sys.modules[mod_name] = mod
+    return mod.ffi, mod.lib
+
+
+def f3(ffi, values):
+    return ffi.new("float[]", [float(v) for v in values])
+
+
+def quat_to_euler(ffi, lib, q):
+    e = ffi.new("float[3]")
+    flags = lib.arva_px4_quat_to_euler(f3(ffi, q), e)
+    return flags, np.array(list(e))
+
+
+def quat_matrix(q):
+    """Rotation matrix of a Hamilton quaternion (w, x, y, z), body to NED."""
+    w, x, y, z = q
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+@pytest.mark.parametrize("q, expected", [
+    ((1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0)),
+    ((math.cos(math.pi / 4), 0.0, 0.0, math.sin(math.pi / 4)), (0.0, 0.0, math.pi / 2)),
+    ((math.cos(math.pi / 12), math.sin(math.pi / 12), 0.0, 0.0), (math.pi / 6, 0.0, 0.0)),
+    ((math.cos(-math.pi / 8), 0.0, math.sin(-math.pi / 8), 0.0), (0.0, -math.pi / 4, 0.0)),
+    ((0.0, 0.0, 0.0, 1.0), (0.0, 0.0, math.pi)),          # 180 deg yaw: atan2(0+, -1) = pi
+    ((2.0, 0.0, 0.0, 0.0), None),                          # |q| = 2: rejected
+])
+def test_quaternion_to_zyx_hand_cases(conv, q, expected):
+    ffi, lib = conv
+    flags, e = quat_to_euler(ffi, lib, q)
+    if expected is None:
+        assert flags == BAD_ATTITUDE and np.all(np.isnan(e))
+    else:
+        assert flags == 0
+        np.testing.assert_allclose(e, expected, atol=2e-7)
+
+
+def test_quaternion_of_known_angles_matches_zyx_matrix(conv):
+    """q -> angles reproduces iR_b = Rz(yaw) Ry(pitch) Rx(roll) of design.geometry."""
+    ffi, lib = conv
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        flags, e = quat_to_euler(ffi, lib, q)
+        assert flags == 0
+        np.testing.assert_allclose(rotation_from_rpy(e), quat_matrix(q), atol=3e-6)
+        assert -math.pi / 2 <= e[1] <= math.pi / 2
+
+
+def test_euler_to_quaternion_and_back(conv):
+    ffi, lib = conv
+    q = ffi.new("float[4]")
+    for rpy in [(0.1, -0.2, 0.3), (-2.5, 1.2, -3.0), (0.0, 0.0, -math.pi + 1e-3), (3.0, -1.5, 2.0)]:
+        lib.arva_px4_euler_to_quat(f3(ffi, rpy), q)
+        qn = np.array(list(q))
+        assert qn[0] >= 0.0 and abs(np.linalg.norm(qn) - 1.0) < 1e-6
+        np.testing.assert_allclose(quat_matrix(qn), rotation_from_rpy(rpy), atol=2e-6)
+        flags, e = quat_to_euler(ffi, lib, qn)
+        assert flags == 0
+        np.testing.assert_allclose(e, rpy, atol=2e-5)
+    # hand case: roll 90 deg -> q = (cos 45, sin 45, 0, 0)
+    lib.arva_px4_euler_to_quat(f3(ffi, (math.pi / 2, 0, 0)), q)
+    np.testing.assert_allclose(list(q), [math.sqrt(0.5), math.sqrt(0.5), 0, 0], atol=1e-7)
+
+
+def test_quaternion_normalised_and_rejected(conv):
+    ffi, lib = conv
+    q = np.array([math.cos(0.2), 0.0, 0.0, math.sin(0.2)])
+    flags, e = quat_to_euler(ffi, lib, q * 1.005)    # within the 1 % tolerance: normalised
+    assert flags == 0 and abs(e[2] - 0.4) < 1e-6
+    for bad in (q * 1.05, (0, 0, 0, 0), (float("nan"), 0, 0, 1), (float("inf"), 0, 0, 0)):
+        flags, e = quat_to_euler(ffi, lib, bad)
+        assert flags == BAD_ATTITUDE and np.all(np.isnan(e))
+
+
+def make_estimate(ffi, now=1_000_000):
+    est = ffi.new("arva_px4_estimate_t *")
+    est.lpos_timestamp_us = est.att_timestamp_us = est.rates_timestamp_us = now - 1000
+    est.xy_valid = est.z_valid = est.v_xy_valid = est.v_z_valid = 1
+    est.x, est.y, est.z = 1.0, -2.0, -6.0
+    est.vx, est.vy, est.vz = 0.5, 0.25, -0.125
+    est.q = [math.cos(0.25), 0.0, 0.0, math.sin(0.25)]  # yaw 0.5 rad
+    est.xyz = [0.01, -0.02, 0.03]
+    return est
+
+
+def convert(ffi, lib, est, now=1_000_000):
+    age = ffi.new("arva_px4_max_age_t *", {"local_position_us": 100_000, "attitude_us": 50_000,
+                                          "rates_us": 20_000})
+    out = ffi.new("arva_px4_state_t *")
+    flags = lib.arva_px4_convert_estimate(est, now, age, out)
+    return flags, out
+
+
+def test_estimate_conversion_valid(conv):
+    ffi, lib = conv
+    flags, out = convert(ffi, lib, make_estimate(ffi))
+    assert flags == 0
+    assert list(out.pos_ned_m) == [1.0, -2.0, -6.0]
+    assert list(out.vel_ned_mps) == [0.5, 0.25, -0.125]
+    np.testing.assert_allclose(list(out.euler_rad), [0, 0, 0.5], atol=1e-6)
+    np.testing.assert_allclose(list(out.rates_body_rps), [0.01, -0.02, 0.03], rtol=1e-7)
+
+
+@pytest.mark.parametrize("field, value, bit, nan_group", [
+    ("xy_valid", 0, BAD_POSITION, "pos_ned_m"),
+    ("z_valid", 0, BAD_POSITION, "pos_ned_m"),
+    ("v_xy_valid", 0, BAD_VELOCITY, "vel_ned_mps"),
+    ("v_z_valid", 0, BAD_VELOCITY, "vel_ned_mps"),
+    ("z", float("nan"), BAD_POSITION, "pos_ned_m"),
+    ("vy", float("inf"), BAD_VELOCITY, "vel_ned_mps"),
+    ("lpos_timestamp_us", 1_000_000 - 100_001, BAD_POSITION | BAD_VELOCITY, "pos_ned_m"),
+    ("lpos_timestamp_us", 0, BAD_POSITION | BAD_VELOCITY, "vel_ned_mps"),
+    ("att_timestamp_us", 1_000_000 - 50_001, BAD_ATTITUDE, "euler_rad"),
+    ("rates_timestamp_us", 1_000_000 - 20_001, BAD_RATES, "rates_body_rps"),
+])
+def test_estimate_conversion_invalid_groups_become_nan(conv, field, value, bit, nan_group):
+    ffi, lib = conv
+    est = make_estimate(ffi)
+    setattr(est, field, value)
+    flags, out = convert(ffi, lib, est)
+    assert flags == bit
+    assert all(math.isnan(v) for v in getattr(out, nan_group))
+    for group, g_bit in (("pos_ned_m", BAD_POSITION), ("vel_ned_mps", BAD_VELOCITY),
+                         ("euler_rad", BAD_ATTITUDE), ("rates_body_rps", BAD_RATES)):
+        if not bit & g_bit:
+            assert all(math.isfinite(v) for v in getattr(out, group)), group
+
+
+def test_freshness_limits(conv):
+    _, lib = conv
+    assert lib.arva_px4_is_fresh(1000, 1000, 0) == 1
+    assert lib.arva_px4_is_fresh(1100, 1000, 100) == 1
+    assert lib.arva_px4_is_fresh(1101, 1000, 100) == 0
+    assert lib.arva_px4_is_fresh(1000, 0, 10**12) == 0         # never received
+    assert lib.arva_px4_is_fresh(1000, 1050, 100) == 1         # stamped slightly ahead
+    assert lib.arva_px4_is_fresh(1000, 1200, 100) == 0
+
+
+def test_thrust_normalisation(conv, paper_design):
+    ffi, lib = conv
+    t_max = 4 * paper_design.limits.rotor_max_n  # 28.2656 N
+    hover = paper_design.limits.hover_thrust_n   # 14.715 N
+    xyz = ffi.new("float[3]")
+    assert lib.arva_px4_thrust_normalise(hover, hover, t_max, xyz) == 0
+    assert list(xyz)[:2] == [0.0, 0.0]
+    assert xyz[2] == pytest.approx(-14.715 / 28.2656, rel=1e-6)   # -0.52060...
+    assert lib.arva_px4_thrust_normalise(t_max, hover, t_max, xyz) == 0 and xyz[2] == -1.0
+    assert lib.arva_px4_thrust_normalise(40.0, hover, t_max, xyz) == SATURATED and xyz[2] == -1.0
+    assert lib.arva_px4_thrust_normalise(-3.0, hover, t_max, xyz) == SATURATED and xyz[2] == 0.0
+    assert lib.arva_px4_thrust_normalise(float("nan"), hover, t_max, xyz) == NONFINITE
+    assert xyz[2] == pytest.approx(-hover / t_max, rel=1e-6)
+
+
+def test_torque_normalisation(conv):
+    ffi, lib = conv
+    scale = f3(ffi, (2.0, 2.0, 1.0))
+    xyz = ffi.new("float[3]")
+    assert lib.arva_px4_torque_normalise(f3(ffi, (1.0, -0.5, 0.25)), scale, xyz) == 0
+    assert list(xyz) == [0.5, -0.25, 0.25]
+    assert lib.arva_px4_torque_normalise(f3(ffi, (5.0, -4.5, 0.0)), scale, xyz) == SATURATED
+    assert list(xyz) == [1.0, -1.0, 0.0]
+    flags = lib.arva_px4_torque_normalise(f3(ffi, (float("nan"), 0.5, float("-inf"))), scale, xyz)
+    assert flags == NONFINITE and list(xyz) == [0.0, 0.25, 0.0]
+
+
+def test_torque_scale_is_pseudo_inverse_consistent(paper_design):
+    """1/scale is the torque PX4's normalised pseudo-inverse yields per unit setpoint."""
+    d = paper_design
+    b = d.mixer * d.limits.rotor_max_n
+    p = np.linalg.pinv(b[[1, 2, 3, 0]])
+    s = px4.px4_torque_per_unit(d)
+    # roll/pitch share one scale: the larger column norm over sqrt(n/2)
+    rp = math.sqrt(max(p[:, 0] @ p[:, 0], p[:, 1] @ p[:, 1]) / 2.0)
+    assert s[0] == s[1] == pytest.approx(1.0 / rp)
+    assert s[2] == pytest.approx(1.0 / p[:, 2].max())
+    # the controller's own limits stay inside PX4's normalised range
+    assert all(t < sc for t, sc in zip(d.limits.torque_max_nm, s))
+
+
+def test_trajectory_reference(conv):
+    ffi, lib = conv
+    out = ffi.new("arva_px4_trajectory_t *")
+    lib.arva_px4_trajectory_reference(f3(ffi, (3.0, -4.0, -6.5)), 0.0, out)
+    assert list(out.position) == [3.0, -4.0, -6.5] and out.yaw == 0.0
+    for name in ("velocity", "acceleration", "jerk"):
+        assert all(math.isnan(v) for v in getattr(out, name))
+    assert math.isnan(out.yawspeed)
+
+
+def test_verification_parameters_match(conv):
+    ffi, lib = conv
+    rpy, org = (0.0, 0.6162, 0.7854), (0.0, 0.0, -6.1268)
+
+    def match(p_rpy, p_org, alpha):
+        return lib.arva_px4_params_match(f3(ffi, p_rpy), f3(ffi, p_org), alpha, f3(ffi, rpy),
+                                         f3(ffi, org), 20.0, 1e-4, 1e-3, 1e-4)
+
+    assert match(rpy, org, 20.0) == 1
+    assert match((0.0, 0.6162 + 5e-5, 0.7854), org, 20.0) == 1
+    assert match((0.0, 0.6172, 0.7854), org, 20.0) == 0
+    assert match(rpy, (0.0, 0.0, -6.0), 20.0) == 0
+    assert match(rpy, org, 10.0) == 0
+    assert match(rpy, (float("nan"), 0.0, -6.1268), 20.0) == 0
+
+
+def test_supervisor_transitions(conv):
+    ffi, lib = conv
+    sup = ffi.new("arva_px4_supervisor_t *")
+    seq = [((0, 1), lib.ARVA_PX4_IDLE), ((1, 0), lib.ARVA_PX4_IDLE), ((1, 1), lib.ARVA_PX4_START),
+           ((1, 1), lib.ARVA_PX4_RUN), ((1, 0), lib.ARVA_PX4_STOP),   # disarmed
+           ((1, 1), lib.ARVA_PX4_START), ((0, 1), lib.ARVA_PX4_STOP),  # mode left
+           ((0, 1), lib.ARVA_PX4_IDLE)]
+    for (selected, armed), want in seq:
+        assert lib.arva_px4_supervise(sup, selected, armed) == want
