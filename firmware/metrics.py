@@ -1,0 +1,212 @@
+"""Cost and footprint of the controller on the Cortex-M4F: instructions per tick (measured
+under unicorn over a recorded closed-loop scenario), flash, static RAM and worst stack, for
+-O2 and -Os, and the cost of the same sources built in double precision.
+
+Neither emulator counts cycles; the budget share assumes one cycle per instruction at
+168 MHz and is labelled as an estimate (a Cortex-M4 needs more for loads, branches and
+divisions, fewer never).
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from dataclasses import dataclass
+
+import numpy as np
+
+from codegen.toolchain import ARM_SIZE
+# The record layouts and status bits are shared by every implementation; the closed loop
+# and the PIL controller (further downstream) are imported where the CLI handler needs them.
+from host_sim.controller import (OUTPUT_DTYPE, STATUS_ARVA_ACCEPTED, STATUS_ARVA_REJECTED,
+                                 STATUS_ES_RAN, STATUS_INPUT_INVALID)
+
+from .build import OPT_LEVELS, FirmwareImage, build_image, design_sources, find_tool
+from .stack_usage import read_call_graph, worst_stack
+
+#: Clock of the STM32F427 of the paper's Pixhawk 2 Cube.
+CPU_HZ = 168e6
+#: Tick classes, by the status bits the tick reported (firmware/CONTROLLER.md).
+TICK_CLASSES = ("llc_tick", "es_tick", "arva_sample")
+#: Targets of the issue (reported, not asserted).
+TARGETS = {"llc_tick": 800, "es_tick": 2000, "flash_bytes": 8 * 1024, "ram_bytes": 512,
+           "stack_bytes": 256}
+ENTRY_POINT = "arva_es_tick"
+
+
+@dataclass(frozen=True)
+class TickCounts:
+    """Instructions of every ``arva_es_tick`` call of a replay and the status it returned."""
+
+    instructions: np.ndarray   # (n,) int
+    status: np.ndarray         # (n,) uint32
+    outputs: np.ndarray        # (n,) OUTPUT_DTYPE
+
+
+def classify_ticks(status: np.ndarray) -> dict[str, np.ndarray]:
+    """Masks of the tick classes: ``arva_sample`` (a sample was flagged, accepted or rejected;
+    in the paper's rates it coincides with an ES step), ``es_tick`` (the ES ran, no sample),
+    ``llc_tick`` (neither: the low-level step alone).  Ticks whose input was rejected
+    (``INPUT_INVALID``: the short safe-output path) belong to none of them, so that a run
+    in which the vehicle left the valid input range does not flatter the means."""
+    status = np.asarray(status, dtype=np.uint32)
+    valid = (status & STATUS_INPUT_INVALID) == 0
+    arva = ((status & (STATUS_ARVA_ACCEPTED | STATUS_ARVA_REJECTED)) != 0) & valid
+    es = ((status & STATUS_ES_RAN) != 0) & ~arva & valid
+    return {"llc_tick": valid & ~arva & ~es, "es_tick": es, "arva_sample": arva}
+
+
+def input_invalid_ticks(status: np.ndarray) -> int:
+    """Ticks whose input the controller rejected (excluded from the instruction classes)."""
+    return int(np.count_nonzero(np.asarray(status, dtype=np.uint32) & STATUS_INPUT_INVALID))
+
+
+def instruction_stats(counts: TickCounts) -> dict[str, dict[str, float]]:
+    """Mean and worst instructions per tick class (None where a class never occurred)."""
+    out = {}
+    for name, mask in classify_ticks(counts.status).items():
+        sel = counts.instructions[mask]
+        out[name] = ({"mean": round(float(sel.mean()), 1), "max": int(sel.max()),
+                      "ticks": int(sel.size)} if sel.size else
+                     {"mean": None, "max": None, "ticks": 0})
+    return out
+
+
+def replay_counts(design, inputs: np.ndarray, opt: str, real: str = "float",
+                  sources: dict[str, str] | None = None) -> TickCounts:
+    """Replay recorded inputs through the ARM build under unicorn, counting instructions."""
+    from host_sim.pil import PILController
+    pil = PILController(design, opt=opt, count_instructions=True, real=real, sources=sources)
+    n = len(inputs)
+    instr = np.empty(n, dtype=np.int64)
+    outputs = np.empty(n, dtype=OUTPUT_DTYPE)
+    for k in range(n):
+        outputs[k] = pil.tick(inputs[k])
+        instr[k] = pil.last_instructions
+    return TickCounts(instructions=instr, status=outputs["status"].copy(), outputs=outputs)
+
+
+def footprint(image: FirmwareImage) -> dict[str, int]:
+    """Flash (text + rodata + data initialisers) and static RAM (data + bss) of the library
+    objects, from ``arm-none-eabi-size`` (Berkeley format: text includes rodata)."""
+    size = find_tool(ARM_SIZE)
+    res = subprocess.run([size, *map(str, image.library_objects)], capture_output=True,
+                         text=True, check=True)
+    text = data = bss = 0
+    for line in res.stdout.splitlines()[1:]:
+        cols = line.split()
+        if len(cols) >= 3 and cols[0].isdigit():
+            text, data, bss = text + int(cols[0]), data + int(cols[1]), bss + int(cols[2])
+    return {"flash_bytes": text + data, "ram_bytes": data + bss}
+
+
+def stack_depth(image: FirmwareImage):
+    """Worst stack path from ``arva_es_tick`` over the library's call graph."""
+    return worst_stack(read_call_graph(image.call_graphs), ENTRY_POINT)
+
+
+def budget_share_pct(worst_instructions: int, tick_s: float) -> float:
+    """Share of one tick period at :data:`CPU_HZ`, one cycle per instruction (an estimate)."""
+    return round(100.0 * worst_instructions / (CPU_HZ * tick_s), 3)
+
+
+def measure(design, inputs: np.ndarray, reference_outputs: np.ndarray | None = None) -> dict:
+    """All metrics for recorded inputs (``INPUT_DTYPE`` records of a closed-loop run).
+
+    Parameters
+    ----------
+    design : design.Design
+    inputs : ndarray
+        Recorded controller inputs, one per tick.
+    reference_outputs : ndarray, optional
+        The outputs the host (SIL) produced for them; when given, every float build's
+        outputs are compared with them bit for bit (``mismatched_words``).
+
+    Returns
+    -------
+    dict
+        ``{"Os": {...}, "O2": {...}, "double_over_float": {...}, ...}`` (module doc).
+    """
+    sources = design_sources(design)      # one generation for every build of this run
+    result: dict = {}
+    for opt in OPT_LEVELS:
+        counts = replay_counts(design, inputs, opt, sources=sources)
+        image = build_image(sources, opt=opt)
+        stack = stack_depth(image)
+        entry = {"instructions": instruction_stats(counts),
+                 "input_invalid_ticks": input_invalid_ticks(counts.status), **footprint(image),
+                 "stack_bytes": stack.bytes, "stack_path": list(stack.path),
+                 "stack_bounded": stack.bounded and not stack.unknown,
+                 "budget_share_pct": budget_share_pct(int(counts.instructions.max()),
+                                                      design.rates.ts_llc)}
+        if reference_outputs is not None:
+            a = counts.outputs.view(np.uint32).reshape(len(inputs), -1)
+            b = np.ascontiguousarray(reference_outputs).view(np.uint32).reshape(len(inputs), -1)
+            entry["mismatched_words"] = int(np.count_nonzero(a != b))
+        result[opt] = entry
+    ref_opt = "O2"
+    double = instruction_stats(replay_counts(design, inputs, ref_opt, real="double",
+                                             sources=sources))
+    flt = result[ref_opt]["instructions"]
+    result["double_over_float"] = {
+        name: (round(double[name]["mean"] / flt[name]["mean"], 2)
+               if double[name]["mean"] and flt[name]["mean"] else None)
+        for name in TICK_CLASSES}
+    result["double_over_float"]["opt"] = ref_opt
+    result["double_instructions"] = double
+    result["ticks"] = int(len(inputs))
+    result["budget_note"] = (f"estimate: worst tick instructions / ({CPU_HZ / 1e6:.0f} MHz x "
+                             f"{design.rates.ts_llc * 1e3:g} ms), one cycle per instruction")
+    result["targets"] = TARGETS
+    return result
+
+
+def record_inputs(design, duration_s: float, seed: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """Controller inputs and outputs of a closed-loop run of the host (SIL) build."""
+    from host_sim.closed_loop import simulate
+    from host_sim.sil import SILController
+    run = simulate(design, SILController(design), duration_s, seed=seed)
+    return run.inputs, run.outputs
+
+
+def format_report(m: dict) -> str:
+    """Human-readable table of :func:`measure`'s result, with the targets."""
+    lines = [f"Cortex-M4F cost over {m['ticks']} ticks (instructions per arva_es_tick call)"]
+    for opt in OPT_LEVELS:
+        e = m[opt]
+        lines.append(f"-{opt}:")
+        for name in TICK_CLASSES:
+            s = e["instructions"][name]
+            tgt = TARGETS.get(name)
+            lines.append(f"  {name:12s} mean {s['mean']!s:>8}  max {s['max']!s:>6}  "
+                         f"({s['ticks']} ticks)" + (f"  target <= {tgt}" if tgt else ""))
+        lines.append(f"  flash {e['flash_bytes']} B (target <= {TARGETS['flash_bytes']}), "
+                     f"static RAM {e['ram_bytes']} B (target <= {TARGETS['ram_bytes']}), "
+                     f"stack {e['stack_bytes']} B (target <= {TARGETS['stack_bytes']}; "
+                     f"{' > '.join(e['stack_path'])})")
+        if e["input_invalid_ticks"]:
+            lines.append(f"  WARNING: {e['input_invalid_ticks']} ticks had rejected inputs (the "
+                         "closed loop left the valid range); they are excluded above")
+        lines.append(f"  budget {e['budget_share_pct']} % of the tick ({m['budget_note']})")
+        if "mismatched_words" in e:
+            lines.append(f"  outputs vs host SIL: {e['mismatched_words']} mismatched words")
+    d = m["double_over_float"]
+    lines.append(f"double / float instructions (-{d['opt']}): "
+                 + ", ".join(f"{k} {d[k]}" for k in TICK_CLASSES))
+    return "\n".join(lines)
+
+
+def main(args) -> int:
+    """``arva-es firmware-metrics``: exit 0, 1 if the ARM outputs differ from the host's,
+    2 on bad arguments."""
+    from design import compute_design, load_config
+    if not np.isfinite(args.duration) or args.duration <= 0:
+        print(f"arva-es firmware-metrics: --duration must be positive, got {args.duration}",
+              file=sys.stderr)
+        return 2
+    design = compute_design(load_config(args.config))
+    inputs, outputs = record_inputs(design, args.duration)
+    m = measure(design, inputs, reference_outputs=outputs)
+    print(json.dumps(m, indent=2) if args.json else format_report(m))
+    return 0 if all(m[o].get("mismatched_words", 0) == 0 for o in OPT_LEVELS) else 1
