@@ -19,7 +19,7 @@ COMMANDS = {
     "generate": ("codegen.generator", "main", "generate the C99 library"),
     "sim": ("host_sim.scenario", "main", "run the paper scenario in closed loop"),
     "compare": ("host_sim.compare", "main", "compare MIL, SIL and PIL bit for bit"),
-    "firmware-metrics": ("firmware.metrics", "main", "Cortex-M4F cost and footprint"),
+    "firmware-metrics": ("host_sim.firmware_metrics", "main", "Cortex-M4F cost and footprint"),
     "px4": ("codegen.px4", "main", "write a PX4 module folder"),
     "run": ("host_sim.main_job", "main", "design, generate and the SIL paper scenario, end to end"),
 }

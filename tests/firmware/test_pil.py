@@ -139,7 +139,7 @@ def test_fused_build_differs(paper_design, vectors, host_result):
 
 def test_instruction_counts_per_tick(paper_design, vectors):
     _need_arm()
-    from firmware.metrics import classify_ticks, instruction_stats, replay_counts
+    from host_sim.firmware_metrics import classify_ticks, instruction_stats, replay_counts
     counts = replay_counts(paper_design, vectors[:600], "O2")
     stats = instruction_stats(counts)
     assert stats["llc_tick"]["ticks"] > 0 and stats["es_tick"]["ticks"] > 0

@@ -19,11 +19,11 @@ import numpy as np
 from codegen.toolchain import ARM_SIZE
 # The record layouts and status bits are shared by every implementation; the closed loop
 # and the PIL controller (further downstream) are imported where the CLI handler needs them.
-from host_sim.controller import (OUTPUT_DTYPE, STATUS_ARVA_ACCEPTED, STATUS_ARVA_REJECTED,
+from .controller import (OUTPUT_DTYPE, STATUS_ARVA_ACCEPTED, STATUS_ARVA_REJECTED,
                                  STATUS_ES_RAN, STATUS_INPUT_INVALID)
 
-from .build import OPT_LEVELS, FirmwareImage, build_image, design_sources, find_tool
-from .stack_usage import read_call_graph, worst_stack
+from firmware.build import OPT_LEVELS, FirmwareImage, build_image, design_sources, find_tool
+from firmware.stack_usage import read_call_graph, worst_stack
 
 #: Clock of the STM32F427 of the paper's Pixhawk 2 Cube.
 CPU_HZ = 168e6
@@ -76,7 +76,7 @@ def instruction_stats(counts: TickCounts) -> dict[str, dict[str, float]]:
 def replay_counts(design, inputs: np.ndarray, opt: str, real: str = "float",
                   sources: dict[str, str] | None = None) -> TickCounts:
     """Replay recorded inputs through the ARM build under unicorn, counting instructions."""
-    from host_sim.pil import PILController
+    from .pil import PILController
     pil = PILController(design, opt=opt, count_instructions=True, real=real, sources=sources)
     n = len(inputs)
     instr = np.empty(n, dtype=np.int64)
@@ -164,8 +164,8 @@ def measure(design, inputs: np.ndarray, reference_outputs: np.ndarray | None = N
 
 def record_inputs(design, duration_s: float, seed: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """Controller inputs and outputs of a closed-loop run of the host (SIL) build."""
-    from host_sim.closed_loop import simulate
-    from host_sim.sil import SILController
+    from .closed_loop import simulate
+    from .sil import SILController
     run = simulate(design, SILController(design), duration_s, seed=seed)
     return run.inputs, run.outputs
 

@@ -1,0 +1,427 @@
+"""Model-in-the-loop reference: the flight controller in numpy float32, operation by operation.
+
+This is the executable form of firmware/CONTROLLER.md, written from that document and the
+:class:`design.Design` alone (never from the C templates), so that the generated C and this
+module are two independent implementations of one specification that must agree to the bit.
+
+Every value is a ``np.float32`` scalar (or a Python ``int`` for the integer words); every
+constant is built once as ``np.float32(design value)``; sums are written as explicit
+left-to-right additions in the order of the specification; nothing goes through ``math``,
+BLAS or float64.  The state lives in one STATE_DTYPE record, addressed word by word.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from codegen import mathlib
+from design.design import INPUT_LIMITS, LOOP_ORDER
+
+from .controller import (
+    INPUT_DTYPE,
+    MODE_HOLD,
+    MODE_SEEK,
+    MODE_WAIT,
+    OUTPUT_DTYPE,
+    STATE_DTYPE,
+    STATUS_ARVA_ACCEPTED,
+    STATUS_ARVA_REJECTED,
+    STATUS_ES_RAN,
+    STATUS_INPUT_INVALID,
+    STATUS_MODE_SHIFT,
+    STATUS_SAT_SHIFT,
+    word_names,
+)
+
+f32 = np.float32
+
+# --------------------------------------------------------------------------- math routines
+
+_PIO2 = tuple(f32(getattr(mathlib, f"PIO2_{i}")) for i in range(1, 5))
+_S1, _S2, _S3 = (f32(mathlib.S1), f32(mathlib.S2), f32(mathlib.S3))
+_C1, _C2, _C3 = (f32(mathlib.C1), f32(mathlib.C2), f32(mathlib.C3))
+_TWO_OVER_PI = f32(mathlib.TWO_OVER_PI)
+_ONE_THIRD = f32(mathlib.ONE_THIRD)
+_CBRT_MAGIC = int(mathlib.CBRT_MAGIC)
+_CBRT_HALLEY_STEPS = int(mathlib.CBRT_HALLEY_STEPS)
+_ZERO, _HALF, _ONE = f32(0.0), f32(0.5), f32(1.0)
+_EXP_MASK = 0x7F800000
+
+
+def u32(x: np.float32) -> int:
+    """Bit pattern of a binary32 value (``memcpy`` into a ``uint32_t``)."""
+    return int(f32(x).view(np.uint32))
+
+
+def from_u32(i: int) -> np.float32:
+    """The binary32 value of a bit pattern."""
+    return np.uint32(i).view(np.float32)
+
+
+def isfinite32(x: np.float32) -> bool:
+    """Exponent bits not all ones (CONTROLLER.md, "Finite")."""
+    return (u32(x) & _EXP_MASK) != _EXP_MASK
+
+
+def cbrtf(x: np.float32) -> np.float32:
+    """Cube root of a positive normal binary32: bit-trick seed, two Halley steps, one Newton.
+
+    Parameters
+    ----------
+    x : np.float32
+        Positive, normal (the ARVA validity window guarantees it).
+
+    Returns
+    -------
+    np.float32
+    """
+    x = f32(x)
+    y = from_u32(u32(x) // 3 + _CBRT_MAGIC)
+    for _ in range(_CBRT_HALLEY_STEPS):
+        t = (y * y) * y
+        y = (y * ((x + x) + t)) / ((x + t) + t)
+    return y + (x / (y * y) - y) * _ONE_THIRD
+
+
+def _reduce(x: np.float32) -> tuple[np.float32, np.float32, int]:
+    """``(S, C, k & 3)``: the polynomials of the reduced argument and the quadrant."""
+    kr = x * _TWO_OVER_PI
+    k = int(kr + (_HALF if kr >= _ZERO else -_HALF))  # int() truncates towards zero, as C
+    kf = f32(k)
+    r = (((x - kf * _PIO2[0]) - kf * _PIO2[1]) - kf * _PIO2[2]) - kf * _PIO2[3]
+    z = r * r
+    s = r + (r * z) * (_S1 + z * (_S2 + z * _S3))
+    c = (_ONE - _HALF * z) + (z * z) * (_C1 + z * (_C2 + z * _C3))
+    return s, c, k & 3
+
+
+def sinf(x: np.float32) -> np.float32:
+    """Sine of a binary32 with ``|x| <= 1024`` (CONTROLLER.md, "Sine and cosine")."""
+    s, c, q = _reduce(f32(x))
+    return (s, c, -s, -c)[q]
+
+
+def cosf(x: np.float32) -> np.float32:
+    """Cosine of a binary32 with ``|x| <= 1024``."""
+    s, c, q = _reduce(f32(x))
+    return (c, -s, -c, s)[q]
+
+
+# --------------------------------------------------------------------------- state words
+
+_WORDS = {name: i for i, name in enumerate(word_names(STATE_DTYPE))}
+_STARTED, _TICK, _MODE, _HAVE_Y, _SINCE_Y = (_WORDS[n] for n in
+                                               ("started", "tick", "mode", "have_y", "since_y"))
+_REF = (_WORDS["ref_plane[0]"], _WORDS["ref_plane[1]"])
+_PHASE, _ALPHA_E, _ALPHA_U_PREV, _SPEED, _ARG = (
+    _WORDS[n] for n in ("phase", "alpha_e", "alpha_u_prev", "speed", "arg"))
+_HOLD = (_WORDS["hold[0]"], _WORDS["hold[1]"])
+_LP_E, _LP_U_PREV, _Y_F, _Y_RAW = (_WORDS[n] for n in ("lp_e", "lp_u_prev", "y_f", "y_raw"))
+_XI = {name: tuple(_WORDS[f"xi_{name}[{r}]"] for r in range(3))
+       for name in ("roll", "pitch", "vertical")}
+_SAT = tuple(_WORDS[f"sat[{i}]"] for i in range(4))
+
+_IN = {name: i for i, name in enumerate(word_names(INPUT_DTYPE))}
+_OUT = {name: i for i, name in enumerate(word_names(OUTPUT_DTYPE))}
+
+
+class _Loop:
+    """Binary32 constants of one low-level loop: ``KN = -K``, limits and the delta-form model."""
+
+    def __init__(self, loop, offset: float):
+        self.kn = tuple(f32(-float(k)) for k in np.asarray(loop.gain).ravel())
+        self.u_min = f32(loop.u_min)
+        self.u_max = f32(loop.u_max)
+        self.offset = f32(offset)
+        if loop.has_internal_model:
+            self.dphi = tuple(tuple(f32(v) for v in row) for row in np.asarray(loop.im_delta))
+            self.gd = tuple(f32(v) for v in np.asarray(loop.im_g_d).ravel())
+        else:
+            self.dphi = self.gd = None
+
+
+class MILController:
+    """The controller of CONTROLLER.md in numpy float32 (the reference of the comparison).
+
+    Parameters
+    ----------
+    design : design.Design
+        Source of every constant (rounded once to binary32).
+    """
+
+    name = "mil"
+
+    def __init__(self, design):
+        es, arva, geo = design.es, design.arva, design.geometry
+        self.ticks_per_es = int(design.rates.ticks_per_es)
+        self.timeout_steps = int(es.timeout_steps)
+        self.since_max = self.timeout_steps
+        self.alpha_max = f32(es.alpha_max)
+        self.alpha_a = f32(es.alpha_filter.a)
+        self.alpha_c = f32(es.alpha_filter.c)
+        self.omega = f32(es.omega)
+        self.kappa = f32(es.kappa)
+        self.ts_es = f32(es.ts)
+        self.omega_ts = f32(es.omega_ts)
+        self.hold_step = f32(es.hold_step_m)
+        self.pi = f32(np.pi)
+        self.two_pi = f32(2.0 * np.pi)
+        self.lp_a = f32(arva.lowpass.a)
+        self.lp_c = f32(arva.lowpass.c)
+        self.min_field = f32(arva.min_field)
+        self.max_field = f32(arva.max_field)
+        self.r_p = tuple(tuple(f32(v) for v in row) for row in np.asarray(geo.plane_rotation))
+        self.o_p = tuple(f32(v) for v in np.asarray(geo.plane_origin))
+        self.max_pos_err = f32(design.config.llc.max_position_error_m)
+        self.hover_thrust = f32(design.limits.hover_thrust_n)
+        self.input_limits = tuple(f32(INPUT_LIMITS[g])
+                                  for g in ("position", "velocity", "angle", "rate"))
+        self.loops = {name: _Loop(design.loops[name],
+                                  design.limits.hover_thrust_n if name == "vertical" else 0.0)
+                      for name in LOOP_ORDER}
+        self._buf = np.zeros(1, STATE_DTYPE)
+        self._f = self._buf.view(np.float32)
+        self._i = self._buf.view(np.int32)
+
+    # ------------------------------------------------------------------ Controller protocol
+
+    def reset(self) -> None:
+        """Every state word zero (mode WAIT), as ``arva_es_reset``."""
+        self._buf[...] = np.zeros(1, STATE_DTYPE)
+
+    def state(self) -> np.ndarray:
+        """A copy of the state as a 0-d STATE_DTYPE array."""
+        return self._buf[0:1].reshape(()).copy()
+
+    def set_state(self, state: np.ndarray) -> None:
+        """Overwrite the state with a STATE_DTYPE record (tests drive single steps with it)."""
+        self._buf[...] = np.asarray(state, dtype=STATE_DTYPE).reshape(1)
+
+    def tick(self, inp: np.ndarray) -> np.ndarray:
+        """One 250 Hz call of ``arva_es_tick``; returns a 0-d OUTPUT_DTYPE array.
+
+        Two points CONTROLLER.md leaves open, resolved as the generated C does: before the
+        start, a non-finite position gives the safe output with the (unchanged) reference
+        fields and the mode bits; ``ES_RAN`` is set whenever the 10 Hz step is executed,
+        WAIT included.
+        """
+        out = np.zeros(1, OUTPUT_DTYPE)
+        x = np.asarray(inp, dtype=INPUT_DTYPE).reshape(1).view(np.float32)
+        xi = x.view(np.int32)
+        of = out.view(np.float32)
+        s, si = self._f, self._i
+        pos = (x[0], x[1], x[2])
+        if not si[_STARTED]:
+            if not (isfinite32(pos[0]) and isfinite32(pos[1]) and isfinite32(pos[2])):
+                # no start point yet: safe output, the (unchanged) reference, nothing changes
+                self._safe_output(of)
+                self._reference_output(of)
+                out.view(np.uint32)[_OUT["status"]] = (
+                    STATUS_INPUT_INVALID | int(si[_MODE]) << STATUS_MODE_SHIFT)
+                return out.reshape(())
+            xy = self.ned_to_plane(pos)
+            s[_REF[0]], s[_REF[1]] = xy
+            si[_STARTED] = 1
+        status = 0
+        if xi[_IN["arva_new"]]:
+            status |= self.arva_sample(x[_IN["field_strength"]])
+        if si[_TICK] == 0:
+            status |= self.es_step()
+        si[_TICK] = si[_TICK] + 1
+        if si[_TICK] == self.ticks_per_es:
+            si[_TICK] = 0
+        ref_ned = self._reference_output(of)
+        status |= self._llc(x, ref_ned, of)
+        status |= int(si[_MODE]) << STATUS_MODE_SHIFT
+        out.view(np.uint32)[_OUT["status"]] = status
+        return out.reshape(())
+
+    def _reference_output(self, of):
+        """Write ``ref_plane_m`` and ``ref_ned_m`` from the state; returns the NED reference."""
+        s = self._f
+        ref_plane = (s[_REF[0]], s[_REF[1]])
+        ref_ned = self.plane_to_ned(ref_plane)
+        of[_OUT["ref_plane_m[0]"]], of[_OUT["ref_plane_m[1]"]] = ref_plane
+        of[_OUT["ref_ned_m[0]"]], of[_OUT["ref_ned_m[1]"]], of[_OUT["ref_ned_m[2]"]] = ref_ned
+        return ref_ned
+
+    # ------------------------------------------------------------------ the pieces
+
+    def plane_to_ned(self, xy) -> tuple[np.float32, np.float32, np.float32]:
+        """``(R_P[i][0] x_p + R_P[i][1] y_p) + O_P[i]``, as ``arva_es_plane_to_ned``."""
+        xp, yp = f32(xy[0]), f32(xy[1])
+        r, o = self.r_p, self.o_p
+        return tuple((r[i][0] * xp + r[i][1] * yp) + o[i] for i in range(3))
+
+    def ned_to_plane(self, ned) -> tuple[np.float32, np.float32]:
+        """Inverse transform (``R_P^T (p - O_P)``), as ``arva_es_ned_to_plane``."""
+        r, o = self.r_p, self.o_p
+        d0, d1, d2 = (f32(ned[i]) - o[i] for i in range(3))
+        return ((r[0][0] * d0 + r[1][0] * d1) + r[2][0] * d2,
+                (r[0][1] * d0 + r[1][1] * d1) + r[2][1] * d2)
+
+    def arva_sample(self, h) -> int:
+        """One ARVA sample (``arva_es_arva_sample``); returns the status bits it set."""
+        h = f32(h)
+        s, si = self._f, self._i
+        if not (h >= self.min_field and h <= self.max_field):
+            return STATUS_ARVA_REJECTED
+        y = _ONE / cbrtf(h)
+        if not si[_HAVE_Y] or si[_SINCE_Y] >= self.timeout_steps:
+            s[_LP_E] = _ZERO
+            s[_LP_U_PREV] = y
+            s[_Y_F] = y
+        else:
+            e = self.lp_a * s[_LP_E] + self.lp_c * (y - s[_LP_U_PREV])
+            s[_LP_E] = e
+            s[_LP_U_PREV] = y
+            s[_Y_F] = y - e
+        si[_HAVE_Y] = 1
+        si[_SINCE_Y] = 0
+        s[_Y_RAW] = y
+        if si[_MODE] == MODE_WAIT:
+            si[_MODE] = MODE_SEEK
+        return STATUS_ARVA_ACCEPTED
+
+    def es_step(self) -> int:
+        """One ES step (``arva_es_es_step``); returns ``STATUS_ES_RAN`` (in WAIT too: the bit
+        says the 10 Hz step was executed, the mode bits say what it did)."""
+        s, si = self._f, self._i
+        mode = si[_MODE]
+        if mode == MODE_WAIT:
+            return STATUS_ES_RAN
+        if mode == MODE_SEEK and si[_SINCE_Y] >= self.timeout_steps:
+            rad = s[_SPEED] / self.omega
+            arg = s[_ARG]
+            s[_HOLD[0]] = s[_REF[0]] - rad * sinf(arg)
+            s[_HOLD[1]] = s[_REF[1]] + rad * cosf(arg)
+            mode = si[_MODE] = MODE_HOLD
+            s[_ALPHA_E] = _ZERO
+            s[_ALPHA_U_PREV] = _ZERO
+        if mode == MODE_HOLD:
+            if si[_SINCE_Y] < self.timeout_steps:
+                si[_MODE] = MODE_SEEK
+            else:
+                rx, ry = s[_REF[0]], s[_REF[1]]
+                dx = s[_HOLD[0]] - rx
+                dy = s[_HOLD[1]] - ry
+                d = np.sqrt(dx * dx + dy * dy)
+                if d <= self.hold_step:
+                    s[_REF[0]], s[_REF[1]] = s[_HOLD[0]], s[_HOLD[1]]
+                else:
+                    g = self.hold_step / d
+                    s[_REF[0]] = rx + dx * g
+                    s[_REF[1]] = ry + dy * g
+                si[_SINCE_Y] = min(si[_SINCE_Y] + 1, self.since_max)
+                return STATUS_ES_RAN
+        alpha_e = self.alpha_a * s[_ALPHA_E] + self.alpha_c * (self.alpha_max - s[_ALPHA_U_PREV])
+        s[_ALPHA_E] = alpha_e
+        s[_ALPHA_U_PREV] = self.alpha_max
+        alpha = self.alpha_max - alpha_e
+        speed = np.sqrt(alpha * self.omega)
+        arg = s[_PHASE] + self.kappa * s[_Y_F]
+        step = speed * self.ts_es
+        s[_SPEED] = speed
+        s[_ARG] = arg
+        s[_REF[0]] = s[_REF[0]] + step * cosf(arg)
+        s[_REF[1]] = s[_REF[1]] + step * sinf(arg)
+        phase = s[_PHASE] + self.omega_ts
+        if phase >= self.pi:
+            phase = phase - self.two_pi
+        s[_PHASE] = phase
+        si[_SINCE_Y] = min(si[_SINCE_Y] + 1, self.since_max)
+        return STATUS_ES_RAN
+
+    def llc_step(self, inp: np.ndarray, ref_ned) -> tuple[int, np.ndarray]:
+        """The low-level step alone (``arva_es_llc_step``).
+
+        Returns
+        -------
+        status : int
+            The bits the step set (INPUT_INVALID or the saturation bits).
+        out : np.ndarray
+            0-d OUTPUT_DTYPE with thrust and torques written (other fields zero).
+        """
+        out = np.zeros(1, OUTPUT_DTYPE)
+        x = np.asarray(inp, dtype=INPUT_DTYPE).reshape(1).view(np.float32)
+        status = self._llc(x, tuple(f32(v) for v in ref_ned), out.view(np.float32))
+        return status, out.reshape(())
+
+    # ------------------------------------------------------------------ low level
+
+    def _safe_output(self, of) -> None:
+        of[_OUT["thrust_n"]] = self.hover_thrust
+        of[_OUT["torque_nm[0]"]] = of[_OUT["torque_nm[1]"]] = of[_OUT["torque_nm[2]"]] = _ZERO
+
+    def _inputs_valid(self, x) -> bool:
+        for group in range(4):
+            lim = self.input_limits[group]
+            neg = -lim
+            for j in range(3 * group, 3 * group + 3):
+                v = x[j]
+                if not isfinite32(v) or not (neg <= v <= lim):
+                    return False
+        return True
+
+    def _loop(self, name: str, z, e, sat_word: int):
+        """``u = sat(KN z + offset)``, anti-windup update of the internal model."""
+        lp = self.loops[name]
+        kn = lp.kn
+        acc = kn[0] * z[0]
+        for j in range(1, len(z)):
+            acc = acc + kn[j] * z[j]
+        u = acc + lp.offset if name == "vertical" else acc
+        if u > lp.u_max:
+            u, sat = lp.u_max, 1
+        elif u < lp.u_min:
+            u, sat = lp.u_min, -1
+        else:
+            sat = 0
+        self._i[sat_word] = sat
+        if lp.dphi is not None and sat == 0:
+            s = self._f
+            w = _XI[name]
+            x0, x1, x2 = s[w[0]], s[w[1]], s[w[2]]
+            dp, gd = lp.dphi, lp.gd
+            t = [((dp[r][0] * x0 + dp[r][1] * x1) + dp[r][2] * x2) + gd[r] * e for r in range(3)]
+            s[w[0]] = x0 + t[0]
+            s[w[1]] = x1 + t[1]
+            s[w[2]] = x2 + t[2]
+        return u, sat
+
+    def _llc(self, x, ref_ned, of) -> int:
+        if not self._inputs_valid(x):
+            self._safe_output(of)
+            return STATUS_INPUT_INVALID
+        s = self._f
+        lim, nlim = self.max_pos_err, -self.max_pos_err
+        e = []
+        for i in range(3):
+            d = x[i] - ref_ned[i]
+            e.append(lim if d > lim else (nlim if d < nlim else d))
+        xr, xp, xv = _XI["roll"], _XI["pitch"], _XI["vertical"]
+        u_roll, sr = self._loop("roll", (e[1], x[4], x[6], x[9], s[xr[0]], s[xr[1]], s[xr[2]]),
+                                e[1], _SAT[0])
+        u_pitch, sp = self._loop("pitch", (e[0], x[3], x[7], x[10], s[xp[0]], s[xp[1]], s[xp[2]]),
+                                 e[0], _SAT[1])
+        yaw = x[8]
+        if yaw >= self.pi:
+            yaw = yaw - self.two_pi
+        elif yaw < -self.pi:
+            yaw = yaw + self.two_pi
+        u_yaw, sy = self._loop("yaw", (yaw, x[11]), None, _SAT[2])
+        u_vert, sv = self._loop("vertical", (e[2], x[5], s[xv[0]], s[xv[1]], s[xv[2]]),
+                                e[2], _SAT[3])
+        of[_OUT["thrust_n"]] = u_vert
+        of[_OUT["torque_nm[0]"]] = u_roll
+        of[_OUT["torque_nm[1]"]] = u_pitch
+        of[_OUT["torque_nm[2]"]] = u_yaw
+        status = 0
+        for i, sat in enumerate((sr, sp, sy, sv)):
+            if sat:
+                status |= 1 << (STATUS_SAT_SHIFT + i)
+        return status
+
+
+__all__ = ["MILController", "cbrtf", "cosf", "from_u32", "isfinite32", "sinf", "u32",
+           "MODE_HOLD", "MODE_SEEK", "MODE_WAIT"]

@@ -1,0 +1,251 @@
+"""Software-in-the-loop: the generated C library compiled for the host, as a Controller.
+
+The library is generated from the design (``codegen.generator.write_sources``), compiled with
+the project's host flags (``codegen.toolchain``: strict C99, no contraction, no errno) and
+wrapped with cffi.  The build is cached under ``$ARVA_ES_CACHE/sil/<key>``, the key hashing
+the configuration, the generated sources, the flags and the Python/cffi ABI; it is built in
+a temporary folder and renamed into place, so concurrent processes never see half a build.
+The C structs live in numpy records (``ffi.from_buffer``), so a tick costs one C call plus
+two pointer casts.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.machinery
+import importlib.util
+import os
+import shutil
+import sys
+import sysconfig
+import tempfile
+from pathlib import Path
+
+import cffi
+import numpy as np
+
+from codegen import toolchain
+from codegen.generator import generate_sources, write_sources
+
+from .controller import INPUT_DTYPE, OUTPUT_DTYPE, STATE_DTYPE
+
+_C_SCALAR = {"<f4": "float", "<i4": "int32_t", "<u4": "uint32_t"}
+
+
+def _struct_cdef(c_name: str, dtype: np.dtype) -> str:
+    """A cffi declaration of the C struct whose layout is ``dtype`` (cffi checks it against C)."""
+    lines = []
+    for name in dtype.names:
+        sub = dtype.fields[name][0]
+        base = sub.base if sub.shape else sub
+        ctype = _C_SCALAR[base.str]
+        dim = f"[{int(np.prod(sub.shape))}]" if sub.shape else ""
+        lines.append(f"    {ctype} {name}{dim};")
+    return "typedef struct {\n" + "\n".join(lines) + f"\n}} {c_name};\n"
+
+
+CDEF = (
+    _struct_cdef("arva_es_input_t", INPUT_DTYPE)
+    + _struct_cdef("arva_es_output_t", OUTPUT_DTYPE)
+    + _struct_cdef("arva_es_state_t", STATE_DTYPE)
+    + """
+void arva_es_init(arva_es_state_t *s);
+void arva_es_reset(arva_es_state_t *s);
+void arva_es_tick(arva_es_state_t *s, const arva_es_input_t *in, arva_es_output_t *out);
+uint32_t arva_es_arva_sample(arva_es_state_t *s, float field_strength);
+uint32_t arva_es_es_step(arva_es_state_t *s);
+void arva_es_plane_to_ned(const float plane_xy[2], float ned[3]);
+void arva_es_ned_to_plane(const float ned[3], float plane_xy[2]);
+uint32_t arva_es_llc_step(arva_es_state_t *s, const arva_es_input_t *in, const float ref_ned[3],
+                          arva_es_output_t *out);
+float arva_es_sinf(float x);
+float arva_es_cosf(float x);
+float arva_es_cbrtf(float x);
+"""
+)
+
+#: The C files of the library that are compiled (headers are found through the include path).
+_C_FILES = ("arva_es.c", "arva_es_math.c")
+
+
+def _build_key(design, sources: dict[str, str]) -> str:
+    h = hashlib.sha256()
+    parts = [design.config_hash, toolchain.HOST_CC, " ".join(toolchain.HOST_CFLAGS), CDEF,
+             cffi.__version__, sys.version, sysconfig.get_config_var("EXT_SUFFIX") or ""]
+    parts += [f"{name}\0{text}" for name, text in sorted(sources.items())]
+    for p in parts:
+        b = p.encode()
+        h.update(len(b).to_bytes(8, "little"))
+        h.update(b)
+    return h.hexdigest()[:20]
+
+
+def _module_name(key: str) -> str:
+    return f"_arva_es_sil_{key}"
+
+
+def _compile(design, build_dir: Path, module_name: str) -> Path:
+    """Generate, compile and link the extension in ``build_dir``; returns the shared object."""
+    src = build_dir / "src"
+    write_sources(design, src)
+    objects = []
+    for c_file in _C_FILES:
+        obj = toolchain.compile_object(src / c_file, target="host", extra_flags=("-fPIC",),
+                                       cache=False)
+        local = build_dir / (Path(c_file).stem + ".o")
+        shutil.copyfile(obj, local)
+        objects.append(str(local))
+    ffi = cffi.FFI()
+    ffi.cdef(CDEF)
+    ffi.set_source(module_name, '#include "arva_es.h"\n', include_dirs=[str(src)],
+                   extra_objects=objects)
+    so = ffi.compile(tmpdir=str(build_dir / "cffi"), verbose=False)
+    final = build_dir / Path(so).name
+    os.replace(so, final)
+    shutil.rmtree(build_dir / "cffi", ignore_errors=True)   # wrapper sources and objects
+    return final
+
+
+def build_library(design, cache_dir: str | Path | None = None) -> Path:
+    """Build (or find in the cache) the cffi extension of the design's generated library.
+
+    Parameters
+    ----------
+    design : design.Design
+        Must pass its checks (the generator refuses an invalid design).
+    cache_dir : path, optional
+        Root of the cache (default :func:`codegen.toolchain.cache_dir`).
+
+    Returns
+    -------
+    Path
+        The extension module file.
+    """
+    sources = generate_sources(design)
+    key = _build_key(design, sources)
+    root = Path(cache_dir) if cache_dir is not None else toolchain.cache_dir()
+    final_dir = root / "sil" / key
+    name = _module_name(key)
+    found = sorted(final_dir.glob(name + "*")) if final_dir.is_dir() else []
+    if found:
+        return found[0]
+    (root / "sil").mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{key}-", dir=root / "sil"))
+    try:
+        _compile(design, tmp, name)
+        try:
+            os.rename(tmp, final_dir)        # atomic; fails if another process won the race
+        except OSError:
+            if not final_dir.is_dir():
+                raise
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+    return sorted(final_dir.glob(name + "*"))[0]
+
+
+def load_library(design, cache_dir: str | Path | None = None):
+    """The compiled extension module (``.ffi``, ``.lib``) of the design, built if needed."""
+    path = build_library(design, cache_dir)
+    name = path.name.split(".")[0]
+    if name in sys.modules:
+        return sys.modules[name]
+    loader = importlib.machinery.ExtensionFileLoader(name, str(path))
+    spec = importlib.util.spec_from_file_location(name, str(path), loader=loader)
+    module = importlib.util.module_from_spec(spec)
+    loader.exec_module(module)
+    sys.modules[name] = module
+    return module
+
+
+class SILController:
+    """The generated C library on the host, called through cffi.
+
+    Parameters
+    ----------
+    design : design.Design
+    cache_dir : path, optional
+        Build cache root (default ``$ARVA_ES_CACHE`` or ``~/.cache/arva-es``).
+    """
+
+    name = "sil"
+
+    def __init__(self, design, cache_dir: str | Path | None = None):
+        module = load_library(design, cache_dir)
+        self.ffi, self.lib = module.ffi, module.lib
+        self._state = np.zeros(1, STATE_DTYPE)
+        self._sp = self.ffi.from_buffer("arva_es_state_t *", self._state, require_writable=True)
+        self._in = np.zeros(1, INPUT_DTYPE)
+        self._inp = self.ffi.from_buffer("arva_es_input_t *", self._in)
+        self._in_view = self._in.reshape(())
+        self._ref = np.zeros(3, np.float32)
+        self._refp = self.ffi.from_buffer("float *", self._ref)
+        self._xy = np.zeros(2, np.float32)
+        self._xyp = self.ffi.from_buffer("float *", self._xy)
+        self._tick = self.lib.arva_es_tick
+        self._out_cast = "arva_es_output_t *"
+        self.lib.arva_es_init(self._sp)
+
+    # ------------------------------------------------------------------ Controller protocol
+
+    def reset(self) -> None:
+        """``arva_es_reset``: every state word zero."""
+        self.lib.arva_es_reset(self._sp)
+
+    def tick(self, inp: np.ndarray) -> np.ndarray:
+        """One ``arva_es_tick``; returns a fresh 0-d OUTPUT_DTYPE array."""
+        self._in_view[...] = inp
+        out = np.zeros((), OUTPUT_DTYPE)
+        self._tick(self._sp, self._inp, self.ffi.from_buffer(self._out_cast, out))
+        return out
+
+    def state(self) -> np.ndarray:
+        """A copy of the C state as a 0-d STATE_DTYPE array."""
+        return self._state.reshape(()).copy()
+
+    def set_state(self, state: np.ndarray) -> None:
+        """Overwrite the C state with a STATE_DTYPE record (tests drive single steps with it)."""
+        self._state[...] = np.asarray(state, dtype=STATE_DTYPE).reshape(1)
+
+    # ------------------------------------------------------------------ individual steps
+
+    def arva_sample(self, h) -> int:
+        """``arva_es_arva_sample``; returns the status bits it set."""
+        return int(self.lib.arva_es_arva_sample(self._sp, float(np.float32(h))))
+
+    def es_step(self) -> int:
+        """``arva_es_es_step``; returns the status bits it set."""
+        return int(self.lib.arva_es_es_step(self._sp))
+
+    def llc_step(self, inp: np.ndarray, ref_ned) -> tuple[int, np.ndarray]:
+        """``arva_es_llc_step`` with an explicit reference; returns (status, 0-d output)."""
+        self._in_view[...] = inp
+        self._ref[:] = np.asarray(ref_ned, dtype=np.float32)
+        out = np.zeros((), OUTPUT_DTYPE)
+        st = self.lib.arva_es_llc_step(self._sp, self._inp, self._refp,
+                                       self.ffi.from_buffer(self._out_cast, out))
+        return int(st), out
+
+    def plane_to_ned(self, xy) -> tuple[np.float32, ...]:
+        """``arva_es_plane_to_ned``."""
+        self._xy[:] = np.asarray(xy, dtype=np.float32)
+        self.lib.arva_es_plane_to_ned(self._xyp, self._refp)
+        return tuple(self._ref.copy())
+
+    def ned_to_plane(self, ned) -> tuple[np.float32, ...]:
+        """``arva_es_ned_to_plane``."""
+        self._ref[:] = np.asarray(ned, dtype=np.float32)
+        self.lib.arva_es_ned_to_plane(self._refp, self._xyp)
+        return tuple(self._xy.copy())
+
+    def sinf(self, x) -> np.float32:
+        return np.float32(self.lib.arva_es_sinf(float(np.float32(x))))
+
+    def cosf(self, x) -> np.float32:
+        return np.float32(self.lib.arva_es_cosf(float(np.float32(x))))
+
+    def cbrtf(self, x) -> np.float32:
+        return np.float32(self.lib.arva_es_cbrtf(float(np.float32(x))))
+
+
+__all__ = ["CDEF", "SILController", "build_library", "load_library"]

@@ -1,0 +1,390 @@
+"""The numpy float32 reference against hand-computed expectations, piece by piece."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from codegen import mathlib
+from design.design import INPUT_LIMITS
+from host_sim.controller import (
+    INPUT_DTYPE,
+    MODE_HOLD,
+    MODE_SEEK,
+    MODE_WAIT,
+    STATE_DTYPE,
+    STATUS_ARVA_ACCEPTED,
+    STATUS_ARVA_REJECTED,
+    STATUS_ES_RAN,
+    STATUS_INPUT_INVALID,
+    STATUS_MODE_SHIFT,
+    STATUS_SAT_SHIFT,
+)
+from host_sim.mil import MILController, cbrtf, cosf, sinf
+
+f32 = np.float32
+
+
+@pytest.fixture
+def mil(paper_design):
+    return MILController(paper_design)
+
+
+def ulp_error(approx: np.ndarray, exact: np.ndarray) -> np.ndarray:
+    """|approx - exact| in units of the last place of the binary32 rounding of ``exact``."""
+    spacing = np.spacing(np.abs(exact.astype(np.float32))).astype(np.float64)
+    return np.abs(approx.astype(np.float64) - exact) / spacing
+
+
+def hover_input(design, pos=None) -> np.ndarray:
+    inp = np.zeros((), INPUT_DTYPE)
+    inp["pos_ned_m"] = design.config.scenario.start_ned_m if pos is None else pos
+    return inp
+
+
+# --------------------------------------------------------------------------- math routines
+
+def test_cbrt_within_stated_ulp(paper_design):
+    """Over the validity window and far beyond it.
+
+    The Halley step loses precision in the subnormals below about 2^-100 and overflows from
+    2^95 on, so the routine is accurate on about [1e-30, 1e27]; the config keeps the
+    window (at most [1e-20, 1e6]) well inside.
+    """
+    rng = np.random.default_rng(1)
+    lo, hi = np.log10(paper_design.arva.min_field), np.log10(paper_design.arva.max_field)
+    x = np.concatenate([10.0 ** rng.uniform(lo, hi, 15000), 10.0 ** rng.uniform(-30, 27, 5000),
+                        2.0 ** np.arange(-99, 90), [1.0, 8.0, 27.0, 1e-9, 0.125]])
+    x = x.astype(np.float32)
+    got = np.array([cbrtf(v) for v in x], dtype=np.float32)
+    err = ulp_error(got, np.cbrt(x.astype(np.float64)))
+    assert err.max() <= mathlib.CBRT_MAX_ULP, (x[err.argmax()], err.max())
+    assert cbrtf(f32(8.0)) == f32(2.0) and cbrtf(f32(27.0)) == f32(3.0)
+
+
+@pytest.mark.parametrize("fn, ref, bound", [(sinf, np.sin, mathlib.SIN_MAX_ULP),
+                                            (cosf, np.cos, mathlib.COS_MAX_ULP)])
+def test_sin_cos_within_stated_ulp(fn, ref, bound):
+    rng = np.random.default_rng(2)
+    r = mathlib.TRIG_RANGE
+    x = np.concatenate([rng.uniform(-r, r, 12000), rng.uniform(-4, 4, 6000),
+                        [0.0, -r, r, np.pi / 4, -np.pi / 4, 3.0, -3.0]]).astype(np.float32)
+    got = np.array([fn(v) for v in x], dtype=np.float32)
+    err = ulp_error(got, ref(x.astype(np.float64)))
+    assert err.max() <= bound, (x[err.argmax()], err.max())
+    assert np.all(np.abs(got) <= 1.0)
+
+
+def test_math_returns_float32():
+    for v in (sinf(f32(1.0)), cosf(f32(1.0)), cbrtf(f32(2.0))):
+        assert type(v) is np.float32
+
+
+# --------------------------------------------------------------------------- ARVA sample, filters
+
+def test_error_form_lowpass_reaches_a_constant_input_exactly(mil):
+    assert mil.arva_sample(f32(1e-3)) == STATUS_ARVA_ACCEPTED
+    h = f32(2.5e-5)
+    y = f32(1.0) / cbrtf(h)
+    for _ in range(200):
+        mil.arva_sample(h)
+        st = mil.state()
+        assert st["since_y"] == 0
+    assert st["lp_e"] == 0.0
+    assert st["y_f"] == y and st["y_raw"] == y        # bit for bit, no DC-gain rounding
+
+
+def test_first_sample_initialises_the_filter_at_steady_state(mil):
+    assert mil.state()["mode"] == MODE_WAIT
+    mil.arva_sample(f32(1e-4))
+    st = mil.state()
+    y = f32(1.0) / cbrtf(f32(1e-4))
+    assert st["mode"] == MODE_SEEK and st["have_y"] == 1
+    assert st["lp_e"] == 0.0 and st["lp_u_prev"] == y and st["y_f"] == y
+
+
+def test_lowpass_step_matches_hand_computation(mil, paper_design):
+    mil.arva_sample(f32(1e-4))
+    y0 = f32(1.0) / cbrtf(f32(1e-4))
+    y1 = f32(1.0) / cbrtf(f32(3e-4))
+    mil.arva_sample(f32(3e-4))
+    a, c = f32(paper_design.arva.lowpass.a), f32(paper_design.arva.lowpass.c)
+    e = a * f32(0.0) + c * (y1 - y0)
+    st = mil.state()
+    assert st["lp_e"] == e and st["y_f"] == y1 - e
+
+
+@pytest.mark.parametrize("h", [np.nan, np.inf, -np.inf, 0.0, -0.0, -1e-4, 1e-44, 1e-10, 1.5,
+                               np.float32(1e-9) * np.float32(0.999)])
+def test_invalid_field_strength_is_rejected_and_changes_nothing(mil, h):
+    mil.arva_sample(f32(1e-4))
+    before = mil.state()
+    assert mil.arva_sample(f32(h)) == STATUS_ARVA_REJECTED
+    assert mil.state().tobytes() == before.tobytes()
+
+
+def test_window_edges_are_accepted(mil, paper_design):
+    for h in (paper_design.arva.min_field, paper_design.arva.max_field):
+        assert mil.arva_sample(f32(h)) == STATUS_ARVA_ACCEPTED
+
+
+# --------------------------------------------------------------------------- ES step
+
+def test_es_waits_without_a_sample(mil):
+    before = mil.state()
+    assert mil.es_step() == STATUS_ES_RAN
+    assert mil.state().tobytes() == before.tobytes()
+
+
+def test_es_speed_converges_to_sqrt_alpha_omega(mil, paper_design):
+    es = paper_design.es
+    mil.arva_sample(f32(1e-4))
+    speeds = []
+    for k in range(30000):
+        if k % 10 == 0:
+            mil.arva_sample(f32(1e-4))
+        mil.es_step()
+        speeds.append(mil.state()["speed"])
+    speeds = np.array(speeds)
+    assert np.all(np.diff(speeds) >= 0)                       # the alpha ramp is monotone
+    final = mil.state()
+    # error form: the error decays until alpha_max - alpha_e == alpha_max exactly (with
+    # A = 0.995 it stalls in the subnormals, where A * e rounds back to e)
+    assert f32(es.alpha_max) - final["alpha_e"] == f32(es.alpha_max)
+    assert 0.0 <= final["alpha_e"] < np.finfo(np.float32).tiny
+    expected = np.sqrt(f32(es.alpha_max) * f32(es.omega))
+    assert final["speed"] == expected
+    assert abs(float(final["speed"]) - es.speed_mps) <= np.spacing(f32(es.speed_mps))
+
+
+def test_phase_wraps_into_minus_pi_pi(mil, paper_design):
+    pi = f32(np.pi)
+    mil.arva_sample(f32(1e-4))
+    st = mil.state()
+    for start in (pi - f32(paper_design.es.omega_ts), np.nextafter(pi, f32(0)), -pi):
+        st["phase"] = start
+        mil.set_state(st)
+        for _ in range(3):
+            mil.es_step()
+            ph = mil.state()["phase"]
+            assert -pi <= ph < pi
+    lo, hi = pi, -pi
+    for k in range(100_000):
+        if k % 10 == 0:
+            mil.arva_sample(f32(1e-4))
+        mil.es_step()
+        ph = mil.state()["phase"]
+        lo, hi = min(lo, ph), max(hi, ph)
+    assert -pi <= lo and hi < pi and hi - lo > 6.0
+
+
+def test_es_step_matches_hand_computation(mil, paper_design):
+    es = paper_design.es
+    mil.arva_sample(f32(1e-4))
+    st0 = mil.state()
+    mil.es_step()
+    st = mil.state()
+    a, c, amax = f32(es.alpha_filter.a), f32(es.alpha_filter.c), f32(es.alpha_max)
+    alpha_e = a * f32(0) + c * (amax - f32(0))
+    speed = np.sqrt((amax - alpha_e) * f32(es.omega))
+    arg = f32(0) + f32(es.kappa) * st0["y_f"]
+    step = speed * f32(es.ts)
+    assert st["alpha_e"] == alpha_e and st["speed"] == speed and st["arg"] == arg
+    assert st["ref_plane"][0] == st0["ref_plane"][0] + step * cosf(arg)
+    assert st["ref_plane"][1] == st0["ref_plane"][1] + step * sinf(arg)
+    assert st["phase"] == f32(es.omega_ts) and st["since_y"] == 1
+
+
+def _circumcentre(p1, p2, p3):
+    """Centre of the circle through three points."""
+    a = np.array([p2 - p1, p3 - p1], dtype=float)
+    b = 0.5 * np.array([p2 @ p2 - p1 @ p1, p3 @ p3 - p1 @ p1])
+    return np.linalg.solve(a, b)
+
+
+def test_signal_loss_holds_the_loiter_centre_then_seeks_again(mil, paper_design):
+    es = paper_design.es
+    h = f32(1e-4)
+    refs = []
+    for k in range(600):                         # 60 s of samples at 1 Hz: a steady orbit
+        if k % 10 == 0:
+            mil.arva_sample(h)
+        mil.es_step()
+        refs.append(mil.state()["ref_plane"].astype(float))
+    centre = _circumcentre(refs[-1], refs[-20], refs[-40])
+    modes, since = [], []
+    for _ in range(es.timeout_steps + 40):       # no samples: HOLD after the timeout
+        mil.es_step()
+        st = mil.state()
+        modes.append(int(st["mode"]))
+        since.append(int(st["since_y"]))
+        refs.append(st["ref_plane"].astype(float))
+    first_hold = modes.index(MODE_HOLD)
+    assert all(m == MODE_SEEK for m in modes[:first_hold])
+    assert all(m == MODE_HOLD for m in modes[first_hold:])
+    assert first_hold == es.timeout_steps - 10     # 10 steps since the last sample before the loss
+    st = mil.state()
+    radius = es.radius_m
+    assert np.linalg.norm(st["hold"] - centre) < 0.05 * radius
+    moves = np.linalg.norm(np.diff(np.array(refs[600 + first_hold - 1:]), axis=0), axis=1)
+    assert np.all(moves <= es.hold_step_m * (1 + 1e-6))
+    assert np.array_equal(st["ref_plane"], st["hold"])       # reached exactly, then stays
+    assert max(since) == es.timeout_steps                   # saturated at SINCE_MAX
+    assert st["alpha_e"] == 0.0 and st["alpha_u_prev"] == 0.0
+    mil.arva_sample(h)                                        # signal back
+    assert mil.es_step() == STATUS_ES_RAN
+    st = mil.state()
+    assert st["mode"] == MODE_SEEK
+    assert st["speed"] < 0.1 * es.speed_mps                   # alpha ramps up again from zero
+    assert st["since_y"] == 1
+
+
+# --------------------------------------------------------------------------- low-level step
+
+def test_anti_windup_freezes_the_internal_models_while_saturated(mil, paper_design):
+    st = mil.state()
+    for name in ("xi_roll", "xi_pitch", "xi_vertical"):
+        st[name] = [1e-3, -2e-3, 3e-3]
+    mil.set_state(st)
+    inp = hover_input(paper_design)
+    inp["euler_rad"][2] = 3.0                    # yaw saturates too
+    ref = np.asarray(paper_design.config.scenario.start_ned_m, np.float32) - np.float32(20.0)
+    status, out = mil.llc_step(inp, ref)
+    after = mil.state()
+    for name in ("xi_roll", "xi_pitch", "xi_vertical"):
+        assert np.array_equal(after[name], st[name])
+    lim = paper_design.limits
+    assert out["torque_nm"][0] == f32(paper_design.loops["roll"].u_max) or \
+        out["torque_nm"][0] == f32(paper_design.loops["roll"].u_min)
+    assert out["thrust_n"] in (f32(lim.thrust_min_n), f32(lim.thrust_max_n))
+    assert np.all(after["sat"] != 0)
+    assert status == sum(1 << (STATUS_SAT_SHIFT + i) for i in range(4))
+
+
+def test_unsaturated_step_matches_hand_computation(mil, paper_design):
+    inp = hover_input(paper_design)
+    inp["pos_ned_m"][1] += 0.01
+    inp["vel_ned_mps"] = [0.01, -0.02, 0.005]
+    ref = np.asarray(paper_design.config.scenario.start_ned_m, np.float32)
+    status, out = mil.llc_step(inp, ref)
+    assert status == 0
+    loop = paper_design.loops["roll"]
+    kn = [f32(-v) for v in loop.gain.ravel()]
+    e = inp["pos_ned_m"][1] - ref[1]
+    z = [e, inp["vel_ned_mps"][1], f32(0), f32(0), f32(0), f32(0), f32(0)]
+    acc = kn[0] * z[0]
+    for j in range(1, 7):
+        acc = acc + kn[j] * z[j]
+    assert out["torque_nm"][0] == acc
+    gd = [f32(v) for v in loop.im_g_d.ravel()]
+    xi = mil.state()["xi_roll"]
+    assert np.array_equal(xi, np.array([f32(0) + (f32(0) + gd[r] * e) for r in range(3)]))
+    vert = paper_design.loops["vertical"]
+    kv = [f32(-v) for v in vert.gain.ravel()]
+    accv = kv[0] * f32(0) + kv[1] * inp["vel_ned_mps"][2]
+    for j in range(2, 5):
+        accv = accv + kv[j] * f32(0)
+    assert out["thrust_n"] == accv + f32(paper_design.limits.hover_thrust_n)
+
+
+@pytest.mark.parametrize("field, i, value", [
+    ("pos_ned_m", 0, np.nan), ("pos_ned_m", 2, np.inf),
+    ("pos_ned_m", 1, 1.01 * INPUT_LIMITS["position"]),
+    ("vel_ned_mps", 1, -np.inf), ("vel_ned_mps", 2, -1.01 * INPUT_LIMITS["velocity"]),
+    ("euler_rad", 0, np.nan), ("euler_rad", 2, 1.01 * INPUT_LIMITS["angle"]),
+    ("rates_body_rps", 1, np.inf), ("rates_body_rps", 2, 1.01 * INPUT_LIMITS["rate"]),
+])
+def test_invalid_inputs_give_hover_thrust_and_change_nothing(mil, paper_design, field, i, value):
+    mil.arva_sample(f32(1e-4))
+    inp = hover_input(paper_design)
+    mil.tick(inp)                                    # started, some state
+    before = mil.state()
+    inp[field][i] = value
+    status, out = mil.llc_step(inp, np.zeros(3, np.float32))
+    assert status == STATUS_INPUT_INVALID
+    assert out["thrust_n"] == f32(paper_design.limits.hover_thrust_n)
+    assert np.all(out["torque_nm"] == 0)
+    assert mil.state().tobytes() == before.tobytes()
+
+
+def test_inputs_exactly_at_the_limits_are_valid(mil, paper_design):
+    inp = hover_input(paper_design)
+    inp["vel_ned_mps"][0] = INPUT_LIMITS["velocity"]
+    inp["rates_body_rps"][1] = -f32(INPUT_LIMITS["rate"])
+    status, _ = mil.llc_step(inp, np.asarray(paper_design.config.scenario.start_ned_m, np.float32))
+    assert not status & STATUS_INPUT_INVALID
+
+
+def test_yaw_is_wrapped_once(mil, paper_design):
+    kn = [f32(-v) for v in paper_design.loops["yaw"].gain.ravel()]
+    u_max = f32(paper_design.loops["yaw"].u_max)
+    ref = np.asarray(paper_design.config.scenario.start_ned_m, np.float32)
+    for yaw in (f32(np.pi), f32(-np.pi) - f32(0.01), f32(2 * np.pi) - f32(0.05)):
+        inp = hover_input(paper_design)
+        inp["euler_rad"][2] = yaw
+        _, out = mil.llc_step(inp, ref)
+        w = yaw - f32(2 * np.pi) if yaw >= f32(np.pi) else yaw + f32(2 * np.pi)
+        u = kn[0] * w + kn[1] * f32(0)
+        assert out["torque_nm"][2] == min(max(u, -u_max), u_max)
+
+
+# --------------------------------------------------------------------------- multirate tick
+
+def test_tick_schedules_es_and_starts_where_the_drone_is(mil, paper_design):
+    inp = hover_input(paper_design)
+    inp["pos_ned_m"][0] = np.nan
+    out = mil.tick(inp)
+    assert out["status"] & STATUS_INPUT_INVALID
+    assert out["thrust_n"] == f32(paper_design.limits.hover_thrust_n)
+    assert mil.state()["started"] == 0
+    inp = hover_input(paper_design)
+    inp["field_strength"], inp["arva_new"] = 1e-4, 1
+    es_ticks = []
+    for k in range(3 * paper_design.rates.ticks_per_es):
+        out = mil.tick(inp)
+        inp["arva_new"] = 0
+        if out["status"] & STATUS_ES_RAN:
+            es_ticks.append(k)
+        if k == 0:
+            assert out["status"] & STATUS_ARVA_ACCEPTED
+            assert (out["status"] >> STATUS_MODE_SHIFT) & 3 == MODE_SEEK
+    assert es_ticks == [0, 25, 50]
+    start = np.asarray(paper_design.config.scenario.start_ned_m, np.float32)
+    mil2 = MILController(paper_design)
+    mil2.tick(hover_input(paper_design))
+    xy = mil2.state()["ref_plane"]
+    assert np.array_equal(xy, np.array(mil2.ned_to_plane(start), np.float32))
+    geo = paper_design.geometry
+    assert np.allclose(xy, geo.ned_to_plane(start)[:2], atol=1e-5)
+    assert np.allclose(mil2.plane_to_ned(xy), geo.plane_to_ned(xy.astype(float)), atol=1e-5)
+
+
+def test_reset_zeroes_every_word(mil, paper_design):
+    inp = hover_input(paper_design)
+    inp["arva_new"], inp["field_strength"] = 1, 1e-4
+    for _ in range(30):
+        mil.tick(inp)
+    assert mil.state().tobytes() != np.zeros((), STATE_DTYPE).tobytes()
+    mil.reset()
+    assert mil.state().tobytes() == np.zeros((), STATE_DTYPE).tobytes()
+
+
+class _StrictFloat32(np.ndarray):
+    """A state view that refuses any value that is not a binary32 scalar (no silent rounding)."""
+
+    def __setitem__(self, key, value):
+        assert type(value) is np.float32, (key, type(value))
+        super().__setitem__(key, value)
+
+
+def test_no_value_other_than_float32_reaches_the_state(paper_design):
+    """Storing a float64 into the float32 record would round it silently and hide the bug."""
+    from host_sim.compare import synthetic_inputs
+    mil = MILController(paper_design)
+    mil._f = mil._f.view(_StrictFloat32)        # noqa: SLF001 (instrument the float words)
+    seq = synthetic_inputs(paper_design, 6000, seed=8)
+    for k in range(seq.size):
+        out = mil.tick(seq[k:k + 1].reshape(()))
+    assert mil.state()["mode"] != MODE_WAIT and out["thrust_n"] > 0
+    assert type(mil.plane_to_ned((f32(1), f32(2)))[0]) is np.float32
+    assert type(mil.ned_to_plane((f32(1), f32(2), f32(3)))[0]) is np.float32
