@@ -94,6 +94,8 @@ def design_constants(design) -> list[Constant]:
     out = [
         _int("rates", "LLC_HZ", rates.llc_hz, "low-level (tick) rate, Hz"),
         _int("rates", "TICKS_PER_ES", rates.ticks_per_es, "ticks per ES step (llc_hz / es_hz)"),
+        _real("rates", "INV_TICKS_PER_ES", 1.0 / rates.ticks_per_es,
+              "fraction of an ES interval per tick, for the reference interpolation"),
         _real("es", "ALPHA_MAX", es.alpha_max, "final value of alpha, m^2/s"),
         _real("es", "KAPPA", es.kappa, "ES gain on the conditioned signal, rad"),
         _real("es", "OMEGA", es.omega, "dither (orbit) frequency, rad/s"),

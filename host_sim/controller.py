@@ -31,7 +31,7 @@ OUTPUT_DTYPE = np.dtype([
 STATE_DTYPE = np.dtype([
     ("started", "<i4"), ("tick", "<i4"),
     ("mode", "<i4"), ("have_y", "<i4"), ("since_y", "<i4"),
-    ("ref_plane", "<f4", (2,)), ("phase", "<f4"), ("alpha_e", "<f4"), ("alpha_u_prev", "<f4"),
+    ("ref_plane", "<f4", (2,)), ("delta", "<f4", (2,)), ("phase", "<f4"), ("alpha_e", "<f4"), ("alpha_u_prev", "<f4"),
     ("speed", "<f4"), ("arg", "<f4"), ("hold", "<f4", (2,)),
     ("lp_e", "<f4"), ("lp_u_prev", "<f4"), ("y_f", "<f4"), ("y_raw", "<f4"),
     ("xi_roll", "<f4", (3,)), ("xi_pitch", "<f4", (3,)), ("xi_vertical", "<f4", (3,)),

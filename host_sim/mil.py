@@ -116,6 +116,7 @@ _REF = (_WORDS["ref_plane[0]"], _WORDS["ref_plane[1]"])
 _PHASE, _ALPHA_E, _ALPHA_U_PREV, _SPEED, _ARG = (
     _WORDS[n] for n in ("phase", "alpha_e", "alpha_u_prev", "speed", "arg"))
 _HOLD = (_WORDS["hold[0]"], _WORDS["hold[1]"])
+_DELTA = (_WORDS["delta[0]"], _WORDS["delta[1]"])
 _LP_E, _LP_U_PREV, _Y_F, _Y_RAW = (_WORDS[n] for n in ("lp_e", "lp_u_prev", "y_f", "y_raw"))
 _XI = {name: tuple(_WORDS[f"xi_{name}[{r}]"] for r in range(3))
        for name in ("roll", "pitch", "vertical")}
@@ -154,6 +155,7 @@ class MILController:
     def __init__(self, design):
         es, arva, geo = design.es, design.arva, design.geometry
         self.ticks_per_es = int(design.rates.ticks_per_es)
+        self.inv_ticks_per_es = f32(1.0 / design.rates.ticks_per_es)
         self.timeout_steps = int(es.timeout_steps)
         self.since_max = self.timeout_steps
         self.alpha_max = f32(es.alpha_max)
@@ -212,8 +214,8 @@ class MILController:
         s, si = self._f, self._i
         pos = (x[0], x[1], x[2])
         if not si[_STARTED]:
-            if not (isfinite32(pos[0]) and isfinite32(pos[1]) and isfinite32(pos[2])):
-                # no start point yet: safe output, the (unchanged) reference, nothing changes
+            if not self._inputs_valid(x):
+                # no trustworthy start point yet: safe output, the (unchanged) reference
                 self._safe_output(of)
                 self._reference_output(of)
                 out.view(np.uint32)[_OUT["status"]] = (
@@ -227,19 +229,23 @@ class MILController:
             status |= self.arva_sample(x[_IN["field_strength"]])
         if si[_TICK] == 0:
             status |= self.es_step()
+        frac = f32(int(si[_TICK])) * self.inv_ticks_per_es
+        ref_now = (s[_REF[0]] + frac * s[_DELTA[0]], s[_REF[1]] + frac * s[_DELTA[1]])
         si[_TICK] = si[_TICK] + 1
-        if si[_TICK] == self.ticks_per_es:
+        if si[_TICK] >= self.ticks_per_es:
             si[_TICK] = 0
-        ref_ned = self._reference_output(of)
+        ref_ned = self._reference_output(of, ref_now)
         status |= self._llc(x, ref_ned, of)
         status |= int(si[_MODE]) << STATUS_MODE_SHIFT
         out.view(np.uint32)[_OUT["status"]] = status
         return out.reshape(())
 
-    def _reference_output(self, of):
-        """Write ``ref_plane_m`` and ``ref_ned_m`` from the state; returns the NED reference."""
+    def _reference_output(self, of, ref_plane=None):
+        """Write ``ref_plane_m`` and ``ref_ned_m`` (default: the interval start in the state);
+        returns the NED reference."""
         s = self._f
-        ref_plane = (s[_REF[0]], s[_REF[1]])
+        if ref_plane is None:
+            ref_plane = (s[_REF[0]], s[_REF[1]])
         ref_ned = self.plane_to_ned(ref_plane)
         of[_OUT["ref_plane_m[0]"]], of[_OUT["ref_plane_m[1]"]] = ref_plane
         of[_OUT["ref_ned_m[0]"]], of[_OUT["ref_ned_m[1]"]], of[_OUT["ref_ned_m[2]"]] = ref_ned
@@ -290,6 +296,8 @@ class MILController:
         mode = si[_MODE]
         if mode == MODE_WAIT:
             return STATUS_ES_RAN
+        s[_REF[0]] = s[_REF[0]] + s[_DELTA[0]]
+        s[_REF[1]] = s[_REF[1]] + s[_DELTA[1]]
         if mode == MODE_SEEK and si[_SINCE_Y] >= self.timeout_steps:
             rad = s[_SPEED] / self.omega
             arg = s[_ARG]
@@ -307,11 +315,11 @@ class MILController:
                 dy = s[_HOLD[1]] - ry
                 d = np.sqrt(dx * dx + dy * dy)
                 if d <= self.hold_step:
-                    s[_REF[0]], s[_REF[1]] = s[_HOLD[0]], s[_HOLD[1]]
+                    s[_DELTA[0]], s[_DELTA[1]] = dx, dy
                 else:
                     g = self.hold_step / d
-                    s[_REF[0]] = rx + dx * g
-                    s[_REF[1]] = ry + dy * g
+                    s[_DELTA[0]] = dx * g
+                    s[_DELTA[1]] = dy * g
                 si[_SINCE_Y] = min(si[_SINCE_Y] + 1, self.since_max)
                 return STATUS_ES_RAN
         alpha_e = self.alpha_a * s[_ALPHA_E] + self.alpha_c * (self.alpha_max - s[_ALPHA_U_PREV])
@@ -323,8 +331,8 @@ class MILController:
         step = speed * self.ts_es
         s[_SPEED] = speed
         s[_ARG] = arg
-        s[_REF[0]] = s[_REF[0]] + step * cosf(arg)
-        s[_REF[1]] = s[_REF[1]] + step * sinf(arg)
+        s[_DELTA[0]] = step * cosf(arg)
+        s[_DELTA[1]] = step * sinf(arg)
         phase = s[_PHASE] + self.omega_ts
         if phase >= self.pi:
             phase = phase - self.two_pi

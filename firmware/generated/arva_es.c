@@ -93,6 +93,12 @@ void arva_es_reset(arva_es_state_t *state)
             state->ref_plane[i] = ARVA_ES_R(0.0f);
         }
     }
+    {
+        int32_t i;
+        for (i = 0; i < 2; ++i) {
+            state->delta[i] = ARVA_ES_R(0.0f);
+        }
+    }
     state->phase = ARVA_ES_R(0.0f);
     state->alpha_e = ARVA_ES_R(0.0f);
     state->alpha_u_prev = ARVA_ES_R(0.0f);
@@ -196,6 +202,9 @@ uint32_t arva_es_es_step(arva_es_state_t *state)
     if (state->mode == ARVA_ES_MODE_WAIT) {
         return ARVA_ES_STATUS_ES_RAN;
     }
+    /* end of the last ES interval: x_k = x_{k-1} + delta_{k-1} */
+    state->ref_plane[0] = state->ref_plane[0] + state->delta[0];
+    state->ref_plane[1] = state->ref_plane[1] + state->delta[1];
     if ((state->mode == ARVA_ES_MODE_SEEK) && (state->since_y >= ARVA_ES_TIMEOUT_STEPS)) {
         /* signal lost: hold the centre of the current orbit */
         const arva_es_real_t rad = state->speed / ARVA_ES_OMEGA;
@@ -213,12 +222,12 @@ uint32_t arva_es_es_step(arva_es_state_t *state)
             const arva_es_real_t dy = state->hold[1] - state->ref_plane[1];
             const arva_es_real_t d = ARVA_ES_SQRT(dx * dx + dy * dy);
             if (d <= ARVA_ES_HOLD_STEP) {
-                state->ref_plane[0] = state->hold[0];
-                state->ref_plane[1] = state->hold[1];
+                state->delta[0] = dx;
+                state->delta[1] = dy;
             } else {
                 const arva_es_real_t g = ARVA_ES_HOLD_STEP / d;
-                state->ref_plane[0] = state->ref_plane[0] + dx * g;
-                state->ref_plane[1] = state->ref_plane[1] + dy * g;
+                state->delta[0] = dx * g;
+                state->delta[1] = dy * g;
             }
             state->since_y = arva_es_since_next(state->since_y);
             return ARVA_ES_STATUS_ES_RAN;
@@ -232,8 +241,8 @@ uint32_t arva_es_es_step(arva_es_state_t *state)
     state->speed = ARVA_ES_SQRT(alpha * ARVA_ES_OMEGA);
     state->arg = state->phase + ARVA_ES_KAPPA * state->y_f;
     step = state->speed * ARVA_ES_TS_ES;
-    state->ref_plane[0] = state->ref_plane[0] + step * arva_es_cosf(state->arg);
-    state->ref_plane[1] = state->ref_plane[1] + step * arva_es_sinf(state->arg);
+    state->delta[0] = step * arva_es_cosf(state->arg);
+    state->delta[1] = step * arva_es_sinf(state->arg);
     state->phase = state->phase + ARVA_ES_OMEGA_TS;
     if (state->phase >= ARVA_ES_PI) {
         state->phase = state->phase - ARVA_ES_TWO_PI; /* phase in [-pi, pi) */
@@ -413,14 +422,15 @@ uint32_t arva_es_llc_step(arva_es_state_t *state, const arva_es_input_t *input,
 }
 
 /* The reference fields of the output and the mode bits, from the state. */
-static void arva_es_finish_output(const arva_es_state_t *state, const arva_es_real_t ref_ned[3],
-                                  uint32_t status, arva_es_output_t *output)
+static void arva_es_finish_output(const arva_es_state_t *state, const arva_es_real_t ref_plane[2],
+                                  const arva_es_real_t ref_ned[3], uint32_t status,
+                                  arva_es_output_t *output)
 {
     output->ref_ned_m[0] = (float)ref_ned[0];
     output->ref_ned_m[1] = (float)ref_ned[1];
     output->ref_ned_m[2] = (float)ref_ned[2];
-    output->ref_plane_m[0] = (float)state->ref_plane[0];
-    output->ref_plane_m[1] = (float)state->ref_plane[1];
+    output->ref_plane_m[0] = (float)ref_plane[0];
+    output->ref_plane_m[1] = (float)ref_plane[1];
     output->status = status
                      | (((uint32_t)state->mode << ARVA_ES_STATUS_MODE_SHIFT) & ARVA_ES_STATUS_MODE_MASK);
 }
@@ -428,16 +438,18 @@ static void arva_es_finish_output(const arva_es_state_t *state, const arva_es_re
 void arva_es_tick(arva_es_state_t *state, const arva_es_input_t *input, arva_es_output_t *output)
 {
     uint32_t status = 0u;
+    arva_es_real_t ref_now[2];
     arva_es_real_t ref_ned[3];
+    arva_es_real_t frac;
 
     if (state->started == 0) {
         arva_es_real_t pos[3];
-        if ((arva_es_isfinite(input->pos_ned_m[0]) == 0) || (arva_es_isfinite(input->pos_ned_m[1]) == 0)
-            || (arva_es_isfinite(input->pos_ned_m[2]) == 0)) {
-            /* no start point yet: safe output, nothing changes */
+        if (arva_es_input_ok(input) == 0) {
+            /* no trustworthy start point yet: safe output, nothing changes */
             arva_es_safe_output(output);
             arva_es_plane_to_ned(state->ref_plane, ref_ned);
-            arva_es_finish_output(state, ref_ned, ARVA_ES_STATUS_INPUT_INVALID, output);
+            arva_es_finish_output(state, state->ref_plane, ref_ned, ARVA_ES_STATUS_INPUT_INVALID,
+                                  output);
             return;
         }
         pos[0] = (arva_es_real_t)input->pos_ned_m[0];
@@ -452,11 +464,15 @@ void arva_es_tick(arva_es_state_t *state, const arva_es_input_t *input, arva_es_
     if (state->tick == 0) {
         status |= arva_es_es_step(state);
     }
+    /* linear interpolation over the ES interval: x_k + (j / N) delta_k, j = tick */
+    frac = (arva_es_real_t)state->tick * ARVA_ES_INV_TICKS_PER_ES;
+    ref_now[0] = state->ref_plane[0] + frac * state->delta[0];
+    ref_now[1] = state->ref_plane[1] + frac * state->delta[1];
     state->tick = state->tick + 1;
     if (state->tick >= ARVA_ES_TICKS_PER_ES) {
         state->tick = 0;
     }
-    arva_es_plane_to_ned(state->ref_plane, ref_ned);
+    arva_es_plane_to_ned(ref_now, ref_ned);
     status |= arva_es_llc_step(state, input, ref_ned, output);
-    arva_es_finish_output(state, ref_ned, status, output);
+    arva_es_finish_output(state, ref_now, ref_ned, status, output);
 }

@@ -90,7 +90,8 @@ typedef struct {
     int32_t mode; /**< ES mode: ARVA_ES_MODE_WAIT, _SEEK or _HOLD */
     int32_t have_y; /**< nonzero once a valid ARVA sample was taken */
     int32_t since_y; /**< ES steps since the last valid sample, saturated at SINCE_MAX */
-    arva_es_real_t ref_plane[2]; /**< ES reference on the plane (x_p, y_p), m */
+    arva_es_real_t ref_plane[2]; /**< ES reference at the start of the ES interval (x_p, y_p), m */
+    arva_es_real_t delta[2]; /**< ES reference increment over the interval, interpolated per tick, m */
     arva_es_real_t phase; /**< dither phase omega t, wrapped to [-pi, pi), rad */
     arva_es_real_t alpha_e; /**< alpha filter error state (alpha_max - alpha), m^2/s */
     arva_es_real_t alpha_u_prev; /**< alpha filter previous input, m^2/s */

@@ -21,6 +21,7 @@
 /* --- rates --- */
 #define ARVA_ES_LLC_HZ 250 /* low-level (tick) rate, Hz */
 #define ARVA_ES_TICKS_PER_ES 25 /* ticks per ES step (llc_hz / es_hz) */
+#define ARVA_ES_INV_TICKS_PER_ES ((arva_es_real_t)3.99999991e-02f) /* 0.04: fraction of an ES interval per tick, for the reference interpolation */
 
 /* --- extremum seeking (bounded update rate, forward Euler at the ES rate) --- */
 #define ARVA_ES_ALPHA_MAX ((arva_es_real_t)2.00000000e+01f) /* 20.0: final value of alpha, m^2/s */

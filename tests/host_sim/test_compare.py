@@ -78,7 +78,7 @@ def test_identical_implementations_agree(paper_design, sequence):
 
 def test_word_names_cover_output_and_state():
     assert WORD_NAMES[0] == "output.thrust_n" and "state.sat[3]" == WORD_NAMES[-1]
-    assert len(WORD_NAMES) == len(set(WORD_NAMES)) == 10 + 31
+    assert len(WORD_NAMES) == len(set(WORD_NAMES)) == 10 + 33
 
 
 def test_needs_two_implementations(paper_design, sequence):

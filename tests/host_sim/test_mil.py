@@ -190,9 +190,36 @@ def test_es_step_matches_hand_computation(mil, paper_design):
     arg = f32(0) + f32(es.kappa) * st0["y_f"]
     step = speed * f32(es.ts)
     assert st["alpha_e"] == alpha_e and st["speed"] == speed and st["arg"] == arg
-    assert st["ref_plane"][0] == st0["ref_plane"][0] + step * cosf(arg)
-    assert st["ref_plane"][1] == st0["ref_plane"][1] + step * sinf(arg)
+    # the step sets the increment of the interval; the interval start moves on the next step
+    assert st["delta"][0] == step * cosf(arg) and st["delta"][1] == step * sinf(arg)
+    assert st["ref_plane"][0] == st0["ref_plane"][0] and st["ref_plane"][1] == st0["ref_plane"][1]
     assert st["phase"] == f32(es.omega_ts) and st["since_y"] == 1
+    mil.es_step()
+    st2 = mil.state()
+    assert st2["ref_plane"][0] == st["ref_plane"][0] + st["delta"][0]
+    assert st2["ref_plane"][1] == st["ref_plane"][1] + st["delta"][1]
+
+
+def test_tick_interpolates_the_reference_over_the_es_interval(mil, paper_design):
+    """Between ES steps the reference moves by delta/N per tick (no 0.36 m jumps)."""
+    from host_sim.controller import INPUT_DTYPE
+    n = paper_design.rates.ticks_per_es
+    inp = np.zeros((), INPUT_DTYPE)
+    inp["field_strength"] = f32(1e-5)
+    inp["arva_new"] = 1
+    refs = []
+    for k in range(3 * n):
+        refs.append(mil.tick(inp)["ref_plane_m"].copy())
+        inp["arva_new"] = 0
+    refs = np.array(refs, dtype=np.float64)
+    steps = np.linalg.norm(np.diff(refs, axis=0), axis=1)
+    moving = steps[n:]                         # after the first ES step has set a delta
+    assert moving.max() < 2.0 * moving.mean()  # no jump at the ES ticks
+    inv = f32(1.0 / n)
+    st = mil.state()
+    j = int(st["tick"]) - 1 if st["tick"] > 0 else n - 1
+    expect = st["ref_plane"][0] + (f32(j) * inv) * st["delta"][0]
+    assert refs[-1][0] == np.float64(expect)
 
 
 def _circumcentre(p1, p2, p3):
