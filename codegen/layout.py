@@ -1,10 +1,9 @@
 """Field order and types of the three C structs of the generated library.
 
-These are the C side of the record layouts in host_sim/controller.py (INPUT_DTYPE,
-OUTPUT_DTYPE, STATE_DTYPE); codegen cannot import host_sim (data flows one way), so the
-layout is written here once and tests/codegen/test_layout.py checks the two agree field
-by field.  Every field is 4 bytes wide, so there is no padding and the struct bytes equal the
-record bytes.
+Written once, here: the templates declare the C structs from it and host_sim/controller.py
+builds its numpy record layouts (INPUT_DTYPE, OUTPUT_DTYPE, STATE_DTYPE) from it with
+:func:`numpy_dtype`.  Every field is 4 bytes wide, so there is no padding and the struct
+bytes equal the record bytes (tests/codegen/test_layout.py measures the compiled offsets).
 
 Field kinds: ``f32`` is always ``float`` (the input and output structs are the interface to
 the autopilot and keep their layout in every build); ``real`` is ``arva_es_real_t`` (float in
@@ -79,3 +78,13 @@ STATE_FIELDS = (
 )
 
 STRUCTS = {"input": INPUT_FIELDS, "output": OUTPUT_FIELDS, "state": STATE_FIELDS}
+
+#: numpy scalar type of each field kind in the flown (binary32) build.
+NUMPY_TYPES = {"f32": "<f4", "real": "<f4", "i32": "<i4", "u32": "<u4"}
+
+
+def numpy_dtype(fields) -> "np.dtype":
+    """The numpy structured dtype whose bytes equal the C struct of ``fields`` (float build)."""
+    import numpy as np
+    return np.dtype([(f.name, NUMPY_TYPES[f.kind]) if f.count == 1
+                     else (f.name, NUMPY_TYPES[f.kind], (f.count,)) for f in fields])

@@ -1,8 +1,9 @@
 """The one interface every controller implementation offers the simulator: MIL, SIL and PIL.
 
 Inputs, outputs and state are numpy structured records whose byte layout equals the C
-structs of the generated library (all fields 4 bytes wide, no padding), so that the state of
-any implementation can be compared word for word (firmware/CONTROLLER.md, "State layout").
+structs of the generated library (built from codegen/layout.py, all fields 4 bytes wide, no
+padding), so that the state of any implementation can be compared word for word
+(firmware/CONTROLLER.md, "State layout").
 """
 
 from __future__ import annotations
@@ -11,32 +12,11 @@ from typing import Protocol
 
 import numpy as np
 
-INPUT_DTYPE = np.dtype([
-    ("pos_ned_m", "<f4", (3,)),
-    ("vel_ned_mps", "<f4", (3,)),
-    ("euler_rad", "<f4", (3,)),
-    ("rates_body_rps", "<f4", (3,)),
-    ("field_strength", "<f4"),
-    ("arva_new", "<i4"),
-])
+from codegen.layout import INPUT_FIELDS, OUTPUT_FIELDS, STATE_FIELDS, numpy_dtype
 
-OUTPUT_DTYPE = np.dtype([
-    ("thrust_n", "<f4"),
-    ("torque_nm", "<f4", (3,)),
-    ("ref_ned_m", "<f4", (3,)),
-    ("ref_plane_m", "<f4", (2,)),
-    ("status", "<u4"),
-])
-
-STATE_DTYPE = np.dtype([
-    ("started", "<i4"), ("tick", "<i4"),
-    ("mode", "<i4"), ("have_y", "<i4"), ("since_y", "<i4"),
-    ("ref_plane", "<f4", (2,)), ("delta", "<f4", (2,)), ("phase", "<f4"), ("alpha_e", "<f4"), ("alpha_u_prev", "<f4"),
-    ("speed", "<f4"), ("arg", "<f4"), ("hold", "<f4", (2,)),
-    ("lp_e", "<f4"), ("lp_u_prev", "<f4"), ("y_f", "<f4"), ("y_raw", "<f4"),
-    ("xi_roll", "<f4", (3,)), ("xi_pitch", "<f4", (3,)), ("xi_vertical", "<f4", (3,)),
-    ("sat", "<i4", (4,)),
-])
+INPUT_DTYPE = numpy_dtype(INPUT_FIELDS)
+OUTPUT_DTYPE = numpy_dtype(OUTPUT_FIELDS)
+STATE_DTYPE = numpy_dtype(STATE_FIELDS)
 
 #: Status bits of the output (firmware/CONTROLLER.md, "Status bits").
 STATUS_INPUT_INVALID = 1 << 0

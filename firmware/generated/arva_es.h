@@ -123,9 +123,10 @@ void arva_es_reset(arva_es_state_t *state);
 
 /**
  * The multirate entry point, called at ARVA_ES_LLC_HZ: takes the start point on the first
- * tick with a finite position, feeds a flagged ARVA sample, runs the ES step every
- * ARVA_ES_TICKS_PER_ES ticks (the first tick included), maps the plane reference to NED
- * and runs the low-level step.
+ * tick whose inputs pass the input check, feeds a flagged ARVA sample, runs the ES step every
+ * ARVA_ES_TICKS_PER_ES ticks (the first tick included), interpolates the plane reference
+ * linearly over the ES interval (x_k + (j / N) delta_k at the j-th tick of the interval),
+ * maps it to NED and runs the low-level step.
  * @param state caller-owned state
  * @param input measurements of this tick (units and frames in arva_es_input_t)
  * @param output thrust (N), torques (N m), the reference (NED m, plane m) and status bits;

@@ -14,7 +14,7 @@ from tests.conftest import require_tool
 
 from .helpers import GENERATED
 
-KIND_TO_NUMPY = {"f32": "<f4", "real": "<f4", "i32": "<i4", "u32": "<u4"}
+KIND_TO_NUMPY = {"f32": "<f4", "real": "<f4", "i32": "<i4", "u32": "<u4"}  # independent of layout.py
 DTYPES = {"input": INPUT_DTYPE, "output": OUTPUT_DTYPE, "state": STATE_DTYPE}
 
 
