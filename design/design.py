@@ -136,6 +136,7 @@ class Design:
     hover_a: np.ndarray
     hover_b: np.ndarray
     max_ref_accel_mps2: float
+    max_heading_jump_rad: float
     bandwidth_rad_s: dict[str, float]
     checks: tuple[Check, ...]
 
@@ -176,6 +177,18 @@ def reference_acceleration(es: ESDesign) -> float:
         v_prev = v
         phase += es.omega_ts
     return worst
+
+
+def max_plane_gradient(geometry: SearchGeometry, half_width_m: float = 60.0, n: int = 241) -> float:
+    """Largest ``|grad y|`` of the noise-free conditioned map on the plane, over a square of
+    ``half_width_m`` around the start point (central differences on an n x n grid)."""
+    c = geometry.start_plane[:2]
+    xs = np.linspace(c[0] - half_width_m, c[0] + half_width_m, n)
+    ys = np.linspace(c[1] - half_width_m, c[1] + half_width_m, n)
+    xx, yy = np.meshgrid(xs, ys, indexing="ij")
+    y = geometry.conditioned_on_plane(np.stack([xx, yy], axis=-1))
+    gx, gy = np.gradient(y, xs, ys)
+    return float(np.max(np.hypot(gx, gy)))
 
 
 def compute_design(cfg: Config) -> Design:
@@ -228,7 +241,12 @@ def compute_design(cfg: Config) -> Design:
     from .analysis import bandwidth, run_checks  # local: analysis needs the classes above
     bw = {name: bandwidth(loops[name]) for name in POSITION_LOOPS}
     acc = reference_acceleration(es)
+    # each ARVA sample moves y_f by up to |grad y| * speed * T_arva (before the low-pass),
+    # which turns the ES heading kappa * y_f by a step: the one acceleration the smooth
+    # reference analysis above cannot include.
+    jump = es.kappa * max_plane_gradient(geometry) * es.speed_mps * rates.ts_arva
     partial = Design(config=cfg, rates=rates, es=es, arva=arva, geometry=geometry, loops=loops,
                      limits=limits, mixer=mixer_matrix(v), hover_a=a_h, hover_b=b_h,
-                     max_ref_accel_mps2=acc, bandwidth_rad_s=bw, checks=())
+                     max_ref_accel_mps2=acc, max_heading_jump_rad=jump, bandwidth_rad_s=bw,
+                     checks=())
     return Design(**{**partial.__dict__, "checks": tuple(run_checks(partial))})

@@ -32,6 +32,7 @@ def design_summary(d: Design) -> dict:
             "lambda_s": es.alpha_filter.tau_s, "speed_mps": es.speed_mps, "radius_m": es.radius_m,
             "centripetal_mps2": es.centripetal_mps2, "max_ref_accel_mps2": d.max_ref_accel_mps2,
             "period_s": es.period_s,
+            "max_heading_jump_rad": d.max_heading_jump_rad,
             "alpha_filter": {"a": es.alpha_filter.a, "b": es.alpha_filter.b},
         },
         "arva_filter": {"cutoff_hz": d.config.arva.lowpass_cutoff_hz, "a": d.arva.lowpass.a,
@@ -77,6 +78,9 @@ def format_report(d: Design) -> str:
                f"{es.radius_m:.3f} m  (paper erratum: it states {PAPER_RADIUS_M} m)")
     out.append(f"    centripetal {es.centripetal_mps2:.3f} m/s^2, worst reference acceleration "
                f"{d.max_ref_accel_mps2:.3f} m/s^2, period {es.period_s:.2f} s")
+    out.append(f"    each ARVA sample can turn the heading by up to kappa*|grad y|*speed*T_arva = "
+               f"{d.max_heading_jump_rad:.3f} rad (a velocity step of up to "
+               f"{2 * es.speed_mps * math.sin(d.max_heading_jump_rad / 2):.2f} m/s, before the low-pass)")
     out.append(f"plane: victim at ({', '.join(f'{x:.3f}' for x in geo.victim_plane)}) m in plane frame; "
                f"projection ({geo.victim_projection_plane[0]:.3f}, {geo.victim_projection_plane[1]:.3f})")
     out.append(f"    p* = ({geo.p_star_plane[0]:.3f}, {geo.p_star_plane[1]:.3f}) m, "
