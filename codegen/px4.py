@@ -90,6 +90,16 @@ PX4_MESSAGES = {
                        "01a65bfcf63df1aa30bf7354d1b01c6048ee17c6"),
 }
 
+#: The PX4 module API (``ModuleBase::Descriptor``) the C++ class was checked against.  The
+#: module.h in the index (8ab295e86874bd16b8900cb971bda5b28a7b482a) is still the CRTP form; the
+#: descriptor form is declared in module_base.h and implemented in module_base.cpp.
+PX4_MODULE_API = {
+    "module_base_h": ("platforms/common/include/px4_platform_common/module_base.h",
+                      "6e035898dd3572f13b7e47c97c01be3b8e162857"),
+    "module_base_cpp": ("platforms/common/module_base.cpp",
+                        "864f6438bc8e345684b40fddb3b1ec7984dd0546"),
+}
+
 
 class ModuleNameError(ValueError):
     """The requested module name cannot be a PX4 module (not a C identifier, a keyword, ...)."""
@@ -203,6 +213,7 @@ class ModuleSpec:
     alpha_tol: float
     request_id: int
     messages: dict
+    module_api: dict
 
 
 def module_spec(design, name: str = DEFAULT_NAME) -> ModuleSpec:
@@ -234,7 +245,7 @@ def module_spec(design, name: str = DEFAULT_NAME) -> ModuleSpec:
         max_age_us=dict(MAX_AGE_US), plane_tol_rad=PLANE_TOL_RAD, plane_tol_m=PLANE_TOL_M,
         alpha_tol=ALPHA_TOL,
         request_id=int(design.config_hash[:8], 16) if design.config_hash else 0x41525641,
-        messages=dict(PX4_MESSAGES))
+        messages=dict(PX4_MESSAGES), module_api=dict(PX4_MODULE_API))
 
 
 #: Template -> output path (``{name}`` is the module name).

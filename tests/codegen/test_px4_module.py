@@ -187,6 +187,40 @@ def test_cpp_syntax_check_catches_unknown_field(files, paper_design, tmp_path):
     assert res.returncode != 0 and "can_arm" in res.stderr
 
 
+
+def test_cpp_syntax_check_rejects_crtp_module_base(files, paper_design, tmp_path):
+    """The stand-in models PX4 main's non-template ModuleBase: the old CRTP form is rejected."""
+    require_tool("g++")
+    require_module("yaml")
+    folder = tmp_path / "m"
+    px4.write_module(paper_design, folder)
+    hpp = folder / "arva_search.hpp"
+    text = hpp.read_text()
+    assert "public ModuleBase, public ModuleParams, public px4::ScheduledWorkItem" in text
+    hpp.write_text(text.replace("public ModuleBase,", "public ModuleBase<ArvaSearch>,"))
+    gen = tmp_path / "gen"
+    gen.mkdir()
+    _standin_generated(files, gen)
+    res = subprocess.run(["g++", "-std=c++17", "-fsyntax-only", '-DMODULE_NAME="m"', f"-I{gen}",
+                          f"-I{STANDIN}", f"-I{folder}", f"-I{folder / 'lib'}",
+                          str(folder / "arva_search.cpp")], capture_output=True, text=True)
+    assert res.returncode != 0 and "ModuleBase" in res.stderr
+
+
+def test_module_uses_descriptor_api(files):
+    """Entry point, spawn and cleanup go through the module's ModuleBase::Descriptor."""
+    cpp = files["arva_search.cpp"]
+    assert "ModuleBase::Descriptor ArvaSearch::desc{task_spawn, custom_command, print_usage};" in cpp
+    assert "return ModuleBase::main(ArvaSearch::desc, argc, argv);" in cpp
+    assert "exit_and_cleanup(desc);" in cpp and "desc.task_id = task_id_is_work_queue;" in cpp
+    assert "_object" not in cpp and "_task_id" not in cpp
+    assert "static Descriptor desc;" in files["arva_search.hpp"]
+    readme = files["README.md"]
+    assert "v1.17; on PX4 main" not in readme
+    for path, commit in px4.PX4_MODULE_API.values():
+        assert f"`{path}` at `{commit}`" in readme
+
+
 def test_convert_source_clean_under_project_warnings(files, tmp_path):
     require_tool("gcc")
     from codegen.toolchain import FP_FLAGS, WARNING_FLAGS
