@@ -49,7 +49,7 @@ def test_hash_ignores_comments_but_not_values():
     (r"^rotor_spin = .*$", "rotor_spin = [1, 1, 1, -1]", r"vehicle\.rotor_spin: .*two \+1"),
     (r"^rotor_spin = .*$", "rotor_spin = [1, 0, -1, -1]", r"vehicle\.rotor_spin\[1\]: value 0"),
     (r"^lowpass_cutoff_hz = .*$", "lowpass_cutoff_hz = 0.5", r"arva\.lowpass_cutoff_hz: value 0\.5 is out of range"),
-    (r"^roll = \{ q = \[1000\.0, ", "roll = { q = [", r"llc\.roll\.q: expected 7 entries"),
+    (r"^roll = \{ q = \[100\.0, ", "roll = { q = [", r"llc\.roll\.q: expected 7 entries"),
     (r"^\[sim\]", "[simulation]", r"simulation: unknown key"),
     (r"^victim_ned_m = \[24\.0866", "victim_ned_m = [\"a\"", r"scenario\.victim_ned_m\[0\]: expected a number"),
 ])

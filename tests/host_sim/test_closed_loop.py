@@ -54,3 +54,29 @@ def test_sil_converges_towards_p_star(paper_design):
     assert err[-1] < 0.25 * start, f"centre still {err[-1]:.1f} m from p* (started {start:.1f} m)"
     assert err[-1] < err[len(err) // 2]
     assert np.abs(res.vel_ned).max() < 2 * paper_design.config.vehicle.v_max_mps
+
+
+def test_search_survives_estimator_noise_and_wind():
+    """Realistic estimator noise and a 5 m/s wind: the search still reaches the 1x1 m box.
+
+    This failed (the vehicle flipped) with the first, 13 x omega tuning: it guards the
+    choice of LQR weights in configs/paper.toml against being made aggressive again.
+    """
+    import re
+
+    from design import compute_design, parse_config
+    from design.config import DEFAULT_CONFIG_PATH
+    from host_sim.closed_loop import simulate
+    from host_sim.metrics import compute_metrics
+    text = DEFAULT_CONFIG_PATH.read_text()
+    for key, value in {"noise_position_m": "0.02", "noise_velocity_mps": "0.05",
+                       "noise_angle_rad": "0.005", "noise_rate_rps": "0.01",
+                       "wind_ned_mps": "[4.0, -3.0, 0.5]"}.items():
+        text, n = re.subn(rf"^{key} = .*$", f"{key} = {value}", text, flags=re.M)
+        assert n == 1, key
+    design = compute_design(parse_config(text))
+    res = simulate(design, _sil(design), 200.0, seed=5)
+    m = compute_metrics(res)
+    assert m["t_box1_s"] is not None and m["t_box1_s"] < 200.0, m
+    assert m["final_centre_error_m"] < 0.5, m
+    assert np.abs(res.true_state[:, 6:8]).max() < 1.0, "tilt beyond 57 deg"
