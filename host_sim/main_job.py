@@ -11,7 +11,8 @@ from .scenario import format_report, refuse_failed_design, run_scenario
 
 
 def main(args) -> int:
-    """Handler of ``arva-es run``: exit 1 if a design check fails, else 0 after the SIL run."""
+    """Handler of ``arva-es run``: exit 1 if a design check fails or the search does not settle
+    in the 5x5 m box (the rescuers' requirement), else 0."""
     if not (args.duration > 0):
         print(f"arva-es run: --duration must be positive, got {args.duration}", file=sys.stderr)
         return 2
@@ -28,4 +29,8 @@ def main(args) -> int:
     _, metrics = run_scenario(design, "sil", args.duration, 1, out, figures=True)
     print(format_report(metrics))
     print(f"metrics: {out / 'metrics.json'}\nfigure:  {metrics['figure']}")
+    if metrics["t_box5_s"] is None:
+        print(f"arva-es run: the loiter centre did not settle inside the 5x5 m box around p* "
+              f"within {args.duration:g} s", file=sys.stderr)
+        return 1
     return 0

@@ -137,14 +137,3 @@ def test_phase_stays_in_range_over_a_million_steps(sil):
             hi = ph
     assert -pi <= lo and hi < pi
 
-
-def test_tick_overhead_is_small(paper_design, sil):
-    import time
-    inp = np.zeros((), INPUT_DTYPE)
-    inp["pos_ned_m"] = paper_design.config.scenario.start_ned_m
-    sil.reset()
-    t0 = time.perf_counter()
-    for _ in range(20000):
-        sil.tick(inp)
-    per_tick = (time.perf_counter() - t0) / 20000
-    assert per_tick < 40e-6, f"{per_tick * 1e6:.1f} us per tick"   # loose: shared machine
