@@ -65,7 +65,9 @@ def test_pio2_split_exact_products_and_sum():
 
 
 def test_pi_digits_against_mpmath():
-    mpmath = pytest.importorskip("mpmath")  # optional cross-check of the stored digits
+    from tests.conftest import require_module
+    require_module("mpmath")  # independent cross-check of the stored digits of pi
+    import mpmath
     mpmath.mp.prec = 200
     exact = Fraction(int(mpmath.floor(mpmath.pi * 2**160)), 2**160)
     assert abs(exact - mathlib.PI_EXACT) < Fraction(1, 2**156)
