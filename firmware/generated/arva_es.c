@@ -251,11 +251,12 @@ uint32_t arva_es_es_step(arva_es_state_t *state)
     return ARVA_ES_STATUS_ES_RAN;
 }
 
-/* Finite and |x| <= limit (false for NaN and Inf). */
+/* Finite and |x| <= limit: both comparisons are false for NaN and one of them for +-Inf
+ * (the limit is finite), so this is the finiteness test too, with no call. */
 static int32_t arva_es_plausible(float x, arva_es_real_t limit)
 {
     const arva_es_real_t v = (arva_es_real_t)x;
-    return (arva_es_isfinite(x) != 0) && (v >= -limit) && (v <= limit);
+    return (v >= -limit) && (v <= limit);
 }
 
 static int32_t arva_es_input_ok(const arva_es_input_t *input)
