@@ -15,6 +15,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 C_TYPES = {"f32": "float", "real": "arva_es_real_t", "i32": "int32_t", "u32": "uint32_t"}
 
 
@@ -83,8 +85,7 @@ STRUCTS = {"input": INPUT_FIELDS, "output": OUTPUT_FIELDS, "state": STATE_FIELDS
 NUMPY_TYPES = {"f32": "<f4", "real": "<f4", "i32": "<i4", "u32": "<u4"}
 
 
-def numpy_dtype(fields) -> "np.dtype":
+def numpy_dtype(fields) -> np.dtype:
     """The numpy structured dtype whose bytes equal the C struct of ``fields`` (float build)."""
-    import numpy as np
     return np.dtype([(f.name, NUMPY_TYPES[f.kind]) if f.count == 1
                      else (f.name, NUMPY_TYPES[f.kind], (f.count,)) for f in fields])

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 
-import control
 import numpy as np
 
 from .loops import LoopDesign, reference_to_position

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from codegen.generator import generate_sources
-from codegen.toolchain import (ARM_ARCH_FLAGS, ARM_CC, ARM_OPT_LEVELS, ARM_SIZE, FP_FLAGS,
+from codegen.toolchain import (ARM_ARCH_FLAGS, ARM_CC, ARM_OPT_LEVELS, FP_FLAGS,
                                WARNING_FLAGS)
 
 #: Where the startup code, linker script and harnesses live.

@@ -1,7 +1,6 @@
 """Closed loop: bookkeeping with the numpy reference, convergence with the generated C (SIL)."""
 
 import numpy as np
-import pytest
 
 from tests.conftest import require_module, require_tool
 

@@ -2,7 +2,6 @@
 
 import json
 
-import pytest
 
 from host_sim.cli import main as cli_main
 from tests.conftest import require_tool

@@ -7,7 +7,7 @@ import pytest
 
 from tests.conftest import require_module, require_tool
 from host_sim.compare import compare_sequences, synthetic_inputs
-from host_sim.controller import INPUT_DTYPE, STATE_DTYPE
+from host_sim.controller import STATE_DTYPE
 from host_sim.mil import MILController
 
 f32 = np.float32
