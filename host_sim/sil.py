@@ -25,29 +25,25 @@ import cffi
 import numpy as np
 
 from codegen import toolchain
+from codegen.layout import C_TYPES, INPUT_FIELDS, OUTPUT_FIELDS, STATE_FIELDS
 from codegen.generator import generate_sources, write_sources
 
 from .controller import INPUT_DTYPE, OUTPUT_DTYPE, STATE_DTYPE
 
-_C_SCALAR = {"<f4": "float", "<i4": "int32_t", "<u4": "uint32_t"}
+#: The float build's C type of each field kind (``real`` is float there).
+_C_TYPES = {**C_TYPES, "real": "float"}
 
 
-def _struct_cdef(c_name: str, dtype: np.dtype) -> str:
-    """A cffi declaration of the C struct whose layout is ``dtype`` (cffi checks it against C)."""
-    lines = []
-    for name in dtype.names:
-        sub = dtype.fields[name][0]
-        base = sub.base if sub.shape else sub
-        ctype = _C_SCALAR[base.str]
-        dim = f"[{int(np.prod(sub.shape))}]" if sub.shape else ""
-        lines.append(f"    {ctype} {name}{dim};")
+def _struct_cdef(c_name: str, fields) -> str:
+    """cffi declaration of one library struct, from the one layout the templates also use."""
+    lines = [f"    {_C_TYPES[f.kind]} {f.declarator};" for f in fields]
     return "typedef struct {\n" + "\n".join(lines) + f"\n}} {c_name};\n"
 
 
 CDEF = (
-    _struct_cdef("arva_es_input_t", INPUT_DTYPE)
-    + _struct_cdef("arva_es_output_t", OUTPUT_DTYPE)
-    + _struct_cdef("arva_es_state_t", STATE_DTYPE)
+    _struct_cdef("arva_es_input_t", INPUT_FIELDS)
+    + _struct_cdef("arva_es_output_t", OUTPUT_FIELDS)
+    + _struct_cdef("arva_es_state_t", STATE_FIELDS)
     + """
 void arva_es_init(arva_es_state_t *s);
 void arva_es_reset(arva_es_state_t *s);
