@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from design.design import INPUT_LIMITS, LOOP_ORDER
+from arva_es.design.design import INPUT_LIMITS, LOOP_ORDER
 
 
 @dataclass(frozen=True)

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import jinja2
 
-from design.config import values_hash
+from arva_es.design.config import values_hash
 
 from . import mathlib
 from .constants import Constant, design_constants, loop_has_internal_model, loop_sizes
@@ -33,8 +33,18 @@ from .layout import INPUT_FIELDS, OUTPUT_FIELDS, STATE_FIELDS
 
 GENERATOR = "arva-es codegen"
 TEMPLATE_DIR = Path(__file__).resolve().parent / "templates"
-#: Committed output for configs/paper.toml.
+#: Committed output for configs/paper.toml (a folder of the source checkout).
 DEFAULT_OUT = Path(__file__).resolve().parent.parent / "firmware" / "generated"
+
+
+def checkout_root() -> Path | None:
+    """Root of the source checkout this package runs from, or None for an installed wheel.
+
+    ``firmware/generated/`` is the committed output of the checkout; an installed package
+    has no such folder to write into, so ``arva-es generate`` then needs ``--out``.
+    """
+    root = Path(__file__).resolve().parent.parent
+    return root if (root / "pyproject.toml").is_file() and (root / "firmware").is_dir() else None
 #: Emitted file -> its template, in writing order.
 FILES = {
     "arva_es_config.h": "arva_es_config.h.j2",
@@ -264,11 +274,18 @@ def main(args) -> int:
     or ``--check`` found a differing file; 2 a configuration error (raised as ConfigError,
     mapped by the CLI).
     """
-    from design import compute_design, load_config
+    from arva_es.design import compute_design, load_config
 
     cfg = load_config(args.config)
     design = compute_design(cfg)
-    out = Path(args.out) if args.out else DEFAULT_OUT
+    if args.out:
+        out = Path(args.out)
+    elif checkout_root() is not None:
+        out = DEFAULT_OUT
+    else:
+        print("arva-es generate: --out DIR is required outside a source checkout "
+              "(an installed package has no firmware/generated/ to write into)", file=sys.stderr)
+        return 2
     try:
         if args.check:
             bad = differing_files(design, out)

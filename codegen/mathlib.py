@@ -112,7 +112,7 @@ CBRT_HALLEY_STEPS = 2
 #: checks that the controller stays inside them): TRIG_RANGE, the largest |x| for sine and
 #: cosine (k * PIO2_i exact for |k| < 2^10), and CBRT_DOMAIN, where the Halley iteration
 #: neither under- nor overflows in binary32.
-from design.design import CBRT_DOMAIN, TRIG_RANGE  # noqa: E402,F401  (re-exported)
+from arva_es.design.design import CBRT_DOMAIN, TRIG_RANGE  # noqa: E402,F401  (re-exported)
 
 #: Stated worst-case errors against the correctly rounded result, in units in the last place
 #: of the binary32 result; printed in arva_es_math.h and asserted by the tests.

@@ -27,7 +27,7 @@ from pathlib import Path
 import jinja2
 import numpy as np
 
-from design import compute_design, load_config
+from arva_es.design import compute_design, load_config
 
 TEMPLATE_DIR = Path(__file__).resolve().parent / "templates" / "px4"
 
@@ -299,7 +299,7 @@ def render_module(design, name: str = DEFAULT_NAME) -> dict[str, str]:
     if not design.ok:
         failed = ", ".join(c.name for c in design.failed)
         raise ValueError(f"the design fails its checks ({failed}); refusing to generate flight code")
-    from codegen.generator import generate_sources, version  # the C library, same package
+    from arva_es.codegen.generator import generate_sources, version  # the C library, same package
 
     lib = generate_sources(design)
     env = _environment()

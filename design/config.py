@@ -13,12 +13,15 @@ import hashlib
 import json
 import math
 import tomllib
+from importlib import resources
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, get_args, get_origin
 
-#: The configuration shipped with the toolkit: the paper's scenario.
-DEFAULT_CONFIG_PATH = Path(__file__).resolve().parent.parent / "configs" / "paper.toml"
+#: The configuration shipped with the toolkit (package data of ``arva_es.configs``): the
+#: paper's scenario.  A :class:`importlib.resources.abc.Traversable`, readable with
+#: ``read_text`` whether the package is a checkout, an editable install or a wheel.
+DEFAULT_CONFIG_PATH = resources.files("arva_es.configs") / "paper.toml"
 
 
 class ConfigError(ValueError):

@@ -20,8 +20,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from codegen.generator import generate_sources
-from codegen.toolchain import (ARM_ARCH_FLAGS, ARM_CC, ARM_OPT_LEVELS, FP_FLAGS,
+from arva_es.codegen.generator import generate_sources
+from arva_es.codegen.toolchain import (ARM_ARCH_FLAGS, ARM_CC, ARM_OPT_LEVELS, FP_FLAGS,
                                WARNING_FLAGS)
 
 #: Where the startup code, linker script and harnesses live.

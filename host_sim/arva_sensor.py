@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from design.arva_field import dipole_field
+from arva_es.design.arva_field import dipole_field
 
 
 def uniform_in_ball(rng: np.random.Generator, radius: float, n: int | None = None) -> np.ndarray:

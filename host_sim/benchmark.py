@@ -1,4 +1,4 @@
-"""Measured cost of the host simulation (printed, not asserted): ``python -m host_sim.benchmark``.
+"""Measured cost of the host simulation (printed, not asserted): ``python -m arva_es.host_sim.benchmark``.
 
 Target: the 600 s SIL closed loop in <= 10 s wall (real-time factor >= 60) on a 2-core machine.
 """
@@ -9,7 +9,7 @@ import argparse
 import statistics
 import time
 
-from design import compute_design, load_config
+from arva_es.design import compute_design, load_config
 
 from .closed_loop import simulate
 from .quadrotor import Quadrotor

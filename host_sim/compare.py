@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from design.design import INPUT_LIMITS
+from arva_es.design.design import INPUT_LIMITS
 
 from .controller import INPUT_DTYPE, OUTPUT_DTYPE, STATE_DTYPE, word_names
 
@@ -342,7 +342,7 @@ def format_report(result: CompareResult, dt_s: float) -> str:
 
 def main(args) -> int:
     """``arva-es compare``: exit 0 when no word differs, 1 otherwise, 2 on bad arguments."""
-    from design import compute_design, load_config
+    from arva_es.design import compute_design, load_config
 
     modes = [m.strip() for m in str(args.modes).split(",") if m.strip()]
     unknown = [m for m in modes if m not in MODES]

@@ -12,7 +12,7 @@ from typing import Protocol
 
 import numpy as np
 
-from codegen.layout import INPUT_FIELDS, OUTPUT_FIELDS, STATE_FIELDS, numpy_dtype
+from arva_es.codegen.layout import INPUT_FIELDS, OUTPUT_FIELDS, STATE_FIELDS, numpy_dtype
 
 INPUT_DTYPE = numpy_dtype(INPUT_FIELDS)
 OUTPUT_DTYPE = numpy_dtype(OUTPUT_FIELDS)

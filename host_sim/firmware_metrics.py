@@ -16,14 +16,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from codegen.toolchain import ARM_SIZE
+from arva_es.codegen.toolchain import ARM_SIZE
 # The record layouts and status bits are shared by every implementation; the closed loop
 # and the PIL controller (further downstream) are imported where the CLI handler needs them.
 from .controller import (OUTPUT_DTYPE, STATUS_ARVA_ACCEPTED, STATUS_ARVA_REJECTED,
                                  STATUS_ES_RAN, STATUS_INPUT_INVALID)
 
-from firmware.build import OPT_LEVELS, FirmwareImage, build_image, design_sources, find_tool
-from firmware.stack_usage import read_call_graph, worst_stack
+from arva_es.firmware.build import OPT_LEVELS, FirmwareImage, build_image, design_sources, find_tool
+from arva_es.firmware.stack_usage import read_call_graph, worst_stack
 
 #: Clock of the STM32F427 of the paper's Pixhawk 2 Cube.
 CPU_HZ = 168e6
@@ -200,7 +200,7 @@ def format_report(m: dict) -> str:
 def main(args) -> int:
     """``arva-es firmware-metrics``: exit 0, 1 if the ARM outputs differ from the host's,
     2 on bad arguments."""
-    from design import compute_design, load_config
+    from arva_es.design import compute_design, load_config
     if not np.isfinite(args.duration) or args.duration <= 0:
         print(f"arva-es firmware-metrics: --duration must be positive, got {args.duration}",
               file=sys.stderr)

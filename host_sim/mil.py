@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from codegen import mathlib
-from design.design import INPUT_LIMITS, LOOP_ORDER
+from arva_es.codegen import mathlib
+from arva_es.design.design import INPUT_LIMITS, LOOP_ORDER
 
 from .controller import (
     INPUT_DTYPE,

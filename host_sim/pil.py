@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from firmware.build import build_design_image, build_image
-from firmware.emulator import CortexM4Emulator, EmulationError
+from arva_es.firmware.build import build_design_image, build_image
+from arva_es.firmware.emulator import CortexM4Emulator, EmulationError
 
 from .controller import INPUT_DTYPE, OUTPUT_DTYPE, STATE_DTYPE
 

@@ -26,7 +26,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from design.rigid_body import skew
+from arva_es.design.rigid_body import skew
 
 N_STATE = 22
 POS, VEL, ROT, RATE, ROTOR = slice(0, 3), slice(3, 6), slice(6, 15), slice(15, 18), slice(18, 22)
@@ -86,7 +86,7 @@ def tangent_hover_jacobians(mass: float, inertia, gravity: float) -> tuple[np.nd
     as the body-frame rate ``vee(R^T R')``, which equals the Euler-angle rate at hover; so the
     result must equal :func:`design.rigid_body.hover_jacobians` if both models agree.
     """
-    from design.rigid_body import rotation_zyx
+    from arva_es.design.rigid_body import rotation_zyx
     f = rigid_body_rotation_matrix(mass, inertia, gravity)
     x12 = ca.SX.sym("x", 12)
     u = ca.SX.sym("u", 4)

@@ -12,7 +12,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from design import compute_design, load_config
+from arva_es.design import compute_design, load_config
 
 from .closed_loop import SimResult, simulate
 from .metrics import compute_metrics, paper_comparison
@@ -92,7 +92,7 @@ def format_report(metrics: dict) -> str:
 
 
 def main(args) -> int:
-    """Handler of ``arva-es sim`` (arguments parsed in host_sim/cli.py)."""
+    """Handler of ``arva-es sim`` (arguments parsed in arva_es/cli.py)."""
     if not (args.duration > 0):
         print(f"arva-es sim: --duration must be positive, got {args.duration}", file=sys.stderr)
         return 2

@@ -24,9 +24,9 @@ from pathlib import Path
 import cffi
 import numpy as np
 
-from codegen import toolchain
-from codegen.layout import C_TYPES, INPUT_FIELDS, OUTPUT_FIELDS, STATE_FIELDS
-from codegen.generator import generate_sources, write_sources
+from arva_es.codegen import toolchain
+from arva_es.codegen.layout import C_TYPES, INPUT_FIELDS, OUTPUT_FIELDS, STATE_FIELDS
+from arva_es.codegen.generator import generate_sources, write_sources
 
 from .controller import INPUT_DTYPE, OUTPUT_DTYPE, STATE_DTYPE
 

@@ -41,5 +41,5 @@ def require_module(name: str) -> None:
 @pytest.fixture(scope="session")
 def paper_design():
     """The design of configs/paper.toml, computed once per session."""
-    from design import compute_design, load_config
+    from arva_es.design import compute_design, load_config
     return compute_design(load_config())

@@ -5,7 +5,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from design import DEFAULT_CONFIG_PATH
+from arva_es.design import DEFAULT_CONFIG_PATH
 
 GENERATED = Path(__file__).resolve().parents[2] / "firmware" / "generated"
 

@@ -7,7 +7,7 @@ import subprocess
 
 import pytest
 
-from codegen import toolchain
+from arva_es.codegen import toolchain
 from tests.conftest import require_tool
 
 from .helpers import GENERATED

@@ -8,10 +8,10 @@ import re
 import numpy as np
 import pytest
 
-from codegen import generator
-from codegen.constants import design_constants
-from design import compute_design, load_config
-from host_sim import cli
+from arva_es.codegen import generator
+from arva_es.codegen.constants import design_constants
+from arva_es.design import compute_design, load_config
+from arva_es import cli
 
 from .helpers import GENERATED, paper_copy
 

@@ -8,8 +8,8 @@ import ctypes
 import numpy as np
 import pytest
 
-from codegen import layout, toolchain
-from host_sim.controller import INPUT_DTYPE, OUTPUT_DTYPE, STATE_DTYPE
+from arva_es.codegen import layout, toolchain
+from arva_es.host_sim.controller import INPUT_DTYPE, OUTPUT_DTYPE, STATE_DTYPE
 from tests.conftest import require_tool
 
 from .helpers import GENERATED

@@ -10,7 +10,7 @@ from fractions import Fraction
 import numpy as np
 import pytest
 
-from codegen import mathlib, toolchain
+from arva_es.codegen import mathlib, toolchain
 from tests.conftest import require_tool
 
 from .helpers import GENERATED

@@ -14,9 +14,9 @@ import sys
 import numpy as np
 import pytest
 
-from codegen import px4
-from codegen.toolchain import cache_dir, compile_object
-from design.geometry import rotation_from_rpy
+from arva_es.codegen import px4
+from arva_es.codegen.toolchain import cache_dir, compile_object
+from arva_es.design.geometry import rotation_from_rpy
 from tests.conftest import require_module, require_tool
 
 CDEF = """

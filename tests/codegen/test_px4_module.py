@@ -9,9 +9,9 @@ from pathlib import Path
 
 import pytest
 
-from codegen import px4
-from host_sim import cli
-from host_sim.controller import STATUS_INPUT_INVALID, STATUS_MODE_SHIFT
+from arva_es.codegen import px4
+from arva_es import cli
+from arva_es.host_sim.controller import STATUS_INPUT_INVALID, STATUS_MODE_SHIFT
 from tests.conftest import require_module, require_tool
 
 STANDIN = Path(__file__).resolve().parent.parent / "px4_standin"
@@ -42,7 +42,7 @@ def test_folder_contents(files):
 
 
 def test_library_copied_verbatim(files, paper_design):
-    from codegen.generator import generate_sources
+    from arva_es.codegen.generator import generate_sources
     lib = generate_sources(paper_design)
     assert {f"lib/{k}": v for k, v in lib.items()} == {k: v for k, v in files.items() if k.startswith("lib/")}
 
@@ -223,7 +223,7 @@ def test_module_uses_descriptor_api(files):
 
 def test_convert_source_clean_under_project_warnings(files, tmp_path):
     require_tool("gcc")
-    from codegen.toolchain import FP_FLAGS, WARNING_FLAGS
+    from arva_es.codegen.toolchain import FP_FLAGS, WARNING_FLAGS
     for name in ("arva_px4_convert.c", "arva_px4_convert.h", "arva_px4_design.h"):
         (tmp_path / name).write_text(files[name])
     (tmp_path / "use_design.c").write_text('#include "arva_px4_design.h"\n#include "arva_px4_convert.h"\n'

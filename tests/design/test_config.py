@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from design.config import DEFAULT_CONFIG_PATH, ConfigError, load_config, parse_config
+from arva_es.design.config import DEFAULT_CONFIG_PATH, ConfigError, load_config, parse_config
 
 TEXT = DEFAULT_CONFIG_PATH.read_text()
 
@@ -68,7 +68,7 @@ def test_bad_toml_and_missing_file(tmp_path):
 def test_cli_exit_code_2_names_the_field(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text(_edit(r"^omega_rad_s = 0\.65", "omega_rad_s = 50.0"))
-    proc = subprocess.run([sys.executable, "-m", "host_sim.cli", "design", "--config", str(bad)],
+    proc = subprocess.run([sys.executable, "-m", "arva_es.cli", "design", "--config", str(bad)],
                           capture_output=True, text=True)
     assert proc.returncode == 2
     assert "es.omega_rad_s" in proc.stderr and "50.0" in proc.stderr and "(0, 10]" in proc.stderr

@@ -8,8 +8,8 @@ import sys
 
 import pytest
 
-from design import compute_design, parse_config
-from design.config import DEFAULT_CONFIG_PATH
+from arva_es.design import compute_design, parse_config
+from arva_es.design.config import DEFAULT_CONFIG_PATH
 
 TEXT = DEFAULT_CONFIG_PATH.read_text()
 
@@ -53,7 +53,7 @@ def test_a_failing_check_is_reported(pattern, repl, failing):
 
 
 def test_design_command_json(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "host_sim.cli", "design", "--json"],
+    proc = subprocess.run([sys.executable, "-m", "arva_es.cli", "design", "--json"],
                           capture_output=True, text=True, check=True)
     out = json.loads(proc.stdout)
     for key in ("config_hash", "rates_hz", "es", "gains", "spectral_radius", "bandwidth_ratio",
@@ -70,7 +70,7 @@ def test_design_command_json(tmp_path):
 def test_design_command_exits_1_on_failed_check(tmp_path):
     bad = tmp_path / "slow.toml"
     bad.write_text(re.sub(r"^v_max_mps = 4\.0", "v_max_mps = 3.0", TEXT, flags=re.M))
-    proc = subprocess.run([sys.executable, "-m", "host_sim.cli", "design", "--config", str(bad)],
+    proc = subprocess.run([sys.executable, "-m", "arva_es.cli", "design", "--config", str(bad)],
                           capture_output=True, text=True)
     assert proc.returncode == 1
     assert "FAIL  speed" in proc.stdout

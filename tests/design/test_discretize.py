@@ -3,8 +3,8 @@
 import numpy as np
 from scipy.linalg import expm
 
-from design.discretize import first_order_tustin, tustin, zoh
-from design.loops import internal_model
+from arva_es.design.discretize import first_order_tustin, tustin, zoh
+from arva_es.design.loops import internal_model
 
 
 def test_zoh_equals_matrix_exponential(paper_design):

@@ -2,7 +2,7 @@
 
 from pathlib import Path
 
-from design.config import reference_markdown
+from arva_es.design.config import reference_markdown
 
 ROOT = Path(__file__).resolve().parents[2]
 

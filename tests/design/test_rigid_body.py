@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from design.rigid_body import decoupled_subsystems, hover_jacobians, newton_euler
+from arva_es.design.rigid_body import decoupled_subsystems, hover_jacobians, newton_euler
 
 
 def test_hover_linearisation_equals_paper_equations(paper_design):

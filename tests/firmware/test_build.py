@@ -7,8 +7,8 @@ from tests.firmware import tiny_program as tiny
 
 
 def test_flags_are_the_toolchain_contract():
-    from codegen.toolchain import ARM_ARCH_FLAGS, FP_FLAGS
-    from firmware.build import compile_flags
+    from arva_es.codegen.toolchain import ARM_ARCH_FLAGS, FP_FLAGS
+    from arva_es.firmware.build import compile_flags
     flags = compile_flags("Os", "float")
     assert all(f in flags for f in ARM_ARCH_FLAGS + FP_FLAGS)
     assert "-Os" in flags and not any(f.startswith("-DARVA_ES_REAL") for f in flags)
@@ -22,7 +22,7 @@ def test_flags_are_the_toolchain_contract():
 
 def test_cache_is_content_addressed(tmp_path, monkeypatch):
     require_tool("arm-none-eabi-gcc", "apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi")
-    from firmware.build import build_image
+    from arva_es.firmware.build import build_image
     monkeypatch.setenv("ARVA_ES_CACHE", str(tmp_path))
     a = build_image(tiny.sources(), harness=None)
     stamp = a.elf.stat().st_mtime_ns
@@ -38,7 +38,7 @@ def test_cache_is_content_addressed(tmp_path, monkeypatch):
 
 def test_compile_error_is_reported(tmp_path, monkeypatch):
     require_tool("arm-none-eabi-gcc", "apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi")
-    from firmware.build import FirmwareBuildError, build_image
+    from arva_es.firmware.build import FirmwareBuildError, build_image
     monkeypatch.setenv("ARVA_ES_CACHE", str(tmp_path))
     with pytest.raises(FirmwareBuildError, match="undeclared"):
         build_image({"bad.c": "int main(void) { return undeclared_name; }\n"}, harness=None)

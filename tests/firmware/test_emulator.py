@@ -14,12 +14,12 @@ def tiny_image():
     require_tool("arm-none-eabi-gcc", "apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi")
     require_module("unicorn")
     require_module("elftools")
-    from firmware.build import build_image
+    from arva_es.firmware.build import build_image
     return build_image(tiny.sources(), harness=None, keep=["tiny_step", "pil_in", "pil_out", "st"])
 
 
 def _run(emu, x):
-    from firmware.emulator import CortexM4Emulator  # noqa: F401  (import check)
+    from arva_es.firmware.emulator import CortexM4Emulator  # noqa: F401  (import check)
     s, i, o = (emu.symbol(n).address for n in ("st", "pil_in", "pil_out"))
     emu.write(s, b"\0" * 4)
     out = np.zeros(len(x), tiny.OUT_DTYPE)
@@ -34,7 +34,7 @@ def _run(emu, x):
 
 
 def test_unicorn_equals_numpy_float32(tiny_image):
-    from firmware.emulator import CortexM4Emulator
+    from arva_es.firmware.emulator import CortexM4Emulator
     x = tiny.vectors(300)
     out, state, _ = _run(CortexM4Emulator(tiny_image.elf), x)
     ref_out, ref_state = tiny.reference(x)
@@ -43,7 +43,7 @@ def test_unicorn_equals_numpy_float32(tiny_image):
 
 
 def test_block_counts_equal_per_instruction_counts(tiny_image):
-    from firmware.emulator import CortexM4Emulator
+    from arva_es.firmware.emulator import CortexM4Emulator
     x = tiny.vectors(60, seed=3)
     _, _, fast = _run(CortexM4Emulator(tiny_image.elf, count_instructions=True), x)
     _, _, exact = _run(CortexM4Emulator(tiny_image.elf, exact_counts=True), x)
@@ -53,14 +53,14 @@ def test_block_counts_equal_per_instruction_counts(tiny_image):
 
 
 def test_thumb_instruction_lengths():
-    from firmware.emulator import thumb_instruction_count
+    from arva_es.firmware.emulator import thumb_instruction_count
     # movs r0,#1 (16) ; vmul.f32 s0,s0,s1 (32: ee20 0a20) ; bx lr (16)
     code = struct.pack("<H", 0x2001) + struct.pack("<HH", 0xEE20, 0x0A20) + struct.pack("<H", 0x4770)
     assert thumb_instruction_count(code) == 3
 
 
 def test_call_errors_are_reported(tiny_image):
-    from firmware.emulator import CortexM4Emulator, EmulationError
+    from arva_es.firmware.emulator import CortexM4Emulator, EmulationError
     emu = CortexM4Emulator(tiny_image.elf)
     with pytest.raises(EmulationError, match="no symbol"):
         emu.call("does_not_exist")
@@ -72,8 +72,8 @@ def test_call_errors_are_reported(tiny_image):
 
 def test_fused_build_is_detected(tiny_image):
     """Contraction on (GNU C mode): a*b+c becomes one vfma and the comparison must fail."""
-    from firmware.build import build_image
-    from firmware.emulator import CortexM4Emulator
+    from arva_es.firmware.build import build_image
+    from arva_es.firmware.emulator import CortexM4Emulator
     fused = build_image(tiny.sources(), harness=None, fuse_multiply_add=True,
                         keep=["tiny_step", "pil_in", "pil_out", "st"])
     x = tiny.vectors(300)

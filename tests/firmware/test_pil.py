@@ -21,7 +21,7 @@ def _need_arm():
 def sil(paper_design):
     require_tool("gcc")
     require_module("cffi")
-    from host_sim.sil import SILController
+    from arva_es.host_sim.sil import SILController
     return SILController(paper_design)
 
 
@@ -29,8 +29,8 @@ def sil(paper_design):
 def vectors(paper_design, sil):
     """Recorded closed-loop inputs, plus a stretch of bad inputs (NaN / out-of-range field
     samples, an absurd position, a non-finite rate) appended after them."""
-    from host_sim.closed_loop import simulate
-    from host_sim.controller import INPUT_DTYPE
+    from arva_es.host_sim.closed_loop import simulate
+    from arva_es.host_sim.controller import INPUT_DTYPE
     run = simulate(paper_design, sil, RECORD_S, seed=3)
     bad = np.repeat(run.inputs[-1:], 300)
     bad["arva_new"][::25] = 1
@@ -65,7 +65,7 @@ def _words(a):
 
 
 def test_vectors_cover_every_path(host_result):
-    from host_sim.controller import (STATUS_ARVA_ACCEPTED, STATUS_ARVA_REJECTED, STATUS_ES_RAN,
+    from arva_es.host_sim.controller import (STATUS_ARVA_ACCEPTED, STATUS_ARVA_REJECTED, STATUS_ES_RAN,
                                      STATUS_INPUT_INVALID)
     status = host_result[0]["status"]
     for bit in (STATUS_ARVA_ACCEPTED, STATUS_ARVA_REJECTED, STATUS_ES_RAN, STATUS_INPUT_INVALID):
@@ -75,7 +75,7 @@ def test_vectors_cover_every_path(host_result):
 @pytest.mark.parametrize("opt", ["O2", "Os"])
 def test_unicorn_equals_host(paper_design, vectors, host_result, opt):
     _need_arm()
-    from host_sim.pil import PILController
+    from arva_es.host_sim.pil import PILController
     pil = PILController(paper_design, opt=opt)
     outs, states = host_result
     got_out = np.empty_like(outs)
@@ -93,9 +93,9 @@ def test_unicorn_equals_host(paper_design, vectors, host_result, opt):
 def test_qemu_equals_host(paper_design, vectors, host_result, opt):
     _need_arm()
     require_tool("qemu-system-arm", "apt-get install qemu-system-arm")
-    from firmware.build import build_design_image
-    from firmware.qemu_replay import replay
-    from host_sim.controller import OUTPUT_DTYPE, STATE_DTYPE
+    from arva_es.firmware.build import build_design_image
+    from arva_es.firmware.qemu_replay import replay
+    from arva_es.host_sim.controller import OUTPUT_DTYPE, STATE_DTYPE
     res = replay(build_design_image(paper_design, opt=opt), vectors, OUTPUT_DTYPE, STATE_DTYPE,
                  timeout_s=120)
     outs, states = host_result
@@ -107,8 +107,8 @@ def test_qemu_equals_host(paper_design, vectors, host_result, opt):
 def test_closed_loop_pil_equals_sil(paper_design, sil):
     """The PIL controller flying the closed loop itself (its outputs drive the plant)."""
     _need_arm()
-    from host_sim.closed_loop import simulate
-    from host_sim.pil import PILController
+    from arva_es.host_sim.closed_loop import simulate
+    from arva_es.host_sim.pil import PILController
     pil = PILController(paper_design)
     a = simulate(paper_design, pil, 3.0, seed=5)
     b = simulate(paper_design, sil, 3.0, seed=5)
@@ -121,8 +121,8 @@ def test_fused_build_differs(paper_design, vectors, host_result):
     """Without -ffp-contract=off (GNU C mode) gcc fuses multiply-adds into vfma; the same
     comparison must then find mismatched words - it is able to fail."""
     _need_arm()
-    from firmware.build import build_design_image
-    from firmware.emulator import CortexM4Emulator
+    from arva_es.firmware.build import build_design_image
+    from arva_es.firmware.emulator import CortexM4Emulator
     image = build_design_image(paper_design, fuse_multiply_add=True)
     emu = CortexM4Emulator(image.elf)
     s, i, o = (emu.symbol(n).address for n in ("pil_state", "pil_input", "pil_output"))
@@ -139,7 +139,7 @@ def test_fused_build_differs(paper_design, vectors, host_result):
 
 def test_instruction_counts_per_tick(paper_design, vectors):
     _need_arm()
-    from host_sim.firmware_metrics import classify_ticks, instruction_stats, replay_counts
+    from arva_es.host_sim.firmware_metrics import classify_ticks, instruction_stats, replay_counts
     counts = replay_counts(paper_design, vectors[:600], "O2")
     stats = instruction_stats(counts)
     assert stats["llc_tick"]["ticks"] > 0 and stats["es_tick"]["ticks"] > 0

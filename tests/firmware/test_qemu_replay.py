@@ -14,8 +14,8 @@ def tools():
 
 
 def test_qemu_replay_equals_numpy_float32(tools):
-    from firmware.build import build_image
-    from firmware.qemu_replay import replay
+    from arva_es.firmware.build import build_image
+    from arva_es.firmware.qemu_replay import replay
     x = tiny.vectors(1000)   # not a multiple of the 8-record chunk: exercises the tail
     for opt in ("O2", "Os"):
         image = build_image(tiny.sources(), opt=opt, harness=None)
@@ -28,8 +28,8 @@ def test_qemu_replay_equals_numpy_float32(tools):
 def test_fpu_disabled_faults_and_is_reported(tools):
     """With CP10/CP11 off the first VFP instruction faults; the fault handler's error exit
     must surface as an error, not as missing or stale results."""
-    from firmware.build import build_image
-    from firmware.qemu_replay import QemuReplayError, replay
+    from arva_es.firmware.build import build_image
+    from arva_es.firmware.qemu_replay import QemuReplayError, replay
     image = build_image(tiny.sources(disable_fpu=True), harness=None)
     with pytest.raises(QemuReplayError, match="exited with"):
         replay(image, tiny.vectors(16), tiny.OUT_DTYPE, tiny.STATE_DTYPE, timeout_s=60)

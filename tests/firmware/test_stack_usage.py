@@ -1,6 +1,6 @@
 """Worst stack path over a gcc call graph (.ci, VCG format)."""
 
-from firmware.stack_usage import read_call_graph, worst_stack
+from arva_es.firmware.stack_usage import read_call_graph, worst_stack
 
 CI = r'''graph: { title: "lib.c"
 node: { title: "top" label: "top\nlib.c:1:6\n16 bytes (static)" }

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from design.arva_field import dipole_field, field_magnitude
+from arva_es.design.arva_field import dipole_field, field_magnitude
 
 
 def test_field_magnitude_matches_closed_form():
@@ -28,7 +28,7 @@ def test_field_symmetries():
 
 
 def test_noise_is_bounded_by_radius_and_fills_the_ball(paper_design):
-    from host_sim.arva_sensor import ArvaSensor
+    from arva_es.host_sim.arva_sensor import ArvaSensor
     s = ArvaSensor(paper_design, np.random.default_rng(3), bias=[0.0, 0.0, 0.0])
     pos = paper_design.geometry.victim_ned + [30.0, 0.0, 0.0]
     h0 = np.linalg.norm(s.field(pos))
@@ -40,7 +40,7 @@ def test_noise_is_bounded_by_radius_and_fills_the_ball(paper_design):
 
 
 def test_bias_shifts_the_measurement(paper_design):
-    from host_sim.arva_sensor import ArvaSensor
+    from arva_es.host_sim.arva_sensor import ArvaSensor
     bias = np.array(paper_design.config.sim.arva_bias)
     s = ArvaSensor(paper_design, np.random.default_rng(0), noise_max=0.0)
     pos = np.array([0.0, 0.0, -6.0])
@@ -48,7 +48,7 @@ def test_bias_shifts_the_measurement(paper_design):
 
 
 def test_sample_and_hold_with_dropouts_and_nan(paper_design):
-    from host_sim.arva_sensor import ArvaSensor
+    from arva_es.host_sim.arva_sensor import ArvaSensor
     n = paper_design.rates.ticks_per_arva
     dt = paper_design.rates.ts_llc
     s = ArvaSensor(paper_design, np.random.default_rng(1), dropouts=[(2.0, 4.0)], nan_windows=[(5.0, 6.0)])

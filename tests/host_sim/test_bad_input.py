@@ -4,12 +4,12 @@ absurd magnitudes and dropouts keeps every output finite and inside the actuator
 import numpy as np
 import pytest
 
-from host_sim.controller import INPUT_DTYPE, STATE_DTYPE, STATUS_INPUT_INVALID
+from arva_es.host_sim.controller import INPUT_DTYPE, STATE_DTYPE, STATUS_INPUT_INVALID
 
 
 @pytest.fixture(scope="module")
 def sil(paper_design):
-    from host_sim.sil import SILController
+    from arva_es.host_sim.sil import SILController
     return SILController(paper_design)
 
 

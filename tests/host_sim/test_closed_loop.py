@@ -7,15 +7,15 @@ from tests.conftest import require_module, require_tool
 
 def _sil(design):
     require_tool("gcc", "SIL compiles the generated C")
-    require_module("host_sim.sil")
-    from host_sim.sil import SILController
+    require_module("arva_es.host_sim.sil")
+    from arva_es.host_sim.sil import SILController
     return SILController(design)
 
 
 def test_records_and_on_tick(paper_design):
     require_tool("gcc", "the plant step is compiled C")
-    from host_sim.closed_loop import simulate
-    from host_sim.mil import MILController
+    from arva_es.host_sim.closed_loop import simulate
+    from arva_es.host_sim.mil import MILController
     seen = []
     res = simulate(paper_design, MILController(paper_design), 2.0, seed=4,
                    on_tick=lambda k, inp, out: seen.append((k, int(inp["arva_new"]), float(out["thrust_n"]))))
@@ -30,8 +30,8 @@ def test_records_and_on_tick(paper_design):
 
 def test_same_seed_same_run_other_seed_other_noise(paper_design):
     require_tool("gcc", "the plant step is compiled C")
-    from host_sim.closed_loop import simulate
-    from host_sim.mil import MILController
+    from arva_es.host_sim.closed_loop import simulate
+    from arva_es.host_sim.mil import MILController
     ctrl = MILController(paper_design)
     a = simulate(paper_design, ctrl, 3.0, seed=7)
     b = simulate(paper_design, ctrl, 3.0, seed=7)
@@ -42,8 +42,8 @@ def test_same_seed_same_run_other_seed_other_noise(paper_design):
 
 def test_sil_converges_towards_p_star(paper_design):
     """90 s of the paper scenario: the loiter centre closes most of the ~40 m to p*."""
-    from host_sim.closed_loop import simulate
-    from host_sim.metrics import loiter_centre
+    from arva_es.host_sim.closed_loop import simulate
+    from arva_es.host_sim.metrics import loiter_centre
     res = simulate(paper_design, _sil(paper_design), 90.0, seed=1)
     geo = paper_design.geometry
     tc, centre = loiter_centre(res.time_s, res.pos_plane[:, :2], paper_design.es.period_s)
@@ -63,10 +63,10 @@ def test_search_survives_estimator_noise_and_wind():
     """
     import re
 
-    from design import compute_design, parse_config
-    from design.config import DEFAULT_CONFIG_PATH
-    from host_sim.closed_loop import simulate
-    from host_sim.metrics import compute_metrics
+    from arva_es.design import compute_design, parse_config
+    from arva_es.design.config import DEFAULT_CONFIG_PATH
+    from arva_es.host_sim.closed_loop import simulate
+    from arva_es.host_sim.metrics import compute_metrics
     text = DEFAULT_CONFIG_PATH.read_text()
     for key, value in {"noise_position_m": "0.02", "noise_velocity_mps": "0.05",
                        "noise_angle_rad": "0.005", "noise_rate_rps": "0.01",

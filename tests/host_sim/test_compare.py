@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from host_sim import compare
-from host_sim.compare import WORD_NAMES, compare_closed_loop, compare_sequences, synthetic_inputs
-from host_sim.mil import MILController
+from arva_es.host_sim import compare
+from arva_es.host_sim.compare import WORD_NAMES, compare_closed_loop, compare_sequences, synthetic_inputs
+from arva_es.host_sim.mil import MILController
 from tests.conftest import require_module, require_tool
 
 
@@ -91,7 +91,7 @@ def test_closed_loop_60s_mil_sil_zero_mismatches(paper_design):
     require_module("cffi")
     if not (Path(compare.__file__).parent / "closed_loop.py").exists():
         pytest.fail("host_sim/closed_loop.py is missing")
-    from host_sim.sil import SILController
+    from arva_es.host_sim.sil import SILController
     result = compare_closed_loop(paper_design, [MILController(paper_design),
                                                 SILController(paper_design)], 60.0, seed=2)
     assert result.ticks == 60 * paper_design.rates.llc_hz
@@ -103,7 +103,7 @@ def test_closed_loop_60s_mil_sil_zero_mismatches(paper_design):
 @pytest.fixture
 def fast_design(monkeypatch, paper_design):
     """The CLI computes the design from the config; reuse the session's paper design."""
-    import design
+    from arva_es import design
     monkeypatch.setattr(design, "compute_design", lambda cfg: paper_design)
 
 
@@ -128,7 +128,7 @@ def test_cli_rejects_bad_duration(duration, capsys):
 def test_cli_says_clearly_when_pil_is_unavailable(monkeypatch, capsys):
     """Before any expensive work (no design, no build)."""
     import sys
-    monkeypatch.setitem(sys.modules, "host_sim.pil", None)     # import fails
+    monkeypatch.setitem(sys.modules, "arva_es.host_sim.pil", None)     # import fails
     assert compare.main(_args(modes="mil,pil")) == 2
     err = capsys.readouterr().err
     assert "pil" in err and "not available" in err

@@ -11,7 +11,7 @@ def test_firmware_metrics_json(capsys):
     require_tool("gcc")
     require_module("unicorn")
     require_module("elftools")
-    from host_sim.firmware_metrics import main
+    from arva_es.host_sim.firmware_metrics import main
     rc = main(argparse.Namespace(config=None, json=True, duration=2.0))
     m = json.loads(capsys.readouterr().out)
     assert rc == 0
@@ -34,6 +34,6 @@ def test_firmware_metrics_json(capsys):
 
 
 def test_bad_duration_is_rejected(capsys):
-    from host_sim.firmware_metrics import main
+    from arva_es.host_sim.firmware_metrics import main
     assert main(argparse.Namespace(config=None, json=False, duration=-1.0)) == 2
     assert "duration" in capsys.readouterr().err

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from host_sim.metrics import loiter_centre, time_inside_box
+from arva_es.host_sim.metrics import loiter_centre, time_inside_box
 
 
 def test_circle_gives_its_centre():

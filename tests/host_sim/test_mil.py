@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from codegen import mathlib
-from design.design import INPUT_LIMITS
-from host_sim.controller import (
+from arva_es.codegen import mathlib
+from arva_es.design.design import INPUT_LIMITS
+from arva_es.host_sim.controller import (
     INPUT_DTYPE,
     MODE_HOLD,
     MODE_SEEK,
@@ -20,7 +20,7 @@ from host_sim.controller import (
     STATUS_MODE_SHIFT,
     STATUS_SAT_SHIFT,
 )
-from host_sim.mil import MILController, cbrtf, cosf, sinf
+from arva_es.host_sim.mil import MILController, cbrtf, cosf, sinf
 
 f32 = np.float32
 
@@ -202,7 +202,7 @@ def test_es_step_matches_hand_computation(mil, paper_design):
 
 def test_tick_interpolates_the_reference_over_the_es_interval(mil, paper_design):
     """Between ES steps the reference moves by delta/N per tick (no 0.36 m jumps)."""
-    from host_sim.controller import INPUT_DTYPE
+    from arva_es.host_sim.controller import INPUT_DTYPE
     n = paper_design.rates.ticks_per_es
     inp = np.zeros((), INPUT_DTYPE)
     inp["field_strength"] = f32(1e-5)
@@ -406,7 +406,7 @@ class _StrictFloat32(np.ndarray):
 
 def test_no_value_other_than_float32_reaches_the_state(paper_design):
     """Storing a float64 into the float32 record would round it silently and hide the bug."""
-    from host_sim.compare import synthetic_inputs
+    from arva_es.host_sim.compare import synthetic_inputs
     mil = MILController(paper_design)
     mil._f = mil._f.view(_StrictFloat32)        # noqa: SLF001 (instrument the float words)
     seq = synthetic_inputs(paper_design, 6000, seed=8)

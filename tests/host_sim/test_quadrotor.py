@@ -9,12 +9,12 @@ from tests.conftest import require_tool
 @pytest.fixture(scope="module")
 def make_plant(paper_design):
     require_tool("gcc", "the plant step is compiled C")
-    from host_sim.quadrotor import Quadrotor
+    from arva_es.host_sim.quadrotor import Quadrotor
     return lambda **kw: Quadrotor(paper_design, **kw)
 
 
 def test_hover_jacobian_matches_design(paper_design):
-    from host_sim.quadrotor import tangent_hover_jacobians
+    from arva_es.host_sim.quadrotor import tangent_hover_jacobians
     v = paper_design.config.vehicle
     a, b = tangent_hover_jacobians(v.mass_kg, v.inertia_kgm2, v.gravity_mps2)
     np.testing.assert_allclose(a, paper_design.hover_a, atol=1e-12)
@@ -22,7 +22,7 @@ def test_hover_jacobian_matches_design(paper_design):
 
 
 def test_compiled_step_equals_casadi_graph(make_plant):
-    from host_sim.quadrotor import tick_function
+    from arva_es.host_sim.quadrotor import tick_function
     plant = make_plant()
     plant.reset([1.0, 2.0, -3.0], vel_ned=[0.5, -0.2, 0.1], rates=[0.3, -0.2, 0.1])
     x0 = plant.x.copy()
@@ -110,7 +110,7 @@ def test_non_finite_command_is_refused(make_plant):
 
 
 def test_euler_extraction_round_trip():
-    from design.rigid_body import rotation_zyx
-    from host_sim.quadrotor import euler_zyx_from_rotation
+    from arva_es.design.rigid_body import rotation_zyx
+    from arva_es.host_sim.quadrotor import euler_zyx_from_rotation
     for eul in ([0.1, -0.2, 0.3], [-1.0, 1.2, -2.9], [0.0, 0.0, 3.1]):
         np.testing.assert_allclose(euler_zyx_from_rotation(rotation_zyx(*eul)), eul, atol=1e-12)

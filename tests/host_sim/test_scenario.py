@@ -3,7 +3,7 @@
 import json
 
 
-from host_sim.cli import main as cli_main
+from arva_es.cli import main as cli_main
 from tests.conftest import require_tool
 
 
@@ -26,7 +26,7 @@ def test_sim_json_smoke(tmp_path, capsys):
 
 
 def test_sim_refuses_failing_design(tmp_path, capsys):
-    from design.config import DEFAULT_CONFIG_PATH
+    from arva_es.design.config import DEFAULT_CONFIG_PATH
     text = DEFAULT_CONFIG_PATH.read_text().replace("v_max_mps = 4.0", "v_max_mps = 1.0")
     cfg = tmp_path / "slow.toml"
     cfg.write_text(text)

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from tests.conftest import require_module, require_tool
-from host_sim.compare import compare_sequences, synthetic_inputs
-from host_sim.controller import STATE_DTYPE
-from host_sim.mil import MILController
+from arva_es.host_sim.compare import compare_sequences, synthetic_inputs
+from arva_es.host_sim.controller import STATE_DTYPE
+from arva_es.host_sim.mil import MILController
 
 f32 = np.float32
 
@@ -17,7 +17,7 @@ f32 = np.float32
 def sil(paper_design):
     require_tool("gcc", "the host C compiler builds the SIL library")
     require_module("cffi")
-    from host_sim.sil import SILController
+    from arva_es.host_sim.sil import SILController
     return SILController(paper_design)
 
 
@@ -31,7 +31,7 @@ def _bits(x) -> np.ndarray:
 
 
 def test_build_is_cached_by_content(paper_design, sil, tmp_path):
-    from host_sim.sil import build_library
+    from arva_es.host_sim.sil import build_library
     first = build_library(paper_design, tmp_path)
     mtime = first.stat().st_mtime_ns
     again = build_library(paper_design, tmp_path)
@@ -40,7 +40,7 @@ def test_build_is_cached_by_content(paper_design, sil, tmp_path):
 
 
 def test_math_routines_bit_exact(sil):
-    from host_sim.mil import cbrtf, cosf, sinf
+    from arva_es.host_sim.mil import cbrtf, cosf, sinf
     rng = np.random.default_rng(5)
     xs = np.concatenate([rng.uniform(-1024, 1024, 4000), rng.uniform(-4, 4, 2000)]).astype(f32)
     hs = (10.0 ** rng.uniform(-20, 6, 4000)).astype(f32)
@@ -67,7 +67,7 @@ def test_synthetic_sequence_bit_exact(paper_design, sil, sequence):
 
 def test_synthetic_sequence_covers_every_path(paper_design, sequence):
     """The bit-exact comparison above only means something if the sequence hits every branch."""
-    from host_sim.controller import (MODE_HOLD, MODE_SEEK, STATUS_ARVA_ACCEPTED,
+    from arva_es.host_sim.controller import (MODE_HOLD, MODE_SEEK, STATUS_ARVA_ACCEPTED,
                                      STATUS_ARVA_REJECTED, STATUS_ES_RAN, STATUS_INPUT_INVALID,
                                      STATUS_MODE_SHIFT, STATUS_SAT_SHIFT)
     mil = MILController(paper_design)

@@ -2,7 +2,7 @@
 
 import json
 
-from host_sim.cli import main
+from arva_es.cli import main
 
 
 def test_run_end_to_end(tmp_path, capsys):

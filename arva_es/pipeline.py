@@ -5,9 +5,9 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from design import compute_design, load_config
+from arva_es.design import compute_design, load_config
 
-from .scenario import format_report, refuse_failed_design, run_scenario
+from arva_es.host_sim.scenario import format_report, refuse_failed_design, run_scenario
 
 
 def main(args) -> int:
@@ -22,7 +22,7 @@ def main(args) -> int:
         print(f"  [{'ok' if c.ok else 'FAIL'}] {c.name}: {c.detail}")
     if refuse_failed_design(design, "arva-es run"):
         return 1
-    from codegen.generator import write_sources
+    from arva_es.codegen.generator import write_sources
     out = Path(args.out)
     written = write_sources(design, out / "generated")
     print(f"generated {len(written)} files in {out / 'generated'}")

@@ -11,17 +11,17 @@ import argparse
 import importlib
 import sys
 
-from design.config import ConfigError
+from arva_es.design.config import ConfigError
 
 #: subcommand -> (module, function, help)
 COMMANDS = {
-    "design": ("design.report", "main", "compute the design and its checks"),
-    "generate": ("codegen.generator", "main", "generate the C99 library"),
-    "sim": ("host_sim.scenario", "main", "run the paper scenario in closed loop"),
-    "compare": ("host_sim.compare", "main", "compare MIL, SIL and PIL bit for bit"),
-    "firmware-metrics": ("host_sim.firmware_metrics", "main", "Cortex-M4F cost and footprint"),
-    "px4": ("codegen.px4", "main", "write a PX4 module folder"),
-    "run": ("host_sim.main_job", "main", "design, generate and the SIL paper scenario, end to end"),
+    "design": ("arva_es.design.report", "main", "compute the design and its checks"),
+    "generate": ("arva_es.codegen.generator", "main", "generate the C99 library"),
+    "sim": ("arva_es.host_sim.scenario", "main", "run the paper scenario in closed loop"),
+    "compare": ("arva_es.host_sim.compare", "main", "compare MIL, SIL and PIL bit for bit"),
+    "firmware-metrics": ("arva_es.host_sim.firmware_metrics", "main", "Cortex-M4F cost and footprint"),
+    "px4": ("arva_es.codegen.px4", "main", "write a PX4 module folder"),
+    "run": ("arva_es.pipeline", "main", "design, generate and the SIL paper scenario, end to end"),
 }
 
 
