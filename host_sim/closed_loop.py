@@ -16,6 +16,7 @@ import numpy as np
 
 from .arva_sensor import ArvaSensor
 from .controller import INPUT_DTYPE, OUTPUT_DTYPE, Controller
+from .faults import MAX_TILT_RAD, FaultInjector, FaultScenario
 from .quadrotor import N_MEAS, Quadrotor
 
 _NOISE_CHUNK = 5000
@@ -46,6 +47,8 @@ class SimResult:
     outputs: np.ndarray
     wall_s: float
     extra: dict = field(default_factory=dict)
+    faults: FaultScenario | None = None
+    aborted: str | None = None
 
     @property
     def steps(self) -> int:
@@ -106,7 +109,8 @@ def sensor_noise_sigma(design) -> np.ndarray:
 
 def simulate(design, controller: Controller, duration_s: float, seed: int = 1, on_tick=None,
              sensor: ArvaSensor | None = None, plant: Quadrotor | None = None,
-             start_ned=None) -> SimResult:
+             start_ned=None, faults: FaultScenario | None = None,
+             stop_when_flipped: bool = False) -> SimResult:
     """Fly ``controller`` against the simulated vehicle and receiver.
 
     Parameters
@@ -126,6 +130,14 @@ def simulate(design, controller: Controller, duration_s: float, seed: int = 1, o
     start_ned : 3 floats, optional
         Start position (default ``scenario.start_ned_m``); the vehicle starts level, at rest,
         with its rotors at hover thrust.
+    faults : FaultScenario, optional
+        Faults and off-nominal conditions applied to the measurements (host_sim/faults.py
+        states the semantics); its start offset and velocity, EMI and noise scales and wind
+        are applied here too.  A run whose plant refuses a command (non-finite) ends there,
+        with ``aborted`` set and the arrays cut to the ticks flown.
+    stop_when_flipped : bool
+        End the run (``aborted = "flipped"``) on the first tick whose true tilt exceeds
+        90 deg (campaigns: the verdict is known, the rest is wasted time).
 
     Returns
     -------
@@ -136,10 +148,17 @@ def simulate(design, controller: Controller, duration_s: float, seed: int = 1, o
     dt = design.rates.ts_llc
     n = int(round(duration_s / dt))
     rng = np.random.default_rng(seed)
-    sensor = sensor if sensor is not None else ArvaSensor(design, rng)
-    plant = plant if plant is not None else Quadrotor(design)
+    fs = faults if faults is not None else FaultScenario()
+    inject = FaultInjector(fs, design) if faults is not None else None
+    sim_cfg = design.config.sim
+    if sensor is None:
+        sensor = ArvaSensor(design, rng, noise_max=fs.emi_scale * sim_cfg.arva_noise_max,
+                            bias=fs.emi_scale * np.asarray(sim_cfg.arva_bias, dtype=float))
+    if plant is None:
+        plant = Quadrotor(design) if fs.wind_ned_mps is None else Quadrotor(design, wind_ned=tuple(fs.wind_ned_mps))
     start = design.config.scenario.start_ned_m if start_ned is None else start_ned
-    plant.reset(np.asarray(start, dtype=float))
+    plant.reset(np.asarray(start, dtype=float) + np.asarray(fs.start_offset_ned_m, dtype=float),
+                vel_ned=np.asarray(fs.start_velocity_ned_mps, dtype=float))
     controller.reset()
 
     true_state = np.empty((n, N_MEAS))
@@ -149,12 +168,14 @@ def simulate(design, controller: Controller, duration_s: float, seed: int = 1, o
     inp = buf.reshape(())
     f_in = buf.view(np.float32)
     i_in = buf.view(np.int32)
-    sigma = sensor_noise_sigma(design)
+    sigma = sensor_noise_sigma(design) * fs.noise_scale
     noisy = bool(np.any(sigma > 0))
     noise = np.zeros((0, N_MEAS))
 
     x = plant.x
     meas = plant.meas
+    aborted = None
+    cos_flip = np.cos(MAX_TILT_RAD)
     wall0 = time.perf_counter()
     for k in range(n):
         t = k * dt
@@ -164,9 +185,13 @@ def simulate(design, controller: Controller, duration_s: float, seed: int = 1, o
             j = k % _NOISE_CHUNK
             if j == 0:
                 noise = rng.standard_normal((_NOISE_CHUNK, N_MEAS)) * sigma
-            f_in[:12] = meas + noise[j]
+            m = meas + noise[j]
         else:
-            f_in[:12] = meas
+            m = meas
+        if inject is not None:
+            m = inject.measurement(t, m)
+            h, new = inject.arva(t, h, new)
+        f_in[:12] = m
         f_in[12] = h
         i_in[13] = new
         out = controller.tick(inp)
@@ -175,8 +200,16 @@ def simulate(design, controller: Controller, duration_s: float, seed: int = 1, o
         if on_tick is not None:
             on_tick(k, inp, out)
         u = out.reshape(1).view(np.float32)
-        meas = plant.step(u[0], u[1:4])
+        if stop_when_flipped and not np.cos(meas[6]) * np.cos(meas[7]) > cos_flip:
+            aborted, n = "flipped", k + 1
+            break
+        try:
+            meas = plant.step(u[0], u[1:4])
+        except ValueError as exc:           # non-finite command: the run ends here
+            aborted, n = str(exc), k + 1
+            break
     wall = time.perf_counter() - wall0
     return SimResult(design=design, controller=getattr(controller, "name", type(controller).__name__),
-                     seed=seed, dt=dt, time_s=np.arange(n) * dt, true_state=true_state,
-                     inputs=inputs, outputs=outputs, wall_s=wall)
+                     seed=seed, dt=dt, time_s=np.arange(n) * dt, true_state=true_state[:n],
+                     inputs=inputs[:n], outputs=outputs[:n], wall_s=wall, faults=faults,
+                     aborted=aborted)

@@ -92,6 +92,7 @@ def compute_metrics(result) -> dict:
         "max_speed_mps": float(speed.max()),
         "max_accel_mps2": float(acc.max()),
         "max_tracking_error_m": float(track.max()),
+        "max_tilt_deg": float(np.degrees(tilt_rad(result.true_state).max())),
         "steps": result.steps,
         "wall_s": result.wall_s,
         "realtime_factor": result.realtime_factor,
@@ -108,3 +109,56 @@ def paper_comparison(metrics: dict) -> list[str]:
     lines = [f"{'loiter centre inside':24s}{'5x5 m box':>12s}{'1x1 m box':>12s}"]
     lines += [f"{a:24s}{b:>12s}{c:>12s}" for a, b, c in rows]
     return lines
+
+
+def tilt_rad(true_state: np.ndarray) -> np.ndarray:
+    """Angle between body z and inertial z, ``arccos(cos(roll) cos(pitch))``, per tick."""
+    c = np.cos(true_state[:, 6]) * np.cos(true_state[:, 7])
+    return np.arccos(np.clip(c, -1.0, 1.0))
+
+
+def vehicle_lost(result) -> tuple[bool, str]:
+    """The loss verdict of a run, with its reason (host_sim/faults.py states the criterion).
+
+    Lost when the true tilt exceeds 90 deg, the state is not finite, the run was aborted
+    (the plant refused a command), or in a recovery window of ``result.faults`` the
+    believed position (true + active position offsets) is more than 2 m from ``ref_ned_m``.
+
+    Returns
+    -------
+    lost : bool
+    reason : str
+        ``"ok"`` or what was violated, where and by how much.
+
+    Raises
+    ------
+    ValueError
+        If the run ended (without being aborted) before a recovery window starts: too
+        short to judge.
+    """
+    from .faults import MAX_TILT_RAD, RECOVERY_RADIUS_M, FaultScenario
+    st = result.true_state
+    if not np.all(np.isfinite(st)):
+        k = int(np.nonzero(~np.all(np.isfinite(st), axis=1))[0][0])
+        return True, f"state not finite at t = {k * result.dt:.2f} s"
+    tilt = tilt_rad(st)
+    if len(tilt) and tilt.max() > MAX_TILT_RAD:
+        k = int(np.argmax(tilt > MAX_TILT_RAD))
+        return True, f"tilt above 90 deg at t = {k * result.dt:.2f} s"
+    if result.aborted is not None:
+        return True, f"run aborted at t = {result.duration_s:.2f} s: {result.aborted}"
+    scen = result.faults if result.faults is not None else FaultScenario()
+    t = result.time_s
+    end = result.steps * result.dt
+    for start, stop in scen.recovery_windows(end):
+        if start > end - result.dt:
+            raise ValueError(f"run of {end:.1f} s ends before the recovery window at {start:.1f} s")
+        sel = (t >= start) & (t < stop)
+        believed = result.pos_ned[sel] + np.array([scen.position_offset(x) for x in t[sel]]) \
+            if any(f.kind.startswith("position_") for f in scen.faults) else result.pos_ned[sel]
+        dist = np.linalg.norm(believed - result.ref_ned[sel], axis=1)
+        if len(dist) and dist.max() > RECOVERY_RADIUS_M:
+            k = int(np.argmax(dist))
+            return True, (f"{dist[k]:.2f} m from the reference at t = {t[sel][k]:.2f} s "
+                          f"(recovery window {start:.1f}-{stop:.1f} s, limit {RECOVERY_RADIUS_M:g} m)")
+    return False, "ok"
