@@ -1,41 +1,170 @@
 """The ``arva-es`` command: one entry point, one subcommand per stage of the pipeline.
 
-Exit codes: 0 success, 1 a check or comparison failed, 2 bad input (configuration or
-arguments).  Each subcommand's work lives in its own package; this module only parses
-arguments and imports the stage it runs (config -> design -> codegen -> firmware -> host_sim).
+Exit codes: 0 success, 1 a check or comparison failed, 2 bad input (configuration,
+arguments, output folder, a missing tool).  The layers raise the typed errors of
+:mod:`arva_es.errors`; :func:`main` is the one place that turns them into a message and an
+exit code, and :func:`validate` the one place that checks ``--duration``, ``--seed`` and
+``--out`` before any work is done.  Data flows one way (config -> design -> codegen ->
+firmware -> host_sim); each handler imports the stages it runs.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
+import json
+import math
 import sys
+from pathlib import Path
 
-from arva_es.design.config import ConfigError
+from arva_es.errors import ArvaEsError, InputError, require_passing
+from arva_es.files import check_output_dir
 
-#: subcommand -> (module, function, help)
+#: Longest scenario a command flies, s: two hours, far beyond a multicopter's endurance
+#: (the simulator keeps every tick in memory).
+MAX_DURATION_S = 7200.0
+
+
+def positive_duration(value: float) -> float:
+    """``--duration``: a finite number of seconds in (0, MAX_DURATION_S]; else InputError."""
+    d = float(value)
+    if not (math.isfinite(d) and 0.0 < d <= MAX_DURATION_S):
+        raise InputError(f"--duration must be a number of seconds in (0, {MAX_DURATION_S:g}], "
+                         f"got {value!r}")
+    return d
+
+
+def validate(args: argparse.Namespace) -> None:
+    """Check the arguments every command shares, before any design work or output.
+
+    Raises
+    ------
+    InputError
+        A ``--duration`` that is not a finite positive time, a negative ``--seed``.
+    OutputPathError
+        An ``--out`` that is a file, read-only, a dangling link or the working folder.
+    """
+    if getattr(args, "duration", None) is not None:
+        args.duration = positive_duration(args.duration)
+    if getattr(args, "seed", 0) < 0:
+        raise InputError(f"--seed must be a non-negative integer, got {args.seed}")
+    if getattr(args, "out", None):
+        check_output_dir(args.out)
+
+
+def _design(args):
+    """The design of ``--config`` (computed, not yet checked)."""
+    from arva_es.design import compute_design, load_config
+    return compute_design(load_config(args.config))
+
+
+def cmd_design(args) -> int:
+    """``arva-es design``: the design, its figures and checks; 1 if a check fails."""
+    from arva_es.design.report import design_summary, format_report
+    d = _design(args)
+    print(json.dumps(design_summary(d), indent=2, allow_nan=False) if args.json else format_report(d))
+    return 0 if d.ok else 1
+
+
+def cmd_generate(args) -> int:
+    """``arva-es generate [--out DIR] [--check]``; 1 if the design fails or --check differs."""
+    from arva_es.codegen import generator
+    out = generator.output_folder(args.out)
+    if not args.check:
+        check_output_dir(out)
+    design = _design(args)
+    if args.check:
+        bad = generator.check_sources(design, out)
+        if bad:
+            print(f"arva-es generate --check: {out} is out of date with {design.config.source}: "
+                  + ", ".join(bad) + " (run `arva-es generate` to update)", file=sys.stderr)
+            return 1
+        print(f"{out}: up to date with {design.config.source} (config hash {design.config_hash})")
+        return 0
+    for p in generator.write_sources(design, out):
+        print(p)
+    return 0
+
+
+def cmd_sim(args) -> int:
+    """``arva-es sim``: fly the scenario with one implementation, write metrics and figure."""
+    from arva_es.host_sim.scenario import format_report, run_scenario
+    design = _design(args)
+    require_passing(design, "not flying it")
+    out = Path(args.out)
+    _, metrics = run_scenario(design, args.mode, args.duration, args.seed, out,
+                              figures=not args.no_figures)
+    if args.json:
+        print(json.dumps(metrics, sort_keys=True))
+    else:
+        print(format_report(metrics))
+        print(f"metrics: {out / 'metrics.json'}"
+              + (f"\nfigure:  {metrics['figure']}" if "figure" in metrics else ""))
+    return 0
+
+
+def cmd_compare(args) -> int:
+    """``arva-es compare``: 0 when no word differs, 1 otherwise."""
+    from arva_es.host_sim import compare
+    modes = compare.parse_modes(args.modes)          # before any expensive work
+    design = _design(args)
+    require_passing(design, "nothing compared")
+    result = compare.compare_modes(design, modes, args.duration, seed=args.seed)
+    if args.json:
+        print(json.dumps({"config": design.config.source, "config_hash": design.config_hash,
+                          "words_per_tick": len(compare.WORD_NAMES), **result.as_dict()},
+                         indent=2))
+    else:
+        print(compare.format_report(result, design.rates.ts_llc))
+    return 0 if result.ok else 1
+
+
+def cmd_firmware_metrics(args) -> int:
+    """``arva-es firmware-metrics``: 0, or 1 if the ARM outputs differ from the host's."""
+    from arva_es.host_sim import firmware_metrics as fm
+    design = _design(args)
+    require_passing(design, "nothing measured")
+    inputs, outputs = fm.record_inputs(design, args.duration)
+    m = fm.measure(design, inputs, reference_outputs=outputs)
+    print(json.dumps(m, indent=2) if args.json else fm.format_report(m))
+    return 0 if all(m[o].get("mismatched_words", 0) == 0 for o in fm.OPT_LEVELS) else 1
+
+
+def cmd_px4(args) -> int:
+    """``arva-es px4``: write the PX4 module folder."""
+    from arva_es.codegen import px4
+    px4.validate_module_name(args.name)
+    design = _design(args)
+    paths = px4.write_module(design, args.out, args.name)
+    print(f"arva-es px4: wrote {len(paths)} files to {Path(args.out).resolve()} "
+          f"(module {args.name}, config {design.config_hash})")
+    return 0
+
+
+def cmd_run(args) -> int:
+    """``arva-es run``: design, generate and the SIL paper scenario (arva_es/pipeline.py)."""
+    from arva_es.pipeline import run_pipeline
+    return run_pipeline(args.config, Path(args.out), args.duration)
+
+
+#: subcommand -> (handler, help)
 COMMANDS = {
-    "design": ("arva_es.design.report", "main", "compute the design and its checks"),
-    "generate": ("arva_es.codegen.generator", "main", "generate the C99 library"),
-    "sim": ("arva_es.host_sim.scenario", "main", "run the paper scenario in closed loop"),
-    "compare": ("arva_es.host_sim.compare", "main", "compare MIL, SIL and PIL bit for bit"),
-    "firmware-metrics": ("arva_es.host_sim.firmware_metrics", "main", "Cortex-M4F cost and footprint"),
-    "px4": ("arva_es.codegen.px4", "main", "write a PX4 module folder"),
-    "run": ("arva_es.pipeline", "main", "design, generate and the SIL paper scenario, end to end"),
+    "design": (cmd_design, "compute the design and its checks"),
+    "generate": (cmd_generate, "generate the C99 library"),
+    "sim": (cmd_sim, "run the paper scenario in closed loop"),
+    "compare": (cmd_compare, "compare MIL, SIL and PIL bit for bit"),
+    "firmware-metrics": (cmd_firmware_metrics, "Cortex-M4F cost and footprint"),
+    "px4": (cmd_px4, "write a PX4 module folder"),
+    "run": (cmd_run, "design, generate and the SIL paper scenario, end to end"),
 }
-
-
-def _config_arg(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--config", metavar="PATH", default=None,
-                   help="configuration TOML (default: configs/paper.toml)")
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="arva-es", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    p = {name: sub.add_parser(name, help=h, description=h) for name, (_, _, h) in COMMANDS.items()}
+    p = {name: sub.add_parser(name, help=h, description=h) for name, (_, h) in COMMANDS.items()}
     for q in p.values():
-        _config_arg(q)
+        q.add_argument("--config", metavar="PATH", default=None,
+                       help="configuration TOML (default: configs/paper.toml)")
 
     p["design"].add_argument("--json", action="store_true", help="print one JSON object")
 
@@ -70,14 +199,22 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the console script; returns the exit code."""
+    """Entry point of the console script; returns the exit code.
+
+    Every typed error (:class:`arva_es.errors.ArvaEsError`) becomes one line on stderr and
+    its ``exit_code``; an operating-system error while reading or writing becomes exit 2.
+    """
     args = build_parser().parse_args(argv)
-    module, func, _ = COMMANDS[args.command]
-    handler = getattr(importlib.import_module(module), func)
+    handler, _ = COMMANDS[args.command]
     try:
+        validate(args)
         return int(handler(args) or 0)
-    except ConfigError as exc:
-        print(f"arva-es {args.command}: configuration error: {exc}", file=sys.stderr)
+    except ArvaEsError as exc:
+        kind = type(exc).__name__
+        print(f"arva-es {args.command}: {kind}: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except OSError as exc:
+        print(f"arva-es {args.command}: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 2
 
 

@@ -16,16 +16,17 @@ from, so that a changed tuning value changes only the files that depend on it:
 
 from __future__ import annotations
 
-import os
-import shutil
-import sys
-import tempfile
+import functools
+import math
 from importlib import metadata
 from pathlib import Path
 
 import jinja2
+import numpy as np
 
 from arva_es.design.config import values_hash
+from arva_es.errors import InputError, require_passing
+from arva_es.files import check_output_dir, replace_folder
 
 from . import mathlib
 from .constants import Constant, design_constants, loop_has_internal_model, loop_sizes
@@ -70,10 +71,6 @@ GROUP_TITLES = {
 }
 
 
-class DesignRefused(Exception):
-    """The design fails a check: no code is generated from it."""
-
-
 def version() -> str:
     """Version of the installed arva-es package (written into every preamble)."""
     try:
@@ -82,24 +79,35 @@ def version() -> str:
         return "0+unknown"
 
 
-def make_environment(template_dir: Path = TEMPLATE_DIR) -> jinja2.Environment:
-    """The strict Jinja2 environment all codegen templates are rendered with.
+def c_float(value: float) -> str:
+    """C literal of the binary32 rounding of ``value`` (9 significant digits round-trip)."""
+    v = float(np.float32(value))
+    if not math.isfinite(v):
+        raise ValueError(f"value {value!r} is not finite in binary32")
+    return f"{v:.8e}f"
 
-    Parameters
-    ----------
-    template_dir : Path
-        Folder of the templates.
+
+@functools.cache
+def make_environment() -> jinja2.Environment:
+    """The one strict Jinja2 environment every template of the package is rendered with.
 
     Returns
     -------
     jinja2.Environment
-        ``StrictUndefined`` (a missing value is an error, never an empty string),
-        ``trim_blocks``, ``lstrip_blocks``, ``keep_trailing_newline``, no autoescape.
+        Templates of ``codegen/templates/`` and ``codegen/templates/px4/`` (searched in that
+        order; their names do not overlap), ``StrictUndefined`` (a missing value is an
+        error, never an empty string), ``trim_blocks``, ``lstrip_blocks``,
+        ``keep_trailing_newline``, no autoescape; filters ``cf`` (:func:`c_float`) and
+        ``g`` (``%g`` with ``digits`` significant digits).
     """
-    return jinja2.Environment(loader=jinja2.FileSystemLoader(str(template_dir)),
-                              undefined=jinja2.StrictUndefined, trim_blocks=True,
-                              lstrip_blocks=True, keep_trailing_newline=True,
-                              autoescape=False)
+    env = jinja2.Environment(loader=jinja2.FileSystemLoader([str(TEMPLATE_DIR),
+                                                             str(TEMPLATE_DIR / "px4")]),
+                             undefined=jinja2.StrictUndefined, trim_blocks=True,
+                             lstrip_blocks=True, keep_trailing_newline=True,
+                             autoescape=False)
+    env.filters["cf"] = c_float
+    env.filters["g"] = lambda v, digits=6: f"{float(v):.{digits}g}"
+    return env
 
 
 def structural_inputs(design) -> dict:
@@ -190,34 +198,25 @@ def generate_sources(design) -> dict[str, str]:
     DesignRefused
         If ``design.ok`` is False; the message lists the failed checks.
     """
-    if not design.ok:
-        lines = "\n".join(f"  {c.name}: {c.detail}" for c in design.failed)
-        raise DesignRefused(f"the design fails {len(design.failed)} check(s); no code generated:\n{lines}")
+    require_passing(design, "no code generated")
     env = make_environment()
     ctx = _context(design)
     return {name: env.get_template(tpl).render(ctx) for name, tpl in FILES.items()}
 
 
-def _default_dir_mode() -> int:
-    """0o777 minus the process umask: what ``mkdir`` would have given (mkdtemp gives 0o700)."""
-    mask = os.umask(0)
-    os.umask(mask)
-    return 0o777 & ~mask
-
-
 def write_sources(design, out_dir: str | Path) -> list[Path]:
     """Generate and write the library into ``out_dir``, atomically.
 
-    The files are written into a temporary folder next to ``out_dir``, which replaces
-    ``out_dir`` by a rename only when every file is complete, so a failure never leaves a
-    half-written tree.  Other files already in ``out_dir`` are carried over unchanged.
+    The folder is replaced as a whole once every file is complete
+    (:func:`arva_es.files.replace_folder`), so a failure never leaves a half-written tree;
+    other files already in ``out_dir`` are carried over unchanged (links as links).
 
     Parameters
     ----------
     design : design.Design
         A design whose checks all pass.
     out_dir : str or Path
-        Destination folder (created if needed).
+        Destination folder (created if needed; a link to a folder is followed).
 
     Returns
     -------
@@ -228,31 +227,11 @@ def write_sources(design, out_dir: str | Path) -> list[Path]:
     ------
     DesignRefused
         If the design fails a check (nothing is written).
+    OutputPathError
+        If ``out_dir`` cannot be written safely (nothing is written).
     """
-    sources = generate_sources(design)
-    out = Path(out_dir)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
-    os.chmod(staging, _default_dir_mode())
-    try:
-        for name, text in sources.items():
-            with open(staging / name, "w", encoding="utf-8", newline="\n") as fh:
-                fh.write(text)
-        if out.exists():
-            # keep files the generator does not own, then swap whole folders
-            for extra in sorted(out.iterdir()):
-                if extra.name not in sources:
-                    copy = shutil.copytree if extra.is_dir() else shutil.copy2
-                    copy(extra, staging / extra.name)
-            backup = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
-            os.replace(out, backup / out.name)
-            os.replace(staging, out)
-            shutil.rmtree(backup, ignore_errors=True)
-        else:
-            os.replace(staging, out)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
-    return [out / name for name in sources]
+    check_output_dir(out_dir)
+    return replace_folder(out_dir, generate_sources(design))
 
 
 def differing_files(design, out_dir: str | Path) -> list[str]:
@@ -267,38 +246,18 @@ def differing_files(design, out_dir: str | Path) -> list[str]:
     return bad
 
 
-def main(args) -> int:
-    """``arva-es generate [--config PATH] [--out DIR] [--check]``.
+def output_folder(out: str | None) -> Path:
+    """The folder ``arva-es generate`` writes or checks: ``--out``, else the checkout's
+    ``firmware/generated/``; an installed package has none, so ``--out`` is then required."""
+    if out:
+        return Path(out)
+    if checkout_root() is None:
+        raise InputError("--out DIR is required outside a source checkout (an installed "
+                         "package has no firmware/generated/ to write into)")
+    return DEFAULT_OUT
 
-    Exit codes: 0 written (or, with ``--check``, up to date); 1 the design fails a check,
-    or ``--check`` found a differing file; 2 a configuration error (raised as ConfigError,
-    mapped by the CLI).
-    """
-    from arva_es.design import compute_design, load_config
 
-    cfg = load_config(args.config)
-    design = compute_design(cfg)
-    if args.out:
-        out = Path(args.out)
-    elif checkout_root() is not None:
-        out = DEFAULT_OUT
-    else:
-        print("arva-es generate: --out DIR is required outside a source checkout "
-              "(an installed package has no firmware/generated/ to write into)", file=sys.stderr)
-        return 2
-    try:
-        if args.check:
-            bad = differing_files(design, out)
-            if bad:
-                print(f"arva-es generate --check: {out} is out of date with {cfg.source}: "
-                      + ", ".join(bad) + " (run `arva-es generate` to update)", file=sys.stderr)
-                return 1
-            print(f"{out}: up to date with {cfg.source} (config hash {cfg.hash})")
-            return 0
-        paths = write_sources(design, out)
-    except DesignRefused as exc:
-        print(f"arva-es generate: {exc}", file=sys.stderr)
-        return 1
-    for p in paths:
-        print(p)
-    return 0
+def check_sources(design, out: Path) -> list[str]:
+    """``arva-es generate --check``: the differing file names (empty: up to date)."""
+    require_passing(design, "no code generated")
+    return differing_files(design, out)

@@ -16,18 +16,16 @@ from __future__ import annotations
 
 import keyword
 import math
-import os
 import re
-import shutil
-import sys
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-import jinja2
 import numpy as np
 
-from arva_es.design import compute_design, load_config
+from arva_es.errors import InputError, require_passing
+from arva_es.files import check_output_dir, replace_folder
+
+from .generator import generate_sources, make_environment, version
 
 TEMPLATE_DIR = Path(__file__).resolve().parent / "templates" / "px4"
 
@@ -101,7 +99,7 @@ PX4_MODULE_API = {
 }
 
 
-class ModuleNameError(ValueError):
+class ModuleNameError(InputError):
     """The requested module name cannot be a PX4 module (not a C identifier, a keyword, ...)."""
 
 
@@ -139,14 +137,6 @@ def validate_module_name(name: str) -> str:
 def class_name(name: str) -> str:
     """C++ class name of a module: ``arva_search`` -> ``ArvaSearch``."""
     return "".join(part[:1].upper() + part[1:] for part in name.split("_") if part)
-
-
-def c_float(value: float) -> str:
-    """C literal of the binary32 rounding of ``value`` (9 significant digits round-trip)."""
-    v = float(np.float32(value))
-    if not math.isfinite(v):
-        raise ValueError(f"value {value!r} is not finite in binary32")
-    return f"{v:.8e}f"
 
 
 def px4_torque_per_unit(design) -> tuple[float, float, float]:
@@ -263,15 +253,6 @@ TEMPLATES = {
 }
 
 
-def _environment() -> jinja2.Environment:
-    env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATE_DIR)),
-                             undefined=jinja2.StrictUndefined, keep_trailing_newline=True,
-                             trim_blocks=True, lstrip_blocks=True, autoescape=False)
-    env.filters["cf"] = c_float
-    env.filters["g"] = lambda v, digits=6: f"{float(v):.{digits}g}"
-    return env
-
-
 def render_module(design, name: str = DEFAULT_NAME) -> dict[str, str]:
     """Render the whole module folder in memory.
 
@@ -292,17 +273,15 @@ def render_module(design, name: str = DEFAULT_NAME) -> dict[str, str]:
     ------
     ModuleNameError
         If ``name`` is invalid.
+    DesignRefused
+        If the design fails a check.
     ValueError
-        If the design failed a check or cannot be expressed for PX4.
+        If the design cannot be expressed for PX4.
     """
     spec = module_spec(design, name)
-    if not design.ok:
-        failed = ", ".join(c.name for c in design.failed)
-        raise ValueError(f"the design fails its checks ({failed}); refusing to generate flight code")
-    from arva_es.codegen.generator import generate_sources, version  # the C library, same package
-
+    require_passing(design, "no flight code generated")
     lib = generate_sources(design)
-    env = _environment()
+    env = make_environment()
     ctx = {"m": spec, "version": version(), "lib_files": sorted(lib), "lib_sources": sorted(f for f in lib if f.endswith(".c"))}
     files = {f"lib/{fname}": text for fname, text in lib.items()}
     for tmpl, out in TEMPLATES.items():
@@ -329,49 +308,5 @@ def write_module(design, out_dir: str | Path, name: str = DEFAULT_NAME) -> list[
     list of Path
         The written files, sorted.
     """
-    files = render_module(design, name)
-    out = Path(out_dir).resolve()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    old = None
-    try:
-        for rel, text in files.items():
-            p = tmp / rel
-            p.parent.mkdir(parents=True, exist_ok=True)
-            with open(p, "w", encoding="utf-8", newline="\n") as fh:
-                fh.write(text)
-        os.chmod(tmp, 0o755)
-        if out.exists():
-            if not out.is_dir():
-                raise FileExistsError(f"{out} exists and is not a folder")
-            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=out.parent))
-            old.rmdir()
-            os.replace(out, old)
-        os.replace(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        if old is not None and old.exists() and not out.exists():
-            os.replace(old, out)
-        raise
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
-    return sorted(out / rel for rel in files)
-
-
-def main(args) -> int:
-    """``arva-es px4``: write the module folder; exit 2 on a bad name, 1 on a failed design."""
-    try:
-        validate_module_name(args.name)
-    except ModuleNameError as exc:
-        print(f"arva-es px4: {exc}", file=sys.stderr)
-        return 2
-    design = compute_design(load_config(args.config))
-    if not design.ok:
-        for c in design.failed:
-            print(f"arva-es px4: design check failed: {c.name}: {c.detail}", file=sys.stderr)
-        return 1
-    paths = write_module(design, args.out, args.name)
-    out = Path(args.out).resolve()
-    print(f"arva-es px4: wrote {len(paths)} files to {out} (module {args.name}, "
-          f"config {design.config_hash})")
-    return 0
+    check_output_dir(out_dir)
+    return sorted(replace_folder(out_dir, render_module(design, name), keep_foreign=False))

@@ -8,13 +8,13 @@ flags: strict C99 (GNU modes let gcc fuse ``a*b+c``), no contraction, no errno (
 
 from __future__ import annotations
 
-import hashlib
-import os
 import shutil
 import subprocess
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
+
+from arva_es.build_cache import cached_build, digest
+from arva_es.errors import ToolMissing
 
 #: Floating-point semantics required on every target (firmware/CONTROLLER.md).
 FP_FLAGS: tuple[str, ...] = ("-std=c99", "-ffp-contract=off", "-fno-math-errno")
@@ -42,23 +42,10 @@ ARM_OPT_LEVELS: tuple[str, ...] = ("-O2", "-Os")
 ALLOWED_UNDEFINED: frozenset[str] = frozenset({"memcpy", "memset"})
 
 
-def cache_dir() -> Path:
-    """Root of the content-addressed build cache (``$ARVA_ES_CACHE`` or ``~/.cache/arva-es``)."""
-    return Path(os.environ.get("ARVA_ES_CACHE", Path.home() / ".cache" / "arva-es"))
-
-
-def _digest(parts: Sequence[bytes]) -> str:
-    h = hashlib.sha256()
-    for p in parts:
-        h.update(len(p).to_bytes(8, "little"))
-        h.update(p)
-    return h.hexdigest()[:24]
-
-
 def compile_object(source: str | Path, *, target: str = "host", opt: str | None = None,
                    include_dirs: Sequence[str | Path] = (), defines: Sequence[str] = (),
                    extra_flags: Sequence[str] = (), warnings: bool = True,
-                   cache: bool = True) -> Path:
+                   out_dir: str | Path | None = None) -> Path:
     """Compile one C file to an object file, cached by the content of everything it reads.
 
     Parameters
@@ -78,17 +65,18 @@ def compile_object(source: str | Path, *, target: str = "host", opt: str | None 
         Appended last (e.g. ``-fstack-usage``).
     warnings : bool
         Add ``WARNING_FLAGS`` (warnings are errors).
-    cache : bool
-        Reuse an object built from identical inputs under :func:`cache_dir`.
+    out_dir : path, optional
+        Write the object into this folder, uncached (a build that is itself cached);
+        by default it is kept in the ``objects`` folder of :mod:`arva_es.build_cache`.
 
     Returns
     -------
     Path
-        The object file (inside the cache folder).
+        The object file.
 
     Raises
     ------
-    FileNotFoundError
+    ToolMissing
         If the compiler is not installed.
     subprocess.CalledProcessError
         If the compiler fails; ``stderr`` holds its diagnostics.
@@ -103,26 +91,25 @@ def compile_object(source: str | Path, *, target: str = "host", opt: str | None 
     else:
         raise ValueError(f"target must be 'host' or 'arm', got {target!r}")
     if shutil.which(cc) is None:
-        raise FileNotFoundError(f"{cc} not found on PATH")
+        raise ToolMissing(f"{cc} not found on PATH")
     dirs = [source.parent] + [Path(d).resolve() for d in include_dirs]
     flags += list(WARNING_FLAGS) if warnings else []
     flags += [f"-I{d}" for d in dirs] + [f"-D{d}" for d in defines] + list(extra_flags)
+    name = source.stem + ".o"
+
+    def run(folder: Path) -> None:
+        subprocess.run([cc, *flags, "-c", str(source), "-o", str(Path(folder) / name)],
+                       check=True, capture_output=True, text=True)
+
+    if out_dir is not None:
+        run(Path(out_dir))
+        return Path(out_dir) / name
     # everything the compile can read: the source and every header of the include folders
-    inputs = [cc.encode(), " ".join(flags).encode(), source.read_bytes()]
+    inputs = [cc, " ".join(flags), source.read_bytes()]
     for d in dirs:
         for h in sorted(d.glob("*.h")):
-            inputs += [h.name.encode(), h.read_bytes()]
-    out_dir = cache_dir() / "objects" / _digest(inputs)
-    obj = out_dir / (source.stem + ".o")
-    if cache and obj.exists():
-        return obj
-    out_dir.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=out_dir) as tmp:
-        tmp_obj = Path(tmp) / obj.name
-        subprocess.run([cc, *flags, "-c", str(source), "-o", str(tmp_obj)], check=True,
-                       capture_output=True, text=True)
-        os.replace(tmp_obj, obj)
-    return obj
+            inputs += [h.name, h.read_bytes()]
+    return cached_build("objects", digest(*inputs), run) / name
 
 
 def compile_shared_library(sources: Sequence[str | Path], name: str, *,
@@ -146,17 +133,13 @@ def compile_shared_library(sources: Sequence[str | Path], name: str, *,
     """
     objs = [compile_object(s, target="host", include_dirs=include_dirs, defines=defines,
                            extra_flags=("-fPIC",), warnings=warnings) for s in sources]
-    out_dir = cache_dir() / "shared" / _digest([o.read_bytes() for o in objs] + [name.encode()])
-    lib = out_dir / f"lib{name}.so"
-    if lib.exists():
-        return lib
-    out_dir.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=out_dir) as tmp:
-        tmp_lib = Path(tmp) / lib.name
-        subprocess.run([HOST_CC, "-shared", *map(str, objs), "-o", str(tmp_lib)], check=True,
-                       capture_output=True, text=True)
-        os.replace(tmp_lib, lib)
-    return lib
+    lib = f"lib{name}.so"
+
+    def link(folder: Path) -> None:
+        subprocess.run([HOST_CC, "-shared", *map(str, objs), "-o", str(folder / lib)],
+                       check=True, capture_output=True, text=True)
+
+    return cached_build("shared", digest(*[o.read_bytes() for o in objs], name), link) / lib
 
 
 def undefined_symbols(obj: str | Path, nm: str = "nm") -> list[str]:

@@ -18,14 +18,17 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, get_args, get_origin
 
+from arva_es.errors import ConfigError
+
 #: The configuration shipped with the toolkit (package data of ``arva_es.configs``): the
 #: paper's scenario.  A :class:`importlib.resources.abc.Traversable`, readable with
 #: ``read_text`` whether the package is a checkout, an editable install or a wheel.
 DEFAULT_CONFIG_PATH = resources.files("arva_es.configs") / "paper.toml"
 
 
-class ConfigError(ValueError):
-    """A configuration value is missing, of the wrong type, out of range or unknown."""
+#: Largest configuration file read, bytes (the paper's is about 5 KiB): a device such as
+#: /dev/zero or a wrong file is refused instead of read into memory.
+MAX_CONFIG_BYTES = 256 * 1024
 
 
 def _spec(lo=None, hi=None, *, unit="", doc="", lo_open=False, hi_open=False, length=None):
@@ -67,19 +70,21 @@ class Rates:
 class ES:
     """Bounded-update-rate extremum seeking (paper eq. ChosenES) and its alpha filter."""
 
-    alpha_max: float = _f(0.0, 1000.0, lo_open=True, doc="final value of alpha (m^2/s)")
-    kappa: float = _f(0.0, 10.0, lo_open=True, unit="rad", doc="gain on the conditioned signal")
-    omega_rad_s: float = _f(0.0, 10.0, lo_open=True, unit="rad/s", doc="dither (orbit) frequency")
+    alpha_max: float = _f(0.01, 1000.0, doc="final value of alpha (m^2/s)")
+    kappa: float = _f(1e-4, 10.0, unit="rad", doc="gain on the conditioned signal")
+    omega_rad_s: float = _f(0.01, 10.0, unit="rad/s",
+                            doc="dither (orbit) frequency; at least 8 ES steps per orbit")
     alpha_filter_lambda_s: float = _f(0.1, 1000.0, unit="s", doc="alpha-filter time constant lambda")
-    signal_timeout_s: float = _f(0.0, 600.0, lo_open=True, unit="s",
-                                 doc="ARVA silence after which the ES holds the loiter centre")
+    signal_timeout_s: float = _f(0.1, 600.0, unit="s",
+                                 doc="ARVA silence after which the ES holds the loiter centre; "
+                                     "longer than one ARVA sample interval")
 
 
 @dataclass(frozen=True)
 class Arva:
     """The receiver signal chain: validity window and the low-pass filter on y."""
 
-    lowpass_cutoff_hz: float = _f(0.0, 0.5, lo_open=True, unit="Hz",
+    lowpass_cutoff_hz: float = _f(1e-3, 0.5, unit="Hz",
                                   doc="cutoff of the first-order low-pass on y (at most Nyquist of 1 Hz)")
     min_field: float = _f(1e-20, 1.0, lo_open=False, doc="smallest field magnitude accepted as a valid sample")
     max_field: float = _f(1e-12, 1e6, doc="largest field magnitude accepted as a valid sample")
@@ -111,7 +116,7 @@ class LoopWeights:
     """LQR weights of one loop: diagonal Q over [plant states, internal-model states], scalar R."""
 
     q: tuple[float, ...] = _f(0.0, 1e9, doc="diagonal of Q")
-    r: float = _f(0.0, 1e9, lo_open=True, doc="input weight R")
+    r: float = _f(1e-6, 1e9, doc="input weight R")
 
 
 @dataclass(frozen=True)
@@ -180,13 +185,14 @@ def _check_number(path: str, value: Any, spec: dict, want_int: bool) -> float | 
         raise ConfigError(f"{path}: expected {kind} in {_describe(spec)}, got {value!r}")
     if want_int and not isinstance(value, int):
         raise ConfigError(f"{path}: expected an integer in {_describe(spec)}, got {value!r}")
-    if not math.isfinite(value):
+    if isinstance(value, float) and not math.isfinite(value):
         raise ConfigError(f"{path}: value {value!r} is not finite; allowed {_describe(spec)}")
-    lo, hi = spec["lo"], spec["hi"]
+    lo, hi = spec["lo"], spec["hi"]      # int <-> float comparisons are exact in Python
     below = value <= lo if spec["lo_open"] else value < lo
     above = value >= hi if spec["hi_open"] else value > hi
     if (lo is not None and below) or (hi is not None and above):
-        raise ConfigError(f"{path}: value {value!r} is out of range; allowed {_describe(spec)}")
+        shown = value if len(str(value)) <= 40 else f"{str(value)[:20]}... ({len(str(value))} digits)"
+        raise ConfigError(f"{path}: value {shown} is out of range; allowed {_describe(spec)}")
     return int(value) if want_int else float(value)
 
 
@@ -239,6 +245,14 @@ def _cross_checks(cfg: Config) -> None:
     if r.es_hz % r.arva_hz:
         raise ConfigError(f"rates.arva_hz: value {r.arva_hz} does not divide rates.es_hz = {r.es_hz}; "
                           f"allowed: a divisor of {r.es_hz}")
+    if cfg.es.omega_rad_s / r.es_hz > math.pi / 4:
+        raise ConfigError(f"es.omega_rad_s: value {cfg.es.omega_rad_s!r} gives fewer than 8 ES steps "
+                          f"per orbit; allowed at most {math.pi / 4 * r.es_hz:g} rad/s at "
+                          f"rates.es_hz = {r.es_hz}")
+    if cfg.es.signal_timeout_s <= 1.0 / r.arva_hz:
+        raise ConfigError(f"es.signal_timeout_s: value {cfg.es.signal_timeout_s!r} is not longer than "
+                          f"one ARVA sample interval ({1.0 / r.arva_hz:g} s at rates.arva_hz = "
+                          f"{r.arva_hz}); the search would hold between every two samples")
     nyq = 0.5 * r.arva_hz
     if cfg.arva.lowpass_cutoff_hz >= nyq:
         raise ConfigError(f"arva.lowpass_cutoff_hz: value {cfg.arva.lowpass_cutoff_hz!r} is out of range; "
@@ -257,6 +271,10 @@ def _cross_checks(cfg: Config) -> None:
         q = getattr(cfg.llc, loop).q
         if len(q) != n:
             raise ConfigError(f"llc.{loop}.q: expected {n} entries, got {len(q)} ({list(q)!r})")
+        if q[0] <= 0.0:
+            raise ConfigError(f"llc.{loop}.q[0]: value {q[0]!r} must be positive: the loop's "
+                              "tracked quantity must carry weight, or the LQR has no stabilising "
+                              "solution (e.g. an all-zero Q)")
 
 
 def values_hash(obj: Any) -> str:
@@ -287,10 +305,14 @@ def parse_config(text: str, source: str = "<string>") -> Config:
     ConfigError
         On a TOML syntax error or any invalid, missing or unknown value.
     """
+    if "\0" in text:
+        raise ConfigError(f"{source}: not a text file (contains NUL bytes)")
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{source}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ConfigError(f"{source}: not valid TOML: nested too deeply") from None
     base = _build(Config, raw, "")
     cfg = dataclasses.replace(base, source=source, sha256=values_hash(base))
     _cross_checks(cfg)
@@ -312,13 +334,21 @@ def load_config(path: str | Path | None = None) -> Config:
     Raises
     ------
     ConfigError
-        If the file cannot be read or any value is invalid.
+        If the file cannot be read, is larger than :data:`MAX_CONFIG_BYTES`, is not UTF-8
+        text, or any value is invalid.
     """
     p = Path(path) if path is not None else DEFAULT_CONFIG_PATH
     try:
-        text = p.read_text(encoding="utf-8")
+        with p.open("rb") as fh:
+            data = fh.read(MAX_CONFIG_BYTES + 1)
     except OSError as exc:
-        raise ConfigError(f"{p}: cannot read configuration: {exc.strerror}") from None
+        raise ConfigError(f"{p}: cannot read configuration: {exc.strerror or exc}") from None
+    if len(data) > MAX_CONFIG_BYTES:
+        raise ConfigError(f"{p}: larger than {MAX_CONFIG_BYTES} bytes; not a configuration file")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{p}: not UTF-8 text (byte {exc.start}: {data[exc.start]:#04x})") from None
     return parse_config(text, source=str(p))
 
 

@@ -12,6 +12,8 @@ from dataclasses import dataclass
 import control
 import numpy as np
 
+from arva_es.errors import ConfigError
+
 from .discretize import tustin, zoh
 
 
@@ -113,7 +115,12 @@ def design_loop(name, state_names, input_name, a_c, b_c, ts, omega, q_diag, r,
         phi_d = g_d = None
         a_aug, b_aug = a_d, b_d
     q = np.diag(np.asarray(q_diag, dtype=float))
-    k, _, _ = control.dlqr(a_aug, b_aug, q, np.array([[r]]))
+    try:
+        k, _, _ = control.dlqr(a_aug, b_aug, q, np.array([[r]]))
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        raise ConfigError(f"llc.{name}: the weights q = {list(q_diag)}, r = {r} admit no "
+                          f"stabilising LQR gain ({exc}); weight every mode on the unit "
+                          "circle (position error and internal model)") from None
     k = np.asarray(k)
     return LoopDesign(
         name=name, state_names=tuple(state_names) + (("eta1", "eta2", "eta3") if with_internal_model else ()),

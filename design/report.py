@@ -1,14 +1,12 @@
-"""Human and JSON reports of a design, and the ``arva-es design`` command."""
+"""Human and JSON reports of a design (what ``arva-es design`` prints)."""
 
 from __future__ import annotations
 
-import json
 import math
 
 import numpy as np
 
-from .config import load_config
-from .design import LOOP_ORDER, POSITION_LOOPS, Design, compute_design
+from .design import LOOP_ORDER, POSITION_LOOPS, Design
 
 #: The paper's figures that the design reports against (errata: reference-facts section 2).
 PAPER_RADIUS_M = 3.6
@@ -106,14 +104,4 @@ def format_report(d: Design) -> str:
     return "\n".join(out)
 
 
-def main(args) -> int:
-    """``arva-es design [--config PATH] [--json]``: exit 0 if every check passes, 1 otherwise."""
-    d = compute_design(load_config(args.config))
-    if args.json:
-        print(json.dumps(design_summary(d), indent=2, allow_nan=False))
-    else:
-        print(format_report(d))
-    return 0 if d.ok else 1
-
-
-__all__ = ["design_summary", "format_report", "main", "math"]
+__all__ = ["design_summary", "format_report"]

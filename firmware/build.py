@@ -11,16 +11,15 @@ into them, and are built in a temporary folder that is renamed into place when c
 
 from __future__ import annotations
 
-import hashlib
-import os
 import shutil
 import subprocess
-import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from arva_es.build_cache import cached_build, digest
 from arva_es.codegen.generator import generate_sources
+from arva_es.errors import ToolMissing
 from arva_es.codegen.toolchain import (ARM_ARCH_FLAGS, ARM_CC, ARM_OPT_LEVELS, FP_FLAGS,
                                WARNING_FLAGS)
 
@@ -41,10 +40,6 @@ REAL_TYPES = ("float", "double")
 FUSING_STANDARD_FLAGS = ("-std=gnu99", "-ffp-contract=fast", "-fno-math-errno")
 
 
-class ToolchainMissing(RuntimeError):
-    """An external tool the build needs is not on PATH."""
-
-
 class FirmwareBuildError(RuntimeError):
     """The compiler or linker rejected the sources; the message carries its output."""
 
@@ -62,16 +57,11 @@ class FirmwareImage:
     real: str
 
 
-def cache_root() -> Path:
-    """Root of the artefact cache (``$ARVA_ES_CACHE`` or ``~/.cache/arva-es``)."""
-    return Path(os.environ.get("ARVA_ES_CACHE", Path.home() / ".cache" / "arva-es"))
-
-
 def find_tool(name: str) -> str:
-    """Absolute path of an external tool, or :class:`ToolchainMissing` with an install hint."""
+    """Absolute path of an external tool, or :class:`arva_es.errors.ToolMissing` with an install hint."""
     path = shutil.which(name)
     if path is None:
-        raise ToolchainMissing(
+        raise ToolMissing(
             f"{name} not found on PATH; install it with: apt-get install -y "
             "--no-install-recommends gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm")
     return path
@@ -138,34 +128,14 @@ def build_image(sources: Mapping[str, str], *, opt: str = "O2", real: str = "flo
     if harness and harness not in target_texts:
         target_texts[harness] = (TARGET_DIR / harness).read_text()
 
-    digest = hashlib.sha256()
-    for part in [_compiler_identity(gcc), repr(cflags), repr(target), repr(sorted(keep))]:
-        digest.update(part.encode() + b"\0")
-    for name, text in sorted({**{f"lib/{k}": v for k, v in sources.items()},
-                              **{f"target/{k}": v for k, v in target_texts.items()}}.items()):
-        digest.update(name.encode() + b"\0" + text.encode() + b"\0")
-    key = digest.hexdigest()[:24]
-    root = cache_root() / "firmware"
-    final = root / f"{opt}-{real}-{key}"
+    key = digest(_compiler_identity(gcc), repr(cflags), repr(target), repr(sorted(keep)),
+                 *[part for name, text in sorted({**{f"lib/{k}": v for k, v in sources.items()},
+                                                   **{f"target/{k}": v for k, v in target_texts.items()}}.items())
+                   for part in (name, text)])
     library = sorted(n for n in sources if n.endswith(".c"))
 
-    def image(d: Path) -> FirmwareImage:
-        stems = [Path(n).stem for n in library]
-        return FirmwareImage(directory=d, elf=d / "image.elf",
-                             library_objects=tuple(d / f"{s}.o" for s in stems),
-                             stack_usage=tuple(d / f"{s}.su" for s in stems),
-                             call_graphs=tuple(d / f"{s}.ci" for s in stems),
-                             opt=opt, real=real)
-
-    if (final / "image.elf").is_file():
-        return image(final)
-
-    root.mkdir(parents=True, exist_ok=True)
-    work = Path(tempfile.mkdtemp(prefix=".build-", dir=root))
-    try:
-        for name, text in sources.items():
-            (work / name).write_text(text)
-        for name, text in target_texts.items():
+    def build(work: Path) -> None:
+        for name, text in {**sources, **target_texts}.items():
             (work / name).write_text(text)
         objects = []
         for name in library:
@@ -183,14 +153,14 @@ def build_image(sources: Mapping[str, str], *, opt: str = "O2", real: str = "flo
               # the double build's sqrt is newlib's (no double FPU); the float build uses none
               *(["-lm"] if real != "float" else []), "-lgcc",
               "-o", "image.elf"], work)
-        try:
-            work.rename(final)
-        except OSError:          # another process finished the same build first
-            shutil.rmtree(work, ignore_errors=True)
-    except BaseException:
-        shutil.rmtree(work, ignore_errors=True)
-        raise
-    return image(final)
+
+    d = cached_build("firmware", f"{opt}-{real}-{key}", build)
+    stems = [Path(n).stem for n in library]
+    return FirmwareImage(directory=d, elf=d / "image.elf",
+                         library_objects=tuple(d / f"{s}.o" for s in stems),
+                         stack_usage=tuple(d / f"{s}.su" for s in stems),
+                         call_graphs=tuple(d / f"{s}.ci" for s in stems),
+                         opt=opt, real=real)
 
 
 def design_sources(design) -> dict[str, str]:

@@ -10,14 +10,13 @@ synthetic input sequence (:func:`synthetic_inputs`).
 
 from __future__ import annotations
 
-import json
 import math
-import sys
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from arva_es.design.design import INPUT_LIMITS
+from arva_es.errors import InputError, ToolMissing
 
 from .controller import INPUT_DTYPE, OUTPUT_DTYPE, STATE_DTYPE, word_names
 
@@ -294,7 +293,7 @@ def synthetic_inputs(design, n_ticks: int, seed: int = 0) -> np.ndarray:
     return seq
 
 
-# --------------------------------------------------------------------------- command line
+# --------------------------------------------------------------------------- implementations
 
 def _factory(mode: str):
     """The controller class of one mode, imported lazily (PIL needs unicorn and the ARM build)."""
@@ -308,13 +307,38 @@ def _factory(mode: str):
         try:
             from .pil import PILController
         except ImportError as exc:
-            raise RuntimeError(f"PIL is not available in this installation ({exc})") from exc
+            raise ToolMissing(f"PIL is not available in this installation ({exc})") from exc
         return PILController
-    raise ValueError(f"unknown mode {mode!r}")
+    raise InputError(f"unknown mode {mode!r}")
 
 
 def _make(mode: str, design):
     return _factory(mode)(design)
+
+
+def parse_modes(text: str) -> list[str]:
+    """The ``--modes`` list, checked (two or more distinct names of :data:`MODES`) and each
+    implementation importable, before any expensive work.
+
+    Raises
+    ------
+    InputError
+        If the list is not two or more distinct known names.
+    ToolMissing
+        If an implementation cannot be imported in this installation.
+    """
+    modes = [m.strip() for m in str(text).split(",") if m.strip()]
+    if any(m not in MODES for m in modes) or len(modes) < 2 or len(set(modes)) != len(modes):
+        raise InputError(f"--modes needs two or more distinct names of {', '.join(MODES)}, "
+                         f"got {text!r}")
+    for m in modes:
+        _factory(m)
+    return modes
+
+
+def compare_modes(design, modes, duration_s: float, seed: int = 1) -> CompareResult:
+    """:func:`compare_closed_loop` of the named implementations (the first drives the loop)."""
+    return compare_closed_loop(design, [_make(m, design) for m in modes], duration_s, seed=seed)
 
 
 def format_report(result: CompareResult, dt_s: float) -> str:
@@ -340,49 +364,6 @@ def format_report(result: CompareResult, dt_s: float) -> str:
     return "\n".join(lines)
 
 
-def main(args) -> int:
-    """``arva-es compare``: exit 0 when no word differs, 1 otherwise, 2 on bad arguments."""
-    from arva_es.design import compute_design, load_config
-
-    modes = [m.strip() for m in str(args.modes).split(",") if m.strip()]
-    unknown = [m for m in modes if m not in MODES]
-    if unknown or len(modes) < 2 or len(set(modes)) != len(modes):
-        print(f"arva-es compare: --modes needs two or more distinct names of {', '.join(MODES)}, "
-              f"got {args.modes!r}", file=sys.stderr)
-        return 2
-    duration = float(args.duration)
-    if not math.isfinite(duration) or duration <= 0:
-        print(f"arva-es compare: --duration must be a positive number of seconds, got {duration}",
-              file=sys.stderr)
-        return 2
-    for m in modes:                      # say what is missing before any expensive work
-        try:
-            _factory(m)
-        except RuntimeError as exc:
-            print(f"arva-es compare: {m}: {exc}", file=sys.stderr)
-            return 2
-    design = compute_design(load_config(args.config))
-    if not design.ok:
-        print("arva-es compare: the design fails its checks: "
-              + "; ".join(f"{c.name} ({c.detail})" for c in design.failed), file=sys.stderr)
-        return 1
-    controllers = []
-    for m in modes:
-        try:
-            controllers.append(_make(m, design))
-        except (RuntimeError, OSError) as exc:       # e.g. a compiler missing for SIL or PIL
-            print(f"arva-es compare: {m}: cannot build the controller: {exc}", file=sys.stderr)
-            return 2
-    result = compare_closed_loop(design, controllers, duration, seed=int(args.seed))
-    if args.json:
-        doc = {"config": design.config.source, "config_hash": design.config_hash,
-               "duration_s": duration, "seed": int(args.seed), "modes": modes,
-               "words_per_tick": len(WORD_NAMES), **result.as_dict()}
-        print(json.dumps(doc, indent=2))
-    else:
-        print(format_report(result, design.rates.ts_llc))
-    return 0 if result.ok else 1
-
-
 __all__ = ["CompareResult", "Mismatch", "PairResult", "WORD_NAMES", "compare_closed_loop",
-           "compare_sequences", "format_report", "main", "synthetic_inputs"]
+           "compare_modes", "compare_sequences", "format_report", "parse_modes",
+           "synthetic_inputs"]

@@ -8,8 +8,6 @@ loiter centre, p* and the victim's projection, (i) the conditioned ARVA signal.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import matplotlib
@@ -17,6 +15,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+
+from arva_es.files import atomic_file  # noqa: E402
 
 from .metrics import loiter_centre  # noqa: E402
 
@@ -149,15 +149,9 @@ def save_paper_figure(result, path, title: str = "") -> Path:
     if title:
         fig.suptitle(title)
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.stem, suffix=".png")
-    os.close(fd)
     try:
-        fig.savefig(tmp, dpi=90)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+        with atomic_file(path) as tmp:
+            fig.savefig(tmp, dpi=90)
     finally:
         plt.close(fig)
     return path

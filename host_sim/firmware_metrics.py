@@ -9,9 +9,7 @@ divisions, fewer never).
 
 from __future__ import annotations
 
-import json
 import subprocess
-import sys
 from dataclasses import dataclass
 
 import numpy as np
@@ -195,18 +193,3 @@ def format_report(m: dict) -> str:
     lines.append(f"double / float instructions (-{d['opt']}): "
                  + ", ".join(f"{k} {d[k]}" for k in TICK_CLASSES))
     return "\n".join(lines)
-
-
-def main(args) -> int:
-    """``arva-es firmware-metrics``: exit 0, 1 if the ARM outputs differ from the host's,
-    2 on bad arguments."""
-    from arva_es.design import compute_design, load_config
-    if not np.isfinite(args.duration) or args.duration <= 0:
-        print(f"arva-es firmware-metrics: --duration must be positive, got {args.duration}",
-              file=sys.stderr)
-        return 2
-    design = compute_design(load_config(args.config))
-    inputs, outputs = record_inputs(design, args.duration)
-    m = measure(design, inputs, reference_outputs=outputs)
-    print(json.dumps(m, indent=2) if args.json else format_report(m))
-    return 0 if all(m[o].get("mismatched_words", 0) == 0 for o in OPT_LEVELS) else 1

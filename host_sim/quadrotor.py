@@ -16,27 +16,20 @@ State vector (22): ``p[3]`` NED m, ``v[3]`` NED m/s, ``R[9]`` body-to-NED row-ma
 from __future__ import annotations
 
 import hashlib
-import importlib.util
 import os
-import sys
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
+from arva_es.build_cache import cached_build, compile_cffi, load_extension
 from arva_es.design.rigid_body import skew
 
 N_STATE = 22
 POS, VEL, ROT, RATE, ROTOR = slice(0, 3), slice(3, 6), slice(6, 15), slice(15, 18), slice(18, 22)
 #: Measurement vector of :meth:`Quadrotor.measure`: pos[3], vel[3], ZYX euler[3], rates[3].
 N_MEAS = 12
-
-
-def cache_dir() -> Path:
-    """Where compiled artefacts are kept (``$ARVA_ES_CACHE``, default ``~/.cache/arva-es``)."""
-    return Path(os.environ.get("ARVA_ES_CACHE", Path.home() / ".cache" / "arva-es"))
 
 
 def rigid_body_rotation_matrix(mass: float, inertia, gravity: float, drag: float = 0.0) -> ca.Function:
@@ -194,30 +187,17 @@ _CDEF = "int arva_plant_step(const double *x, const double *u, const double *win
 def _compiled_module(par: PlantParameters):
     """Import (building if needed) the cffi extension of :func:`tick_function` for ``par``."""
     name = f"arva_plant_{par.key()}"
-    build = cache_dir() / "plant"
-    build.mkdir(parents=True, exist_ok=True)
-    found = list(build.glob(name + ".*.so")) + list(build.glob(name + ".so"))
-    if not found:
-        import cffi
+
+    def build(folder: Path) -> None:
         fn = tick_function(par)
-        with tempfile.TemporaryDirectory(dir=build) as tmp:
-            cg = ca.CodeGenerator(name + "_cg", {"with_header": False, "casadi_real": "double"})
-            cg.add(fn)
-            cg.generate(str(tmp) + os.sep)
-            code = (Path(tmp) / (name + "_cg.c")).read_text()
-            src = code + _WRAPPER % {"n_iw": fn.sz_iw(), "n_w": fn.sz_w()}
-            ffi = cffi.FFI()
-            ffi.cdef(_CDEF)
-            ffi.set_source(name, src, extra_compile_args=["-O2", "-ffp-contract=off", "-fno-math-errno"])
-            so = Path(ffi.compile(tmpdir=tmp, verbose=False))
-            final = build / so.name
-            os.replace(so, final)           # atomic: never a half-written extension
-        found = [final]
-    spec = importlib.util.spec_from_file_location(name, found[0])
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    sys.modules.setdefault(name, mod)
-    return mod
+        cg = ca.CodeGenerator(name + "_cg", {"with_header": False, "casadi_real": "double"})
+        cg.add(fn)
+        cg.generate(str(folder) + os.sep)
+        code = (folder / (name + "_cg.c")).read_text()
+        compile_cffi(folder, name, _CDEF, code + _WRAPPER % {"n_iw": fn.sz_iw(), "n_w": fn.sz_w()},
+                     extra_compile_args=["-O2", "-ffp-contract=off", "-fno-math-errno"])
+
+    return load_extension(cached_build("plant", name, build), name)
 
 
 class Quadrotor:

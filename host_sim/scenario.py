@@ -1,18 +1,15 @@
-"""``arva-es sim``: fly the paper scenario with one controller implementation and report it.
+"""The paper scenario flown with one controller implementation: metrics, figure, report.
 
-Writes ``metrics.json`` (and the nine-panel figure unless ``--no-figures``) into ``--out``;
-refuses a design whose checks fail (exit 1, naming them).
+:func:`run_scenario` writes ``metrics.json`` (and the nine-panel figure) into a folder; the
+``arva-es sim`` command (arva_es/cli.py) refuses a design whose checks fail before it.
 """
 
 from __future__ import annotations
 
 import json
-import os
-import sys
-import tempfile
 from pathlib import Path
 
-from arva_es.design import compute_design, load_config
+from arva_es.files import write_text_atomic
 
 from .closed_loop import SimResult, simulate
 from .metrics import compute_metrics, paper_comparison
@@ -32,31 +29,6 @@ def make_controller(design, mode: str):
     raise ValueError(f"unknown controller mode {mode!r} (mil, sil or pil)")
 
 
-def write_json_atomic(path: Path, data: dict) -> None:
-    """Write ``data`` as JSON to ``path`` through a temporary file in the same folder."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(data, f, indent=2, sort_keys=True)
-            f.write("\n")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def refuse_failed_design(design, prog: str) -> bool:
-    """Print the failed checks to stderr; True if there were any."""
-    if design.ok:
-        return False
-    names = ", ".join(c.name for c in design.failed)
-    print(f"{prog}: the design fails its checks ({names}); not flying it:", file=sys.stderr)
-    for c in design.failed:
-        print(f"  {c.name}: {c.detail}", file=sys.stderr)
-    return True
-
-
 def run_scenario(design, mode: str, duration_s: float, seed: int, out_dir: Path | None,
                  figures: bool = True) -> tuple[SimResult, dict]:
     """Simulate, compute the metrics and write them (and the figure) into ``out_dir``."""
@@ -70,7 +42,7 @@ def run_scenario(design, mode: str, duration_s: float, seed: int, out_dir: Path 
             metrics["figure"] = str(save_paper_figure(result, out_dir / "paper_figure.png",
                                                       title=f"ARVA extremum seeking, {mode.upper()}, "
                                                             f"seed {seed}, config {design.config_hash}"))
-        write_json_atomic(out_dir / "metrics.json", metrics)
+        write_text_atomic(out_dir / "metrics.json", json.dumps(metrics, indent=2, sort_keys=True) + "\n")
     return result, metrics
 
 
@@ -89,22 +61,3 @@ def format_report(metrics: dict) -> str:
               f"max speed {num('max_speed_mps', 'm/s')}, max acceleration {num('max_accel_mps2', 'm/s^2')}, "
               f"max tracking error {num('max_tracking_error_m', 'm')}"]
     return "\n".join(lines)
-
-
-def main(args) -> int:
-    """Handler of ``arva-es sim`` (arguments parsed in arva_es/cli.py)."""
-    if not (args.duration > 0):
-        print(f"arva-es sim: --duration must be positive, got {args.duration}", file=sys.stderr)
-        return 2
-    design = compute_design(load_config(args.config))
-    if refuse_failed_design(design, "arva-es sim"):
-        return 1
-    out = Path(args.out)
-    _, metrics = run_scenario(design, args.mode, args.duration, args.seed, out,
-                              figures=not args.no_figures)
-    if args.json:
-        print(json.dumps(metrics, sort_keys=True))
-    else:
-        print(format_report(metrics))
-        print(f"metrics: {out / 'metrics.json'}" + (f"\nfigure:  {metrics['figure']}" if "figure" in metrics else ""))
-    return 0

@@ -1,6 +1,6 @@
 """Software-in-the-loop: the generated C library compiled for the host, as a Controller.
 
-The library is generated from the design (``codegen.generator.write_sources``), compiled with
+The library is generated from the design (``codegen.generator.generate_sources``), compiled with
 the project's host flags (``codegen.toolchain``: strict C99, no contraction, no errno) and
 wrapped with cffi.  The build is cached under ``$ARVA_ES_CACHE/sil/<key>``, the key hashing
 the configuration, the generated sources, the flags and the Python/cffi ABI; it is built in
@@ -11,22 +11,17 @@ two pointer casts.
 
 from __future__ import annotations
 
-import hashlib
-import importlib.machinery
-import importlib.util
-import os
-import shutil
 import sys
 import sysconfig
-import tempfile
 from pathlib import Path
 
 import cffi
 import numpy as np
 
+from arva_es.build_cache import cached_build, compile_cffi, digest, load_extension
 from arva_es.codegen import toolchain
 from arva_es.codegen.layout import C_TYPES, INPUT_FIELDS, OUTPUT_FIELDS, STATE_FIELDS
-from arva_es.codegen.generator import generate_sources, write_sources
+from arva_es.codegen.generator import generate_sources
 
 from .controller import INPUT_DTYPE, OUTPUT_DTYPE, STATE_DTYPE
 
@@ -65,41 +60,29 @@ _C_FILES = ("arva_es.c", "arva_es_math.c")
 
 
 def _build_key(design, sources: dict[str, str]) -> str:
-    h = hashlib.sha256()
     parts = [design.config_hash, toolchain.HOST_CC, " ".join(toolchain.HOST_CFLAGS), CDEF,
              cffi.__version__, sys.version, sysconfig.get_config_var("EXT_SUFFIX") or ""]
-    parts += [f"{name}\0{text}" for name, text in sorted(sources.items())]
-    for p in parts:
-        b = p.encode()
-        h.update(len(b).to_bytes(8, "little"))
-        h.update(b)
-    return h.hexdigest()[:20]
+    return digest(*parts, *(f"{name}\0{text}" for name, text in sorted(sources.items())),
+                  length=20)
 
 
 def _module_name(key: str) -> str:
     return f"_arva_es_sil_{key}"
 
 
-def _compile(design, build_dir: Path, module_name: str) -> Path:
-    """Generate, compile and link the extension in ``build_dir``; returns the shared object."""
+def _compile(sources: dict[str, str], build_dir: Path, module_name: str) -> Path:
+    """Compile and link the extension of the generated ``sources`` in ``build_dir``."""
     src = build_dir / "src"
-    write_sources(design, src)
+    src.mkdir()
+    for name, text in sources.items():
+        (src / name).write_text(text, encoding="utf-8")
     objects = []
     for c_file in _C_FILES:
         obj = toolchain.compile_object(src / c_file, target="host", extra_flags=("-fPIC",),
-                                       cache=False)
-        local = build_dir / (Path(c_file).stem + ".o")
-        shutil.copyfile(obj, local)
-        objects.append(str(local))
-    ffi = cffi.FFI()
-    ffi.cdef(CDEF)
-    ffi.set_source(module_name, '#include "arva_es.h"\n', include_dirs=[str(src)],
-                   extra_objects=objects)
-    so = ffi.compile(tmpdir=str(build_dir / "cffi"), verbose=False)
-    final = build_dir / Path(so).name
-    os.replace(so, final)
-    shutil.rmtree(build_dir / "cffi", ignore_errors=True)   # wrapper sources and objects
-    return final
+                                       out_dir=build_dir)
+        objects.append(str(obj))
+    return compile_cffi(build_dir, module_name, CDEF, '#include "arva_es.h"\n',
+                        include_dirs=[str(src)], extra_objects=objects)
 
 
 def build_library(design, cache_dir: str | Path | None = None) -> Path:
@@ -110,7 +93,7 @@ def build_library(design, cache_dir: str | Path | None = None) -> Path:
     design : design.Design
         Must pass its checks (the generator refuses an invalid design).
     cache_dir : path, optional
-        Root of the cache (default :func:`codegen.toolchain.cache_dir`).
+        Root of the cache (default :func:`arva_es.build_cache.cache_root`).
 
     Returns
     -------
@@ -119,39 +102,15 @@ def build_library(design, cache_dir: str | Path | None = None) -> Path:
     """
     sources = generate_sources(design)
     key = _build_key(design, sources)
-    root = Path(cache_dir) if cache_dir is not None else toolchain.cache_dir()
-    final_dir = root / "sil" / key
     name = _module_name(key)
-    found = sorted(final_dir.glob(name + "*")) if final_dir.is_dir() else []
-    if found:
-        return found[0]
-    (root / "sil").mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{key}-", dir=root / "sil"))
-    try:
-        _compile(design, tmp, name)
-        try:
-            os.rename(tmp, final_dir)        # atomic; fails if another process won the race
-        except OSError:
-            if not final_dir.is_dir():
-                raise
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
-    return sorted(final_dir.glob(name + "*"))[0]
+    folder = cached_build("sil", key, lambda d: _compile(sources, d, name), root=cache_dir)
+    return sorted(folder.glob(name + "*"))[0]
 
 
 def load_library(design, cache_dir: str | Path | None = None):
     """The compiled extension module (``.ffi``, ``.lib``) of the design, built if needed."""
     path = build_library(design, cache_dir)
-    name = path.name.split(".")[0]
-    if name in sys.modules:
-        return sys.modules[name]
-    loader = importlib.machinery.ExtensionFileLoader(name, str(path))
-    spec = importlib.util.spec_from_file_location(name, str(path), loader=loader)
-    module = importlib.util.module_from_spec(spec)
-    loader.exec_module(module)
-    sys.modules[name] = module
-    return module
+    return load_extension(path.parent, path.name.split(".")[0])
 
 
 class SILController:

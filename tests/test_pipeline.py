@@ -1,10 +1,13 @@
 """`arva-es run`, the README's main job: design, generate and the SIL scenario, end to end."""
 
+import pytest
+
 import json
 
 from arva_es.cli import main
 
 
+@pytest.mark.slow
 def test_run_end_to_end(tmp_path, capsys):
     out = tmp_path / "paper"
     assert main(["run", "--duration", "150", "--out", str(out)]) == 0
@@ -17,6 +20,7 @@ def test_run_end_to_end(tmp_path, capsys):
         "arva_es.c", "arva_es.h", "arva_es_config.h", "arva_es_math.c", "arva_es_math.h"]
 
 
+@pytest.mark.slow
 def test_run_exits_1_when_the_search_has_not_settled(tmp_path, capsys):
     assert main(["run", "--duration", "20", "--out", str(tmp_path / "short")]) == 1
     assert "did not settle" in capsys.readouterr().err

@@ -33,6 +33,7 @@ def test_host_build_clean_and_self_contained(source, opt):
     assert undefined <= toolchain.ALLOWED_UNDEFINED, f"calls outside the library: {undefined}"
 
 
+@pytest.mark.arm
 @pytest.mark.parametrize("source", LIBRARY_SOURCES)
 @pytest.mark.parametrize("opt", toolchain.ARM_OPT_LEVELS)
 def test_arm_build_clean_no_double_no_libm(source, opt):
@@ -57,6 +58,7 @@ def test_checker_catches_double():
     assert any(s.startswith("__aeabi_d") for s in undefined)
 
 
+@pytest.mark.arm
 @pytest.mark.parametrize("source", LIBRARY_SOURCES)
 def test_double_build_compiles_warning_free(source):
     require_tool(toolchain.HOST_CC)

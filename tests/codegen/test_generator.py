@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import re
 
 import numpy as np
@@ -12,6 +11,7 @@ from arva_es.codegen import generator
 from arva_es.codegen.constants import design_constants
 from arva_es.design import compute_design, load_config
 from arva_es import cli
+from arva_es.errors import DesignRefused
 
 from .helpers import GENERATED, paper_copy
 
@@ -45,6 +45,7 @@ def test_preamble(paper_design):
     assert hashes["arva_es_config.h"]["value"] == paper_design.config.hash
 
 
+@pytest.mark.slow
 def test_changed_tuning_changes_only_config_header(paper_design, tmp_path):
     design = compute_design(load_config(paper_copy(tmp_path, kappa="0.071")))
     assert design.ok
@@ -86,6 +87,7 @@ def _invalid_design(tmp_path):
     return design
 
 
+@pytest.mark.slow
 def test_invalid_design_refused_nothing_written(tmp_path, capsys):
     cfg = paper_copy(tmp_path, v_max_mps="3.0")
     out = tmp_path / "out"
@@ -94,7 +96,7 @@ def test_invalid_design_refused_nothing_written(tmp_path, capsys):
     assert "speed" in err and "no code generated" in err
     assert not out.exists()
     assert [p.name for p in tmp_path.iterdir()] == ["paper.toml"]  # no staging left behind
-    with pytest.raises(generator.DesignRefused, match="speed"):
+    with pytest.raises(DesignRefused, match="speed"):
         generator.write_sources(_invalid_design(tmp_path), out)
     assert not out.exists()
 
@@ -105,6 +107,7 @@ def test_config_error_exit_2(tmp_path):
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.slow
 def test_check_exit_codes(tmp_path, capsys):
     out = tmp_path / "gen"
     assert cli.main(["generate", "--out", str(out)]) == 0
@@ -118,9 +121,8 @@ def test_check_exit_codes(tmp_path, capsys):
     assert cli.main(["generate", "--out", str(out), "--check"]) == 1
 
 
-def test_committed_tree_is_current():
-    args = argparse.Namespace(config=None, out=str(GENERATED), check=True)
-    assert generator.main(args) == 0
+def test_committed_tree_is_current(paper_design):
+    assert generator.check_sources(paper_design, GENERATED) == []
 
 
 def test_failed_render_leaves_existing_tree(paper_design, tmp_path, monkeypatch):

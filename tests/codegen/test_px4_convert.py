@@ -6,16 +6,14 @@ torque normalisation with saturation, the trajectory setpoint and the mode super
 
 from __future__ import annotations
 
-import hashlib
-import importlib.util
 import math
-import sys
 
 import numpy as np
 import pytest
 
 from arva_es.codegen import px4
-from arva_es.codegen.toolchain import cache_dir, compile_object
+from arva_es.build_cache import cached_build, compile_cffi, digest, load_extension
+from arva_es.codegen.toolchain import compile_object
 from arva_es.design.geometry import rotation_from_rpy
 from tests.conftest import require_module, require_tool
 
@@ -58,27 +56,17 @@ def conv(module_files, tmp_path_factory):
     """(ffi, lib) of arva_px4_convert.c built with the project's C flags, cached by content."""
     require_tool("gcc")
     require_module("cffi")
-    import cffi
 
     src = tmp_path_factory.mktemp("px4conv")
     for name in ("arva_px4_convert.c", "arva_px4_convert.h"):
         (src / name).write_text(module_files[name])
     obj = compile_object(src / "arva_px4_convert.c", extra_flags=["-fPIC"])
-    key = hashlib.sha256(obj.read_bytes() + CDEF.encode()).hexdigest()[:16]
+    key = digest(obj.read_bytes(), CDEF, length=16)
     mod_name = f"_arva_px4_convert_{key}"
-    build = cache_dir() / "cffi" / mod_name
-    build.mkdir(parents=True, exist_ok=True)
-    found = list(build.glob(f"{mod_name}*.so"))
-    if not found:
-        ffi = cffi.FFI()
-        ffi.cdef(CDEF)
-        ffi.set_source(mod_name, '#include "arva_px4_convert.h"', include_dirs=[str(src)],
-                       extra_objects=[str(obj)], libraries=["m"])
-        found = [build / ffi.compile(tmpdir=str(build))]
-    spec = importlib.util.spec_from_file_location(mod_name, found[0])
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    sys.modules[mod_name] = mod
+    folder = cached_build("cffi", mod_name, lambda d: compile_cffi(
+        d, mod_name, CDEF, '#include "arva_px4_convert.h"', include_dirs=[str(src)],
+        extra_objects=[str(obj)], libraries=["m"]))
+    mod = load_extension(folder, mod_name)
     return mod.ffi, mod.lib
 
 

@@ -36,7 +36,7 @@ def test_hash_ignores_comments_but_not_values():
 
 @pytest.mark.parametrize("pattern, repl, message", [
     (r"^kappa = 0\.07", 'kappa = "high"', r"es\.kappa: expected a number .*'high'"),
-    (r"^kappa = 0\.07", "kappa = -1.0", r"es\.kappa: value -1\.0 is out of range; allowed \(0, 10\]"),
+    (r"^kappa = 0\.07", "kappa = -1.0", r"es\.kappa: value -1\.0 is out of range; allowed \[0\.0001, 10\]"),
     (r"^llc_hz = 250", "llc_hz = 250.5", r"rates\.llc_hz: expected an integer"),
     (r"^llc_hz = 250", "llc_hz = 10000", r"rates\.llc_hz: value 10000 is out of range; allowed \[50, 2000\] Hz"),
     (r"^es_hz = 10", "es_hz = 7", r"rates\.es_hz: value 7 does not divide rates\.llc_hz = 250"),
@@ -65,10 +65,65 @@ def test_bad_toml_and_missing_file(tmp_path):
         load_config(tmp_path / "absent.toml")
 
 
+@pytest.mark.slow
 def test_cli_exit_code_2_names_the_field(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text(_edit(r"^omega_rad_s = 0\.65", "omega_rad_s = 50.0"))
     proc = subprocess.run([sys.executable, "-m", "arva_es.cli", "design", "--config", str(bad)],
                           capture_output=True, text=True)
     assert proc.returncode == 2
-    assert "es.omega_rad_s" in proc.stderr and "50.0" in proc.stderr and "(0, 10]" in proc.stderr
+    assert "es.omega_rad_s" in proc.stderr and "50.0" in proc.stderr and "[0.01, 10]" in proc.stderr
+
+
+# --------------------------------------------------------------------------- hostile input
+
+@pytest.mark.parametrize("pattern, repl, message", [
+    # a 400-digit integer: no OverflowError, the range names it
+    (r"^llc_hz = 250", "llc_hz = " + "9" * 400, r"rates\.llc_hz: value 9{20}\.\.\. \(400 digits\) is out of range"),
+    (r"^mass_kg = 1\.5", "mass_kg = " + "9" * 400, r"vehicle\.mass_kg: value 9{20}\.\.\. \(400 digits\) is out of range"),
+    # physically meaningless values inside the old ranges (a hang, a search that never moves)
+    (r"^omega_rad_s = 0\.65", "omega_rad_s = 1e-300", r"es\.omega_rad_s: value 1e-300 is out of range; allowed \[0\.01, 10\]"),
+    (r"^alpha_max = 20\.0", "alpha_max = 1e-300", r"es\.alpha_max: value 1e-300 is out of range; allowed \[0\.01, 1000\]"),
+    (r"^kappa = 0\.07", "kappa = 1e-300", r"es\.kappa: value 1e-300 is out of range"),
+    (r"^signal_timeout_s = 5\.0", "signal_timeout_s = 1.0", r"es\.signal_timeout_s: .*not longer than one ARVA sample"),
+    (r"^omega_rad_s = 0\.65", "omega_rad_s = 8.0", r"es\.omega_rad_s: .*fewer than 8 ES steps per orbit"),
+    (r"^lowpass_cutoff_hz = .*$", "lowpass_cutoff_hz = 1e-300", r"arva\.lowpass_cutoff_hz: value 1e-300 is out of range"),
+    (r"^roll = .*$", "roll = { q = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], r = 2.0 }", r"llc\.roll\.q\[0\]: value 0\.0 must be positive"),
+    (r"^yaw = .*$", "yaw = { q = [10.0, 1.0], r = 1e-300 }", r"llc\.yaw\.r: value 1e-300 is out of range"),
+])
+def test_degenerate_and_huge_values_are_named(pattern, repl, message):
+    with pytest.raises(ConfigError, match=message):
+        parse_config(_edit(pattern, repl))
+
+
+@pytest.mark.slow
+def test_undetectable_weights_are_a_config_error_not_a_linalg_traceback():
+    """q = 0 on every internal-model state: the LQR has no solution (LinAlgError inside)."""
+    from arva_es.design import compute_design
+    cfg = parse_config(_edit(r"^roll = .*$", "roll = { q = [100.0, 10.0, 10.0, 0.5, 0.0, 0.0, 0.0], r = 2.0 }"))
+    with pytest.raises(ConfigError, match=r"llc\.roll: the weights .* admit no stabilising LQR gain"):
+        compute_design(cfg)
+
+
+@pytest.mark.parametrize("content, message", [
+    (b"\x7fELF\x02\x01\x01\x00\x00\x00" + bytes(range(256)), "not UTF-8 text|not a text file"),
+    ("kappa = 0.07 # caf\u00e9".encode("latin-1"), r"not UTF-8 text \(byte 18: 0xe9\)"),
+    (b"[es]\0kappa = 1", "not a text file"),
+    (b"a = " + b"[" * 100_000, "not valid TOML"),
+    (b"# " + b"x" * (300 * 1024), "larger than 262144 bytes"),
+])
+def test_unreadable_files_are_named(tmp_path, content, message):
+    path = tmp_path / "bad.toml"
+    path.write_bytes(content)
+    with pytest.raises(ConfigError, match=message):
+        load_config(path)
+
+
+def test_dev_zero_is_refused_without_reading_it_all():
+    with pytest.raises(ConfigError, match="larger than"):
+        load_config("/dev/zero")
+
+
+def test_a_folder_as_config(tmp_path):
+    with pytest.raises(ConfigError, match="cannot read configuration"):
+        load_config(tmp_path)

@@ -44,6 +44,7 @@ def test_design_is_immutable(paper_design):
     (r"^bandwidth_ratio_min = 10\.0", "bandwidth_ratio_min = 50.0", "time_scale:roll"),
     (r"^mass_kg = 1\.5", "mass_kg = 3.0", "hover_thrust"),
 ])
+@pytest.mark.slow
 def test_a_failing_check_is_reported(pattern, repl, failing):
     text, n = re.subn(pattern, repl, TEXT, flags=re.M)
     assert n == 1
@@ -52,6 +53,7 @@ def test_a_failing_check_is_reported(pattern, repl, failing):
     assert failing in {c.name for c in d.failed}
 
 
+@pytest.mark.slow
 def test_design_command_json(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "arva_es.cli", "design", "--json"],
                           capture_output=True, text=True, check=True)
@@ -67,6 +69,7 @@ def test_design_command_json(tmp_path):
     assert all(c["ok"] for c in out["checks"])
 
 
+@pytest.mark.slow
 def test_design_command_exits_1_on_failed_check(tmp_path):
     bad = tmp_path / "slow.toml"
     bad.write_text(re.sub(r"^v_max_mps = 4\.0", "v_max_mps = 3.0", TEXT, flags=re.M))

@@ -20,6 +20,7 @@ def test_flags_are_the_toolchain_contract():
         compile_flags("O2", "half")
 
 
+@pytest.mark.arm
 def test_cache_is_content_addressed(tmp_path, monkeypatch):
     require_tool("arm-none-eabi-gcc", "apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi")
     from arva_es.firmware.build import build_image
@@ -36,6 +37,7 @@ def test_cache_is_content_addressed(tmp_path, monkeypatch):
     assert not [p for p in (tmp_path / "firmware").iterdir() if p.name.startswith(".build-")]
 
 
+@pytest.mark.arm
 def test_compile_error_is_reported(tmp_path, monkeypatch):
     require_tool("arm-none-eabi-gcc", "apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi")
     from arva_es.firmware.build import FirmwareBuildError, build_image

@@ -8,6 +8,8 @@ import pytest
 from tests.conftest import require_module, require_tool
 from tests.firmware import tiny_program as tiny
 
+pytestmark = pytest.mark.arm
+
 
 @pytest.fixture(scope="module")
 def tiny_image():

@@ -7,6 +7,8 @@ import pytest
 
 from tests.conftest import require_module, require_tool
 
+pytestmark = pytest.mark.arm
+
 #: Closed-loop recording: 12 s = 3000 ticks, 120 ES steps, 12 ARVA samples.
 RECORD_S = 12.0
 
@@ -89,6 +91,7 @@ def test_unicorn_equals_host(paper_design, vectors, host_result, opt):
     assert bad_state.size == 0, f"first mismatched (tick, state word): {bad_state[:5].tolist()}"
 
 
+@pytest.mark.qemu
 @pytest.mark.parametrize("opt", ["O2", "Os"])
 def test_qemu_equals_host(paper_design, vectors, host_result, opt):
     _need_arm()

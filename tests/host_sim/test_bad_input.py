@@ -31,6 +31,7 @@ def _garbage(rng, n, start):
     return inp
 
 
+@pytest.mark.slow
 def test_outputs_stay_finite_and_inside_limits(paper_design, sil):
     rng = np.random.default_rng(7)
     lim = paper_design.limits

@@ -1,5 +1,7 @@
 """Closed loop: bookkeeping with the numpy reference, convergence with the generated C (SIL)."""
 
+import pytest
+
 import numpy as np
 
 from tests.conftest import require_module, require_tool
@@ -40,6 +42,7 @@ def test_same_seed_same_run_other_seed_other_noise(paper_design):
     assert not np.array_equal(a.arva_field, c.arva_field)
 
 
+@pytest.mark.slow
 def test_sil_converges_towards_p_star(paper_design):
     """90 s of the paper scenario: the loiter centre closes most of the ~40 m to p*."""
     from arva_es.host_sim.closed_loop import simulate
@@ -55,6 +58,7 @@ def test_sil_converges_towards_p_star(paper_design):
     assert np.abs(res.vel_ned).max() < 2 * paper_design.config.vehicle.v_max_mps
 
 
+@pytest.mark.slow
 def test_search_survives_estimator_noise_and_wind():
     """Realistic estimator noise and a 5 m/s wind: the search still reaches the 1x1 m box.
 

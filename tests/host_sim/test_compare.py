@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import json
-import types
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from arva_es import cli
 from arva_es.host_sim import compare
 from arva_es.host_sim.compare import WORD_NAMES, compare_closed_loop, compare_sequences, synthetic_inputs
 from arva_es.host_sim.mil import MILController
@@ -86,6 +86,7 @@ def test_needs_two_implementations(paper_design, sequence):
         compare_sequences(sequence, [MILController(paper_design)])
 
 
+@pytest.mark.slow
 def test_closed_loop_60s_mil_sil_zero_mismatches(paper_design):
     require_tool("gcc", "the host C compiler builds the SIL library")
     require_module("cffi")
@@ -107,21 +108,19 @@ def fast_design(monkeypatch, paper_design):
     monkeypatch.setattr(design, "compute_design", lambda cfg: paper_design)
 
 
-def _args(**kw):
-    base = dict(config=None, duration=2.0, seed=1, modes="mil,sil", json=False)
-    base.update(kw)
-    return types.SimpleNamespace(**base)
+def _args(modes="mil,sil", duration="2", json=False):
+    return ["compare", "--modes", modes, "--duration", duration] + (["--json"] if json else [])
 
 
 @pytest.mark.parametrize("modes", ["mil", "mil,foo", "sil,sil", ""])
 def test_cli_rejects_bad_modes(modes, capsys):
-    assert compare.main(_args(modes=modes)) == 2
+    assert cli.main(_args(modes=modes)) == 2
     assert "--modes" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("duration", [0.0, -1.0, float("nan"), float("inf")])
+@pytest.mark.parametrize("duration", ["0", "-1", "nan", "inf", "1e9"])
 def test_cli_rejects_bad_duration(duration, capsys):
-    assert compare.main(_args(duration=duration)) == 2
+    assert cli.main(_args(duration=duration)) == 2
     assert "--duration" in capsys.readouterr().err
 
 
@@ -129,14 +128,14 @@ def test_cli_says_clearly_when_pil_is_unavailable(monkeypatch, capsys):
     """Before any expensive work (no design, no build)."""
     import sys
     monkeypatch.setitem(sys.modules, "arva_es.host_sim.pil", None)     # import fails
-    assert compare.main(_args(modes="mil,pil")) == 2
+    assert cli.main(_args(modes="mil,pil")) == 2
     err = capsys.readouterr().err
     assert "pil" in err and "not available" in err
 
 
 def test_cli_json_and_exit_codes(monkeypatch, capsys, fast_design):
     require_tool("gcc", "the host C compiler builds the SIL library")
-    assert compare.main(_args(json=True)) == 0
+    assert cli.main(_args(json=True)) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["ok"] and doc["ticks"] == 500 and doc["pairs"][0]["mismatched_words"] == 0
     real_make = compare._make
@@ -146,10 +145,10 @@ def test_cli_json_and_exit_codes(monkeypatch, capsys, fast_design):
             return BitFlip(design, 123, "state.alpha_e", 5)
         return real_make(mode, design)
     monkeypatch.setattr(compare, "_make", make)
-    assert compare.main(_args(modes="mil,sil", json=True)) == 1
+    assert cli.main(_args(modes="mil,sil", json=True)) == 1
     doc = json.loads(capsys.readouterr().out)
     first = doc["pairs"][0]["first_mismatch"]
     assert first["tick"] == 123 and first["word"] == "state.alpha_e"
-    assert compare.main(_args(modes="mil,sil")) == 1
+    assert cli.main(_args(modes="mil,sil")) == 1
     out = capsys.readouterr().out
     assert "MISMATCH" in out and "tick 123" in out and "state.alpha_e" in out

@@ -1,18 +1,21 @@
 """`arva-es firmware-metrics` on a short scenario: shape of the JSON and plausibility."""
 
-import argparse
+import pytest
+
 import json
+
+from arva_es import cli
 
 from tests.conftest import require_module, require_tool
 
 
+@pytest.mark.arm
 def test_firmware_metrics_json(capsys):
     require_tool("arm-none-eabi-gcc", "apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi")
     require_tool("gcc")
     require_module("unicorn")
     require_module("elftools")
-    from arva_es.host_sim.firmware_metrics import main
-    rc = main(argparse.Namespace(config=None, json=True, duration=2.0))
+    rc = cli.main(["firmware-metrics", "--json", "--duration", "2"])
     m = json.loads(capsys.readouterr().out)
     assert rc == 0
     assert m["ticks"] == 500
@@ -34,6 +37,15 @@ def test_firmware_metrics_json(capsys):
 
 
 def test_bad_duration_is_rejected(capsys):
-    from arva_es.host_sim.firmware_metrics import main
-    assert main(argparse.Namespace(config=None, json=False, duration=-1.0)) == 2
+    assert cli.main(["firmware-metrics", "--duration", "-1"]) == 2
     assert "duration" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_failing_design_is_refused_before_any_build(tmp_path, capsys):
+    """A design that fails its checks is not measured: exit 1, the failed check named."""
+    from tests.codegen.helpers import paper_copy
+    cfg = paper_copy(tmp_path, v_max_mps="3.0")
+    assert cli.main(["firmware-metrics", "--config", str(cfg), "--duration", "1"]) == 1
+    err = capsys.readouterr().err
+    assert "DesignRefused" in err and "speed" in err

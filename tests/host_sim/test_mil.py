@@ -136,6 +136,7 @@ def test_es_waits_without_a_sample(mil):
     assert mil.state().tobytes() == before.tobytes()
 
 
+@pytest.mark.slow
 def test_es_speed_converges_to_sqrt_alpha_omega(mil, paper_design):
     es = paper_design.es
     mil.arva_sample(f32(1e-4))
@@ -157,6 +158,7 @@ def test_es_speed_converges_to_sqrt_alpha_omega(mil, paper_design):
     assert abs(float(final["speed"]) - es.speed_mps) <= np.spacing(f32(es.speed_mps))
 
 
+@pytest.mark.slow
 def test_phase_wraps_into_minus_pi_pi(mil, paper_design):
     pi = f32(np.pi)
     mil.arva_sample(f32(1e-4))

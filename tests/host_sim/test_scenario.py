@@ -1,5 +1,7 @@
 """``arva-es sim``: JSON output, metrics.json and the figure; refusal of a failing design."""
 
+import pytest
+
 import json
 
 
@@ -7,6 +9,7 @@ from arva_es.cli import main as cli_main
 from tests.conftest import require_tool
 
 
+@pytest.mark.slow
 def test_sim_json_smoke(tmp_path, capsys):
     require_tool("gcc", "the plant step is compiled C")
     out = tmp_path / "sim"
@@ -25,6 +28,7 @@ def test_sim_json_smoke(tmp_path, capsys):
     assert not list(out.glob("*.tmp"))
 
 
+@pytest.mark.slow
 def test_sim_refuses_failing_design(tmp_path, capsys):
     from arva_es.design.config import DEFAULT_CONFIG_PATH
     text = DEFAULT_CONFIG_PATH.read_text().replace("v_max_mps = 4.0", "v_max_mps = 1.0")

@@ -119,6 +119,7 @@ def test_single_steps_bit_exact_from_random_states(paper_design, sil, sequence):
         assert sil.state().tobytes() == mil.state().tobytes(), k
 
 
+@pytest.mark.slow
 def test_phase_stays_in_range_over_a_million_steps(sil):
     sil.reset()
     sil.arva_sample(f32(1e-4))
