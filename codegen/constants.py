@@ -2,7 +2,8 @@
 
 One function turns a :class:`design.Design` into an ordered list of :class:`Constant`; the
 configuration-header template prints them and nothing else puts a number into the C.  Each
-real constant is printed as the binary32 rounding of its double-precision design value.
+real constant is printed as the binary32 rounding of its double-precision design value, and
+nothing else of that double: its last digits depend on the machine's BLAS (design/binary32.py).
 """
 
 from __future__ import annotations
@@ -42,9 +43,13 @@ class Constant:
         return f"{float(self.float32):.8e}f"
 
     @property
-    def exact(self) -> str:
-        """The double-precision design value, shortest round-trip form, for the comment."""
-        return repr(float(self.value)) if self.kind == "real" else str(int(self.value))
+    def decimal(self) -> str:
+        """The shortest decimal that reads back as the binary32 value, for the comment.
+
+        A function of the literal only: the double-precision design value carries
+        linear-algebra noise in its last digits (design/binary32.py), so it is not printed.
+        """
+        return str(self.float32) if self.kind == "real" else str(int(self.value))
 
 
 def _real(group, name, value, doc):

@@ -8,8 +8,9 @@ Each file's preamble carries the configuration hash of exactly the values it is 
 from, so that a changed tuning value changes only the files that depend on it:
 
 * ``arva_es_config.h``: ``Config.hash`` (every configuration value);
-* ``arva_es.h``, ``arva_es.c``: the hash of the structural inputs only (loop state sizes and
-  which loops carry an internal model), which no tuning value changes;
+* ``arva_es.h``, ``arva_es.c``: the hash of the structural inputs only (loop state sizes,
+  which loops carry an internal model, and ``llc_hz``, which the header prints), which no
+  tuning value changes;
 * ``arva_es_math.h``, ``arva_es_math.c``: the hash of an empty tuple, spelled out as
   "independent of the configuration".
 """
@@ -111,8 +112,10 @@ def make_environment() -> jinja2.Environment:
 
 
 def structural_inputs(design) -> dict:
-    """What arva_es.h and arva_es.c depend on: dimensions, no tuning values."""
-    return {"loop_sizes": loop_sizes(design), "internal_model": loop_has_internal_model(design)}
+    """What arva_es.h and arva_es.c depend on: dimensions and the tick rate the header
+    prints, no tuning values."""
+    return {"loop_sizes": loop_sizes(design), "internal_model": loop_has_internal_model(design),
+            "llc_hz": design.rates.llc_hz}
 
 
 def file_hashes(design) -> dict[str, dict[str, str]]:
@@ -122,9 +125,9 @@ def file_hashes(design) -> dict[str, dict[str, str]]:
     return {
         "arva_es_config.h": {"value": design.config.hash, "note": "all configuration values"},
         "arva_es.h": {"value": structural,
-                      "note": "structural inputs only: loop sizes and internal models"},
+                      "note": "structural inputs only: loop sizes, internal models, llc_hz"},
         "arva_es.c": {"value": structural,
-                      "note": "structural inputs only: loop sizes and internal models"},
+                      "note": "structural inputs only: loop sizes, internal models, llc_hz"},
         "arva_es_math.h": {"value": independent,
                            "note": "none: independent of the configuration, hash of ()"},
         "arva_es_math.c": {"value": independent,

@@ -6,6 +6,9 @@ import math
 
 import numpy as np
 
+from .binary32 import rounding_check
+from .checks import Check
+from .firmware_spec import CBRT_DOMAIN, TRIG_RANGE
 from .loops import LoopDesign, reference_to_position
 
 
@@ -57,8 +60,10 @@ def float32_spectral_radius(loop: LoopDesign) -> float:
 
 
 def run_checks(d) -> list:
-    """All pass/fail checks of a :class:`design.design.Design`, each with its numbers."""
-    from .design import CBRT_DOMAIN, TRIG_RANGE, Check, POSITION_LOOPS
+    """All pass/fail checks of a :class:`design.design.Design`, each with its numbers.
+
+    ``d`` is the design without its checks (analysis imports nothing from design.py).
+    """
     cfg = d.config
     out = []
     rho_max = cfg.llc.spectral_radius_max
@@ -67,12 +72,12 @@ def run_checks(d) -> list:
         out.append(Check(f"stable:{name}", rho < rho_max and rho32 < rho_max,
                          f"spectral radius {rho:.6f} (binary32 gains {rho32:.6f}) < {rho_max}"))
     need = cfg.llc.bandwidth_ratio_min
-    for name in POSITION_LOOPS:
+    for name in d.bandwidth_rad_s:        # the position loops
         ratio = d.bandwidth_ratio[name]
         out.append(Check(f"time_scale:{name}", ratio >= need,
                          f"bandwidth {d.bandwidth_rad_s[name]:.3f} rad/s = {ratio:.1f} x omega "
                          f"(need >= {need:g} x)"))
-    for name in POSITION_LOOPS:
+    for name in d.bandwidth_rad_s:        # the position loops
         e_dc, e_w = tracking_error_gain(d.loops[name], d.es.omega)
         out.append(Check(f"tracking:{name}", e_dc < 1e-9 and e_w < 1e-9,
                          f"|1-T| at DC {e_dc:.2e}, at omega {e_w:.2e} (need < 1e-9)"))
@@ -109,4 +114,5 @@ def run_checks(d) -> list:
     orth = float(np.max(np.abs(r32.T @ r32 - np.eye(3))))
     out.append(Check("plane_rotation_f32", orth < 1e-6,
                      f"max |R^T R - I| of the binary32 rotation {orth:.1e} < 1e-6"))
+    out.append(rounding_check(d))
     return out

@@ -11,24 +11,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .analysis import bandwidth, run_checks
+from .checks import Check
 from .config import Config
 from .filters import FirstOrderTustin, first_order_lowpass, lowpass_from_cutoff
 from .geometry import SearchGeometry, search_geometry
 from .loops import LoopDesign, design_loop
 from .rigid_body import decoupled_subsystems, hover_jacobians, newton_euler
+from .firmware_spec import CBRT_DOMAIN, INPUT_LIMITS, TRIG_RANGE
 from .vehicle import ActuatorLimits, actuator_limits, mixer_matrix
 
-#: Input plausibility limits of the low-level step (not tuning: protections against absurd
-#: inputs; see firmware/CONTROLLER.md).  |position| m, |velocity| m/s, |angle| rad, |rate| rad/s.
-INPUT_LIMITS = {"position": 1e5, "velocity": 100.0, "angle": 2.0 * math.pi, "rate": 50.0}
-
-#: Largest |x| for which the generated sine/cosine are specified and tested
-#: (codegen/mathlib.py: k * PIO2_i is exact for |k| < 2^10).
-TRIG_RANGE = 1024.0
-
-#: Range over which the generated cube root is specified: outside it the binary32 Halley
-#: iteration under- or overflows (below ~1e-31, above ~1e27).
-CBRT_DOMAIN = (1e-30, 1e27)
+__all__ = ["CBRT_DOMAIN", "Check", "Design", "INPUT_LIMITS", "LOOP_ORDER", "POSITION_LOOPS",
+           "TRIG_RANGE", "compute_design"]
 
 LOOP_ORDER = ("roll", "pitch", "yaw", "vertical")
 POSITION_LOOPS = ("roll", "pitch", "vertical")
@@ -107,18 +101,6 @@ class ArvaDesign:
     @property
     def y_max(self) -> float:
         return 1.0 / np.cbrt(self.min_field)
-
-
-@dataclass(frozen=True)
-class Check:
-    """One pass/fail design check with the numbers behind it."""
-
-    name: str
-    ok: bool
-    detail: str
-
-    def __post_init__(self):
-        object.__setattr__(self, "ok", bool(self.ok))
 
 
 @dataclass(frozen=True, eq=False)
@@ -238,7 +220,6 @@ def compute_design(cfg: Config) -> Design:
                       min_field=cfg.arva.min_field, max_field=cfg.arva.max_field)
     geometry = search_geometry(cfg.scenario)
 
-    from .analysis import bandwidth, run_checks  # local: analysis needs the classes above
     bw = {name: bandwidth(loops[name]) for name in POSITION_LOOPS}
     acc = reference_acceleration(es)
     # each ARVA sample moves y_f by up to |grad y| * speed * T_arva (before the low-pass),

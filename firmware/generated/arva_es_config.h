@@ -14,7 +14,9 @@
 /*
  * Each real constant is the binary32 rounding of its design value, printed with 9
  * significant digits so that the literal parses back to exactly that float.  The comment
- * gives the double-precision design value and what it is.  Integer constants are counts.
+ * gives the same float as its shortest decimal, and what it is; the design checks that no
+ * value lies within linear-algebra noise of a binary32 rounding boundary, so these files
+ * are the same on every machine.  Integer constants are counts.
  * Names and use: firmware/CONTROLLER.md.
  */
 
@@ -29,30 +31,30 @@
 #define ARVA_ES_OMEGA ((arva_es_real_t)6.49999976e-01f) /* 0.65: dither (orbit) frequency, rad/s */
 #define ARVA_ES_TS_ES ((arva_es_real_t)1.00000001e-01f) /* 0.1: ES step period, s */
 #define ARVA_ES_OMEGA_TS ((arva_es_real_t)6.49999976e-02f) /* 0.065: phase advance per ES step omega*Ts, rad */
-#define ARVA_ES_ALPHA_A ((arva_es_real_t)9.95012462e-01f) /* 0.9950124688279303: alpha filter (Tustin 1/(lambda s+1)) pole a */
-#define ARVA_ES_ALPHA_C ((arva_es_real_t)9.97506261e-01f) /* 0.9975062344139651: alpha filter error-form input gain 1-b */
+#define ARVA_ES_ALPHA_A ((arva_es_real_t)9.95012462e-01f) /* 0.99501246: alpha filter (Tustin 1/(lambda s+1)) pole a */
+#define ARVA_ES_ALPHA_C ((arva_es_real_t)9.97506261e-01f) /* 0.99750626: alpha filter error-form input gain 1-b */
 #define ARVA_ES_TIMEOUT_STEPS 50 /* ES steps without a valid sample after which the ES holds the loiter centre */
 #define ARVA_ES_SINCE_MAX 50 /* saturation of the since_y counter (= TIMEOUT_STEPS) */
-#define ARVA_ES_HOLD_STEP ((arva_es_real_t)3.60555142e-01f) /* 0.36055512754639896: largest reference move per ES step towards the hold point, m */
-#define ARVA_ES_PI ((arva_es_real_t)3.14159274e+00f) /* 3.141592653589793: binary32(pi), phase wrap */
-#define ARVA_ES_TWO_PI ((arva_es_real_t)6.28318548e+00f) /* 6.283185307179586: binary32(2 pi), phase wrap */
+#define ARVA_ES_HOLD_STEP ((arva_es_real_t)3.60555142e-01f) /* 0.36055514: largest reference move per ES step towards the hold point, m */
+#define ARVA_ES_PI ((arva_es_real_t)3.14159274e+00f) /* 3.1415927: binary32(pi), phase wrap */
+#define ARVA_ES_TWO_PI ((arva_es_real_t)6.28318548e+00f) /* 6.2831855: binary32(2 pi), phase wrap */
 
 /* --- ARVA sample validity and low-pass filter (at the ARVA rate) --- */
 #define ARVA_ES_MIN_FIELD ((arva_es_real_t)9.99999972e-10f) /* 1e-09: smallest accepted field strength */
 #define ARVA_ES_MAX_FIELD ((arva_es_real_t)1.00000000e+00f) /* 1.0: largest accepted field strength */
-#define ARVA_ES_LP_A ((arva_es_real_t)2.28260905e-01f) /* 0.2282609098099249: ARVA low-pass (Tustin) pole a */
-#define ARVA_ES_LP_C ((arva_es_real_t)6.14130437e-01f) /* 0.6141304549049624: ARVA low-pass error-form input gain 1-b */
+#define ARVA_ES_LP_A ((arva_es_real_t)2.28260905e-01f) /* 0.2282609: ARVA low-pass (Tustin) pole a */
+#define ARVA_ES_LP_C ((arva_es_real_t)6.14130437e-01f) /* 0.61413044: ARVA low-pass error-form input gain 1-b */
 
 /* --- search plane: p_ned = R_P [x_p, y_p, 0] + O_P --- */
-#define ARVA_ES_R_P_0_0 ((arva_es_real_t)5.77054977e-01f) /* 0.5770550019171827: plane-to-NED rotation R_P[0][0] */
-#define ARVA_ES_R_P_0_1 ((arva_es_real_t)-7.07108080e-01f) /* -0.7071080798594735: plane-to-NED rotation R_P[0][1] */
-#define ARVA_ES_R_P_0_2 ((arva_es_real_t)4.08663303e-01f) /* 0.4086632943632308: plane-to-NED rotation R_P[0][2] */
-#define ARVA_ES_R_P_1_0 ((arva_es_real_t)5.77057123e-01f) /* 0.5770571215624536: plane-to-NED rotation R_P[1][0] */
-#define ARVA_ES_R_P_1_1 ((arva_es_real_t)7.07105458e-01f) /* 0.7071054825112363: plane-to-NED rotation R_P[1][1] */
-#define ARVA_ES_R_P_1_2 ((arva_es_real_t)4.08664793e-01f) /* 0.40866479547008616: plane-to-NED rotation R_P[1][2] */
-#define ARVA_ES_R_P_2_0 ((arva_es_real_t)-5.77938259e-01f) /* -0.5779382347763609: plane-to-NED rotation R_P[2][0] */
+#define ARVA_ES_R_P_0_0 ((arva_es_real_t)5.77054977e-01f) /* 0.577055: plane-to-NED rotation R_P[0][0] */
+#define ARVA_ES_R_P_0_1 ((arva_es_real_t)-7.07108080e-01f) /* -0.7071081: plane-to-NED rotation R_P[0][1] */
+#define ARVA_ES_R_P_0_2 ((arva_es_real_t)4.08663303e-01f) /* 0.4086633: plane-to-NED rotation R_P[0][2] */
+#define ARVA_ES_R_P_1_0 ((arva_es_real_t)5.77057123e-01f) /* 0.5770571: plane-to-NED rotation R_P[1][0] */
+#define ARVA_ES_R_P_1_1 ((arva_es_real_t)7.07105458e-01f) /* 0.70710546: plane-to-NED rotation R_P[1][1] */
+#define ARVA_ES_R_P_1_2 ((arva_es_real_t)4.08664793e-01f) /* 0.4086648: plane-to-NED rotation R_P[1][2] */
+#define ARVA_ES_R_P_2_0 ((arva_es_real_t)-5.77938259e-01f) /* -0.57793826: plane-to-NED rotation R_P[2][0] */
 #define ARVA_ES_R_P_2_1 ((arva_es_real_t)0.00000000e+00f) /* 0.0: plane-to-NED rotation R_P[2][1] */
-#define ARVA_ES_R_P_2_2 ((arva_es_real_t)8.16080511e-01f) /* 0.8160805087634333: plane-to-NED rotation R_P[2][2] */
+#define ARVA_ES_R_P_2_2 ((arva_es_real_t)8.16080511e-01f) /* 0.8160805: plane-to-NED rotation R_P[2][2] */
 #define ARVA_ES_O_P_0 ((arva_es_real_t)0.00000000e+00f) /* 0.0: plane origin, N, m */
 #define ARVA_ES_O_P_1 ((arva_es_real_t)0.00000000e+00f) /* 0.0: plane origin, E, m */
 #define ARVA_ES_O_P_2 ((arva_es_real_t)-6.12680006e+00f) /* -6.1268: plane origin, D, m */
@@ -62,80 +64,80 @@
 #define ARVA_ES_HOVER_THRUST ((arva_es_real_t)1.47150002e+01f) /* 14.715: hover thrust M g, N (vertical loop offset and the safe output) */
 #define ARVA_ES_INPUT_LIMIT_POSITION ((arva_es_real_t)1.00000000e+05f) /* 100000.0: input check |position|, m */
 #define ARVA_ES_INPUT_LIMIT_VELOCITY ((arva_es_real_t)1.00000000e+02f) /* 100.0: input check |velocity|, m/s */
-#define ARVA_ES_INPUT_LIMIT_ANGLE ((arva_es_real_t)6.28318548e+00f) /* 6.283185307179586: input check |angle|, rad */
+#define ARVA_ES_INPUT_LIMIT_ANGLE ((arva_es_real_t)6.28318548e+00f) /* 6.2831855: input check |angle|, rad */
 #define ARVA_ES_INPUT_LIMIT_RATE ((arva_es_real_t)5.00000000e+01f) /* 50.0: input check |rate|, rad/s */
 
 /* --- roll loop (torque x, N m): z = [e_y, v_y, roll, p, xi0, xi1, xi2] --- */
-#define ARVA_ES_ROLL_KN_0 ((arva_es_real_t)-1.85219021e+01f) /* -18.52190232892226: roll loop -K[0] (state e_y) */
-#define ARVA_ES_ROLL_KN_1 ((arva_es_real_t)-6.09973192e+00f) /* -6.099731841539014: roll loop -K[1] (state v_y) */
-#define ARVA_ES_ROLL_KN_2 ((arva_es_real_t)-1.00393238e+01f) /* -10.039323516689509: roll loop -K[2] (state phi) */
-#define ARVA_ES_ROLL_KN_3 ((arva_es_real_t)-8.93302083e-01f) /* -0.8933020799950157: roll loop -K[3] (state phi_dot) */
-#define ARVA_ES_ROLL_KN_4 ((arva_es_real_t)-1.48328218e+01f) /* -14.832822298105434: roll loop -K[4] (state eta1) */
-#define ARVA_ES_ROLL_KN_5 ((arva_es_real_t)-2.28775349e+01f) /* -22.877534219616674: roll loop -K[5] (state eta2) */
-#define ARVA_ES_ROLL_KN_6 ((arva_es_real_t)-2.81775036e+01f) /* -28.177503024339774: roll loop -K[6] (state eta3) */
-#define ARVA_ES_ROLL_U_MIN ((arva_es_real_t)-2.56106329e+00f) /* -2.5610634: roll loop lower saturation of tau_x */
-#define ARVA_ES_ROLL_U_MAX ((arva_es_real_t)2.56106329e+00f) /* 2.5610634: roll loop upper saturation of tau_x */
+#define ARVA_ES_ROLL_KN_0 ((arva_es_real_t)-1.85219021e+01f) /* -18.521902: roll loop -K[0] (state e_y) */
+#define ARVA_ES_ROLL_KN_1 ((arva_es_real_t)-6.09973192e+00f) /* -6.099732: roll loop -K[1] (state v_y) */
+#define ARVA_ES_ROLL_KN_2 ((arva_es_real_t)-1.00393238e+01f) /* -10.039324: roll loop -K[2] (state phi) */
+#define ARVA_ES_ROLL_KN_3 ((arva_es_real_t)-8.93302083e-01f) /* -0.8933021: roll loop -K[3] (state phi_dot) */
+#define ARVA_ES_ROLL_KN_4 ((arva_es_real_t)-1.48328218e+01f) /* -14.832822: roll loop -K[4] (state eta1) */
+#define ARVA_ES_ROLL_KN_5 ((arva_es_real_t)-2.28775349e+01f) /* -22.877535: roll loop -K[5] (state eta2) */
+#define ARVA_ES_ROLL_KN_6 ((arva_es_real_t)-2.81775036e+01f) /* -28.177504: roll loop -K[6] (state eta3) */
+#define ARVA_ES_ROLL_U_MIN ((arva_es_real_t)-2.56106329e+00f) /* -2.5610633: roll loop lower saturation of tau_x */
+#define ARVA_ES_ROLL_U_MAX ((arva_es_real_t)2.56106329e+00f) /* 2.5610633: roll loop upper saturation of tau_x */
 #define ARVA_ES_ROLL_DPHI_0_0 ((arva_es_real_t)0.00000000e+00f) /* 0.0: roll internal model Phi_d - I, [0][0] */
-#define ARVA_ES_ROLL_DPHI_0_1 ((arva_es_real_t)3.99999553e-03f) /* 0.003999995493334857: roll internal model Phi_d - I, [0][1] */
-#define ARVA_ES_ROLL_DPHI_0_2 ((arva_es_real_t)7.99999543e-06f) /* 7.999995493334348e-06: roll internal model Phi_d - I, [0][2] */
+#define ARVA_ES_ROLL_DPHI_0_1 ((arva_es_real_t)3.99999553e-03f) /* 0.0039999955: roll internal model Phi_d - I, [0][1] */
+#define ARVA_ES_ROLL_DPHI_0_2 ((arva_es_real_t)7.99999543e-06f) /* 7.999995e-06: roll internal model Phi_d - I, [0][2] */
 #define ARVA_ES_ROLL_DPHI_1_0 ((arva_es_real_t)0.00000000e+00f) /* 0.0: roll internal model Phi_d - I, [1][0] */
-#define ARVA_ES_ROLL_DPHI_1_1 ((arva_es_real_t)-3.37999813e-06f) /* -3.379998095964787e-06: roll internal model Phi_d - I, [1][1] */
-#define ARVA_ES_ROLL_DPHI_1_2 ((arva_es_real_t)3.99999553e-03f) /* 0.003999995493334857: roll internal model Phi_d - I, [1][2] */
+#define ARVA_ES_ROLL_DPHI_1_1 ((arva_es_real_t)-3.37999813e-06f) /* -3.3799981e-06: roll internal model Phi_d - I, [1][1] */
+#define ARVA_ES_ROLL_DPHI_1_2 ((arva_es_real_t)3.99999553e-03f) /* 0.0039999955: roll internal model Phi_d - I, [1][2] */
 #define ARVA_ES_ROLL_DPHI_2_0 ((arva_es_real_t)0.00000000e+00f) /* 0.0: roll internal model Phi_d - I, [2][0] */
-#define ARVA_ES_ROLL_DPHI_2_1 ((arva_es_real_t)-1.68999808e-03f) /* -0.001689998095933977: roll internal model Phi_d - I, [2][1] */
-#define ARVA_ES_ROLL_DPHI_2_2 ((arva_es_real_t)-3.37999813e-06f) /* -3.379998095964787e-06: roll internal model Phi_d - I, [2][2] */
-#define ARVA_ES_ROLL_GD_0 ((arva_es_real_t)1.59999995e-08f) /* 1.6000000000003045e-08: roll internal model G_d[0] */
-#define ARVA_ES_ROLL_GD_1 ((arva_es_real_t)7.99999543e-06f) /* 7.999995493334348e-06: roll internal model G_d[1] */
-#define ARVA_ES_ROLL_GD_2 ((arva_es_real_t)3.99999553e-03f) /* 0.003999995493334857: roll internal model G_d[2] */
+#define ARVA_ES_ROLL_DPHI_2_1 ((arva_es_real_t)-1.68999808e-03f) /* -0.0016899981: roll internal model Phi_d - I, [2][1] */
+#define ARVA_ES_ROLL_DPHI_2_2 ((arva_es_real_t)-3.37999813e-06f) /* -3.3799981e-06: roll internal model Phi_d - I, [2][2] */
+#define ARVA_ES_ROLL_GD_0 ((arva_es_real_t)1.59999995e-08f) /* 1.6e-08: roll internal model G_d[0] */
+#define ARVA_ES_ROLL_GD_1 ((arva_es_real_t)7.99999543e-06f) /* 7.999995e-06: roll internal model G_d[1] */
+#define ARVA_ES_ROLL_GD_2 ((arva_es_real_t)3.99999553e-03f) /* 0.0039999955: roll internal model G_d[2] */
 
 /* --- pitch loop (torque y, N m): z = [e_x, v_x, pitch, q, xi0, xi1, xi2] --- */
-#define ARVA_ES_PITCH_KN_0 ((arva_es_real_t)1.85219021e+01f) /* 18.52190232890318: pitch loop -K[0] (state e_x) */
-#define ARVA_ES_PITCH_KN_1 ((arva_es_real_t)6.09973192e+00f) /* 6.0997318415352755: pitch loop -K[1] (state v_x) */
-#define ARVA_ES_PITCH_KN_2 ((arva_es_real_t)-1.00393238e+01f) /* -10.039323516685553: pitch loop -K[2] (state theta) */
-#define ARVA_ES_PITCH_KN_3 ((arva_es_real_t)-8.93302083e-01f) /* -0.8933020799948718: pitch loop -K[3] (state theta_dot) */
-#define ARVA_ES_PITCH_KN_4 ((arva_es_real_t)1.48328218e+01f) /* 14.832822298071745: pitch loop -K[4] (state eta1) */
-#define ARVA_ES_PITCH_KN_5 ((arva_es_real_t)2.28775349e+01f) /* 22.877534219571743: pitch loop -K[5] (state eta2) */
-#define ARVA_ES_PITCH_KN_6 ((arva_es_real_t)2.81775036e+01f) /* 28.177503024292857: pitch loop -K[6] (state eta3) */
-#define ARVA_ES_PITCH_U_MIN ((arva_es_real_t)-1.58542025e+00f) /* -1.5854202: pitch loop lower saturation of tau_y */
-#define ARVA_ES_PITCH_U_MAX ((arva_es_real_t)1.58542025e+00f) /* 1.5854202: pitch loop upper saturation of tau_y */
+#define ARVA_ES_PITCH_KN_0 ((arva_es_real_t)1.85219021e+01f) /* 18.521902: pitch loop -K[0] (state e_x) */
+#define ARVA_ES_PITCH_KN_1 ((arva_es_real_t)6.09973192e+00f) /* 6.099732: pitch loop -K[1] (state v_x) */
+#define ARVA_ES_PITCH_KN_2 ((arva_es_real_t)-1.00393238e+01f) /* -10.039324: pitch loop -K[2] (state theta) */
+#define ARVA_ES_PITCH_KN_3 ((arva_es_real_t)-8.93302083e-01f) /* -0.8933021: pitch loop -K[3] (state theta_dot) */
+#define ARVA_ES_PITCH_KN_4 ((arva_es_real_t)1.48328218e+01f) /* 14.832822: pitch loop -K[4] (state eta1) */
+#define ARVA_ES_PITCH_KN_5 ((arva_es_real_t)2.28775349e+01f) /* 22.877535: pitch loop -K[5] (state eta2) */
+#define ARVA_ES_PITCH_KN_6 ((arva_es_real_t)2.81775036e+01f) /* 28.177504: pitch loop -K[6] (state eta3) */
+#define ARVA_ES_PITCH_U_MIN ((arva_es_real_t)-1.58542025e+00f) /* -1.5854203: pitch loop lower saturation of tau_y */
+#define ARVA_ES_PITCH_U_MAX ((arva_es_real_t)1.58542025e+00f) /* 1.5854203: pitch loop upper saturation of tau_y */
 #define ARVA_ES_PITCH_DPHI_0_0 ((arva_es_real_t)0.00000000e+00f) /* 0.0: pitch internal model Phi_d - I, [0][0] */
-#define ARVA_ES_PITCH_DPHI_0_1 ((arva_es_real_t)3.99999553e-03f) /* 0.003999995493334857: pitch internal model Phi_d - I, [0][1] */
-#define ARVA_ES_PITCH_DPHI_0_2 ((arva_es_real_t)7.99999543e-06f) /* 7.999995493334348e-06: pitch internal model Phi_d - I, [0][2] */
+#define ARVA_ES_PITCH_DPHI_0_1 ((arva_es_real_t)3.99999553e-03f) /* 0.0039999955: pitch internal model Phi_d - I, [0][1] */
+#define ARVA_ES_PITCH_DPHI_0_2 ((arva_es_real_t)7.99999543e-06f) /* 7.999995e-06: pitch internal model Phi_d - I, [0][2] */
 #define ARVA_ES_PITCH_DPHI_1_0 ((arva_es_real_t)0.00000000e+00f) /* 0.0: pitch internal model Phi_d - I, [1][0] */
-#define ARVA_ES_PITCH_DPHI_1_1 ((arva_es_real_t)-3.37999813e-06f) /* -3.379998095964787e-06: pitch internal model Phi_d - I, [1][1] */
-#define ARVA_ES_PITCH_DPHI_1_2 ((arva_es_real_t)3.99999553e-03f) /* 0.003999995493334857: pitch internal model Phi_d - I, [1][2] */
+#define ARVA_ES_PITCH_DPHI_1_1 ((arva_es_real_t)-3.37999813e-06f) /* -3.3799981e-06: pitch internal model Phi_d - I, [1][1] */
+#define ARVA_ES_PITCH_DPHI_1_2 ((arva_es_real_t)3.99999553e-03f) /* 0.0039999955: pitch internal model Phi_d - I, [1][2] */
 #define ARVA_ES_PITCH_DPHI_2_0 ((arva_es_real_t)0.00000000e+00f) /* 0.0: pitch internal model Phi_d - I, [2][0] */
-#define ARVA_ES_PITCH_DPHI_2_1 ((arva_es_real_t)-1.68999808e-03f) /* -0.001689998095933977: pitch internal model Phi_d - I, [2][1] */
-#define ARVA_ES_PITCH_DPHI_2_2 ((arva_es_real_t)-3.37999813e-06f) /* -3.379998095964787e-06: pitch internal model Phi_d - I, [2][2] */
-#define ARVA_ES_PITCH_GD_0 ((arva_es_real_t)1.59999995e-08f) /* 1.6000000000003045e-08: pitch internal model G_d[0] */
-#define ARVA_ES_PITCH_GD_1 ((arva_es_real_t)7.99999543e-06f) /* 7.999995493334348e-06: pitch internal model G_d[1] */
-#define ARVA_ES_PITCH_GD_2 ((arva_es_real_t)3.99999553e-03f) /* 0.003999995493334857: pitch internal model G_d[2] */
+#define ARVA_ES_PITCH_DPHI_2_1 ((arva_es_real_t)-1.68999808e-03f) /* -0.0016899981: pitch internal model Phi_d - I, [2][1] */
+#define ARVA_ES_PITCH_DPHI_2_2 ((arva_es_real_t)-3.37999813e-06f) /* -3.3799981e-06: pitch internal model Phi_d - I, [2][2] */
+#define ARVA_ES_PITCH_GD_0 ((arva_es_real_t)1.59999995e-08f) /* 1.6e-08: pitch internal model G_d[0] */
+#define ARVA_ES_PITCH_GD_1 ((arva_es_real_t)7.99999543e-06f) /* 7.999995e-06: pitch internal model G_d[1] */
+#define ARVA_ES_PITCH_GD_2 ((arva_es_real_t)3.99999553e-03f) /* 0.0039999955: pitch internal model G_d[2] */
 
 /* --- yaw loop (torque z, N m): z = [wrap(yaw), r] --- */
-#define ARVA_ES_YAW_KN_0 ((arva_es_real_t)-9.83523786e-01f) /* -0.9835237723516502: yaw loop -K[0] (state psi) */
-#define ARVA_ES_YAW_KN_1 ((arva_es_real_t)-4.53168958e-01f) /* -0.45316895495421794: yaw loop -K[1] (state psi_dot) */
-#define ARVA_ES_YAW_U_MIN ((arva_es_real_t)-6.98471844e-01f) /* -0.6984718363636362: yaw loop lower saturation of tau_z */
-#define ARVA_ES_YAW_U_MAX ((arva_es_real_t)6.98471844e-01f) /* 0.6984718363636362: yaw loop upper saturation of tau_z */
+#define ARVA_ES_YAW_KN_0 ((arva_es_real_t)-9.83523786e-01f) /* -0.9835238: yaw loop -K[0] (state psi) */
+#define ARVA_ES_YAW_KN_1 ((arva_es_real_t)-4.53168958e-01f) /* -0.45316896: yaw loop -K[1] (state psi_dot) */
+#define ARVA_ES_YAW_U_MIN ((arva_es_real_t)-6.98471844e-01f) /* -0.69847184: yaw loop lower saturation of tau_z */
+#define ARVA_ES_YAW_U_MAX ((arva_es_real_t)6.98471844e-01f) /* 0.69847184: yaw loop upper saturation of tau_z */
 
 /* --- vertical loop (thrust, N): z = [e_z, v_z, xi0, xi1, xi2] --- */
-#define ARVA_ES_VERTICAL_KN_0 ((arva_es_real_t)7.88709183e+01f) /* 78.87091706269788: vertical loop -K[0] (state e_z) */
-#define ARVA_ES_VERTICAL_KN_1 ((arva_es_real_t)1.81688290e+01f) /* 18.168829826168157: vertical loop -K[1] (state v_z) */
-#define ARVA_ES_VERTICAL_KN_2 ((arva_es_real_t)9.25619049e+01f) /* 92.56190705873057: vertical loop -K[2] (state eta1) */
-#define ARVA_ES_VERTICAL_KN_3 ((arva_es_real_t)1.36587402e+02f) /* 136.58739668991154: vertical loop -K[3] (state eta2) */
-#define ARVA_ES_VERTICAL_KN_4 ((arva_es_real_t)1.42199158e+02f) /* 142.19916144176034: vertical loop -K[4] (state eta3) */
+#define ARVA_ES_VERTICAL_KN_0 ((arva_es_real_t)7.88709183e+01f) /* 78.87092: vertical loop -K[0] (state e_z) */
+#define ARVA_ES_VERTICAL_KN_1 ((arva_es_real_t)1.81688290e+01f) /* 18.168829: vertical loop -K[1] (state v_z) */
+#define ARVA_ES_VERTICAL_KN_2 ((arva_es_real_t)9.25619049e+01f) /* 92.561905: vertical loop -K[2] (state eta1) */
+#define ARVA_ES_VERTICAL_KN_3 ((arva_es_real_t)1.36587402e+02f) /* 136.5874: vertical loop -K[3] (state eta2) */
+#define ARVA_ES_VERTICAL_KN_4 ((arva_es_real_t)1.42199158e+02f) /* 142.19916: vertical loop -K[4] (state eta3) */
 #define ARVA_ES_VERTICAL_U_MIN ((arva_es_real_t)2.82656002e+00f) /* 2.82656: vertical loop lower saturation of T */
 #define ARVA_ES_VERTICAL_U_MAX ((arva_es_real_t)2.54390392e+01f) /* 25.43904: vertical loop upper saturation of T */
 #define ARVA_ES_VERTICAL_DPHI_0_0 ((arva_es_real_t)0.00000000e+00f) /* 0.0: vertical internal model Phi_d - I, [0][0] */
-#define ARVA_ES_VERTICAL_DPHI_0_1 ((arva_es_real_t)3.99999553e-03f) /* 0.003999995493334857: vertical internal model Phi_d - I, [0][1] */
-#define ARVA_ES_VERTICAL_DPHI_0_2 ((arva_es_real_t)7.99999543e-06f) /* 7.999995493334348e-06: vertical internal model Phi_d - I, [0][2] */
+#define ARVA_ES_VERTICAL_DPHI_0_1 ((arva_es_real_t)3.99999553e-03f) /* 0.0039999955: vertical internal model Phi_d - I, [0][1] */
+#define ARVA_ES_VERTICAL_DPHI_0_2 ((arva_es_real_t)7.99999543e-06f) /* 7.999995e-06: vertical internal model Phi_d - I, [0][2] */
 #define ARVA_ES_VERTICAL_DPHI_1_0 ((arva_es_real_t)0.00000000e+00f) /* 0.0: vertical internal model Phi_d - I, [1][0] */
-#define ARVA_ES_VERTICAL_DPHI_1_1 ((arva_es_real_t)-3.37999813e-06f) /* -3.379998095964787e-06: vertical internal model Phi_d - I, [1][1] */
-#define ARVA_ES_VERTICAL_DPHI_1_2 ((arva_es_real_t)3.99999553e-03f) /* 0.003999995493334857: vertical internal model Phi_d - I, [1][2] */
+#define ARVA_ES_VERTICAL_DPHI_1_1 ((arva_es_real_t)-3.37999813e-06f) /* -3.3799981e-06: vertical internal model Phi_d - I, [1][1] */
+#define ARVA_ES_VERTICAL_DPHI_1_2 ((arva_es_real_t)3.99999553e-03f) /* 0.0039999955: vertical internal model Phi_d - I, [1][2] */
 #define ARVA_ES_VERTICAL_DPHI_2_0 ((arva_es_real_t)0.00000000e+00f) /* 0.0: vertical internal model Phi_d - I, [2][0] */
-#define ARVA_ES_VERTICAL_DPHI_2_1 ((arva_es_real_t)-1.68999808e-03f) /* -0.001689998095933977: vertical internal model Phi_d - I, [2][1] */
-#define ARVA_ES_VERTICAL_DPHI_2_2 ((arva_es_real_t)-3.37999813e-06f) /* -3.379998095964787e-06: vertical internal model Phi_d - I, [2][2] */
-#define ARVA_ES_VERTICAL_GD_0 ((arva_es_real_t)1.59999995e-08f) /* 1.6000000000003045e-08: vertical internal model G_d[0] */
-#define ARVA_ES_VERTICAL_GD_1 ((arva_es_real_t)7.99999543e-06f) /* 7.999995493334348e-06: vertical internal model G_d[1] */
-#define ARVA_ES_VERTICAL_GD_2 ((arva_es_real_t)3.99999553e-03f) /* 0.003999995493334857: vertical internal model G_d[2] */
+#define ARVA_ES_VERTICAL_DPHI_2_1 ((arva_es_real_t)-1.68999808e-03f) /* -0.0016899981: vertical internal model Phi_d - I, [2][1] */
+#define ARVA_ES_VERTICAL_DPHI_2_2 ((arva_es_real_t)-3.37999813e-06f) /* -3.3799981e-06: vertical internal model Phi_d - I, [2][2] */
+#define ARVA_ES_VERTICAL_GD_0 ((arva_es_real_t)1.59999995e-08f) /* 1.6e-08: vertical internal model G_d[0] */
+#define ARVA_ES_VERTICAL_GD_1 ((arva_es_real_t)7.99999543e-06f) /* 7.999995e-06: vertical internal model G_d[1] */
+#define ARVA_ES_VERTICAL_GD_2 ((arva_es_real_t)3.99999553e-03f) /* 0.0039999955: vertical internal model G_d[2] */
 
 #endif /* ARVA_ES_CONFIG_H */

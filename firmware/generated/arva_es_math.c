@@ -15,17 +15,17 @@
  * codegen/mathlib.py, which documents their sources.
  */
 #define ARVA_ES_PIO2_1 ((arva_es_real_t)1.57031250e+00f) /* 1.5703125: pi/2 piece 1: 1.5703125, 8 significant bits */
-#define ARVA_ES_PIO2_2 ((arva_es_real_t)4.83870506e-04f) /* 0.0004838705062866211: pi/2 piece 2: remainder rounded to 12 significant bits */
-#define ARVA_ES_PIO2_3 ((arva_es_real_t)-4.37139533e-08f) /* -4.371395334601402e-08: pi/2 piece 3: remainder rounded to 12 significant bits */
-#define ARVA_ES_PIO2_4 ((arva_es_real_t)2.56334407e-12f) /* 2.5633440682570896e-12: pi/2 piece 4: binary32 rounding of the rest */
-#define ARVA_ES_TWO_OVER_PI ((arva_es_real_t)6.36619747e-01f) /* 0.6366197466850281: binary32(2/pi) */
-#define ARVA_ES_S1 ((arva_es_real_t)-1.66666552e-01f) /* -0.16666655242443085: sine coefficient of r^3 (Cephes sinf) */
-#define ARVA_ES_S2 ((arva_es_real_t)8.33216123e-03f) /* 0.008332161232829094: sine coefficient of r^5 (Cephes sinf) */
-#define ARVA_ES_S3 ((arva_es_real_t)-1.95152956e-04f) /* -0.00019515295571181923: sine coefficient of r^7 (Cephes sinf) */
-#define ARVA_ES_C1 ((arva_es_real_t)4.16666456e-02f) /* 0.04166664555668831: cosine coefficient of r^4 (Cephes cosf) */
-#define ARVA_ES_C2 ((arva_es_real_t)-1.38873165e-03f) /* -0.0013887316454201937: cosine coefficient of r^6 (Cephes cosf) */
-#define ARVA_ES_C3 ((arva_es_real_t)2.44331568e-05f) /* 2.44331567955669e-05: cosine coefficient of r^8 (Cephes cosf) */
-#define ARVA_ES_ONE_THIRD ((arva_es_real_t)3.33333343e-01f) /* 0.3333333432674408: binary32(1/3), Newton correction of the cube root */
+#define ARVA_ES_PIO2_2 ((arva_es_real_t)4.83870506e-04f) /* 0.0004838705: pi/2 piece 2: remainder rounded to 12 significant bits */
+#define ARVA_ES_PIO2_3 ((arva_es_real_t)-4.37139533e-08f) /* -4.3713953e-08: pi/2 piece 3: remainder rounded to 12 significant bits */
+#define ARVA_ES_PIO2_4 ((arva_es_real_t)2.56334407e-12f) /* 2.563344e-12: pi/2 piece 4: binary32 rounding of the rest */
+#define ARVA_ES_TWO_OVER_PI ((arva_es_real_t)6.36619747e-01f) /* 0.63661975: binary32(2/pi) */
+#define ARVA_ES_S1 ((arva_es_real_t)-1.66666552e-01f) /* -0.16666655: sine coefficient of r^3 (Cephes sinf) */
+#define ARVA_ES_S2 ((arva_es_real_t)8.33216123e-03f) /* 0.008332161: sine coefficient of r^5 (Cephes sinf) */
+#define ARVA_ES_S3 ((arva_es_real_t)-1.95152956e-04f) /* -0.00019515296: sine coefficient of r^7 (Cephes sinf) */
+#define ARVA_ES_C1 ((arva_es_real_t)4.16666456e-02f) /* 0.041666646: cosine coefficient of r^4 (Cephes cosf) */
+#define ARVA_ES_C2 ((arva_es_real_t)-1.38873165e-03f) /* -0.0013887316: cosine coefficient of r^6 (Cephes cosf) */
+#define ARVA_ES_C3 ((arva_es_real_t)2.44331568e-05f) /* 2.4433157e-05: cosine coefficient of r^8 (Cephes cosf) */
+#define ARVA_ES_ONE_THIRD ((arva_es_real_t)3.33333343e-01f) /* 0.33333334: binary32(1/3), Newton correction of the cube root */
 #define ARVA_ES_CBRT_MAGIC 709958130u /* fdlibm s_cbrtf B1 = (127 - 127/3 - 0.03306235651) * 2^23 */
 
 /* Bit pattern <-> float through a union (well defined in C99, TC3 footnote 82). */

@@ -148,3 +148,15 @@ def test_strict_environment_rejects_undefined():
     env = generator.make_environment()
     with pytest.raises(jinja2.UndefinedError):
         env.from_string("{{ missing }}").render()
+
+
+def test_structural_hash_covers_llc_hz(paper_design):
+    """arva_es.h prints the tick rate, so its hash must change with llc_hz (and only the
+    structural files' hash: the tuning hash of arva_es_config.h is the config's)."""
+    import dataclasses
+    faster = dataclasses.replace(paper_design, rates=dataclasses.replace(paper_design.rates, llc_hz=500))
+    a, b = generator.file_hashes(paper_design), generator.file_hashes(faster)
+    assert a["arva_es.h"]["value"] != b["arva_es.h"]["value"]
+    assert a["arva_es.c"]["value"] == a["arva_es.h"]["value"]
+    assert a["arva_es_math.h"] == b["arva_es_math.h"]
+    assert "llc_hz" in a["arva_es.h"]["note"]

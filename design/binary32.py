@@ -1,0 +1,91 @@
+"""Reproducible binary32 constants: is every design value safely away from a rounding boundary?
+
+The firmware receives each design value as its binary32 rounding.  The double-precision
+values come partly from LAPACK/OpenBLAS (the LQR gains, the discretisations), whose kernels
+differ between CPUs in the last bits: a relative difference of about 1e-12 between
+mathematically equal gains is observed on one machine.  A value within that noise of a
+binary32 rounding boundary (the midpoint between two neighbouring floats) would round to a
+different literal on another machine.  :func:`rounding_check` makes that a failed design
+check instead of a silent dependence on the machine; the generated files print only
+binary32 values, so they are then a function of the configuration alone.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .checks import Check
+
+#: Relative noise the design values are assumed to carry from the linear algebra (100 x the
+#: largest difference observed between mathematically equal gains).
+NOISE_REL = 1e-11
+
+
+def rounding_margin(value: float) -> float:
+    """Relative distance from ``value`` to the nearest binary32 rounding boundary.
+
+    The boundaries are the midpoints between neighbouring binary32 numbers (exact in
+    double); a perturbation smaller than the margin cannot change ``float32(value)``.
+    ``inf`` for zero (its literal cannot change under a relative perturbation).
+    """
+    v = float(value)
+    if v == 0.0:
+        return math.inf
+    f = np.float32(v)
+    down = float(np.nextafter(f, np.float32(-np.inf)))
+    up = float(np.nextafter(f, np.float32(np.inf)))
+    lo, hi = 0.5 * (float(f) + down), 0.5 * (float(f) + up)
+    return min(abs(v - lo), abs(hi - v)) / abs(v)
+
+
+def firmware_values(d) -> dict[str, float]:
+    """Every computed double the generated firmware receives as a binary32 constant, by name.
+
+    ``d`` is a :class:`~arva_es.design.design.Design` (its checks may be empty).  Signs do
+    not matter for the margin; the codegen tests check that each printed constant is one
+    of these values.
+    """
+    es, arva, geo, lim = d.es, d.arva, d.geometry, d.limits
+    out = {"1/ticks_per_es": 1.0 / d.rates.ticks_per_es, "es.alpha_max": es.alpha_max,
+           "es.kappa": es.kappa, "es.omega": es.omega, "es.ts": es.ts,
+           "es.omega_ts": es.omega_ts, "es.alpha_filter.a": es.alpha_filter.a,
+           "es.alpha_filter.c": es.alpha_filter.c, "es.hold_step_m": es.hold_step_m,
+           "arva.min_field": arva.min_field, "arva.max_field": arva.max_field,
+           "arva.lowpass.a": arva.lowpass.a, "arva.lowpass.c": arva.lowpass.c,
+           "limits.hover_thrust_n": lim.hover_thrust_n,
+           "llc.max_position_error_m": d.config.llc.max_position_error_m}
+    arrays = {"geometry.plane_rotation": geo.plane_rotation,
+              "geometry.plane_origin": geo.plane_origin}
+    for name, loop in d.loops.items():
+        out[f"loops.{name}.u_min"] = loop.u_min
+        out[f"loops.{name}.u_max"] = loop.u_max
+        arrays[f"loops.{name}.gain"] = loop.gain
+        if loop.has_internal_model:
+            arrays[f"loops.{name}.im_delta"] = loop.im_delta
+            arrays[f"loops.{name}.im_g_d"] = loop.im_g_d
+    for label, a in arrays.items():
+        for idx, v in np.ndenumerate(np.asarray(a, dtype=float)):
+            out[f"{label}[{','.join(map(str, idx))}]"] = float(v)
+    return out
+
+
+def rounding_check(d) -> Check:
+    """The ``binary32_rounding`` check: every firmware value is more than :data:`NOISE_REL`
+    (relative) from a binary32 rounding boundary, and none underflows to a subnormal or zero."""
+    values = firmware_values(d)
+    tiny = float(np.finfo(np.float32).tiny)
+    under = [n for n, v in values.items() if v != 0.0 and abs(v) < tiny]
+    margins = {n: rounding_margin(v) for n, v in values.items()}
+    worst = min(margins, key=margins.get)
+    near = [n for n, m in margins.items() if not m > NOISE_REL]
+    ok = not near and not under
+    detail = (f"{len(values)} values, smallest margin to a binary32 rounding boundary "
+              f"{margins[worst]:.1e} ({worst}) > {NOISE_REL:g}; none underflows")
+    if near:
+        detail += (f"; within the linear-algebra noise of a boundary (the literal would depend "
+                   f"on the machine; change a tuning value in its 6th digit): {', '.join(near)}")
+    if under:
+        detail += f"; below the binary32 normal range: {', '.join(under)}"
+    return Check("binary32_rounding", ok, detail)

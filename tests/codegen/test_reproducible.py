@@ -1,0 +1,83 @@
+"""Generated files are a function of the configuration only, not of the machine's BLAS.
+
+A different LAPACK/OpenBLAS kernel changes the design's doubles in the last bits (relative
+~1e-12 observed between mathematically equal gains).  Perturbing every value the generator
+prints by a relative NOISE_REL, with either sign, must leave every byte as it is; the design
+check ``binary32_rounding`` is what makes that hold.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from arva_es.codegen import generator
+from arva_es.codegen.constants import design_constants
+from arva_es.design.binary32 import NOISE_REL, firmware_values, rounding_check, rounding_margin
+
+from .helpers import GENERATED
+
+
+def _signs(kind: str, n: int) -> np.ndarray:
+    if kind == "random":
+        return np.random.default_rng(11).choice([-1.0, 1.0], n)
+    return np.full(n, {"up": 1.0, "down": -1.0}[kind])
+
+
+@pytest.mark.parametrize("kind", ["up", "down", "random"])
+def test_perturbed_values_give_byte_identical_output(paper_design, monkeypatch, kind):
+    real_constants, real_math = generator.design_constants, generator._math_constants
+
+    def perturb(constants):
+        signs = _signs(kind, len(constants))
+        return [dataclasses.replace(c, value=c.value * (1.0 + s * NOISE_REL))
+                if c.kind == "real" else c for c, s in zip(constants, signs)]
+
+    monkeypatch.setattr(generator, "design_constants", lambda d: perturb(real_constants(d)))
+    monkeypatch.setattr(generator, "_math_constants", lambda: perturb(real_math()))
+    perturbed = generator.generate_sources(paper_design)
+    changed = [c for c in generator.design_constants(paper_design) if c.kind == "real"]
+    assert any(c.value != o.value for c, o in zip(changed, real_constants(paper_design)))
+    for name, text in perturbed.items():
+        assert text.encode("utf-8") == (GENERATED / name).read_bytes(), name
+
+
+def test_every_printed_design_value_is_covered_by_the_check(paper_design):
+    """The check's list (design layer) holds every real constant codegen prints from the design."""
+    covered = {abs(v) for v in firmware_values(paper_design).values()}
+    exact = {abs(v) for v in (np.pi, 2 * np.pi, 1e5, 100.0, 2 * np.pi, 50.0)}  # no BLAS in these
+    missing = [c.name for c in design_constants(paper_design)
+               if c.kind == "real" and abs(c.value) not in covered | exact]
+    assert missing == []
+
+
+def test_paper_design_is_clear_of_rounding_boundaries(paper_design):
+    check = {c.name: c for c in paper_design.checks}["binary32_rounding"]
+    assert check.ok, check.detail
+    assert "none underflows" in check.detail
+
+
+def test_margin_is_zero_on_a_boundary_and_half_an_ulp_on_a_float():
+    f = np.float32(0.07)
+    mid = 0.5 * (float(f) + float(np.nextafter(f, np.float32(1.0))))
+    assert rounding_margin(mid) == 0.0
+    assert rounding_margin(float(f)) == pytest.approx(0.5 * float(np.spacing(f)) / float(f), rel=1e-12)
+    assert rounding_margin(0.0) == np.inf
+
+
+def test_a_value_near_a_boundary_fails_the_check_by_name(paper_design):
+    f = np.float32(paper_design.es.kappa)
+    mid = 0.5 * (float(f) + float(np.nextafter(f, np.float32(1.0))))
+    near = dataclasses.replace(paper_design, es=dataclasses.replace(paper_design.es,
+                                                                    kappa=mid * (1 + 1e-13)))
+    check = rounding_check(near)
+    assert not check.ok and "es.kappa" in check.detail and "depend on the machine" in check.detail
+
+
+def test_an_underflowing_value_fails_the_check(paper_design):
+    tiny = dataclasses.replace(paper_design, arva=dataclasses.replace(paper_design.arva,
+                                                                      min_field=1e-40))
+    check = rounding_check(tiny)
+    assert not check.ok and "arva.min_field" in check.detail
