@@ -1,6 +1,8 @@
 """Measured cost of the host simulation (printed, not asserted): ``python -m arva_es.host_sim.benchmark``.
 
-Target: the 600 s SIL closed loop in <= 10 s wall (real-time factor >= 60) on a 2-core machine.
+Targets: the compiled 600 s SIL closed loop (campaigns) in <= 0.25 s wall on one core, i.e.
+>= 240 runs per core-minute; the Python-driven SIL loop in <= 10 s wall.  The per-run figure
+includes what a campaign run pays besides the C loop: drawing the noise and the metrics.
 """
 
 from __future__ import annotations
@@ -12,6 +14,8 @@ import time
 from arva_es.design import compute_design, load_config
 
 from .closed_loop import simulate
+from .compiled_loop import simulate_compiled
+from .metrics import compute_metrics
 from .quadrotor import Quadrotor
 
 
@@ -31,12 +35,25 @@ def main(argv=None) -> int:
     p.add_argument("--config", default=None)
     p.add_argument("--duration", type=float, default=600.0)
     p.add_argument("--sil-runs", type=int, default=3)
+    p.add_argument("--compiled-runs", type=int, default=10)
     a = p.parse_args(argv)
     design = compute_design(load_config(a.config))
     from .mil import MILController
     from .sil import SILController
     print(f"plant only: {plant_cost_us(design):.2f} us per 4 ms tick "
           f"({design.config.sim.rk4_substeps} RK4 substeps)")
+    simulate_compiled(design, 1.0)                       # build or load the extension
+    loop, run = [], []
+    for seed in range(a.compiled_runs):
+        t0 = time.perf_counter()
+        res = simulate_compiled(design, a.duration, seed=seed)
+        compute_metrics(res)
+        run.append(time.perf_counter() - t0)
+        loop.append(res.wall_s)
+    w_loop, w_run = statistics.median(loop), statistics.median(run)
+    print(f"compiled SIL {a.duration:.0f} s closed loop: median {w_loop:.3f} s wall in C, {w_run:.3f} s per run "
+          f"with noise draw and metrics, of {a.compiled_runs} runs; {60.0 / w_run:.0f} runs per core-minute "
+          f"(target <= 0.25 s, >= 240 per core-minute)")
     walls = [simulate(design, SILController(design), a.duration).wall_s for _ in range(a.sil_runs)]
     w = statistics.median(walls)
     print(f"SIL {a.duration:.0f} s closed loop: median {w:.2f} s wall of {a.sil_runs} "

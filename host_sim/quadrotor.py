@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -122,6 +123,11 @@ class PlantParameters:
         base.update(override)
         return cls(**base)
 
+    @property
+    def hover_rotor_thrusts(self) -> np.ndarray:
+        """The four rotor thrusts that balance gravity with zero torque (N)."""
+        return np.linalg.solve(self.mixer, [self.mass * self.gravity, 0, 0, 0])
+
     def key(self) -> str:
         """Content hash of the parameters that end up as constants in the generated C."""
         text = repr((self.mass, self.inertia, self.gravity, self.mixer.round(15).tolist(),
@@ -184,20 +190,47 @@ int arva_plant_step(const double *x, const double *u, const double *wind, double
 _CDEF = "int arva_plant_step(const double *x, const double *u, const double *wind, double *x_next, double *meas);"
 
 
+#: Compiler flags of the plant C (and of the compiled closed loop that contains it).
+PLANT_CFLAGS = ["-O2", "-ffp-contract=off", "-fno-math-errno"]
+
+
+def plant_c_source(par: PlantParameters) -> tuple[str, int, int]:
+    """casadi's C for :func:`tick_function` of ``par``: ``(code, sz_iw, sz_w)``.
+
+    The code defines ``arva_plant_tick(arg, res, iw, w, mem)`` with work arrays of the given
+    sizes; the Python plant and the compiled closed loop (host_sim/compiled_loop.py) both
+    compile this same text, so they integrate with the same arithmetic.
+    """
+    fn = tick_function(par)
+    with tempfile.TemporaryDirectory() as tmp:
+        cg = ca.CodeGenerator("arva_plant_cg", {"with_header": False, "casadi_real": "double"})
+        cg.add(fn)
+        cg.generate(str(tmp) + os.sep)
+        code = (Path(tmp) / "arva_plant_cg.c").read_text()
+    return code, fn.sz_iw(), fn.sz_w()
+
+
 def _compiled_module(par: PlantParameters):
     """Import (building if needed) the cffi extension of :func:`tick_function` for ``par``."""
     name = f"arva_plant_{par.key()}"
-
     def build(folder: Path) -> None:
-        fn = tick_function(par)
-        cg = ca.CodeGenerator(name + "_cg", {"with_header": False, "casadi_real": "double"})
-        cg.add(fn)
-        cg.generate(str(folder) + os.sep)
-        code = (folder / (name + "_cg.c")).read_text()
-        compile_cffi(folder, name, _CDEF, code + _WRAPPER % {"n_iw": fn.sz_iw(), "n_w": fn.sz_w()},
-                     extra_compile_args=["-O2", "-ffp-contract=off", "-fno-math-errno"])
+        code, n_iw, n_w = plant_c_source(par)
+        compile_cffi(folder, name, _CDEF, code + _WRAPPER % {"n_iw": n_iw, "n_w": n_w},
+                     extra_compile_args=PLANT_CFLAGS)
 
     return load_extension(cached_build("plant", name, build), name)
+
+
+def initial_state(par: PlantParameters, pos_ned, vel_ned=(0.0, 0.0, 0.0), rot=None,
+                  rates=(0.0, 0.0, 0.0), rotor=None) -> np.ndarray:
+    """The 22-float state at ``pos_ned``; default: level, at rest, rotors at hover thrust."""
+    x = np.zeros(N_STATE)
+    x[POS] = pos_ned
+    x[VEL] = vel_ned
+    x[ROT] = np.eye(3).ravel() if rot is None else np.asarray(rot, dtype=float).ravel()
+    x[RATE] = rates
+    x[ROTOR] = par.hover_rotor_thrusts if rotor is None else rotor
+    return x
 
 
 class Quadrotor:
@@ -222,16 +255,12 @@ class Quadrotor:
         self.wind = np.asarray(self.par.wind_ned, dtype=float).copy()
         cast = lambda a: self._ffi.cast("double *", a.ctypes.data)  # noqa: E731
         self._p = [cast(a) for a in (self.x, self.u, self.wind, self._x_next, self.meas)]
-        self.hover_rotor_thrusts = np.linalg.solve(self.par.mixer, [self.par.mass * self.par.gravity, 0, 0, 0])
+        self.hover_rotor_thrusts = self.par.hover_rotor_thrusts
         self.reset(np.zeros(3))
 
     def reset(self, pos_ned, vel_ned=(0.0, 0.0, 0.0), rot=None, rates=(0.0, 0.0, 0.0), rotor=None) -> None:
         """Put the vehicle at ``pos_ned``; default: level, at rest, rotors at hover thrust."""
-        self.x[POS] = pos_ned
-        self.x[VEL] = vel_ned
-        self.x[ROT] = np.eye(3).ravel() if rot is None else np.asarray(rot, dtype=float).ravel()
-        self.x[RATE] = rates
-        self.x[ROTOR] = self.hover_rotor_thrusts if rotor is None else rotor
+        self.x[:] = initial_state(self.par, pos_ned, vel_ned, rot, rates, rotor)
         self.meas[:] = self.measure(self.x)
 
     @staticmethod

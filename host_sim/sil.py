@@ -70,8 +70,9 @@ def _module_name(key: str) -> str:
     return f"_arva_es_sil_{key}"
 
 
-def _compile(sources: dict[str, str], build_dir: Path, module_name: str) -> Path:
-    """Compile and link the extension of the generated ``sources`` in ``build_dir``."""
+def compile_library_objects(sources: dict[str, str], build_dir: Path) -> tuple[Path, list[str]]:
+    """Write the generated ``sources`` to ``build_dir/src`` and compile the library's objects
+    with the host flags (position independent); returns ``(include folder, object paths)``."""
     src = build_dir / "src"
     src.mkdir()
     for name, text in sources.items():
@@ -81,6 +82,12 @@ def _compile(sources: dict[str, str], build_dir: Path, module_name: str) -> Path
         obj = toolchain.compile_object(src / c_file, target="host", extra_flags=("-fPIC",),
                                        out_dir=build_dir)
         objects.append(str(obj))
+    return src, objects
+
+
+def _compile(sources: dict[str, str], build_dir: Path, module_name: str) -> Path:
+    """Compile and link the extension of the generated ``sources`` in ``build_dir``."""
+    src, objects = compile_library_objects(sources, build_dir)
     return compile_cffi(build_dir, module_name, CDEF, '#include "arva_es.h"\n',
                         include_dirs=[str(src)], extra_objects=objects)
 
@@ -203,4 +210,4 @@ class SILController:
         return np.float32(self.lib.arva_es_cbrtf(float(np.float32(x))))
 
 
-__all__ = ["CDEF", "SILController", "build_library", "load_library"]
+__all__ = ["CDEF", "SILController", "build_library", "compile_library_objects", "load_library"]

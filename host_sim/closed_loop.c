@@ -1,0 +1,159 @@
+/*
+ * The closed loop of host_sim/closed_loop.py in C: plant, ARVA receiver, estimator noise,
+ * faults and the generated controller, tick by tick, for a whole run in one call.
+ *
+ * Compiled by host_sim/compiled_loop.py into one cffi extension together with the casadi C
+ * of the plant tick (arva_plant_tick) and the generated controller library (arva_es_tick).
+ * The run description cl_run_t is declared once, in compiled_loop.py, and prepended to this
+ * file.  Every operation follows the Python loop in the same order and in double precision
+ * (numpy's order of summation for 3-vectors is sequential: (a + b) + c), so that the
+ * controller sees the same bits; random numbers are drawn by numpy before the call.
+ */
+
+#include <math.h>
+#include <string.h>
+
+#define CL_N_STATE 22
+#define CL_N_MEAS 12
+
+static int cl_active(const cl_fault_t *f, double t)
+{
+    if (f->kind == CL_POSITION_STEP)
+        return t >= f->onset_s;
+    return f->onset_s <= t && t < f->onset_s + f->duration_s;
+}
+
+static int cl_any_active(const cl_run_t *r, int32_t kind, double t)
+{
+    for (int32_t i = 0; i < r->n_faults; ++i)
+        if (r->faults[i].kind == kind && cl_active(&r->faults[i], t))
+            return 1;
+    return 0;
+}
+
+/* |h(p) + w| of the receiver at true position pos (host_sim/arva_sensor.py ArvaSensor.measure). */
+static double cl_arva_measure(const cl_run_t *r, const double pos[3], const double ball[3])
+{
+    double p[3], w[3], h[3];
+    for (int i = 0; i < 3; ++i) {
+        w[i] = r->arva_bias[i] + ball[i];
+        p[i] = pos[i] - r->victim_ned[i];
+    }
+    const double r2 = (p[0] * p[0] + p[1] * p[1]) + p[2] * p[2];
+    const double pm = (p[0] * r->moment_dir[0] + p[1] * r->moment_dir[1]) + p[2] * r->moment_dir[2];
+    const double den = r->four_pi * pow(r2, 2.5);
+    for (int i = 0; i < 3; ++i)
+        h[i] = ((3.0 * pm * p[i] - r2 * r->moment_dir[i]) / den) + w[i];
+    return sqrt((h[0] * h[0] + h[1] * h[1]) + h[2] * h[2]);
+}
+
+/* Steps 3-5 of host_sim/faults.py on the noisy measurement m (in place). */
+static void cl_fault_measurement(const cl_run_t *r, double t, double m[CL_N_MEAS],
+                                 double last[CL_N_MEAS], int *have_last)
+{
+    for (int32_t i = 0; i < r->n_faults; ++i) {
+        const cl_fault_t *f = &r->faults[i];
+        if ((f->kind == CL_POSITION_STEP || f->kind == CL_POSITION_GLITCH) && cl_active(f, t))
+            for (int j = 0; j < 3; ++j)
+                m[j] += f->offset_ned[j];
+    }
+    if (*have_last && cl_any_active(r, CL_FROZEN_MEASUREMENTS, t)) {
+        memcpy(m, last, sizeof(double) * CL_N_MEAS);
+    } else {
+        memcpy(last, m, sizeof(double) * CL_N_MEAS);
+        *have_last = 1;
+    }
+    for (int32_t i = 0; i < r->n_faults; ++i) {
+        const cl_fault_t *f = &r->faults[i];
+        if (!cl_active(f, t))
+            continue;
+        int lo = -1, hi = -1;
+        if (f->kind == CL_NAV_INVALID_ALL) { lo = 0; hi = 12; }
+        else if (f->kind == CL_POSVEL_INVALID) { lo = 0; hi = 6; }
+        else if (f->kind == CL_ATTITUDE_INVALID) { lo = 6; hi = 12; }
+        for (int j = lo; j < hi; ++j)
+            m[j] = NAN;
+    }
+}
+
+int32_t cl_run(cl_run_t *r)
+{
+    double x[CL_N_STATE], x_next[CL_N_STATE], meas[CL_N_MEAS], m[CL_N_MEAS], last[CL_N_MEAS];
+    double u[4];
+    int have_last = 0;
+    double sensor_held = NAN, delivered_held = NAN;
+    int32_t sample = 0;
+    arva_es_state_t state;
+    arva_es_input_t in;
+    const double *arg[3];
+    double *res[2];
+    casadi_int iw[CL_PLANT_IW + 1];
+    casadi_real wk[CL_PLANT_W + 1];
+
+    r->aborted = CL_ABORT_NONE;
+    memcpy(x, r->x0, sizeof x);
+    memcpy(meas, r->meas0, sizeof meas);
+    arva_es_init(&state);
+    memset(&in, 0, sizeof in);
+    arg[0] = x; arg[1] = u; arg[2] = r->wind_ned;
+    res[0] = x_next; res[1] = meas;
+
+    for (int32_t k = 0; k < r->n_ticks; ++k) {
+        const double t = (double)k * r->dt;
+        memcpy(&r->true_state[(size_t)k * CL_N_MEAS], meas, sizeof meas);
+        int32_t is_new = 0;
+        if (k % r->ticks_per_arva == 0) {
+            sensor_held = cl_arva_measure(r, x, &r->arva_ball[(size_t)sample * 3]);
+            ++sample;
+            is_new = 1;
+        }
+        double h = sensor_held;
+        for (int i = 0; i < CL_N_MEAS; ++i)
+            m[i] = r->nav_noise ? meas[i] + r->nav_noise[(size_t)k * CL_N_MEAS + i] : meas[i];
+        cl_fault_measurement(r, t, m, last, &have_last);
+        if (cl_any_active(r, CL_ARVA_SILENCE, t)) {
+            h = delivered_held;
+            is_new = 0;
+        } else {
+            if (is_new) {
+                for (int32_t i = 0; i < r->n_faults; ++i) {
+                    const cl_fault_t *f = &r->faults[i];
+                    if (f->kind != CL_ARVA_OUTLIER || !cl_active(f, t))
+                        continue;
+                    if (f->variant == CL_OUTLIER_SCALE) h = f->magnitude * h;
+                    else if (f->variant == CL_OUTLIER_MIN_FIELD) h = r->min_field;
+                    else if (f->variant == CL_OUTLIER_MAX_FIELD) h = r->max_field;
+                    else h = NAN;
+                }
+                delivered_held = h;
+            }
+            h = delivered_held;
+        }
+        for (int i = 0; i < 3; ++i) {
+            in.pos_ned_m[i] = (float)m[i];
+            in.vel_ned_mps[i] = (float)m[3 + i];
+            in.euler_rad[i] = (float)m[6 + i];
+            in.rates_body_rps[i] = (float)m[9 + i];
+        }
+        in.field_strength = (float)h;
+        in.arva_new = is_new;
+        arva_es_output_t *out = &r->outputs[k];
+        arva_es_tick(&state, &in, out);
+        r->inputs[k] = in;
+        if (r->stop_when_flipped && !(cos(meas[6]) * cos(meas[7]) > r->cos_flip)) {
+            r->aborted = CL_ABORT_FLIPPED;
+            return k + 1;
+        }
+        u[0] = out->thrust_n;
+        for (int i = 0; i < 3; ++i)
+            u[1 + i] = out->torque_nm[i];
+        if (!(isfinite(u[0]) && isfinite(u[1]) && isfinite(u[2]) && isfinite(u[3]))) {
+            r->aborted = CL_ABORT_COMMAND;
+            return k + 1;
+        }
+        arva_plant_tick(arg, res, iw, wk, 0);
+        memcpy(x, x_next, sizeof x);
+    }
+    r->aborted = CL_ABORT_NONE;
+    return r->n_ticks;
+}

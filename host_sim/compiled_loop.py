@@ -1,0 +1,225 @@
+"""The whole closed loop of one run in compiled C: Python only draws the noise and reads the records.
+
+:func:`arva_es.host_sim.closed_loop.simulate` ticks the plant (casadi C) and the controller
+through Python, about 1.3 s per 600 s run.  Campaigns fly thousands of runs, so here the
+plant tick, the ARVA receiver, the estimator noise, the faults of
+:mod:`arva_es.host_sim.faults` and the generated controller (``arva_es_tick``) run in one C
+function (``host_sim/closed_loop.c``) over the whole run.  The random numbers are drawn by
+numpy beforehand in the order the Python loop draws them, the plant is casadi's C of the same
+expression graph, compiled with the same flags, and the receiver does its double arithmetic
+in numpy's order; so for the same seed and scenario the controller receives and returns the
+same bits as in the Python loop with the SIL controller (tests/host_sim/test_compiled_loop.py).
+
+The extension (plant + controller library + loop) is built once per design and plant into
+``$ARVA_ES_CACHE/loop/<key>`` (arva_es/build_cache.py).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import sysconfig
+import time
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from arva_es.build_cache import cached_build, compile_cffi, digest, load_extension
+from arva_es.codegen import toolchain
+from arva_es.codegen.generator import generate_sources
+
+from .arva_sensor import uniform_in_ball
+from .closed_loop import _NOISE_CHUNK, SimResult, sensor_noise_sigma
+from .controller import INPUT_DTYPE, OUTPUT_DTYPE
+from .faults import KINDS, MAX_TILT_RAD, OUTLIER_VARIANTS, FaultScenario
+from .quadrotor import N_MEAS, PLANT_CFLAGS, PlantParameters, Quadrotor, initial_state, plant_c_source
+from .sil import CDEF as CONTROLLER_CDEF
+from .sil import compile_library_objects
+
+#: Fault kinds and outlier variants as C enumerators, in the order of faults.py.
+_KIND_CODES = {kind: i for i, kind in enumerate(KINDS)}
+_VARIANT_CODES = {v: i for i, v in enumerate(OUTLIER_VARIANTS)}
+#: C abort codes of a run (``cl_run_t.aborted``) and the Python loop's ``SimResult.aborted``.
+_ABORTS = (("NONE", None), ("FLIPPED", "flipped"), ("COMMAND", "non-finite actuator command"))
+
+
+def _enum(prefix: str, names) -> str:
+    return "".join(f"#define CL_{prefix}{n.upper()} {i}\n" for i, n in enumerate(names))
+
+
+#: The run description shared by C and Python (cffi parses it, the C file is compiled after it).
+RUN_CDEF = """
+typedef struct {
+    int32_t kind;
+    int32_t variant;
+    double onset_s;
+    double duration_s;
+    double magnitude;
+    double offset_ned[3];
+} cl_fault_t;
+
+typedef struct {
+    int32_t n_ticks;
+    int32_t ticks_per_arva;
+    int32_t stop_when_flipped;
+    int32_t n_faults;
+    double dt;
+    double cos_flip;
+    double four_pi;
+    double victim_ned[3];
+    double moment_dir[3];
+    double arva_bias[3];
+    double wind_ned[3];
+    double min_field;
+    double max_field;
+    double x0[22];
+    double meas0[12];
+    const double *nav_noise;
+    const double *arva_ball;
+    const cl_fault_t *faults;
+    double *true_state;
+    arva_es_input_t *inputs;
+    arva_es_output_t *outputs;
+    int32_t aborted;
+} cl_run_t;
+
+int32_t cl_run(cl_run_t *r);
+"""
+
+
+def _loop_source() -> str:
+    return resources.files("arva_es.host_sim").joinpath("closed_loop.c").read_text()
+
+
+def _defines(n_iw: int, n_w: int) -> str:
+    return (_enum("", KINDS) + _enum("OUTLIER_", OUTLIER_VARIANTS)
+            + "".join(f"#define CL_ABORT_{c} {i}\n" for i, (c, _) in enumerate(_ABORTS))
+            + f"#define CL_PLANT_IW {n_iw}\n#define CL_PLANT_W {n_w}\n")
+
+
+def _build_key(design, par: PlantParameters, sources: dict[str, str]) -> str:
+    parts = [design.config_hash, par.key(), toolchain.HOST_CC, " ".join(toolchain.HOST_CFLAGS),
+             " ".join(PLANT_CFLAGS), CONTROLLER_CDEF, RUN_CDEF, _loop_source(), repr(KINDS),
+             repr(OUTLIER_VARIANTS), sys.version, sysconfig.get_config_var("EXT_SUFFIX") or ""]
+    return digest(*parts, *(f"{name}\0{text}" for name, text in sorted(sources.items())), length=20)
+
+
+def _compile(design, par: PlantParameters, sources: dict[str, str], build_dir: Path, name: str) -> None:
+    src, objects = compile_library_objects(sources, build_dir)
+    plant, n_iw, n_w = plant_c_source(par)
+    source = ('#include <stdint.h>\n#include "arva_es.h"\n' + plant + _defines(n_iw, n_w)
+              + RUN_CDEF + _loop_source())
+    compile_cffi(build_dir, name, CONTROLLER_CDEF + RUN_CDEF, source, include_dirs=[str(src)],
+                 extra_objects=objects, extra_compile_args=PLANT_CFLAGS)
+
+
+#: Loaded extensions by configuration hash (generating the sources for the key costs ~0.1 s).
+_LOADED: dict[str, object] = {}
+
+
+def load_module(design):
+    """The compiled loop extension (``.ffi``, ``.lib``) of the design's controller and plant."""
+    if design.config.sha256 not in _LOADED:
+        par = PlantParameters.from_design(design)
+        sources = generate_sources(design)
+        key = _build_key(design, par, sources)
+        name = f"_arva_es_loop_{key}"
+        folder = cached_build("loop", key, lambda d: _compile(design, par, sources, d, name))
+        _LOADED[design.config.sha256] = load_extension(folder, name)
+    return _LOADED[design.config.sha256]
+
+
+def draw_noise(design, n: int, seed: int, faults: FaultScenario):
+    """The random numbers of one run, drawn as :func:`closed_loop.simulate` draws them.
+
+    Returns ``(nav_noise (n x 12) or None, arva_ball (samples x 3))``: per tick the receiver
+    draws its EMI vector first (on sample ticks), then every ``_NOISE_CHUNK`` ticks a chunk of
+    estimator noise is drawn, both from one ``numpy.random.default_rng(seed)``.
+    """
+    rng = np.random.default_rng(seed)
+    sigma = sensor_noise_sigma(design) * faults.noise_scale
+    noisy = bool(np.any(sigma > 0))
+    radius = float(faults.emi_scale * design.config.sim.arva_noise_max)
+    tpa = design.rates.ticks_per_arva
+    chunks, balls = [], []
+    ticks = sorted(set(range(0, n, tpa)) | (set(range(0, n, _NOISE_CHUNK)) if noisy else set()))
+    for k in ticks:
+        if k % tpa == 0:
+            balls.append(uniform_in_ball(rng, radius))
+        if noisy and k % _NOISE_CHUNK == 0:
+            chunks.append(rng.standard_normal((_NOISE_CHUNK, N_MEAS)) * sigma)
+    nav = np.ascontiguousarray(np.concatenate(chunks)[:n]) if noisy else None
+    return nav, np.ascontiguousarray(np.array(balls, dtype=float).reshape(-1, 3))
+
+
+def simulate_compiled(design, duration_s: float, seed: int = 1, faults: FaultScenario | None = None,
+                      stop_when_flipped: bool = False, victim_ned=None, moment_dir_ned=None,
+                      start_ned=None) -> SimResult:
+    """Fly the generated controller (SIL) in closed loop, entirely in C.
+
+    Same parameters and result as :func:`arva_es.host_sim.closed_loop.simulate` with a
+    :class:`~arva_es.host_sim.sil.SILController`, plus the transmitter overrides a campaign
+    needs.  ``victim_ned`` / ``moment_dir_ned`` replace the design's transmitter position and
+    dipole direction (the controller does not know them, so one compiled design flies every
+    victim); by default they are the design's.
+
+    Returns
+    -------
+    SimResult
+        ``controller`` is ``"sil"``; ``aborted`` as in the Python loop.
+    """
+    if not np.isfinite(duration_s) or duration_s <= 0:
+        raise ValueError(f"duration must be a positive number of seconds, got {duration_s}")
+    fs = faults if faults is not None else FaultScenario()
+    mod = load_module(design)
+    ffi, lib = mod.ffi, mod.lib
+    dt = design.rates.ts_llc
+    n = int(round(duration_s / dt))
+    sim = design.config.sim
+    par = PlantParameters.from_design(design)
+    geo = design.geometry
+    start = np.asarray(design.config.scenario.start_ned_m if start_ned is None else start_ned, dtype=float)
+    x0 = initial_state(par, start + np.asarray(fs.start_offset_ned_m, dtype=float),
+                       vel_ned=np.asarray(fs.start_velocity_ned_mps, dtype=float))
+    nav, ball = draw_noise(design, n, seed, fs)
+    fault_rows = ffi.new("cl_fault_t[]", max(1, len(fs.faults)))
+    for row, f in zip(fault_rows, fs.faults):
+        row.kind = _KIND_CODES[f.kind]
+        row.variant = _VARIANT_CODES[f.variant]
+        row.onset_s = f.onset_s
+        row.duration_s = f.duration_s
+        row.magnitude = f.magnitude
+        row.offset_ned = list(f.offset_ned)
+    true_state = np.empty((n, N_MEAS))
+    inputs = np.zeros(n, INPUT_DTYPE)
+    outputs = np.zeros(n, OUTPUT_DTYPE)
+    r = ffi.new("cl_run_t *")
+    r.n_ticks, r.ticks_per_arva, r.dt = n, design.rates.ticks_per_arva, dt
+    r.stop_when_flipped, r.cos_flip, r.four_pi = int(stop_when_flipped), math.cos(MAX_TILT_RAD), 4.0 * np.pi
+    r.victim_ned = list(np.asarray(geo.victim_ned if victim_ned is None else victim_ned, dtype=float))
+    r.moment_dir = list(np.asarray(geo.moment_dir_ned if moment_dir_ned is None else moment_dir_ned, dtype=float))
+    r.arva_bias = list(fs.emi_scale * np.asarray(sim.arva_bias, dtype=float))
+    r.wind_ned = list(np.asarray(sim.wind_ned_mps if fs.wind_ned_mps is None else fs.wind_ned_mps, dtype=float))
+    r.min_field, r.max_field = float(design.arva.min_field), float(design.arva.max_field)
+    r.x0 = list(x0)
+    r.meas0 = list(Quadrotor.measure(x0))
+    r.nav_noise = ffi.from_buffer("double[]", nav) if nav is not None else ffi.NULL
+    r.arva_ball = ffi.from_buffer("double[]", ball)
+    r.faults, r.n_faults = fault_rows, len(fs.faults)
+    r.true_state = ffi.from_buffer("double[]", true_state, require_writable=True)
+    r.inputs = ffi.from_buffer("arva_es_input_t[]", inputs, require_writable=True)
+    r.outputs = ffi.from_buffer("arva_es_output_t[]", outputs, require_writable=True)
+    wall0 = time.perf_counter()
+    flown = int(lib.cl_run(r))
+    wall = time.perf_counter() - wall0
+    aborted = _ABORTS[int(r.aborted)][1]
+    if int(r.aborted) == 2:
+        u = outputs[flown - 1]
+        aborted = f"non-finite actuator command {np.r_[float(u['thrust_n']), u['torque_nm'].astype(float)]}"
+    return SimResult(design=design, controller="sil", seed=seed, dt=dt, time_s=np.arange(flown) * dt,
+                     true_state=true_state[:flown], inputs=inputs[:flown], outputs=outputs[:flown],
+                     wall_s=wall, faults=faults, aborted=aborted)
+
+
+__all__ = ["simulate_compiled", "draw_noise", "load_module", "RUN_CDEF"]

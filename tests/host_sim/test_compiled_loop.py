@@ -1,0 +1,93 @@
+"""The compiled closed loop (host_sim/closed_loop.c) against the Python loop with the SIL controller."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from tests.conftest import require_module, require_tool
+
+
+def _words(records: np.ndarray) -> np.ndarray:
+    return records.view(np.uint32).reshape(len(records), -1)
+
+
+@pytest.fixture(scope="module")
+def noisy_design():
+    """The paper design with realistic estimator noise and a constant wind."""
+    from arva_es.design import compute_design, load_config
+    cfg = load_config()
+    sim = dataclasses.replace(cfg.sim, noise_position_m=0.02, noise_velocity_mps=0.05,
+                              noise_angle_rad=0.005, noise_rate_rps=0.01, wind_ned_mps=(3.0, 1.0, 0.0))
+    return compute_design(dataclasses.replace(cfg, sim=sim))
+
+
+def _every_fault():
+    from arva_es.host_sim.faults import Fault, FaultScenario
+    return FaultScenario(
+        faults=(Fault("arva_silence", 3.0, 2.5), Fault("arva_outlier", 6.0, 1.0, magnitude=10.0),
+                Fault("arva_outlier", 8.0, 1.0, variant="nan"), Fault("arva_outlier", 10.0, 1.0, variant="min_field"),
+                Fault("arva_outlier", 12.0, 1.0, variant="max_field"),
+                Fault("position_glitch", 14.0, 1.0, magnitude=0.5, vector=(1.0, 1.0, 0.0)),
+                Fault("position_step", 16.0, magnitude=0.3, vector=(0.0, 1.0, 0.0)),
+                Fault("frozen_measurements", 18.0, 0.1), Fault("attitude_invalid", 20.0, 0.1),
+                Fault("posvel_invalid", 22.0, 0.2), Fault("nav_invalid_all", 24.0, 0.3)),
+        start_velocity_ned_mps=(0.5, 0.0, 0.1), emi_scale=2.0, noise_scale=1.2, wind_ned_mps=(2.0, -1.0, 0.0))
+
+
+@pytest.mark.parametrize("with_faults", [False, True])
+def test_same_bits_as_the_python_loop(noisy_design, with_faults):
+    """Noise, wind, every fault kind, an off-nominal start: the controller sees and sends the
+    same bits, and the plant state is the same double, tick for tick."""
+    require_tool("gcc", "the compiled loop is C")
+    require_module("cffi")
+    from arva_es.host_sim.closed_loop import simulate
+    from arva_es.host_sim.compiled_loop import simulate_compiled
+    from arva_es.host_sim.sil import SILController
+    faults = _every_fault() if with_faults else None
+    ref = simulate(noisy_design, SILController(noisy_design), 30.0, seed=11, faults=faults)
+    got = simulate_compiled(noisy_design, 30.0, seed=11, faults=faults)
+    assert got.steps == ref.steps == 7500 and got.aborted == ref.aborted
+    np.testing.assert_array_equal(_words(got.inputs), _words(ref.inputs))
+    np.testing.assert_array_equal(_words(got.outputs), _words(ref.outputs))
+    np.testing.assert_array_equal(got.true_state, ref.true_state)
+    if with_faults:   # the faults reached the controller
+        assert np.isnan(got.inputs["pos_ned_m"]).any() and np.isnan(got.inputs["field_strength"]).any()
+
+
+def test_abort_on_flip_matches(paper_design):
+    """A 3 m start offset flips the vehicle; both loops stop on the same tick with the same reason."""
+    require_tool("gcc", "the compiled loop is C")
+    from arva_es.host_sim.closed_loop import simulate
+    from arva_es.host_sim.compiled_loop import simulate_compiled
+    from arva_es.host_sim.faults import FaultScenario
+    from arva_es.host_sim.sil import SILController
+    fs = FaultScenario(start_offset_ned_m=(3.0, -2.0, 1.0), start_velocity_ned_mps=(2.0, 0.0, 0.0))
+    ref = simulate(paper_design, SILController(paper_design), 20.0, seed=2, faults=fs, stop_when_flipped=True)
+    got = simulate_compiled(paper_design, 20.0, seed=2, faults=fs, stop_when_flipped=True)
+    assert (got.steps, got.aborted) == (ref.steps, ref.aborted)
+    np.testing.assert_array_equal(got.true_state, ref.true_state)
+
+
+def test_transmitter_override_changes_only_the_field(paper_design):
+    """Another victim: same navigation inputs on tick 0, another field strength."""
+    require_tool("gcc", "the compiled loop is C")
+    from arva_es.design.arva_field import dipole_field
+    from arva_es.host_sim.compiled_loop import simulate_compiled
+    a = simulate_compiled(paper_design, 1.0, seed=3)
+    victim = np.asarray(paper_design.geometry.victim_ned) + [5.0, -3.0, 1.0]
+    b = simulate_compiled(paper_design, 1.0, seed=3, victim_ned=victim, moment_dir_ned=(0.0, 0.0, 1.0))
+    np.testing.assert_array_equal(a.inputs["pos_ned_m"][0], b.inputs["pos_ned_m"][0])
+    h = np.linalg.norm(dipole_field(a.true_state[0, :3] - victim, np.array([0.0, 0.0, 1.0])))
+    assert b.inputs["field_strength"][0] != a.inputs["field_strength"][0]
+    sim = paper_design.config.sim
+    emi = np.linalg.norm(sim.arva_bias) + sim.arva_noise_max          # |h_m - h| <= |w|
+    assert abs(float(b.inputs["field_strength"][0]) - h) <= emi + 1e-6 * h
+
+
+def test_refuses_bad_duration(paper_design):
+    from arva_es.host_sim.compiled_loop import simulate_compiled
+    with pytest.raises(ValueError, match="duration"):
+        simulate_compiled(paper_design, float("nan"))
