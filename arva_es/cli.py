@@ -88,6 +88,11 @@ def cmd_generate(args) -> int:
 def cmd_sim(args) -> int:
     """``arva-es sim``: fly the scenario with one implementation, write metrics and figure."""
     from arva_es.host_sim.scenario import format_report, run_scenario
+    if args.campaign is not None or args.run is not None:
+        if args.campaign is None or args.run is None:
+            raise InputError("--campaign DIR and --run ID go together")
+        from arva_es.host_sim.campaign import refly
+        return refly(args)
     design = _design(args)
     require_passing(design, "not flying it")
     out = Path(args.out)
@@ -100,6 +105,12 @@ def cmd_sim(args) -> int:
         print(f"metrics: {out / 'metrics.json'}"
               + (f"\nfigure:  {metrics['figure']}" if "figure" in metrics else ""))
     return 0
+
+
+def cmd_campaign(args) -> int:
+    """``arva-es campaign``: Monte Carlo runs, records, report (arva_es/host_sim/campaign.py)."""
+    from arva_es.host_sim import campaign
+    return campaign.main(args)
 
 
 def cmd_compare(args) -> int:
@@ -155,6 +166,7 @@ COMMANDS = {
     "firmware-metrics": (cmd_firmware_metrics, "Cortex-M4F cost and footprint"),
     "px4": (cmd_px4, "write a PX4 module folder"),
     "run": (cmd_run, "design, generate and the SIL paper scenario, end to end"),
+    "campaign": (cmd_campaign, "Monte Carlo and fault-injection campaign (compiled SIL loop)"),
 }
 
 
@@ -179,6 +191,9 @@ def build_parser() -> argparse.ArgumentParser:
     p["sim"].add_argument("--out", metavar="DIR", default="out/sim")
     p["sim"].add_argument("--json", action="store_true")
     p["sim"].add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p["sim"].add_argument("--campaign", metavar="DIR", default=None,
+                          help="fly run --run of the campaign in DIR again (same bits) instead of the paper scenario")
+    p["sim"].add_argument("--run", type=int, default=None, metavar="ID", help="run id of --campaign")
 
     p["compare"].add_argument("--duration", type=float, default=600.0, metavar="S")
     p["compare"].add_argument("--seed", type=int, default=1, metavar="N")
@@ -195,6 +210,18 @@ def build_parser() -> argparse.ArgumentParser:
 
     p["run"].add_argument("--out", metavar="DIR", default="out/paper")
     p["run"].add_argument("--duration", type=float, default=600.0, metavar="S")
+
+    c = p["campaign"]
+    c.add_argument("--spec", metavar="PATH", default=None,
+                   help="campaign spec TOML (default: configs/campaign-default.toml)")
+    c.add_argument("--runs", type=int, default=None, metavar="N", help="number of runs (default: the spec's)")
+    c.add_argument("--jobs", type=int, default=None, metavar="J", help="worker processes (default: all cores)")
+    c.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                   help="Dask scheduler tcp://host:port, or 'local' for a LocalCluster (default: local processes)")
+    c.add_argument("--out", metavar="DIR", default="out/campaign")
+    c.add_argument("--resume", action="store_true", help="fly only the runs missing from --out")
+    c.add_argument("--json", action="store_true", help="print the report as one JSON object, no progress bar")
+    c.add_argument("--no-figures", action="store_true", help="skip the PNG plots")
     return parser
 
 

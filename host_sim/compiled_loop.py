@@ -130,15 +130,17 @@ def load_module(design):
     return _LOADED[design.config.sha256]
 
 
-def draw_noise(design, n: int, seed: int, faults: FaultScenario):
+def draw_noise(design, n: int, seed: int, faults: FaultScenario, noise_sigma=None):
     """The random numbers of one run, drawn as :func:`closed_loop.simulate` draws them.
 
     Returns ``(nav_noise (n x 12) or None, arva_ball (samples x 3))``: per tick the receiver
     draws its EMI vector first (on sample ticks), then every ``_NOISE_CHUNK`` ticks a chunk of
-    estimator noise is drawn, both from one ``numpy.random.default_rng(seed)``.
+    estimator noise is drawn, both from one ``numpy.random.default_rng(seed)``.  ``noise_sigma``
+    (position, velocity, angle, rate) replaces the configuration's ``sim.noise_*``.
     """
     rng = np.random.default_rng(seed)
-    sigma = sensor_noise_sigma(design) * faults.noise_scale
+    base = sensor_noise_sigma(design) if noise_sigma is None else np.repeat(np.asarray(noise_sigma, dtype=float), 3)
+    sigma = base * faults.noise_scale
     noisy = bool(np.any(sigma > 0))
     radius = float(faults.emi_scale * design.config.sim.arva_noise_max)
     tpa = design.rates.ticks_per_arva
@@ -155,7 +157,7 @@ def draw_noise(design, n: int, seed: int, faults: FaultScenario):
 
 def simulate_compiled(design, duration_s: float, seed: int = 1, faults: FaultScenario | None = None,
                       stop_when_flipped: bool = False, victim_ned=None, moment_dir_ned=None,
-                      start_ned=None) -> SimResult:
+                      start_ned=None, noise_sigma=None) -> SimResult:
     """Fly the generated controller (SIL) in closed loop, entirely in C.
 
     Same parameters and result as :func:`arva_es.host_sim.closed_loop.simulate` with a
@@ -182,7 +184,7 @@ def simulate_compiled(design, duration_s: float, seed: int = 1, faults: FaultSce
     start = np.asarray(design.config.scenario.start_ned_m if start_ned is None else start_ned, dtype=float)
     x0 = initial_state(par, start + np.asarray(fs.start_offset_ned_m, dtype=float),
                        vel_ned=np.asarray(fs.start_velocity_ned_mps, dtype=float))
-    nav, ball = draw_noise(design, n, seed, fs)
+    nav, ball = draw_noise(design, n, seed, fs, noise_sigma)
     fault_rows = ffi.new("cl_fault_t[]", max(1, len(fs.faults)))
     for row, f in zip(fault_rows, fs.faults):
         row.kind = _KIND_CODES[f.kind]

@@ -1,0 +1,215 @@
+"""Campaigns: spec validation, identical records on local processes and Dask, resume after a kill, re-fly."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.conftest import require_module, require_tool
+
+#: A small campaign: short runs, every fault kind likely, nominal starts.
+SPEC = """
+[campaign]
+runs = 8
+seed = 7
+duration_s = {duration}
+
+[victim]
+distance_m = {{ uniform = [15.0, 30.0] }}
+bearing_rad = {{ uniform = [-3.14159265, 3.14159265] }}
+depth_m = {{ uniform = [8.0, 15.0] }}
+
+[transmitter]
+azimuth_rad = {{ uniform = [-3.14159265, 3.14159265] }}
+sin_elevation = {{ uniform = [-1.0, 1.0] }}
+
+[start]
+offset_ned_m = [0.0, 0.0, 0.0]
+velocity_ned_mps = [{{ uniform = [-0.3, 0.3] }}, 0.0, 0.0]
+
+[wind]
+speed_mps = {{ uniform = [0.0, 3.0] }}
+direction_rad = {{ uniform = [-3.14159265, 3.14159265] }}
+vertical_mps = 0.0
+
+[estimator]
+sigma = [0.02, 0.05, 0.005, 0.01]
+scale = {{ uniform = [0.0, 1.0] }}
+
+[arva]
+emi_scale = {{ uniform = [0.5, 2.0] }}
+
+[[faults]]
+kind = "position_glitch"
+probability = 0.5
+onset_s = {{ uniform = [5.0, 10.0] }}
+duration_s = {{ uniform = [0.5, 1.0] }}
+magnitude = {{ uniform = [0.5, 1.0] }}
+
+[[faults]]
+kind = "arva_outlier"
+probability = 0.5
+onset_s = {{ uniform = [5.0, 15.0] }}
+duration_s = 1.0
+magnitude = {{ choice = [0.1, 10.0] }}
+"""
+
+
+def _spec(tmp_path: Path, duration: float = 30.0, name: str = "spec.toml") -> Path:
+    p = tmp_path / name
+    p.write_text(SPEC.format(duration=duration))
+    return p
+
+
+def _cli(*argv) -> int:
+    from arva_es.cli import main
+    return main([str(a) for a in argv])
+
+
+def _records(out: Path) -> list[dict]:
+    lines = (out / "records.jsonl").read_text().splitlines()
+    return [json.loads(x) for x in lines]
+
+
+# ------------------------------------------------------------------------------ the spec
+
+def test_default_spec_is_valid_and_runs_are_reproducible(paper_design):
+    from arva_es.host_sim.campaign_spec import load_spec, sample_run
+    spec = load_spec()
+    assert spec.runs == 1000 and spec.duration_s == 600.0 and len(spec.faults) == 6
+    a, b, c = (sample_run(spec, paper_design, i).to_json() for i in (3, 3, 4))
+    assert a == b and a != c
+    dist = [sample_run(spec, paper_design, i).victim_plane_m for i in range(50)]
+    start = paper_design.geometry.start_plane
+    for x, y, depth in dist:
+        assert 15.0 - 1e-9 <= ((x - start[0]) ** 2 + (y - start[1]) ** 2) ** 0.5 <= 45.0 + 1e-9
+        assert 6.0 <= depth <= 16.0
+
+
+@pytest.mark.parametrize("edit, message", [
+    (("runs = 8", "runs = 0"), r"campaign\.runs: expected an integer in \[1"),
+    (("depth_m = {", "depht_m = {"), r"victim\.depth_m: missing \(is 'victim\.depht_m' a misspelling"),
+    (("vertical_mps = 0.0", "vertical_mps = 0.0\ngust = 1"), r"wind\.gust: unknown key"),
+    (("uniform = [8.0, 15.0]", "uniform = [15.0, 8.0]"), r"victim\.depth_m\.uniform: lower bound"),
+    (('kind = "arva_outlier"', 'kind = "arva_explodes"'), r"faults\[1\]\.kind: 'arva_explodes' is not a fault kind"),
+    (("onset_s = { uniform = [5.0, 10.0] }", "onset_s = { uniform = [5.0, 25.0] }"), r"faults\[0\]: onset_s \+ duration_s"),
+    (("sin_elevation = { uniform = [-1.0, 1.0] }", "sin_elevation = { uniform = [-2.0, 1.0] }"),
+     r"transmitter\.sin_elevation: values from -2 to 1 are out of range"),
+    (("[arva]", "[arva\n"), r"not valid TOML"),
+])
+def test_bad_spec_is_a_named_error_and_exit_2(tmp_path, capsys, edit, message):
+    import re
+
+    from arva_es.host_sim.campaign_spec import CampaignSpecError, parse_spec
+    text = SPEC.format(duration=30.0).replace(*edit)
+    with pytest.raises(CampaignSpecError, match=message):
+        parse_spec(text)
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text)
+    assert _cli("campaign", "--spec", bad, "--out", tmp_path / "c", "--json") == 2
+    assert re.search(message, capsys.readouterr().err)
+    assert not (tmp_path / "c").exists(), "nothing is written for a refused spec"
+
+
+def test_wilson_interval():
+    from arva_es.host_sim.campaign_report import Z95, wilson_interval
+    for k, n in ((0, 10), (8, 10), (990, 1000), (1000, 1000)):
+        lo, hi = wilson_interval(k, n)
+        p = k / n
+        assert lo <= p <= hi
+        for bound in (lo, hi):   # the Wilson bounds solve |p_hat - p| = z sqrt(p (1 - p) / n)
+            assert abs(abs(p - bound) - Z95 * (bound * (1 - bound) / n) ** 0.5) < 1e-12
+    assert wilson_interval(0, 10)[0] == 0.0 and wilson_interval(10, 10)[1] == pytest.approx(1.0)
+
+
+# ------------------------------------------------------------------------- the campaigns
+
+@pytest.fixture(scope="module")
+def local_campaign(tmp_path_factory):
+    require_tool("gcc", "the compiled loop is C")
+    out = tmp_path_factory.mktemp("local") / "c"
+    spec = _spec(out.parent)
+    assert _cli("campaign", "--spec", spec, "--jobs", 2, "--out", out, "--json") == 0
+    return out, spec
+
+
+def test_local_campaign_writes_records_and_report(local_campaign):
+    out, _ = local_campaign
+    recs = _records(out)
+    assert sorted(r["run"] for r in recs) == list(range(8))
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["runs"] == 8 and sum(rep["outcomes"].values()) == 8
+    assert rep["successes"] == rep["outcomes"]["success"]
+    lo, hi = rep["success_wilson95"]
+    assert lo <= rep["success_rate"] <= hi
+    kinds = {f["kind"] for r in recs for f in r["scenario"]["faults"]}
+    assert kinds == {"position_glitch", "arva_outlier"}
+    for png in ("histograms.png", "victim_map.png", "worst_run.png"):
+        assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "success" in (out / "report.txt").read_text()
+
+
+def test_dask_local_cluster_gives_identical_records(local_campaign, tmp_path):
+    require_module("distributed")
+    out, spec = local_campaign
+    dask_out = tmp_path / "dask"
+    assert _cli("campaign", "--spec", spec, "--jobs", 2, "--scheduler", "local", "--out", dask_out,
+                "--json", "--no-figures") == 0
+    key = lambda r: r["run"]  # noqa: E731
+    assert sorted(_records(dask_out), key=key) == sorted(_records(out), key=key)
+
+
+def test_refly_one_run_gives_the_same_bits(local_campaign, tmp_path, capsys):
+    out, _ = local_campaign
+    assert _cli("sim", "--campaign", out, "--run", 5, "--out", tmp_path / "r", "--no-figures") == 0
+    assert "same bits as the campaign record: yes" in capsys.readouterr().out
+    assert json.loads((tmp_path / "r" / "metrics.json").read_text())["same_bits_as_record"] is True
+    assert _cli("sim", "--campaign", out, "--run", 99, "--out", tmp_path / "r") == 2
+
+
+def test_existing_campaign_needs_resume(local_campaign, capsys):
+    out, spec = local_campaign
+    assert _cli("campaign", "--spec", spec, "--out", out, "--json") == 2
+    assert "--resume" in capsys.readouterr().err
+
+
+def test_resume_after_kill_loses_and_duplicates_nothing(local_campaign, tmp_path):
+    """SIGKILL the campaign (and its workers) mid-way, cut its last line, resume: the same 8 records."""
+    out_ref, _ = local_campaign
+    spec = _spec(tmp_path, duration=240.0, name="slow.toml")
+    out = tmp_path / "killed"
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen([sys.executable, "-m", "arva_es.cli", "campaign", "--spec", str(spec), "--jobs", "1",
+                             "--out", str(out), "--json", "--no-figures"], env=env, start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    rec = out / "records.jsonl"
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline and proc.poll() is None:
+        if rec.exists() and rec.read_text().count("\n") >= 2:
+            break
+        time.sleep(0.02)
+    assert proc.poll() is None, f"campaign ended before it could be killed: {proc.stderr.read()!r}"
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    done = rec.read_text().count("\n")
+    assert 2 <= done < 8
+    with open(rec, "a") as f:
+        f.write('{"run": 7, "scenario": {"run": 7, "sim_se')     # a record cut by the kill
+    assert _cli("campaign", "--out", out, "--resume", "--jobs", 2, "--json", "--no-figures") == 0
+    recs = _records(out)
+    assert sorted(r["run"] for r in recs) == list(range(8)), "each run exactly once"
+    # same draws as the uninterrupted campaign (another duration: compare the scenarios)
+    ref = {r["run"]: r["scenario"] for r in _records(out_ref)}
+    assert {r["run"]: r["scenario"] for r in recs} == ref
+    # the resumed runs equal a fresh flight of the same runs
+    from arva_es.design.config import DEFAULT_CONFIG_PATH
+    from arva_es.host_sim.campaign_run import run_record
+    fresh = run_record(recs[-1]["run"], DEFAULT_CONFIG_PATH.read_text(), spec.read_text())
+    assert fresh == recs[-1]
