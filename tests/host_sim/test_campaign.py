@@ -80,6 +80,7 @@ def _records(out: Path) -> list[dict]:
 
 # ------------------------------------------------------------------------------ the spec
 
+@pytest.mark.slow
 def test_default_spec_is_valid_and_runs_are_reproducible(paper_design):
     from arva_es.host_sim.campaign_spec import load_spec, sample_run
     spec = load_spec()
@@ -140,6 +141,7 @@ def local_campaign(tmp_path_factory):
     return out, spec
 
 
+@pytest.mark.slow
 def test_local_campaign_writes_records_and_report(local_campaign):
     out, _ = local_campaign
     recs = _records(out)
@@ -156,6 +158,7 @@ def test_local_campaign_writes_records_and_report(local_campaign):
     assert "success" in (out / "report.txt").read_text()
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_gives_identical_records(local_campaign, tmp_path):
     require_module("distributed")
     out, spec = local_campaign
@@ -166,6 +169,7 @@ def test_dask_local_cluster_gives_identical_records(local_campaign, tmp_path):
     assert sorted(_records(dask_out), key=key) == sorted(_records(out), key=key)
 
 
+@pytest.mark.slow
 def test_refly_one_run_gives_the_same_bits(local_campaign, tmp_path, capsys):
     out, _ = local_campaign
     assert _cli("sim", "--campaign", out, "--run", 5, "--out", tmp_path / "r", "--no-figures") == 0
@@ -174,12 +178,14 @@ def test_refly_one_run_gives_the_same_bits(local_campaign, tmp_path, capsys):
     assert _cli("sim", "--campaign", out, "--run", 99, "--out", tmp_path / "r") == 2
 
 
+@pytest.mark.slow
 def test_existing_campaign_needs_resume(local_campaign, capsys):
     out, spec = local_campaign
     assert _cli("campaign", "--spec", spec, "--out", out, "--json") == 2
     assert "--resume" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_resume_after_kill_loses_and_duplicates_nothing(local_campaign, tmp_path):
     """SIGKILL the campaign (and its workers) mid-way, cut its last line, resume: the same 8 records."""
     out_ref, _ = local_campaign

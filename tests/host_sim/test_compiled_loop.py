@@ -37,6 +37,7 @@ def _every_fault():
         start_velocity_ned_mps=(0.5, 0.0, 0.1), emi_scale=2.0, noise_scale=1.2, wind_ned_mps=(2.0, -1.0, 0.0))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("with_faults", [False, True])
 def test_same_bits_as_the_python_loop(noisy_design, with_faults):
     """Noise, wind, every fault kind, an off-nominal start: the controller sees and sends the
@@ -57,6 +58,7 @@ def test_same_bits_as_the_python_loop(noisy_design, with_faults):
         assert np.isnan(got.inputs["pos_ned_m"]).any() and np.isnan(got.inputs["field_strength"]).any()
 
 
+@pytest.mark.slow
 def test_abort_on_flip_matches(paper_design):
     """A 3 m start offset flips the vehicle; both loops stop on the same tick with the same reason."""
     require_tool("gcc", "the compiled loop is C")
