@@ -83,7 +83,9 @@ def judge(result, design) -> dict:
     geo = design.geometry
     start_err = float(np.linalg.norm(np.asarray(geo.start_plane[:2]) - geo.p_star_plane))
     final = m.get("final_centre_error_m")
-    tc, centre = loiter_centre(result.time_s, result.pos_plane[:, :2], design.es.period_s)
+    tail = max(2, int(round((SETTLED_S + design.es.period_s) / result.dt)) + 1)   # what "moved" needs
+    tc, centre = loiter_centre(result.time_s[-tail:], geo.ned_to_plane(result.pos_ned[-tail:])[:, :2],
+                               design.es.period_s)
     recent = centre[tc >= tc[-1] - SETTLED_S] if len(tc) else np.empty((0, 2))
     moved = float(np.max(np.linalg.norm(recent - recent[-1], axis=1))) if len(recent) else math.inf
     if result.aborted == "flipped" or (lost and reason.startswith("tilt")):
