@@ -131,11 +131,13 @@ def cmd_compare(args) -> int:
 
 def cmd_firmware_metrics(args) -> int:
     """``arva-es firmware-metrics``: 0, or 1 if the ARM outputs differ from the host's."""
-    from arva_es.host_sim import firmware_metrics as fm
+    from arva_es.firmware import metrics as fm
+    from arva_es.host_sim.closed_loop import simulate
+    from arva_es.host_sim.sil import SILController
     design = _design(args)
     require_passing(design, "nothing measured")
-    inputs, outputs = fm.record_inputs(design, args.duration)
-    m = fm.measure(design, inputs, reference_outputs=outputs)
+    run = simulate(design, SILController(design), args.duration, seed=1)   # the host build flies
+    m = fm.measure(design, run.inputs, reference_outputs=run.outputs)
     print(json.dumps(m, indent=2) if args.json else fm.format_report(m))
     return 0 if all(m[o].get("mismatched_words", 0) == 0 for o in fm.OPT_LEVELS) else 1
 

@@ -89,3 +89,19 @@ def numpy_dtype(fields) -> np.dtype:
     """The numpy structured dtype whose bytes equal the C struct of ``fields`` (float build)."""
     return np.dtype([(f.name, NUMPY_TYPES[f.kind]) if f.count == 1
                      else (f.name, NUMPY_TYPES[f.kind], (f.count,)) for f in fields])
+
+
+#: The numpy records of the three structs (float build), shared by every implementation.
+INPUT_DTYPE = numpy_dtype(INPUT_FIELDS)
+OUTPUT_DTYPE = numpy_dtype(OUTPUT_FIELDS)
+STATE_DTYPE = numpy_dtype(STATE_FIELDS)
+
+#: Status bits of ``arva_es_output_t.status`` (arva_es.h, firmware/CONTROLLER.md "Status bits").
+STATUS_INPUT_INVALID = 1 << 0
+STATUS_ARVA_REJECTED = 1 << 1
+STATUS_ARVA_ACCEPTED = 1 << 2
+STATUS_ES_RAN = 1 << 3
+STATUS_SAT_SHIFT = 4
+STATUS_MODE_SHIFT = 8
+#: ES modes (state field ``mode``, status bits 8..9).
+MODE_WAIT, MODE_SEEK, MODE_HOLD = 0, 1, 2

@@ -27,8 +27,6 @@ from arva_es.files import check_output_dir, replace_folder
 
 from .generator import generate_sources, make_environment, version
 
-TEMPLATE_DIR = Path(__file__).resolve().parent / "templates" / "px4"
-
 #: Module name used when ``--name`` is not given.
 DEFAULT_NAME = "arva_search"
 

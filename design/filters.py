@@ -30,10 +30,6 @@ class FirstOrderTustin:
     def dc_gain(self) -> float:
         return 2.0 * self.b / (1.0 - self.a)
 
-    @property
-    def pole(self) -> float:
-        return self.a
-
 
 def first_order_lowpass(tau_s: float, ts: float) -> FirstOrderTustin:
     """Design a first-order Tustin low-pass with time constant ``tau_s`` at period ``ts``."""

@@ -32,14 +32,6 @@ class SearchGeometry:
     p_star_plane: np.ndarray
 
     @property
-    def homogeneous(self) -> np.ndarray:
-        """``iH_p`` (4 x 4)."""
-        h = np.eye(4)
-        h[:3, :3] = self.plane_rotation
-        h[:3, 3] = self.plane_origin
-        return h
-
-    @property
     def victim_projection_plane(self) -> np.ndarray:
         return self.victim_plane[:2].copy()
 

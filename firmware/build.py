@@ -163,13 +163,8 @@ def build_image(sources: Mapping[str, str], *, opt: str = "O2", real: str = "flo
                          opt=opt, real=real)
 
 
-def design_sources(design) -> dict[str, str]:
-    """The generated library of a design (file name -> text), as codegen writes it."""
-    return generate_sources(design)
-
-
 def build_design_image(design, opt: str = "O2", real: str = "float",
                        fuse_multiply_add: bool = False) -> FirmwareImage:
     """:func:`build_image` of the design's generated library with the replay harness."""
-    return build_image(design_sources(design), opt=opt, real=real,
+    return build_image(generate_sources(design), opt=opt, real=real,
                        fuse_multiply_add=fuse_multiply_add)

@@ -23,7 +23,6 @@ from .controller import INPUT_DTYPE, OUTPUT_DTYPE, STATE_DTYPE, word_names
 #: The names of every compared word: outputs first, then the state.
 WORD_NAMES = tuple([f"output.{n}" for n in word_names(OUTPUT_DTYPE)]
                    + [f"state.{n}" for n in word_names(STATE_DTYPE)])
-_N_OUT = len(word_names(OUTPUT_DTYPE))
 _INT_WORDS = frozenset(
     i for i, name in enumerate(WORD_NAMES)
     if (OUTPUT_DTYPE if name.startswith("output.") else STATE_DTYPE)
@@ -118,9 +117,16 @@ class _Comparator:
         self.pairs = [PairResult(driver.name, f.name) for f in self.followers]
         self.ticks = 0
 
-    def reset(self) -> None:
-        for f in self.followers:
+    @classmethod
+    def of(cls, controllers) -> "_Comparator":
+        """The comparator of two or more controllers (the first drives), followers reset."""
+        controllers = list(controllers)
+        if len(controllers) < 2:
+            raise ValueError("compare needs at least two implementations")
+        comp = cls(controllers[0], controllers[1:])
+        for f in comp.followers:
             f.reset()
+        return comp
 
     def step(self, k: int, inp: np.ndarray, driver_out: np.ndarray) -> None:
         ref_out = np.asarray(driver_out, OUTPUT_DTYPE).tobytes()
@@ -157,14 +163,10 @@ def compare_sequences(inputs: np.ndarray, controllers) -> CompareResult:
     -------
     CompareResult
     """
-    controllers = list(controllers)
-    if len(controllers) < 2:
-        raise ValueError("compare needs at least two implementations")
+    comp = _Comparator.of(controllers)
     inputs = np.asarray(inputs, INPUT_DTYPE).reshape(-1)
-    driver = controllers[0]
-    comp = _Comparator(driver, controllers[1:])
+    driver = comp.driver
     driver.reset()
-    comp.reset()
     for k in range(inputs.shape[0]):
         inp = inputs[k:k + 1].reshape(())
         comp.step(k, inp, driver.tick(inp))
@@ -190,12 +192,8 @@ def compare_closed_loop(design, controllers, duration_s: float, seed: int = 1) -
     """
     from .closed_loop import simulate
 
-    controllers = list(controllers)
-    if len(controllers) < 2:
-        raise ValueError("compare needs at least two implementations")
-    comp = _Comparator(controllers[0], controllers[1:])
-    comp.reset()
-    simulate(design, controllers[0], duration_s, seed=seed, on_tick=comp.step)
+    comp = _Comparator.of(controllers)
+    simulate(design, comp.driver, duration_s, seed=seed, on_tick=comp.step)
     return CompareResult(comp.ticks, comp.pairs)
 
 
@@ -305,7 +303,7 @@ def _factory(mode: str):
         return SILController
     if mode == "pil":
         try:
-            from .pil import PILController
+            from arva_es.firmware.pil import PILController
         except ImportError as exc:
             raise ToolMissing(f"PIL is not available in this installation ({exc})") from exc
         return PILController

@@ -34,8 +34,7 @@ from .closed_loop import _NOISE_CHUNK, SimResult, sensor_noise_sigma
 from .controller import INPUT_DTYPE, OUTPUT_DTYPE
 from .faults import KINDS, MAX_TILT_RAD, OUTLIER_VARIANTS, FaultScenario
 from .quadrotor import N_MEAS, PLANT_CFLAGS, PlantParameters, Quadrotor, initial_state, plant_c_source
-from .sil import CDEF as CONTROLLER_CDEF
-from .sil import compile_library_objects
+from .sil import cdef, compile_library_objects
 
 #: Fault kinds and outlier variants as C enumerators, in the order of faults.py.
 _KIND_CODES = {kind: i for i, kind in enumerate(KINDS)}
@@ -100,7 +99,7 @@ def _defines(n_iw: int, n_w: int) -> str:
 
 def _build_key(design, par: PlantParameters, sources: dict[str, str]) -> str:
     parts = [design.config_hash, par.key(), toolchain.HOST_CC, " ".join(toolchain.HOST_CFLAGS),
-             " ".join(PLANT_CFLAGS), CONTROLLER_CDEF, RUN_CDEF, _loop_source(), repr(KINDS),
+             " ".join(PLANT_CFLAGS), cdef(sources), RUN_CDEF, _loop_source(), repr(KINDS),
              repr(OUTLIER_VARIANTS), sys.version, sysconfig.get_config_var("EXT_SUFFIX") or ""]
     return digest(*parts, *(f"{name}\0{text}" for name, text in sorted(sources.items())), length=20)
 
@@ -110,7 +109,7 @@ def _compile(design, par: PlantParameters, sources: dict[str, str], build_dir: P
     plant, n_iw, n_w = plant_c_source(par)
     source = ('#include <stdint.h>\n#include "arva_es.h"\n' + plant + _defines(n_iw, n_w)
               + RUN_CDEF + _loop_source())
-    compile_cffi(build_dir, name, CONTROLLER_CDEF + RUN_CDEF, source, include_dirs=[str(src)],
+    compile_cffi(build_dir, name, cdef(sources) + RUN_CDEF, source, include_dirs=[str(src)],
                  extra_objects=objects, extra_compile_args=PLANT_CFLAGS)
 
 

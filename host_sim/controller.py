@@ -12,20 +12,10 @@ from typing import Protocol
 
 import numpy as np
 
-from arva_es.codegen.layout import INPUT_FIELDS, OUTPUT_FIELDS, STATE_FIELDS, numpy_dtype
-
-INPUT_DTYPE = numpy_dtype(INPUT_FIELDS)
-OUTPUT_DTYPE = numpy_dtype(OUTPUT_FIELDS)
-STATE_DTYPE = numpy_dtype(STATE_FIELDS)
-
-#: Status bits of the output (firmware/CONTROLLER.md, "Status bits").
-STATUS_INPUT_INVALID = 1 << 0
-STATUS_ARVA_REJECTED = 1 << 1
-STATUS_ARVA_ACCEPTED = 1 << 2
-STATUS_ES_RAN = 1 << 3
-STATUS_SAT_SHIFT = 4
-STATUS_MODE_SHIFT = 8
-MODE_WAIT, MODE_SEEK, MODE_HOLD = 0, 1, 2
+# The records and status bits are the C interface, declared with the structs (re-exported).
+from arva_es.codegen.layout import (  # noqa: F401
+    INPUT_DTYPE, MODE_HOLD, MODE_SEEK, MODE_WAIT, OUTPUT_DTYPE, STATE_DTYPE, STATUS_ARVA_ACCEPTED,
+    STATUS_ARVA_REJECTED, STATUS_ES_RAN, STATUS_INPUT_INVALID, STATUS_MODE_SHIFT, STATUS_SAT_SHIFT)
 
 
 def word_names(dtype: np.dtype) -> list[str]:

@@ -24,7 +24,7 @@ def make_controller(design, mode: str):
         from .sil import SILController
         return SILController(design)
     if mode == "pil":
-        from .pil import PILController
+        from arva_es.firmware.pil import PILController
         return PILController(design)
     raise ValueError(f"unknown controller mode {mode!r} (mil, sil or pil)")
 

@@ -11,6 +11,7 @@ two pointer casts.
 
 from __future__ import annotations
 
+import re
 import sys
 import sysconfig
 from pathlib import Path
@@ -35,32 +36,30 @@ def _struct_cdef(c_name: str, fields) -> str:
     return "typedef struct {\n" + "\n".join(lines) + f"\n}} {c_name};\n"
 
 
-CDEF = (
-    _struct_cdef("arva_es_input_t", INPUT_FIELDS)
-    + _struct_cdef("arva_es_output_t", OUTPUT_FIELDS)
-    + _struct_cdef("arva_es_state_t", STATE_FIELDS)
-    + """
-void arva_es_init(arva_es_state_t *s);
-void arva_es_reset(arva_es_state_t *s);
-void arva_es_tick(arva_es_state_t *s, const arva_es_input_t *in, arva_es_output_t *out);
-uint32_t arva_es_arva_sample(arva_es_state_t *s, float field_strength);
-uint32_t arva_es_es_step(arva_es_state_t *s);
-void arva_es_plane_to_ned(const float plane_xy[2], float ned[3]);
-void arva_es_ned_to_plane(const float ned[3], float plane_xy[2]);
-uint32_t arva_es_llc_step(arva_es_state_t *s, const arva_es_input_t *in, const float ref_ned[3],
-                          arva_es_output_t *out);
-float arva_es_sinf(float x);
-float arva_es_cosf(float x);
-float arva_es_cbrtf(float x);
-"""
-)
+#: A function declaration of the generated headers (return type, name, parameters).
+_PROTOTYPE = re.compile(r"^(?:void|float|int32_t|uint32_t|arva_es_real_t) arva_es_\w+\([^;{]*\);",
+                        re.M)
+
+
+def cdef(sources: dict[str, str]) -> str:
+    """The cffi declarations of the library: the structs from codegen/layout.py and every
+    function as the generated headers declare it (float build), so that nothing is
+    declared twice."""
+    structs = (_struct_cdef("arva_es_input_t", INPUT_FIELDS)
+               + _struct_cdef("arva_es_output_t", OUTPUT_FIELDS)
+               + _struct_cdef("arva_es_state_t", STATE_FIELDS))
+    functions = [" ".join(m.group(0).split()).replace("arva_es_real_t", "float")
+                 for header in ("arva_es_math.h", "arva_es.h")
+                 for m in _PROTOTYPE.finditer(sources[header])]
+    return structs + "\n".join(functions) + "\n"
+
 
 #: The C files of the library that are compiled (headers are found through the include path).
 _C_FILES = ("arva_es.c", "arva_es_math.c")
 
 
 def _build_key(design, sources: dict[str, str]) -> str:
-    parts = [design.config_hash, toolchain.HOST_CC, " ".join(toolchain.HOST_CFLAGS), CDEF,
+    parts = [design.config_hash, toolchain.HOST_CC, " ".join(toolchain.HOST_CFLAGS), cdef(sources),
              cffi.__version__, sys.version, sysconfig.get_config_var("EXT_SUFFIX") or ""]
     return digest(*parts, *(f"{name}\0{text}" for name, text in sorted(sources.items())),
                   length=20)
@@ -88,7 +87,7 @@ def compile_library_objects(sources: dict[str, str], build_dir: Path) -> tuple[P
 def _compile(sources: dict[str, str], build_dir: Path, module_name: str) -> Path:
     """Compile and link the extension of the generated ``sources`` in ``build_dir``."""
     src, objects = compile_library_objects(sources, build_dir)
-    return compile_cffi(build_dir, module_name, CDEF, '#include "arva_es.h"\n',
+    return compile_cffi(build_dir, module_name, cdef(sources), '#include "arva_es.h"\n',
                         include_dirs=[str(src)], extra_objects=objects)
 
 
@@ -210,4 +209,4 @@ class SILController:
         return np.float32(self.lib.arva_es_cbrtf(float(np.float32(x))))
 
 
-__all__ = ["CDEF", "SILController", "build_library", "compile_library_objects", "load_library"]
+__all__ = ["SILController", "build_library", "cdef", "compile_library_objects", "load_library"]

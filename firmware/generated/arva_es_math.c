@@ -48,11 +48,6 @@ static float arva_es_f32(uint32_t i)
     return b.f;
 }
 
-int32_t arva_es_isfinite(float x)
-{
-    return (arva_es_u32(x) & 0x7f800000u) != 0x7f800000u;
-}
-
 /* Quadrant k (mod 4 taken by the callers) and the reduced argument r in [-pi/4, pi/4]. */
 static int32_t arva_es_reduce(arva_es_real_t x, arva_es_real_t *r)
 {

@@ -78,7 +78,4 @@ arva_es_real_t arva_es_cosf(arva_es_real_t x);
  */
 arva_es_real_t arva_es_cbrtf(arva_es_real_t x);
 
-/** Nonzero if x is finite (exponent bits not all ones); works under any optimisation. */
-int32_t arva_es_isfinite(float x);
-
 #endif /* ARVA_ES_MATH_H */

@@ -77,7 +77,7 @@ def test_vectors_cover_every_path(host_result):
 @pytest.mark.parametrize("opt", ["O2", "Os"])
 def test_unicorn_equals_host(paper_design, vectors, host_result, opt):
     _need_arm()
-    from arva_es.host_sim.pil import PILController
+    from arva_es.firmware.pil import PILController
     pil = PILController(paper_design, opt=opt)
     outs, states = host_result
     got_out = np.empty_like(outs)
@@ -111,7 +111,7 @@ def test_closed_loop_pil_equals_sil(paper_design, sil):
     """The PIL controller flying the closed loop itself (its outputs drive the plant)."""
     _need_arm()
     from arva_es.host_sim.closed_loop import simulate
-    from arva_es.host_sim.pil import PILController
+    from arva_es.firmware.pil import PILController
     pil = PILController(paper_design)
     a = simulate(paper_design, pil, 3.0, seed=5)
     b = simulate(paper_design, sil, 3.0, seed=5)
@@ -142,7 +142,7 @@ def test_fused_build_differs(paper_design, vectors, host_result):
 
 def test_instruction_counts_per_tick(paper_design, vectors):
     _need_arm()
-    from arva_es.host_sim.firmware_metrics import classify_ticks, instruction_stats, replay_counts
+    from arva_es.firmware.metrics import classify_ticks, instruction_stats, replay_counts
     counts = replay_counts(paper_design, vectors[:600], "O2")
     stats = instruction_stats(counts)
     assert stats["llc_tick"]["ticks"] > 0 and stats["es_tick"]["ticks"] > 0

@@ -127,7 +127,7 @@ def test_cli_rejects_bad_duration(duration, capsys):
 def test_cli_says_clearly_when_pil_is_unavailable(monkeypatch, capsys):
     """Before any expensive work (no design, no build)."""
     import sys
-    monkeypatch.setitem(sys.modules, "arva_es.host_sim.pil", None)     # import fails
+    monkeypatch.setitem(sys.modules, "arva_es.firmware.pil", None)     # import fails
     assert cli.main(_args(modes="mil,pil")) == 2
     err = capsys.readouterr().err
     assert "pil" in err and "not available" in err

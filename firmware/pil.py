@@ -1,19 +1,22 @@
 """Processor-in-the-loop: the generated library built for the Cortex-M4F, run in-process by
-unicorn, behind the same :class:`~host_sim.controller.Controller` interface as MIL and SIL.
+unicorn, behind the same interface as the MIL and SIL controllers of host_sim
+(:class:`~arva_es.host_sim.controller.Controller`, duck-typed: firmware does not import
+host_sim).
 
 Every tick writes the input record into the image's ``pil_input`` buffer, calls the ARM
 ``arva_es_tick`` on the image's ``pil_state`` and reads ``pil_output`` back, so the closed
 loop (host_sim/closed_loop.py) flies the very instructions the flight controller would run.
+It lives next to the ARM build because the firmware metrics replay recorded inputs with it.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from arva_es.firmware.build import build_design_image, build_image
-from arva_es.firmware.emulator import CortexM4Emulator, EmulationError
+from arva_es.codegen.layout import INPUT_DTYPE, OUTPUT_DTYPE, STATE_DTYPE
 
-from .controller import INPUT_DTYPE, OUTPUT_DTYPE, STATE_DTYPE
+from .build import build_design_image, build_image
+from .emulator import CortexM4Emulator, EmulationError
 
 
 class PILController:
@@ -52,7 +55,7 @@ class PILController:
         sym = self._emu.symbol(name)
         if dtype is not None and (sym.size % dtype.itemsize != 0 or sym.size == 0):
             raise EmulationError(f"{name} of the ARM image is {sym.size} bytes, not a multiple of "
-                                 f"the {dtype.itemsize}-byte record of host_sim/controller.py: "
+                                 f"the {dtype.itemsize}-byte record of codegen/layout.py: "
                                  "the generated struct and the record layout disagree")
         return sym.address
 

@@ -4,7 +4,8 @@ under unicorn over a recorded closed-loop scenario), flash, static RAM and worst
 
 Neither emulator counts cycles; the budget share assumes one cycle per instruction at
 168 MHz and is labelled as an estimate (a Cortex-M4 needs more for loads, branches and
-divisions, fewer never).
+divisions, fewer never).  The inputs are recorded by the caller (``arva-es firmware-metrics``
+flies the host build in closed loop, host_sim), so that firmware imports nothing downstream.
 """
 
 from __future__ import annotations
@@ -14,14 +15,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from arva_es.codegen.generator import generate_sources
+from arva_es.codegen.layout import (OUTPUT_DTYPE, STATUS_ARVA_ACCEPTED, STATUS_ARVA_REJECTED,
+                                    STATUS_ES_RAN, STATUS_INPUT_INVALID)
 from arva_es.codegen.toolchain import ARM_SIZE
-# The record layouts and status bits are shared by every implementation; the closed loop
-# and the PIL controller (further downstream) are imported where the CLI handler needs them.
-from .controller import (OUTPUT_DTYPE, STATUS_ARVA_ACCEPTED, STATUS_ARVA_REJECTED,
-                                 STATUS_ES_RAN, STATUS_INPUT_INVALID)
 
-from arva_es.firmware.build import OPT_LEVELS, FirmwareImage, build_image, design_sources, find_tool
-from arva_es.firmware.stack_usage import read_call_graph, worst_stack
+from .build import OPT_LEVELS, FirmwareImage, build_image, find_tool
+from .pil import PILController
+from .stack_usage import read_call_graph, worst_stack
 
 #: Clock of the STM32F427 of the paper's Pixhawk 2 Cube.
 CPU_HZ = 168e6
@@ -74,7 +75,6 @@ def instruction_stats(counts: TickCounts) -> dict[str, dict[str, float]]:
 def replay_counts(design, inputs: np.ndarray, opt: str, real: str = "float",
                   sources: dict[str, str] | None = None) -> TickCounts:
     """Replay recorded inputs through the ARM build under unicorn, counting instructions."""
-    from .pil import PILController
     pil = PILController(design, opt=opt, count_instructions=True, real=real, sources=sources)
     n = len(inputs)
     instr = np.empty(n, dtype=np.int64)
@@ -126,7 +126,7 @@ def measure(design, inputs: np.ndarray, reference_outputs: np.ndarray | None = N
     dict
         ``{"Os": {...}, "O2": {...}, "double_over_float": {...}, ...}`` (module doc).
     """
-    sources = design_sources(design)      # one generation for every build of this run
+    sources = generate_sources(design)    # one generation for every build of this run
     result: dict = {}
     for opt in OPT_LEVELS:
         counts = replay_counts(design, inputs, opt, sources=sources)
@@ -158,14 +158,6 @@ def measure(design, inputs: np.ndarray, reference_outputs: np.ndarray | None = N
                              f"{design.rates.ts_llc * 1e3:g} ms), one cycle per instruction")
     result["targets"] = TARGETS
     return result
-
-
-def record_inputs(design, duration_s: float, seed: int = 1) -> tuple[np.ndarray, np.ndarray]:
-    """Controller inputs and outputs of a closed-loop run of the host (SIL) build."""
-    from .closed_loop import simulate
-    from .sil import SILController
-    run = simulate(design, SILController(design), duration_s, seed=seed)
-    return run.inputs, run.outputs
 
 
 def format_report(m: dict) -> str:
