@@ -132,7 +132,8 @@ def load_module(design):
 def draw_noise(design, n: int, seed: int, faults: FaultScenario, noise_sigma=None):
     """The random numbers of one run, drawn as :func:`closed_loop.simulate` draws them.
 
-    Returns ``(nav_noise (n x 12) or None, arva_ball (samples x 3))``: per tick the receiver
+    Returns ``(nav_noise (at least n x 12; a buffer reused by the next call) or None, arva_ball
+    (samples x 3))``: per tick the receiver
     draws its EMI vector first (on sample ticks), then every ``_NOISE_CHUNK`` ticks a chunk of
     estimator noise is drawn, both from one ``numpy.random.default_rng(seed)``.  ``noise_sigma``
     (position, velocity, angle, rate) replaces the configuration's ``sim.noise_*``.
@@ -143,15 +144,29 @@ def draw_noise(design, n: int, seed: int, faults: FaultScenario, noise_sigma=Non
     noisy = bool(np.any(sigma > 0))
     radius = float(faults.emi_scale * design.config.sim.arva_noise_max)
     tpa = design.rates.ticks_per_arva
-    chunks, balls = [], []
+    n_chunks = -(-n // _NOISE_CHUNK)
+    nav = _noise_buffer(n_chunks * _NOISE_CHUNK) if noisy else None
+    balls = []
     ticks = sorted(set(range(0, n, tpa)) | (set(range(0, n, _NOISE_CHUNK)) if noisy else set()))
     for k in ticks:
         if k % tpa == 0:
             balls.append(uniform_in_ball(rng, radius))
         if noisy and k % _NOISE_CHUNK == 0:
-            chunks.append(rng.standard_normal((_NOISE_CHUNK, N_MEAS)) * sigma)
-    nav = np.ascontiguousarray(np.concatenate(chunks)[:n]) if noisy else None
+            chunk = nav[k:k + _NOISE_CHUNK]
+            rng.standard_normal(out=chunk)       # the same numbers as standard_normal(shape)
+            chunk *= sigma
     return nav, np.ascontiguousarray(np.array(balls, dtype=float).reshape(-1, 3))
+
+
+_NOISE = np.empty((0, N_MEAS))
+
+
+def _noise_buffer(rows: int) -> np.ndarray:
+    """A reused (rows x 12) buffer: a fresh 14 MB array per run costs its page faults again."""
+    global _NOISE
+    if len(_NOISE) < rows:
+        _NOISE = np.empty((rows, N_MEAS))
+    return _NOISE[:rows]
 
 
 def simulate_compiled(design, duration_s: float, seed: int = 1, faults: FaultScenario | None = None,
