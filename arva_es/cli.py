@@ -113,6 +113,12 @@ def cmd_campaign(args) -> int:
     return campaign.main(args)
 
 
+def cmd_tune(args) -> int:
+    """``arva-es tune``: ES tuning search judged by campaigns (arva_es/host_sim/tune.py)."""
+    from arva_es.host_sim import tune
+    return tune.main(args)
+
+
 def cmd_compare(args) -> int:
     """``arva-es compare``: 0 when no word differs, 1 otherwise."""
     from arva_es.host_sim import compare
@@ -169,6 +175,7 @@ COMMANDS = {
     "px4": (cmd_px4, "write a PX4 module folder"),
     "run": (cmd_run, "design, generate and the SIL paper scenario, end to end"),
     "campaign": (cmd_campaign, "Monte Carlo and fault-injection campaign (compiled SIL loop)"),
+    "tune": (cmd_tune, "search the ES tuning for the fastest search a campaign flies safely"),
 }
 
 
@@ -224,6 +231,18 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--resume", action="store_true", help="fly only the runs missing from --out")
     c.add_argument("--json", action="store_true", help="print the report as one JSON object, no progress bar")
     c.add_argument("--no-figures", action="store_true", help="skip the PNG plots")
+
+    t = p["tune"]
+    t.add_argument("--spec", metavar="PATH", default=None, help="campaign spec each trial flies")
+    t.add_argument("--trials", type=int, required=True, metavar="N", help="tunings tried (the first: --config's)")
+    t.add_argument("--runs", type=int, default=200, metavar="R", help="campaign runs per trial")
+    t.add_argument("--min-success", type=float, default=0.99, metavar="P", help="feasible if success >= P")
+    t.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the optimiser")
+    t.add_argument("--jobs", type=int, default=None, metavar="J")
+    t.add_argument("--scheduler", metavar="ADDRESS", default=None)
+    t.add_argument("--out", metavar="DIR", default="out/tune")
+    t.add_argument("--json", action="store_true")
+    t.add_argument("--no-figures", action="store_true")
     return parser
 
 

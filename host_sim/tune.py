@@ -1,0 +1,129 @@
+"""``arva-es tune``: search the ES tuning for the fastest search that a campaign still flies safely.
+
+Each trial (optuna's TPE sampler, seeded) writes a configuration with new ES parameters
+(kappa, alpha_max, omega, the alpha-filter lambda, the ARVA low-pass cutoff), computes its
+design, and flies a campaign of ``--runs`` runs of the spec in ``--out/trial-NNN`` (records
+and report as ``arva-es campaign`` writes them).  The objective is the median t_box1 (a run
+that never reaches the box counts as the campaign duration); a trial whose design fails its
+checks, or whose campaign success is below ``--min-success``, is infeasible and is ranked
+behind every feasible one (by its success rate).  The best configuration is written to
+``--out/tuned.toml`` and every trial to ``--out/tune.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import statistics
+import sys
+import time
+from pathlib import Path
+
+from arva_es.design.config import DEFAULT_CONFIG_PATH
+from arva_es.errors import ConfigError, InputError
+from arva_es.files import write_text_atomic
+
+from .campaign import MANIFEST, fly_campaign, write_json_atomic
+from .campaign_run import design_of
+from .campaign_spec import DEFAULT_SPEC_PATH, CampaignSpecError, parse_spec
+
+#: Searched parameters: (section, key, low, high, log scale).  Ranges bracket the paper's
+#: tuning (kappa 0.07, alpha_max 20, omega 0.65, lambda 20 s, cutoff 0.2 Hz) by 2-4x.
+SPACE = (("es", "kappa", 0.02, 0.3, True), ("es", "alpha_max", 5.0, 40.0, True),
+         ("es", "omega_rad_s", 0.3, 1.2, True), ("es", "alpha_filter_lambda_s", 5.0, 60.0, True),
+         ("arva", "lowpass_cutoff_hz", 0.05, 0.45, True))
+#: Objective of an infeasible trial: behind every feasible one (t_box1 <= duration), then by success.
+INFEASIBLE = 1e6
+
+
+def with_values(config_text: str, values: dict[str, float]) -> str:
+    """``config_text`` with ``key = value`` lines replaced (each key must appear exactly once)."""
+    for key, value in values.items():
+        config_text, n = re.subn(rf"^({re.escape(key)}\s*=\s*)[^#\n]*?(\s*(#.*)?)$",
+                                 lambda m: f"{m.group(1)}{value!r}{m.group(2)}", config_text, flags=re.M)
+        if n != 1:
+            raise ConfigError(f"tune: the configuration must set {key} exactly once, found {n}")
+    return config_text
+
+
+def trial_value(records: dict, duration_s: float, min_success: float) -> tuple[float, dict]:
+    """Objective and summary of one trial's campaign records."""
+    n = len(records)
+    ok = sum(r["outcome"] == "success" for r in records.values())
+    refused = any(r["outcome"] == "design_refused" for r in records.values())
+    t1 = [r["metrics"].get("t_box1_s") if r.get("metrics") else None for r in records.values()]
+    median = statistics.median(duration_s if t is None else t for t in t1) if n else None
+    success = ok / n if n else 0.0
+    feasible = not refused and success >= min_success
+    value = median if feasible else INFEASIBLE * (2.0 - success)
+    return value, {"runs": n, "success_rate": success, "median_t_box1_s": median, "feasible": feasible,
+                   "design_refused": refused}
+
+
+def main(args) -> int:
+    """Handler of ``arva-es tune``; 0 if a feasible tuning was found, 1 if none was."""
+    import optuna
+    if args.trials < 1 or args.runs < 1:
+        raise InputError(f"--trials and --runs must be >= 1, got {args.trials}, {args.runs}")
+    if not 0.0 <= args.min_success <= 1.0:
+        raise InputError(f"--min-success must be in [0, 1], got {args.min_success}")
+    out = Path(args.out)
+    try:
+        config_text = (Path(args.config) if args.config else DEFAULT_CONFIG_PATH).read_text(encoding="utf-8")
+        spec_text = (Path(args.spec) if args.spec else DEFAULT_SPEC_PATH).read_text(encoding="utf-8")
+    except OSError as exc:
+        raise InputError(f"cannot read {exc.filename}: {exc.strerror}") from None
+    spec = parse_spec(spec_text, source=str(args.spec or DEFAULT_SPEC_PATH))
+    if (out / "tune.json").exists():
+        raise CampaignSpecError(f"{out}: holds a tuning already; choose another --out")
+    jobs = args.jobs or os.cpu_count() or 1
+    quiet = args.json or not sys.stderr.isatty()
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study = optuna.create_study(direction="minimize", sampler=optuna.samplers.TPESampler(seed=args.seed))
+    base = {key: float(re.search(rf"^{key}\s*=\s*([^#\n]+)", config_text, re.M).group(1))
+            for _, key, _, _, _ in SPACE}
+    study.enqueue_trial(base)                    # the starting tuning is trial 0
+    trials = []
+    for i in range(args.trials):
+        trial = study.ask()
+        values = {key: trial.suggest_float(key, lo, hi, log=log) for _, key, lo, hi, log in SPACE}
+        text = with_values(config_text, values)
+        folder = out / f"trial-{i:03d}"
+        write_json_atomic(folder / MANIFEST, {"config_source": f"tune trial {i}", "spec_source": spec.source,
+                                              "config_text": text, "spec_text": spec_text, "runs": args.runs})
+        design = design_of(text)
+        if design.ok:
+            from .compiled_loop import load_module
+            load_module(design)
+        t0 = time.perf_counter()
+        records = fly_campaign(folder, text, spec_text, args.runs, jobs, args.scheduler, quiet)
+        value, summary = trial_value(records, spec.duration_s, args.min_success)
+        study.tell(trial, value)
+        trials.append({"trial": i, "values": values, "objective": value, **summary, "folder": str(folder),
+                       "wall_s": time.perf_counter() - t0})
+        if not quiet:
+            print(f"trial {i}: {values} -> success {100 * summary['success_rate']:.1f} %, "
+                  f"median t_box1 {summary['median_t_box1_s']}", file=sys.stderr)
+    best = min(trials, key=lambda t: t["objective"])
+    result = {"best": best, "trials": trials, "min_success": args.min_success, "runs_per_trial": args.runs}
+    if best["feasible"]:
+        write_text_atomic(out / "tuned.toml", with_values(config_text, best["values"]))
+        from .campaign_report import write_report
+        folder = Path(best["folder"])
+        text = with_values(config_text, best["values"])
+        rep = write_report(folder, fly_campaign(folder, text, spec_text, args.runs, jobs, None, True),
+                           design_of(text), text, spec_text, wall_s=best["wall_s"], jobs=jobs,
+                           scheduler=f"tune trial {best['trial']}",
+                           figures=not args.no_figures)
+        result["tuned_config"] = str(out / "tuned.toml")
+        result["report"] = rep["report_json"]
+    write_json_atomic(out / "tune.json", result)
+    if args.json:
+        print(json.dumps(result, sort_keys=True))
+    else:
+        b = best
+        print(f"best trial {b['trial']}: {b['values']}\n  success {100 * b['success_rate']:.1f} % over {b['runs']} runs, "
+              f"median t_box1 {b['median_t_box1_s']} s, feasible: {b['feasible']}")
+        print(f"tuned configuration: {result.get('tuned_config', 'none (no feasible trial)')}")
+    return 0 if best["feasible"] else 1

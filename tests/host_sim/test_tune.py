@@ -1,0 +1,59 @@
+"""``arva-es tune``: configuration rewriting, the objective, and a two-trial search end to end."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from tests.conftest import require_module, require_tool
+from tests.host_sim.test_campaign import _cli, _spec
+
+
+def test_with_values_rewrites_one_line_per_key():
+    from arva_es.design import parse_config
+    from arva_es.design.config import DEFAULT_CONFIG_PATH
+    from arva_es.errors import ConfigError
+    from arva_es.host_sim.tune import with_values
+    text = with_values(DEFAULT_CONFIG_PATH.read_text(), {"kappa": 0.11, "lowpass_cutoff_hz": 0.3})
+    cfg = parse_config(text)
+    assert (cfg.es.kappa, cfg.arva.lowpass_cutoff_hz) == (0.11, 0.3)
+    assert "kappa = 0.11         # paper" in text          # the comment stays
+    with pytest.raises(ConfigError, match="no_such_key exactly once, found 0"):
+        with_values(text, {"no_such_key": 1.0})
+
+
+def test_objective_ranks_infeasible_behind_feasible():
+    from arva_es.host_sim.tune import trial_value
+    rec = lambda outcome, t1: {"outcome": outcome, "metrics": {"t_box1_s": t1}}  # noqa: E731
+    good = {0: rec("success", 50.0), 1: rec("success", 70.0)}
+    v, s = trial_value(good, 600.0, 0.99)
+    assert s["feasible"] and v == 60.0
+    bad = {0: rec("success", 10.0), 1: rec("flip", None)}
+    w, s = trial_value(bad, 600.0, 0.99)
+    assert not s["feasible"] and w > 600.0 and s["success_rate"] == 0.5
+    worse = {0: rec("flip", None), 1: rec("flip", None)}
+    assert trial_value(worse, 600.0, 0.99)[0] > w
+
+
+@pytest.mark.slow
+def test_two_trials_write_the_tuned_configuration(tmp_path):
+    require_tool("gcc", "the compiled loop is C")
+    require_module("optuna")
+    from arva_es.design import load_config
+    from arva_es.design.config import DEFAULT_CONFIG_PATH
+    spec = _spec(tmp_path, duration=30.0)
+    out = tmp_path / "tune"
+    code = _cli("tune", "--spec", spec, "--trials", 2, "--runs", 3, "--jobs", 2, "--min-success", 0.0,
+                "--out", out, "--json", "--no-figures")
+    assert code == 0
+    res = json.loads((out / "tune.json").read_text())
+    assert len(res["trials"]) == 2
+    base = load_config(DEFAULT_CONFIG_PATH)
+    assert res["trials"][0]["values"]["kappa"] == base.es.kappa      # trial 0 is the given tuning
+    assert res["trials"][1]["values"] != res["trials"][0]["values"]
+    tuned = load_config(out / "tuned.toml")
+    assert tuned.es.kappa == res["best"]["values"]["kappa"]
+    for t in res["trials"]:
+        assert len((out / f"trial-{t['trial']:03d}" / "records.jsonl").read_text().splitlines()) == 3
+    assert json.loads((out / f"trial-{res['best']['trial']:03d}" / "report.json").read_text())["runs"] == 3
