@@ -132,7 +132,7 @@ def _save_close(plt, fig, path):
         plt.close(fig)
 
 
-def plot_victim_map(records, path: Path) -> str:
+def plot_victim_map(records, path: Path, start_plane) -> str:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -141,7 +141,7 @@ def plot_victim_map(records, path: Path) -> str:
         pts = np.array([r["scenario"]["victim_plane_m"][:2] for r in records.values() if r["outcome"] == cls])
         if len(pts):
             ax.scatter(pts[:, 0], pts[:, 1], s=12, c=COLOURS[cls], label=f"{cls} ({len(pts)})")
-    ax.plot([0.0], [0.0], "k*", ms=14, label="search plane origin")
+    ax.plot([start_plane[0]], [start_plane[1]], "k*", ms=14, label="start point")
     ax.set_aspect("equal")
     ax.set_xlabel("x_p (m)")
     ax.set_ylabel("y_p (m)")
@@ -159,7 +159,7 @@ def write_report(out: Path, records: dict[int, dict], design, config_text: str, 
                 "config_hash": design.config_hash, "report_json": str(out / "report.json")})
     if figures and records:
         rep["histograms"] = plot_histograms(records, out / "histograms.png")
-        rep["victim_map"] = plot_victim_map(records, out / "victim_map.png")
+        rep["victim_map"] = plot_victim_map(records, out / "victim_map.png", design.geometry.start_plane)
         worst = records.get(rep["worst_run"])
         if worst is not None and worst["outcome"] != "design_refused":
             from .campaign_run import fly
