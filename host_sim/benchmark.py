@@ -43,17 +43,19 @@ def main(argv=None) -> int:
     print(f"plant only: {plant_cost_us(design):.2f} us per 4 ms tick "
           f"({design.config.sim.rk4_substeps} RK4 substeps)")
     simulate_compiled(design, 1.0)                       # build or load the extension
-    loop, run = [], []
+    loop, run, cpu = [], [], []
     for seed in range(a.compiled_runs):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         res = simulate_compiled(design, a.duration, seed=seed)
         compute_metrics(res)
         run.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
         loop.append(res.wall_s)
-    w_loop, w_run = statistics.median(loop), statistics.median(run)
-    print(f"compiled SIL {a.duration:.0f} s closed loop: median {w_loop:.3f} s wall in C, {w_run:.3f} s per run "
-          f"with noise draw and metrics, of {a.compiled_runs} runs; {60.0 / w_run:.0f} runs per core-minute "
-          f"(target <= 0.25 s, >= 240 per core-minute)")
+    w_loop, w_run, c_run = statistics.median(loop), statistics.median(run), statistics.median(cpu)
+    print(f"compiled SIL {a.duration:.0f} s closed loop: median {w_loop:.3f} s wall in C, {w_run:.3f} s wall "
+          f"({c_run:.3f} s CPU) per run with noise draw and metrics, of {a.compiled_runs} runs; "
+          f"{60.0 / w_run:.0f} runs per core-minute by wall time, {60.0 / c_run:.0f} by CPU time "
+          f"(target <= 0.25 s, >= 240 per core-minute; wall time counts what other processes take)")
     walls = [simulate(design, SILController(design), a.duration).wall_s for _ in range(a.sil_runs)]
     w = statistics.median(walls)
     print(f"SIL {a.duration:.0f} s closed loop: median {w:.2f} s wall of {a.sil_runs} "
