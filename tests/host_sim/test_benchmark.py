@@ -1,0 +1,18 @@
+"""The benchmark script runs and prints its figures (no timing is asserted: the machine is shared)."""
+
+import re
+
+import pytest
+
+from tests.conftest import require_tool
+
+
+@pytest.mark.slow
+def test_benchmark_prints_per_run_wall_time_and_runs_per_core_minute(capsys):
+    require_tool("gcc", "the plant and the compiled loop are C")
+    from arva_es.host_sim.benchmark import main
+    assert main(["--duration", "2", "--sil-runs", "1", "--compiled-runs", "2"]) == 0
+    out = capsys.readouterr().out
+    assert re.search(r"compiled SIL 2 s closed loop: median [0-9.]+ s wall in C, [0-9.]+ s wall "
+                     r"\([0-9.]+ s CPU\) per run .* [0-9]+ runs per core-minute by wall time", out), out
+    assert "SIL 2 s closed loop" in out and "MIL 2 s closed loop" in out
