@@ -139,25 +139,32 @@ class Design:
         return {k: v / self.es.omega for k, v in self.bandwidth_rad_s.items()}
 
 
-def reference_acceleration(es: ESDesign) -> float:
+def reference_acceleration(es: ESDesign, chunk: int = 1 << 16) -> float:
     """Worst ``|v_{k+1} - v_k| / T`` of the noise-free discrete ES reference (alpha ramp + orbit).
 
     The recursion is run with the design's own alpha filter from alpha = 0 until alpha is
     within 1e-9 of alpha_max, with the argument advancing by ``omega T`` per step (y constant).
+    After the input steps to alpha_max the filter error is ``e_k = a e_{k-1}`` and the phase
+    a running sum, so the steps are evaluated a chunk at a time (the same operations in the
+    same order as step by step; millions of steps for a long lambda at a high ES rate).
     """
     a_f = es.alpha_filter
-    e, u_prev, phase = 0.0, 0.0, 0.0
-    v_prev = np.zeros(2)
-    worst = 0.0
     n = int(40 * a_f.tau_s / es.ts) + 10 * int(es.period_s / es.ts) + 10
-    for _ in range(n):
-        e = a_f.a * e + a_f.c * (es.alpha_max - u_prev)
-        u_prev = es.alpha_max
-        speed = math.sqrt((es.alpha_max - e) * es.omega)
-        v = speed * np.array([math.cos(phase), math.sin(phase)])
-        worst = max(worst, float(np.linalg.norm(v - v_prev)) / es.ts)
-        v_prev = v
-        phase += es.omega_ts
+    worst, v_prev = 0.0, np.zeros(2)
+    e_prev, phase_prev = None, 0.0
+    for start in range(0, n, chunk):
+        m = min(chunk, n - start)
+        factors = np.full(m, a_f.a)
+        factors[0] = a_f.c * es.alpha_max if e_prev is None else a_f.a * e_prev
+        e = np.cumprod(factors)
+        steps = np.full(m, es.omega_ts)
+        steps[0] = 0.0 if e_prev is None else phase_prev + es.omega_ts
+        phase = np.cumsum(steps)
+        speed = np.sqrt((es.alpha_max - e) * es.omega)
+        v = speed[:, None] * np.stack([np.cos(phase), np.sin(phase)], axis=1)
+        dv = np.diff(np.vstack([v_prev, v]), axis=0)
+        worst = max(worst, float(np.max(np.hypot(dv[:, 0], dv[:, 1]))) / es.ts)
+        v_prev, e_prev, phase_prev = v[-1], e[-1], phase[-1]
     return worst
 
 

@@ -32,15 +32,15 @@ def tustin(a: np.ndarray, b: np.ndarray, ts: float, prewarp_rad_s: float | None 
 def first_order_tustin(tau_s: float, ts: float) -> tuple[float, float]:
     """Tustin discretisation of ``1/(tau s + 1)``: ``out_k = a out_{k-1} + b (u_k + u_{k-1})``.
 
+    In closed form, ``a = (2 tau - T) / (2 tau + T)`` and ``b = T / (2 tau + T)``: with
+    s = (2/T)(z - 1)/(z + 1) the lag becomes T (z + 1) / ((2 tau + T) z - (2 tau - T)).  Read
+    off python-control's transfer function instead, b carried a relative error of up to
+    2e-11 for a long time constant (lambda = 1000 s at 100 Hz) - noise in a printed constant.
+
     Returns
     -------
     a, b : float
-        Pole and input coefficient, read off python-control's discrete transfer function.
+        Pole and input coefficient.
     """
-    d = control.sample_system(control.tf([1.0], [tau_s, 1.0]), ts, method="tustin")
-    num = np.atleast_1d(np.squeeze(d.num[0][0]))
-    den = np.atleast_1d(np.squeeze(d.den[0][0]))
-    num, den = num / den[0], den / den[0]
-    if len(num) != 2 or len(den) != 2 or not np.isclose(num[0], num[1], rtol=1e-12, atol=0):
-        raise ValueError(f"unexpected Tustin form for tau={tau_s}, ts={ts}: {num} / {den}")
-    return float(-den[1]), float(num[0])
+    den = 2.0 * tau_s + ts
+    return (2.0 * tau_s - ts) / den, ts / den

@@ -127,3 +127,23 @@ def test_dev_zero_is_refused_without_reading_it_all():
 def test_a_folder_as_config(tmp_path):
     with pytest.raises(ConfigError, match="cannot read configuration"):
         load_config(tmp_path)
+
+
+@pytest.mark.parametrize("name, content", [
+    ("huge_int", _edit(r"^llc_hz = 250", "llc_hz = " + "9" * 400).encode()),
+    ("binary", b"\x7fELF\x02\x01\x01\x00" + bytes(range(256))),
+    ("latin1", "kappa = 0.07 # caf\u00e9".encode("latin-1")),
+    ("zero_q", _edit(r"^yaw = .*$", "yaw = { q = [0.0, 0.0], r = 10.0 }").encode()),
+    ("tiny_omega", _edit(r"^omega_rad_s = 0\.65", "omega_rad_s = 1e-300").encode()),
+    ("tiny_alpha", _edit(r"^alpha_max = 20\.0", "alpha_max = 1e-300").encode()),
+    ("dev_zero", None),
+])
+def test_every_hostile_config_is_exit_2_with_nothing_written(name, content, tmp_path, capsys):
+    from arva_es import cli
+    path = "/dev/zero" if content is None else tmp_path / f"{name}.toml"
+    if content is not None:
+        path.write_bytes(content)
+    out = tmp_path / "out"
+    assert cli.main(["generate", "--config", str(path), "--out", str(out)]) == 2
+    assert "ConfigError" in capsys.readouterr().err
+    assert not out.exists() and not [p for p in tmp_path.iterdir() if p.name.startswith(".")]

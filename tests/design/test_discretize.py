@@ -1,6 +1,8 @@
 """ZOH against the matrix-exponential definition; Tustin poles of the internal model."""
 
+import control
 import numpy as np
+import pytest
 from scipy.linalg import expm
 
 from arva_es.design.discretize import first_order_tustin, tustin, zoh
@@ -51,3 +53,15 @@ def test_first_order_tustin_formula():
     a, b = first_order_tustin(tau, ts)
     assert np.isclose(a, (2 * tau - ts) / (2 * tau + ts), rtol=1e-15)
     assert np.isclose(b, ts / (2 * tau + ts), rtol=1e-14)
+
+
+@pytest.mark.parametrize("tau, ts", [(20.0, 0.1), (1000.0, 0.01), (0.1, 1.0), (0.796, 1.0)])
+def test_first_order_tustin_agrees_with_python_control(tau, ts):
+    """The closed form is python-control's bilinear map, without its rounding noise."""
+    d = control.sample_system(control.tf([1.0], [tau, 1.0]), ts, method="tustin")
+    num = np.atleast_1d(np.squeeze(d.num[0][0]))
+    den = np.atleast_1d(np.squeeze(d.den[0][0]))
+    a, b = first_order_tustin(tau, ts)
+    assert a == pytest.approx(-den[1] / den[0], rel=1e-14)
+    assert b == pytest.approx(num[0] / den[0], rel=1e-10)
+    assert b == pytest.approx(num[1] / den[0], rel=1e-10)
