@@ -83,8 +83,10 @@ def summary_text(rep: dict) -> str:
     def f(x, unit):
         return "-" if x is None else f"{x:.1f} {unit}" if unit == "s" else f"{x:.2f} {unit}"
     lo, hi = rep["success_wilson95"]
-    lines = [f"campaign {rep['out']}: {rep['runs']} runs in {rep['wall_s']:.1f} s wall on {rep['jobs']} "
-             f"job(s) ({rep['scheduler']}), config {rep['config_hash']}",
+    where = (f"the Dask cluster at {rep['scheduler']}" if "://" in rep["scheduler"]
+             else f"{rep['jobs']} job(s) ({rep['scheduler']})")
+    lines = [f"campaign {rep['out']}: {rep['runs']} runs in {rep['wall_s']:.1f} s wall on {where}, "
+             f"config {rep['config_hash']}",
              f"success {rep['successes']}/{rep['runs']} = {100 * (rep['success_rate'] or 0):.1f} % "
              f"(Wilson 95 %: {100 * lo:.1f}-{100 * hi:.1f} %)",
              f"{'':22s}{'n':>6s}{'median':>11s}{'p90':>11s}{'max':>11s}"]
