@@ -152,10 +152,17 @@ def cmd_px4(args) -> int:
     """``arva-es px4``: write the PX4 module folder."""
     from arva_es.codegen import px4
     px4.validate_module_name(args.name)
+    sim_out = Path(args.out).resolve().parent / (args.name + px4.SIM_SUFFIX)
+    if args.sim_receiver:
+        px4.validate_module_name(args.name + px4.SIM_SUFFIX)   # before anything is written
     design = _design(args)
     paths = px4.write_module(design, args.out, args.name)
     print(f"arva-es px4: wrote {len(paths)} files to {Path(args.out).resolve()} "
           f"(module {args.name}, config {design.config_hash})")
+    if args.sim_receiver:
+        sim_paths = px4.write_sim_receiver(design, sim_out, args.name)
+        print(f"arva-es px4: wrote {len(sim_paths)} files to {sim_out} (receiver simulator "
+              f"{args.name + px4.SIM_SUFFIX}, for SITL only)")
     return 0
 
 
@@ -216,6 +223,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p["px4"].add_argument("--out", metavar="DIR", default="out/px4")
     p["px4"].add_argument("--name", default="arva_search", help="module name (a C identifier)")
+    p["px4"].add_argument("--sim-receiver", action="store_true",
+                          help="also write NAME_sim next to --out: a simulated ARVA receiver for SITL")
 
     p["run"].add_argument("--out", metavar="DIR", default="out/paper")
     p["run"].add_argument("--duration", type=float, default=600.0, metavar="S")

@@ -56,45 +56,46 @@ PLANE_TOL_RAD = 1e-4
 PLANE_TOL_M = 1e-3
 ALPHA_TOL = 1e-4
 
-#: The PX4 message files the module's field names and units were checked against.
+#: The PX4 commit the module is built and flown against (tests: ``shared/px4-api``, the
+#: SITL check: ``shared/px4-sitl``), and the range it supports.
+PX4_COMMIT = "bb59c637cd74e04c000a0b8e35aac184251150d6"
+PX4_COMMIT_DATE = "2026-08-13"
+SUPPORTED_PX4 = (
+    f"PX4 main at {PX4_COMMIT[:12]} ({PX4_COMMIT_DATE}), the commit it is compiled, linked and "
+    "flown against; any later PX4 that keeps the two APIs it needs: external modes that send "
+    "setpoint_config on activation (config_control_setpoints and vehicle_control_mode.source_id "
+    "are gone) and the descriptor-based ModuleBase. Releases without either are not supported")
+
+#: The PX4 message files whose fields the module uses (paths in PX4-Autopilot at PX4_COMMIT).
 PX4_MESSAGES = {
-    "vehicle_local_position": ("msg/versioned/VehicleLocalPosition.msg",
-                               "15c4f0887da95b50c9b17e2a64dabe42dbd7a683"),
-    "vehicle_attitude": ("msg/versioned/VehicleAttitude.msg",
-                         "15c4f0887da95b50c9b17e2a64dabe42dbd7a683"),
-    "vehicle_angular_velocity": ("msg/versioned/VehicleAngularVelocity.msg",
-                                 "0b8496ec0950ba769599fd2f4e2ff29a060223cf"),
-    "vehicle_thrust_setpoint": ("msg/VehicleThrustSetpoint.msg",
-                                "014866564299bf6818138f8591403a208571f100"),
-    "vehicle_torque_setpoint": ("msg/VehicleTorqueSetpoint.msg",
-                                "2d527337b8a3b3ee5d477b52753785d07b0793df"),
-    "trajectory_setpoint": ("msg/versioned/TrajectorySetpoint.msg",
-                            "1009c6e1969d809abecbe71b306d892678038c83"),
-    "register_ext_component_request": ("msg/versioned/RegisterExtComponentRequest.msg",
-                                       "3873b5f943fcbae39e5a318146084b2208671011"),
-    "register_ext_component_reply": ("msg/versioned/RegisterExtComponentReply.msg",
-                                     "50c90af6ff841e0e7c65e9ba527d1ebde7439643"),
-    "unregister_ext_component": ("msg/versioned/UnregisterExtComponent.msg",
-                                 "1e944a5a8cc08b2bd95dc978ce006eb5a1980128"),
-    "config_control_setpoints": ("msg/versioned/VehicleControlMode.msg",
-                                 "10f431b7f55657050f96a5dccedd059dcb71fbea"),
-    "arming_check_request": ("msg/versioned/ArmingCheckRequest.msg",
-                             "0e7ff686c60903dcbbe7ae544ff2431441fcf216"),
-    "arming_check_reply": ("msg/versioned/ArmingCheckReply.msg",
-                           "07a94e8e6e0c14e65e6cc81ccabb663553eb8063"),
-    "vehicle_status": ("msg/versioned/VehicleStatus.msg",
-                       "01a65bfcf63df1aa30bf7354d1b01c6048ee17c6"),
+    "vehicle_local_position": "msg/versioned/VehicleLocalPosition.msg",
+    "vehicle_attitude": "msg/versioned/VehicleAttitude.msg",
+    "vehicle_angular_velocity": "msg/versioned/VehicleAngularVelocity.msg",
+    "vehicle_thrust_setpoint": "msg/VehicleThrustSetpoint.msg",
+    "vehicle_torque_setpoint": "msg/VehicleTorqueSetpoint.msg",
+    "trajectory_setpoint": "msg/versioned/TrajectorySetpoint.msg",
+    "register_ext_component_request": "msg/versioned/RegisterExtComponentRequest.msg",
+    "register_ext_component_reply": "msg/versioned/RegisterExtComponentReply.msg",
+    "unregister_ext_component": "msg/versioned/UnregisterExtComponent.msg",
+    "setpoint_config": "msg/versioned/SetpointConfig.msg",
+    "setpoint_config_reply": "msg/versioned/SetpointConfigReply.msg",
+    "vehicle_control_mode": "msg/VehicleControlMode.msg",
+    "arming_check_request": "msg/versioned/ArmingCheckRequest.msg",
+    "arming_check_reply": "msg/versioned/ArmingCheckReply.msg",
+    "vehicle_status": "msg/versioned/VehicleStatus.msg",
+    "vehicle_local_position_groundtruth": "msg/versioned/VehicleLocalPosition.msg",
 }
 
-#: The PX4 module API (``ModuleBase::Descriptor``) the C++ class was checked against.  The
-#: module.h in the index (8ab295e86874bd16b8900cb971bda5b28a7b482a) is still the CRTP form; the
-#: descriptor form is declared in module_base.h and implemented in module_base.cpp.
-PX4_MODULE_API = {
-    "module_base_h": ("platforms/common/include/px4_platform_common/module_base.h",
-                      "6e035898dd3572f13b7e47c97c01be3b8e162857"),
-    "module_base_cpp": ("platforms/common/module_base.cpp",
-                        "864f6438bc8e345684b40fddb3b1ec7984dd0546"),
-}
+#: Flags after PX4's own for the controller library: strict C99 and IEEE semantics restored
+#: against PX4's global ``-fno-signed-zeros -fno-trapping-math -freciprocal-math``.
+LIB_COMPILE_OPTIONS = ("-std=c99", "-ffp-contract=off", "-fno-math-errno", "-fsigned-zeros",
+                       "-ftrapping-math", "-fno-reciprocal-math")
+
+#: Default of ARVA_MIN_HGT: lowest reference height over the take-off point, m.
+MIN_HEIGHT_DEFAULT_M = 2.0
+
+#: Suffix of the receiver-simulator module written by ``arva-es px4 --sim-receiver``.
+SIM_SUFFIX = "_sim"
 
 
 class ModuleNameError(InputError):
@@ -200,8 +201,10 @@ class ModuleSpec:
     plane_tol_m: float
     alpha_tol: float
     request_id: int
+    min_height_default_m: float
+    supported_px4: str
+    px4_commit: str
     messages: dict
-    module_api: dict
 
 
 def module_spec(design, name: str = DEFAULT_NAME) -> ModuleSpec:
@@ -233,7 +236,8 @@ def module_spec(design, name: str = DEFAULT_NAME) -> ModuleSpec:
         max_age_us=dict(MAX_AGE_US), plane_tol_rad=PLANE_TOL_RAD, plane_tol_m=PLANE_TOL_M,
         alpha_tol=ALPHA_TOL,
         request_id=int(design.config_hash[:8], 16) if design.config_hash else 0x41525641,
-        messages=dict(PX4_MESSAGES), module_api=dict(PX4_MODULE_API))
+        min_height_default_m=MIN_HEIGHT_DEFAULT_M, supported_px4=SUPPORTED_PX4,
+        px4_commit=PX4_COMMIT, messages=dict(PX4_MESSAGES))
 
 
 #: Template -> output path (``{name}`` is the module name).
@@ -280,11 +284,60 @@ def render_module(design, name: str = DEFAULT_NAME) -> dict[str, str]:
     require_passing(design, "no flight code generated")
     lib = generate_sources(design)
     env = make_environment()
-    ctx = {"m": spec, "version": version(), "lib_files": sorted(lib), "lib_sources": sorted(f for f in lib if f.endswith(".c"))}
+    ctx = {"m": spec, "version": version(), "lib_files": sorted(lib),
+           "lib_sources": sorted(f for f in lib if f.endswith(".c")),
+           "lib_compile_options": LIB_COMPILE_OPTIONS}
     files = {f"lib/{fname}": text for fname, text in lib.items()}
     for tmpl, out in TEMPLATES.items():
         files[out.format(name=name)] = env.get_template(tmpl).render(**ctx)
     return dict(sorted(files.items()))
+
+
+@dataclass(frozen=True)
+class SimReceiverSpec:
+    """Values of the receiver-simulator module (host_sim's ARVA model, see :mod:`host_sim.arva_sensor`)."""
+
+    name: str
+    class_name: str
+    period_us: int
+    victim_ned: tuple[str, str, str]
+    moment_dir_ned: tuple[str, str, str]
+    bias_ned: tuple[str, str, str]
+    noise_max: str
+    seed: int
+
+
+def sim_receiver_spec(design, name: str = DEFAULT_NAME) -> SimReceiverSpec:
+    """The receiver simulator of module ``name``: module ``name + SIM_SUFFIX``, same victim and EMI."""
+    sim_name = validate_module_name(name + SIM_SUFFIX)
+    rates = design.rates
+    if 1_000_000 % rates.arva_hz:
+        raise ValueError(f"rates.arva_hz = {rates.arva_hz} Hz has no whole-microsecond period")
+    d = lambda v: tuple(repr(float(x)) for x in v)  # noqa: E731 - shortest round-trip doubles
+    seed = (int(design.config_hash[:16], 16) if design.config_hash else 0x41525641) | 1
+    return SimReceiverSpec(
+        name=sim_name, class_name=class_name(sim_name), period_us=1_000_000 // rates.arva_hz,
+        victim_ned=d(design.geometry.victim_ned), moment_dir_ned=d(design.geometry.moment_dir_ned),
+        bias_ned=d(design.config.sim.arva_bias), noise_max=repr(float(design.config.sim.arva_noise_max)),
+        seed=seed)
+
+
+#: Receiver-simulator template -> output path (``{name}`` is the simulator's module name).
+SIM_TEMPLATES = {
+    "sim/CMakeLists.txt.j2": "CMakeLists.txt",
+    "sim/Kconfig.j2": "Kconfig",
+    "sim/module.cpp.j2": "{name}.cpp",
+}
+
+
+def render_sim_receiver(design, name: str = DEFAULT_NAME) -> dict[str, str]:
+    """Render the receiver-simulator module folder of module ``name`` in memory (path -> text)."""
+    spec, sim = module_spec(design, name), sim_receiver_spec(design, name)
+    require_passing(design, "no flight code generated")
+    env = make_environment()
+    return dict(sorted((out.format(name=sim.name),
+                        env.get_template(tmpl).render(m=spec, s=sim, version=version()))
+                       for tmpl, out in SIM_TEMPLATES.items()))
 
 
 def write_module(design, out_dir: str | Path, name: str = DEFAULT_NAME) -> list[Path]:
@@ -308,3 +361,9 @@ def write_module(design, out_dir: str | Path, name: str = DEFAULT_NAME) -> list[
     """
     check_output_dir(out_dir)
     return sorted(replace_folder(out_dir, render_module(design, name), keep_foreign=False))
+
+
+def write_sim_receiver(design, out_dir: str | Path, name: str = DEFAULT_NAME) -> list[Path]:
+    """Write the receiver-simulator folder of module ``name`` atomically (as :func:`write_module`)."""
+    check_output_dir(out_dir)
+    return sorted(replace_folder(out_dir, render_sim_receiver(design, name), keep_foreign=False))

@@ -127,12 +127,16 @@ class SILController:
     design : design.Design
     cache_dir : path, optional
         Build cache root (default ``$ARVA_ES_CACHE`` or ``~/.cache/arva-es``).
+    module : module, optional
+        An extension built from the same :data:`CDEF` by other means (e.g. the library
+        compiled with PX4's flags); default: this design's host build.
     """
 
     name = "sil"
 
-    def __init__(self, design, cache_dir: str | Path | None = None):
-        module = load_library(design, cache_dir)
+    def __init__(self, design, cache_dir: str | Path | None = None, module=None):
+        if module is None:
+            module = load_library(design, cache_dir)
         self.ffi, self.lib = module.ffi, module.lib
         self._state = np.zeros(1, STATE_DTYPE)
         self._sp = self.ffi.from_buffer("arva_es_state_t *", self._state, require_writable=True)

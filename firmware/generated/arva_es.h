@@ -50,6 +50,10 @@
 
 #include "arva_es_math.h"
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 /** ES modes (state field mode, status bits 8..9). */
 #define ARVA_ES_MODE_WAIT 0 /**< no valid ARVA sample yet: the reference does not move */
 #define ARVA_ES_MODE_SEEK 1 /**< extremum seeking */
@@ -179,5 +183,9 @@ void arva_es_ned_to_plane(const arva_es_real_t ned[3], arva_es_real_t plane_xy[2
  */
 uint32_t arva_es_llc_step(arva_es_state_t *state, const arva_es_input_t *input,
                           const arva_es_real_t ref_ned[3], arva_es_output_t *output);
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif /* ARVA_ES_H */

@@ -11,6 +11,10 @@
 
 #include <stdint.h>
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 /*
  * Real type of all arithmetic: float (binary32) unless ARVA_ES_REAL is defined.  The flown
  * build is the float one; `-DARVA_ES_REAL=double` builds the same sources in double
@@ -77,5 +81,9 @@ arva_es_real_t arva_es_cosf(arva_es_real_t x);
  * overflows: the result is meaningless, Inf or NaN.
  */
 arva_es_real_t arva_es_cbrtf(arva_es_real_t x);
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif /* ARVA_ES_MATH_H */

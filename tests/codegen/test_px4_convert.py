@@ -35,7 +35,12 @@ uint32_t arva_px4_convert_estimate(const arva_px4_estimate_t *est, uint64_t now_
                                    const arva_px4_max_age_t *max_age, arva_px4_state_t *out);
 uint32_t arva_px4_thrust_normalise(float thrust_n, float fallback_n, float thrust_max_n, float xyz[3]);
 uint32_t arva_px4_torque_normalise(const float torque_nm[3], const float scale_nm[3], float xyz[3]);
-void arva_px4_trajectory_reference(const float ref_ned_m[3], float yaw_rad, arva_px4_trajectory_t *out);
+void arva_px4_reference_feedforward(const float delta_plane[2], int seeking, float ts_es, float omega,
+                                    const float plane_x_ned[3], const float plane_y_ned[3],
+                                    float vel_ned[3], float acc_ned[3]);
+uint32_t arva_px4_trajectory_reference(const float ref_ned_m[3], const float vel_ned[3],
+                                       const float acc_ned[3], float yaw_rad, float z_max_ned_m,
+                                       arva_px4_trajectory_t *out);
 int arva_px4_params_match(const float plane_rpy_rad[3], const float plane_origin_m[3], float alpha_max,
                           const float compiled_rpy_rad[3], const float compiled_origin_m[3],
                           float compiled_alpha_max, float tol_rad, float tol_m, float tol_alpha);
@@ -43,7 +48,7 @@ arva_px4_action_t arva_px4_supervise(arva_px4_supervisor_t *sup, int mode_select
 """
 
 BAD_POSITION, BAD_VELOCITY, BAD_ATTITUDE, BAD_RATES = 1, 2, 4, 8
-SATURATED, NONFINITE = 16, 32
+SATURATED, NONFINITE, HEIGHT_LIMITED = 16, 32, 64
 
 
 @pytest.fixture(scope="module")
@@ -253,11 +258,80 @@ def test_torque_scale_is_pseudo_inverse_consistent(paper_design):
 def test_trajectory_reference(conv):
     ffi, lib = conv
     out = ffi.new("arva_px4_trajectory_t *")
-    lib.arva_px4_trajectory_reference(f3(ffi, (3.0, -4.0, -6.5)), 0.0, out)
+    flags = lib.arva_px4_trajectory_reference(f3(ffi, (3.0, -4.0, -6.5)), f3(ffi, (1.0, 2.0, 0.5)),
+                                              f3(ffi, (-0.5, 0.25, 0.125)), 0.0, math.nan, out)
+    assert flags == 0
     assert list(out.position) == [3.0, -4.0, -6.5] and out.yaw == 0.0
-    for name in ("velocity", "acceleration", "jerk"):
-        assert all(math.isnan(v) for v in getattr(out, name))
-    assert math.isnan(out.yawspeed)
+    assert list(out.velocity) == [1.0, 2.0, 0.5] and list(out.acceleration) == [-0.5, 0.25, 0.125]
+    assert all(math.isnan(v) for v in out.jerk) and math.isnan(out.yawspeed)
+
+
+@pytest.mark.parametrize("z, vz, az, expected", [
+    (-6.5, 0.5, 0.1, (-6.5, 0.5, 0.1, 0)),                 # above the limit: untouched
+    (-2.0, -0.3, -0.1, (-2.0, -0.3, -0.1, 0)),             # exactly at the limit: untouched
+    (-1.0, 0.5, 0.2, (-2.0, 0.0, 0.0, HEIGHT_LIMITED)),    # below, moving down: held, no descent
+    (-1.0, -0.5, -0.2, (-2.0, -0.5, -0.2, HEIGHT_LIMITED)),  # below, climbing: climb kept
+])
+def test_trajectory_reference_minimum_height(conv, z, vz, az, expected):
+    ffi, lib = conv
+    out = ffi.new("arva_px4_trajectory_t *")
+    flags = lib.arva_px4_trajectory_reference(f3(ffi, (0.0, 0.0, z)), f3(ffi, (0.0, 0.0, vz)),
+                                              f3(ffi, (0.0, 0.0, az)), 0.0, -2.0, out)
+    assert (out.position[2], out.velocity[2], out.acceleration[2], flags) == pytest.approx(expected)
+
+
+def test_trajectory_reference_nonfinite_feedforward_is_zero(conv):
+    ffi, lib = conv
+    out = ffi.new("arva_px4_trajectory_t *")
+    flags = lib.arva_px4_trajectory_reference(f3(ffi, (1.0, 1.0, -5.0)), f3(ffi, (math.nan, 1.0, 0.0)),
+                                              f3(ffi, (0.0, math.inf, 0.0)), 0.0, -2.0, out)
+    assert flags == NONFINITE and list(out.velocity) == [0.0, 0.0, 0.0]   # per axis
+    assert list(out.acceleration) == [0.0, 0.0, 0.0]
+
+
+def test_feedforward_is_the_motion_of_the_reference(conv, paper_design):
+    """Flown closed loop (SIL): the velocity feed-forward is exactly the reference's motion per
+    tick, and the acceleration feed-forward the change of that velocity from one ES step to
+    the next (the dither turning the heading at omega) wherever no ARVA sample arrives."""
+    from arva_es.host_sim.closed_loop import simulate
+    from arva_es.host_sim.sil import SILController
+
+    ffi, lib = conv
+    d = paper_design
+    r_p = np.asarray(d.geometry.plane_rotation, dtype=float)
+    ex, ey = f3(ffi, r_p[:, 0]), f3(ffi, r_p[:, 1])
+    ctrl = SILController(d)
+    rec = []
+
+    def on_tick(k, inp, out):
+        s = ctrl.state()
+        rec.append((np.array(s["delta"], np.float32), int(s["mode"]), np.array(out["ref_ned_m"], float)))
+
+    simulate(d, ctrl, 60.0, seed=1, on_tick=on_tick)
+    dt, ts = 1.0 / d.rates.llc_hz, 1.0 / d.rates.es_hz
+    vel, acc = ffi.new("float[3]"), ffi.new("float[3]")
+    v_ff, a_ff = [], []
+    for delta, mode, _ in rec:
+        lib.arva_px4_reference_feedforward(ffi.new("float[2]", delta.tolist()), int(mode == 1), ts,
+                                           d.es.omega, ex, ey, vel, acc)
+        v_ff.append(list(vel))
+        a_ff.append(list(acc))
+    v_ff, a_ff = np.array(v_ff), np.array(a_ff)
+    ref = np.array([r for _, _, r in rec])
+    seeking = np.array([m == 1 for _, m, _ in rec])
+    moving = seeking[:-1] & seeking[1:]
+    assert moving.sum() > 0.8 * len(rec)
+    np.testing.assert_allclose((ref[1:] - ref[:-1])[moving] / dt, v_ff[:-1][moving], atol=2e-3)
+    n = d.rates.llc_hz // d.rates.es_hz
+    steps = np.arange(0, len(rec) - n, n)
+    # steps without an ARVA sample: a sample moves y_f and turns the heading by kappa * dy_f
+    # and after the alpha ramp's first time constant (its tangential acceleration is not fed)
+    steps = steps[seeking[steps] & seeking[steps + n] & ((steps + n) % d.rates.ticks_per_arva != 0)
+                  & (steps * dt > d.config.es.alpha_filter_lambda_s)]
+    fd = (v_ff[steps + n] - v_ff[steps]) / ts
+    centripetal = d.es.omega * math.sqrt(d.es.alpha_max * d.es.omega)   # of the full orbit
+    err = np.linalg.norm(fd - a_ff[steps], axis=1) / centripetal
+    assert len(steps) > 100 and np.max(err) < 0.05, np.max(err)   # Euler steps: ~omega Ts / 2
 
 
 def test_verification_parameters_match(conv):

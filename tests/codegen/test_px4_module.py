@@ -1,5 +1,5 @@
-"""The generated PX4 module folder: reproducible, complete, well-formed against the stand-in
-PX4 API, with parameters PX4's module schema accepts; bad names and failures leave nothing."""
+"""The generated PX4 module folder: reproducible, complete, parameters as intended, bad names
+and failures leave nothing.  Building it against the real PX4 API: test_px4_build.py."""
 
 from __future__ import annotations
 
@@ -13,8 +13,6 @@ from arva_es.codegen import px4
 from arva_es import cli
 from arva_es.host_sim.controller import STATUS_INPUT_INVALID, STATUS_MODE_SHIFT
 from tests.conftest import require_module, require_tool
-
-STANDIN = Path(__file__).resolve().parent.parent / "px4_standin"
 
 #: Parameter units PX4 accepts (validation/module_schema.yaml, PX4/PX4-Autopilot 0ed314e1).
 PX4_UNITS = {"%", "Hz", "mAh", "rad", "%/rad", "rad/s", "rad/s^2", "%/rad/s", "rad s^2/m",
@@ -54,7 +52,8 @@ def test_cmake_lists_every_source_and_flags(files):
     for name in files:
         if name.endswith((".c", ".cpp", ".h", ".hpp")):
             assert re.search(rf"^\s+{re.escape(name)}$", cmake, re.M), name
-    assert '"-std=c99;-ffp-contract=off;-fno-math-errno"' in cmake
+    assert ('"-std=c99;-ffp-contract=off;-fno-math-errno;-fsigned-zeros;-ftrapping-math;'
+            '-fno-reciprocal-math"') in cmake
     assert "CONFIG_MODULES_ARVA_SEARCH=y" in files["README.md"]
     assert "menuconfig MODULES_ARVA_SEARCH" in files["Kconfig"]
 
@@ -111,7 +110,7 @@ def test_module_yaml_follows_px4_schema(files, paper_design):
     for group in doc["parameters"]:
         assert isinstance(group["group"], str)
         defs.update(group["definitions"])
-    assert set(defs) == {"ARVA_EN", "ARVA_OUT_MODE", "ARVA_SIG_TOUT", "ARVA_ALPHA_MAX",
+    assert set(defs) == {"ARVA_EN", "ARVA_OUT_MODE", "ARVA_SIG_TOUT", "ARVA_MIN_HGT", "ARVA_ALPHA_MAX",
                          "ARVA_PLN_N", "ARVA_PLN_E", "ARVA_PLN_D", "ARVA_PLN_ROLL",
                          "ARVA_PLN_PITCH", "ARVA_PLN_YAW"}
     for name, d in defs.items():
@@ -130,83 +129,6 @@ def test_module_yaml_follows_px4_schema(files, paper_design):
                                                1: "Reference only (trajectory setpoint)"}
 
 
-def _standin_generated(files, out: Path) -> None:
-    """What PX4's build generates from the folder: the params enum and the ARVA topic header."""
-    import yaml
-    doc = yaml.safe_load(files["module.yaml"])
-    names = [n for g in doc["parameters"] for n in g["definitions"]]
-    (out / "px4_parameters_standin.hpp").write_text(
-        "#pragma once\nnamespace px4 { enum class params { " + ", ".join(names) + " }; }\n")
-    fields = []
-    for line in files["msg/ArvaMeasurement.msg"].splitlines():
-        line = line.split("#", 1)[0].strip()
-        if not line:
-            continue
-        typ, rest = line.split(None, 1)
-        if "=" in rest:
-            continue
-        fields.append(f"\t{MSG_TYPES[typ]} {rest.strip()};")
-    topics = out / "uORB" / "topics"
-    topics.mkdir(parents=True)
-    (topics / "arva_measurement.h").write_text(
-        "#pragma once\n#include <stdint.h>\n#include <uORB/uORB.h>\nstruct arva_measurement_s {\n"
-        + "\n".join(fields) + "\n};\nORB_DECLARE(arva_measurement);\n")
-
-
-def test_cpp_is_well_formed_against_standin(files, paper_design, tmp_path):
-    """g++ -std=c++17 -Wall -Wextra -Werror -fsyntax-only against tests/px4_standin/ (not PX4)."""
-    require_tool("g++")
-    require_module("yaml")
-    folder = tmp_path / "arva_search"
-    px4.write_module(paper_design, folder)
-    gen = tmp_path / "gen"
-    gen.mkdir()
-    _standin_generated(files, gen)
-    cmd = ["g++", "-std=c++17", "-Wall", "-Wextra", "-Werror", "-fsyntax-only",
-           '-DMODULE_NAME="arva_search"', f"-I{gen}", f"-I{STANDIN}", f"-I{folder}",
-           f"-I{folder / 'lib'}", str(folder / "arva_search.cpp")]
-    res = subprocess.run(cmd, capture_output=True, text=True)
-    assert res.returncode == 0, res.stderr
-
-
-def test_cpp_syntax_check_catches_unknown_field(files, paper_design, tmp_path):
-    """The check can fail: a field PX4 does not have is rejected."""
-    require_tool("g++")
-    require_module("yaml")
-    folder = tmp_path / "m"
-    px4.write_module(paper_design, folder)
-    cpp = folder / "arva_search.cpp"
-    cpp.write_text(cpp.read_text().replace("reply.can_arm_and_run = can_run;",
-                                           "reply.can_arm = can_run;"))
-    gen = tmp_path / "gen"
-    gen.mkdir()
-    _standin_generated(files, gen)
-    res = subprocess.run(["g++", "-std=c++17", "-fsyntax-only", '-DMODULE_NAME="m"', f"-I{gen}",
-                          f"-I{STANDIN}", f"-I{folder}", f"-I{folder / 'lib'}", str(cpp)],
-                         capture_output=True, text=True)
-    assert res.returncode != 0 and "can_arm" in res.stderr
-
-
-
-def test_cpp_syntax_check_rejects_crtp_module_base(files, paper_design, tmp_path):
-    """The stand-in models PX4 main's non-template ModuleBase: the old CRTP form is rejected."""
-    require_tool("g++")
-    require_module("yaml")
-    folder = tmp_path / "m"
-    px4.write_module(paper_design, folder)
-    hpp = folder / "arva_search.hpp"
-    text = hpp.read_text()
-    assert "public ModuleBase, public ModuleParams, public px4::ScheduledWorkItem" in text
-    hpp.write_text(text.replace("public ModuleBase,", "public ModuleBase<ArvaSearch>,"))
-    gen = tmp_path / "gen"
-    gen.mkdir()
-    _standin_generated(files, gen)
-    res = subprocess.run(["g++", "-std=c++17", "-fsyntax-only", '-DMODULE_NAME="m"', f"-I{gen}",
-                          f"-I{STANDIN}", f"-I{folder}", f"-I{folder / 'lib'}",
-                          str(folder / "arva_search.cpp")], capture_output=True, text=True)
-    assert res.returncode != 0 and "ModuleBase" in res.stderr
-
-
 def test_module_uses_descriptor_api(files):
     """Entry point, spawn and cleanup go through the module's ModuleBase::Descriptor."""
     cpp = files["arva_search.cpp"]
@@ -216,9 +138,8 @@ def test_module_uses_descriptor_api(files):
     assert "_object" not in cpp and "_task_id" not in cpp
     assert "static Descriptor desc;" in files["arva_search.hpp"]
     readme = files["README.md"]
-    assert "v1.17; on PX4 main" not in readme
-    for path, commit in px4.PX4_MODULE_API.values():
-        assert f"`{path}` at `{commit}`" in readme
+    assert px4.SUPPORTED_PX4 in " ".join(readme.split())
+    assert "stand-in" not in readme and "config_control_setpoints` |" not in readme
 
 
 def test_convert_source_clean_under_project_warnings(files, tmp_path):
@@ -257,6 +178,36 @@ def test_cli_writes_folder(tmp_path, capsys):
     assert cli.main(["px4", "--out", str(out)]) == 0
     assert (out / "arva_search.cpp").is_file() and (out / "lib" / "arva_es.c").is_file()
     assert "wrote 15 files" in capsys.readouterr().out
+    assert sorted(p.name for p in out.parent.iterdir()) == ["arva_search"]
+
+
+def test_cli_sim_receiver_writes_second_folder(tmp_path, capsys):
+    out = tmp_path / "px4" / "arva_search"
+    assert cli.main(["px4", "--out", str(out), "--sim-receiver"]) == 0
+    sim = tmp_path / "px4" / "arva_search_sim"
+    assert sorted(p.name for p in sim.iterdir()) == ["CMakeLists.txt", "Kconfig", "arva_search_sim.cpp"]
+    assert "receiver simulator arva_search_sim" in capsys.readouterr().out
+
+
+def test_sim_receiver_name_too_long_exit_2(tmp_path, capsys):
+    out = tmp_path / "m"
+    assert cli.main(["px4", "--out", str(out), "--name", "a" * 22, "--sim-receiver"]) == 2
+    assert "module name" in capsys.readouterr().err and not out.exists()
+
+
+def test_message_comment_has_no_table_separator(files):
+    """PX4's message docs are Markdown tables built from the comments: a '|' breaks them."""
+    assert "|" not in files["msg/ArvaMeasurement.msg"]
+
+
+def test_setpoint_config_api_of_px4_main(files):
+    """The removed API is gone; setpoint_config is sent on activation and confirmed."""
+    cpp, hpp = files["arva_search.cpp"], files["arva_search.hpp"]
+    assert "config_control_setpoints" not in cpp + hpp and "source_id" not in hpp
+    start = cpp[cpp.index("case ARVA_PX4_START:"):cpp.index("case ARVA_PX4_RUN:")]
+    assert "send_setpoint_config(now);" in start and "_config_replied = false;" in start
+    assert "setpoint_config_s::TYPE_THRUST_AND_TORQUE" in cpp and "setpoint_config_s::TYPE_TRAJECTORY" in cpp
+    assert "_active_output == OutputMode::FULL_CONTROL && confirmed" in cpp
 
 
 def test_failure_leaves_previous_folder_intact(paper_design, tmp_path, monkeypatch):

@@ -1,0 +1,240 @@
+"""The generated PX4 modules against the real PX4 API (``shared/px4-api``, PX4 main).
+
+uORB headers regenerated with the module's message by PX4's generator, the parameter header
+generated from module.yaml by PX4's scripts, module.yaml checked by PX4's validator, every
+source compiled with PX4's exact flags (``-c``) and the objects linked with the library, and
+the library compiled with PX4's flags giving the same bits as the SIL build.
+"""
+
+from __future__ import annotations
+
+import importlib.machinery
+import importlib.util
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from arva_es.codegen import px4
+from tests.codegen import px4_api
+from tests.conftest import in_ci, require_module, require_tool
+
+MODULE = px4.DEFAULT_NAME
+SIM = MODULE + px4.SIM_SUFFIX
+
+
+def _require_api():
+    for tool in ("gcc", "g++", "ld", "nm"):
+        require_tool(tool)
+    for mod in ("em", "genmsg", "yaml", "cerberus", "jinja2"):
+        require_module(mod)
+    if not px4_api.available():
+        msg = f"PX4 API snapshot not found at {px4_api.PX4_API} (set ARVA_ES_PX4_API)"
+        if in_ci():
+            pytest.fail(msg + ": required in CI", pytrace=False)
+        pytest.skip(msg)
+
+
+@pytest.fixture(scope="module")
+def build(paper_design, tmp_path_factory):
+    """The modules laid into a PX4 tree, headers generated, every source compiled."""
+    _require_api()
+    work = tmp_path_factory.mktemp("px4")
+    root = work / "root"
+    files = {MODULE: px4.render_module(paper_design), SIM: px4.render_sim_receiver(paper_design)}
+    px4_api.layout(root, files)
+    mdir = root / "src" / "modules" / MODULE
+    topics = px4_api.generate_uorb_headers(root, [mdir / "msg" / "ArvaMeasurement.msg"])
+    params = px4_api.generate_parameter_header(root, [mdir / "module.yaml"], work / "params")
+    objects = {m: px4_api.compile_module(root, m, work / "obj") for m in files}
+    return {"work": work, "root": root, "files": files, "topics": topics, "params": params,
+            "objects": objects}
+
+
+def test_snapshot_is_the_supported_commit():
+    _require_api()
+    assert px4_api.px4_commit() == px4.PX4_COMMIT
+    for topic, path in px4.PX4_MESSAGES.items():
+        assert (px4_api.tree() / path).is_file(), (topic, path)
+
+
+def test_topic_header_regenerated_from_the_module_message(build):
+    header = (build["topics"] / "arva_measurement.h").read_text()
+    assert "struct __EXPORT arva_measurement_s" in header
+    for field in ("uint64_t timestamp;", "uint64_t timestamp_sample;", "float field_strength;",
+                  "bool valid;"):
+        assert field in header
+    assert (build["topics"] / "setpoint_config.h").is_file()
+
+
+def test_module_yaml_passes_px4_validator(build, tmp_path):
+    px4_api.validate_module_yaml(build["root"] / "src" / "modules" / MODULE / "module.yaml")
+    bad = build["files"][MODULE]["module.yaml"].replace("type: float", "type: real", 1)
+    (tmp_path / "module.yaml").write_text(bad)
+    with pytest.raises(RuntimeError):
+        px4_api.validate_module_yaml(tmp_path / "module.yaml")
+
+
+def test_parameter_header_from_module_yaml(build):
+    import yaml
+    doc = yaml.safe_load(build["files"][MODULE]["module.yaml"])
+    names = [n for g in doc["parameters"] for n in g["definitions"]]
+    hpp = build["params"].read_text()
+    for name in names:
+        assert re.search(rf"\b{name}\b", hpp), name
+
+
+def test_every_source_compiled_with_px4_flags(build):
+    for module, objects in build["objects"].items():
+        cmake = build["files"][module]["CMakeLists.txt"]
+        srcs = px4_api.cmake_sources(cmake)
+        assert len(objects) == len(srcs) and all(o.stat().st_size > 0 for o in objects)
+    assert set(px4_api.cmake_sources(build["files"][MODULE]["CMakeLists.txt"])) == {
+        f for f in build["files"][MODULE] if f.endswith((".c", ".cpp"))}
+    cmd = px4_api.compile_command(build["root"], MODULE, "lib/arva_es.c", Path("x.o"),
+                                  list(px4.LIB_COMPILE_OPTIONS))
+    # PX4's global flags are there, and the library's IEEE flags come after them
+    assert cmd.index("-fno-signed-zeros") < cmd.index("-fsigned-zeros")
+    assert cmd.index("-freciprocal-math") < cmd.index("-fno-reciprocal-math")
+    assert cmd.index("-fno-trapping-math") < cmd.index("-ftrapping-math")
+    assert "-Werror" in cmd and "-Wfatal-errors" in cmd and "-c" in cmd and "-fsyntax-only" not in cmd
+
+
+def test_module_links_with_its_library(build):
+    """Every arva_es_* / arva_px4_* reference of the module resolves (C linkage from C++)."""
+    objects = build["objects"][MODULE]
+    undefined = px4_api.undefined_symbols(objects, build["work"])
+    assert not [s for s in undefined if "arva_es" in s or "arva_px4" in s]
+    assert "arva_es_tick" in subprocess.run(["nm", "--defined-only", str(objects[0].parent / "lib__arva_es.c.o")],
+                                            capture_output=True, text=True).stdout
+    # the only ARVA symbol left is the topic's metadata, defined by PX4's uorb_msgs library
+    assert [s for s in undefined if "arva" in s] == ["__orb_arva_measurement"]
+
+
+def test_missing_extern_c_guards_are_caught_by_the_link(build, tmp_path):
+    """Without the guards the C++ module references mangled names that no object defines."""
+    root = build["root"]
+    lib = root / "src" / "modules" / MODULE / "lib"
+    saved = {n: (lib / n).read_text() for n in ("arva_es.h", "arva_es_math.h")}
+    guard = re.compile(r'#ifdef __cplusplus\n(extern "C" \{|\})\n#endif\n')
+    try:
+        for name, text in saved.items():
+            (lib / name).write_text(guard.sub("", text))
+        obj = tmp_path / "module.o"
+        px4_api._run(px4_api.compile_command(root, MODULE, MODULE + ".cpp", obj), cwd=tmp_path)
+    finally:
+        for name, text in saved.items():
+            (lib / name).write_text(text)
+    others = [o for o in build["objects"][MODULE] if not o.name.startswith(MODULE + ".cpp")]
+    undefined = px4_api.undefined_symbols([obj, *others], tmp_path)
+    assert any(s.startswith("_Z") and "arva_es_tick" in s for s in undefined)
+
+
+def test_removed_px4_api_does_not_compile(build, tmp_path):
+    """The real headers reject what the old module used (the stand-in could not)."""
+    root = build["root"]
+    cpp = root / "src" / "modules" / MODULE / (MODULE + ".cpp")
+    text = cpp.read_text()
+    try:
+        cpp.write_text(text.replace("config.should_apply = true;",
+                                    "config.should_apply = true;\n\tvehicle_control_mode_s old{};\n"
+                                    "\told.source_id = 0;", 1))
+        with pytest.raises(RuntimeError, match="source_id"):
+            px4_api._run(px4_api.compile_command(root, MODULE, MODULE + ".cpp", tmp_path / "x.o"),
+                         cwd=tmp_path)
+    finally:
+        cpp.write_text(text)
+
+
+def test_setpoint_config_fields_used_exist_in_px4(build):
+    """Full control: the fields and constants the module sends and checks are PX4 main's."""
+    cfg = (build["topics"] / "setpoint_config.h").read_text()
+    reply = (build["topics"] / "setpoint_config_reply.h").read_text()
+    mode = (build["topics"] / "vehicle_control_mode.h").read_text()
+    cpp = build["files"][MODULE][MODULE + ".cpp"]
+    for field in re.findall(r"\bconfig\.(\w+) =", cpp):
+        assert re.search(rf"\b{field};", cfg), field
+    for const in re.findall(r"setpoint_config_s::(\w+)", cpp):
+        assert re.search(rf"\b{const}\s*=", cfg), const
+    for const in re.findall(r"setpoint_config_reply_s::(\w+)", cpp):
+        assert re.search(rf"\b{const}\s*=", reply), const
+    for field in re.findall(r"\breply\.(source_id|type|result)\b", cpp):
+        assert re.search(rf"\b{field};", reply), field
+    for flag in set(re.findall(r"_control_mode\.(flag_\w+)", cpp)):
+        assert re.search(rf"\bbool {flag};", mode), flag
+    assert {"flag_control_allocation_enabled", "flag_control_rates_enabled",
+            "flag_control_attitude_enabled", "flag_control_position_enabled"} <= set(
+        re.findall(r"_control_mode\.(flag_\w+)", cpp))
+
+
+def _px4_built_extension(build, name: str, options: list[str]):
+    """The library compiled with PX4's C command plus ``options``, wrapped as the SIL is."""
+    import cffi
+    from arva_es.host_sim import sil
+
+    out = build["work"] / name
+    out.mkdir()
+    objects = []
+    for src in ("lib/arva_es.c", "lib/arva_es_math.c"):
+        obj = out / (Path(src).stem + ".o")
+        px4_api._run(px4_api.compile_command(build["root"], MODULE, src, obj, options), cwd=out)
+        objects.append(str(obj))
+    ffi = cffi.FFI()
+    ffi.cdef(sil.CDEF)
+    mod_name = f"_arva_es_px4_{name}"
+    ffi.set_source(mod_name, '#include "arva_es.h"\n',
+                   include_dirs=[str(build["root"] / "src" / "modules" / MODULE / "lib")],
+                   extra_objects=objects)
+    so = ffi.compile(tmpdir=str(out), verbose=False)
+    loader = importlib.machinery.ExtensionFileLoader(mod_name, so)
+    spec = importlib.util.spec_from_file_location(mod_name, so, loader=loader)
+    module = importlib.util.module_from_spec(spec)
+    loader.exec_module(module)
+    return module
+
+
+def test_library_with_px4_flags_gives_the_sil_bits(build, paper_design):
+    """PX4's global flags + the module's per-source options: bit for bit the host SIL build,
+    over every path of the controller and over a closed-loop flight."""
+    from arva_es.host_sim.compare import compare_closed_loop, compare_sequences, synthetic_inputs
+    from arva_es.host_sim.sil import SILController
+
+    module = _px4_built_extension(build, "ieee", list(px4.LIB_COMPILE_OPTIONS))
+    px4_ctrl = SILController(paper_design, module=module)
+    px4_ctrl.name = "px4-flags"
+    result = compare_sequences(synthetic_inputs(paper_design, 6500),
+                               [SILController(paper_design), px4_ctrl])
+    assert result.ok, result.as_dict()
+    result = compare_closed_loop(paper_design, [SILController(paper_design), px4_ctrl], 20.0)
+    assert result.ok, result.as_dict()
+
+
+def test_sim_receiver_dipole_matches_host_sim(build, paper_design, tmp_path):
+    """The receiver simulator's field, compiled with PX4's flags, is host_sim's dipole model."""
+    import numpy as np
+    from arva_es.host_sim.arva_sensor import ArvaSensor
+
+    cpp = build["files"][SIM][SIM + ".cpp"]
+    body = cpp[cpp.index("double ArvaSearchSim::measure"):cpp.index("void ArvaSearchSim::Run()")]
+    consts = "\n".join(line.strip() for line in cpp.splitlines() if "static constexpr double" in line)
+    uniform = cpp[cpp.index("double ArvaSearchSim::uniform()"):cpp.index("double ArvaSearchSim::measure")]
+    probe = tmp_path / "probe.cpp"
+    probe.write_text(
+        "#include <math.h>\n#include <stdint.h>\n#include <stdio.h>\n"
+        "struct ArvaSearchSim {\n" + consts + "\nuint64_t _rng{" + str(px4.sim_receiver_spec(paper_design).seed)
+        + "u};\ndouble uniform();\ndouble measure(const double p_ned[3]);\n};\n"
+        + uniform + body +
+        "int main(void) { ArvaSearchSim s; const double p[][3] = {{0, 0, -6}, {20, 30, -14}, {24, 34, -16}};\n"
+        "for (int i = 0; i < 3; ++i) printf(\"%.17g\\n\", s.measure(p[i])); return 0; }\n")
+    exe = tmp_path / "probe"
+    px4_api._run(["g++", "-std=gnu++17", "-O2", "-o", exe, probe])
+    got = [float(x) for x in px4_api._run([exe]).stdout.split()]
+    sensor = ArvaSensor(paper_design, np.random.default_rng(0))
+    noise = paper_design.config.sim.arva_noise_max + float(np.linalg.norm(paper_design.config.sim.arva_bias))
+    for p, h in zip([(0, 0, -6), (20, 30, -14), (24, 34, -16)], got):
+        exact = float(np.linalg.norm(sensor.field(np.array(p, float))))
+        assert abs(h - exact) <= noise * (1 + 1e-9), (p, h, exact)
+        assert h != exact                           # the EMI is there

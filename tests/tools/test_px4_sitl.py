@@ -1,0 +1,53 @@
+"""tools/px4_sitl.py without PX4: the external-modules folder and the SIH airframe of the design."""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+from arva_es.codegen import px4
+
+TOOL = Path(__file__).resolve().parents[2] / "tools" / "px4_sitl.py"
+
+
+@pytest.fixture(scope="module")
+def tool():
+    spec = importlib.util.spec_from_file_location("px4_sitl", TOOL)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_external_modules_written_once(tool, tmp_path, capsys):
+    out = tmp_path / "ext"
+    args = argparse.Namespace(config=None, out=str(out))
+    assert tool.cmd_modules(args) == 0
+    assert "20 file(s) changed" in capsys.readouterr().err
+    assert (out / "msg" / "ArvaMeasurement.msg").is_file()
+    assert not (out / "src" / "arva_search" / "msg").exists()   # PX4 takes it from msg/
+    assert "arva_search\n\tarva_search_sim\n" in (out / "src" / "CMakeLists.txt").read_text()
+    assert (out / "src" / "arva_search_sim" / "arva_search_sim.cpp").is_file()
+    stale = out / "src" / "arva_search" / "old.c"
+    stale.write_text("int x;\n")
+    mtime = (out / "msg" / "ArvaMeasurement.msg").stat().st_mtime_ns
+    assert tool.cmd_modules(args) == 0
+    assert "1 file(s) changed" in capsys.readouterr().err       # only the stale file removed
+    assert not stale.exists()
+    assert (out / "msg" / "ArvaMeasurement.msg").stat().st_mtime_ns == mtime
+
+
+def test_sih_airframe_is_the_design_vehicle(tool, paper_design):
+    p = tool.design_airframe(paper_design)
+    v = paper_design.config.vehicle
+    assert p["SIH_MASS"] == v.mass_kg and p["SIH_IZZ"] == v.inertia_kgm2[2]
+    assert p["SIH_T_MAX"] == pytest.approx(paper_design.limits.rotor_max_n)
+    assert p["SIH_Q_MAX"] == pytest.approx(v.moment_constant * paper_design.limits.rotor_max_n)
+    assert p["MPC_THR_HOVER"] == pytest.approx(v.mass_kg * v.gravity_mps2 / (4 * p["SIH_T_MAX"]))
+    # the allocator geometry is the one the module's torque normalisation assumes
+    for i, ((x, y), s) in enumerate(zip(v.rotor_xy_m, v.rotor_spin)):
+        assert (p[f"CA_ROTOR{i}_PX"], p[f"CA_ROTOR{i}_PY"]) == (x, y)
+        assert p[f"CA_ROTOR{i}_KM"] == pytest.approx(v.moment_constant * s)
+    assert px4.px4_torque_per_unit(paper_design)[2] > 0

@@ -1,0 +1,70 @@
+#!/usr/bin/env bash
+# Fly the generated ARVA search in PX4 SITL (SIH quadrotor, headless, lockstep) and print
+# t_box5 / t_box1 / final centre error for reference-only and full-control mode.
+#
+#   tools/px4_sitl_check.sh PX4_DIR [--modes "reference full"] [--duration S] [--speed F]
+#
+# PX4_DIR is a PX4-Autopilot source tree.  If it does not exist it is unpacked from the
+# offline snapshot (ARVA_ES_PX4_SNAPSHOT, default ../shared/px4-sitl beside this checkout).
+# Beside it the script keeps, so that a second run rebuilds only what changed:
+#   PX4_DIR-venv/     Python venv with PX4's build requirements and pyulog
+#   PX4_DIR-modules/  EXTERNAL_MODULES_LOCATION: arva_search + arva_search_sim + the message
+#   PX4_DIR-ccache/   compiler cache (if ccache is installed)
+#   PX4_DIR-runs/     working folders and ULogs of the flights
+# Exit status 0 only if every mode converged (loiter centre in the 1x1 m box around p*
+# within the paper's 300 s); the last line is "px4_sitl_check: N passed, M failed".
+set -euo pipefail
+here="$(cd "$(dirname "$0")" && pwd)"
+repo="$(cd "$here/.." && pwd)"
+[ $# -ge 1 ] || { sed -n 2,16p "$0" >&2; exit 2; }
+px4_dir="$(realpath -m "$1")"; shift
+modes="reference full"; duration=300; speed=4; config="$repo/configs/paper.toml"
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --modes) modes="$2"; shift 2 ;;
+    --duration) duration="$2"; shift 2 ;;
+    --speed) speed="$2"; shift 2 ;;
+    --config) config="$2"; shift 2 ;;
+    *) echo "px4_sitl_check: unknown option $1" >&2; exit 2 ;;
+  esac
+done
+venv="$px4_dir-venv"; ext="$px4_dir-modules"; runs="$px4_dir-runs"
+snapshot="${ARVA_ES_PX4_SNAPSHOT:-$repo/../shared/px4-sitl}"
+log() { echo "px4_sitl_check: $*" >&2; }
+
+# 1. PX4 source tree (offline snapshot) and its Python venv
+if [ ! -d "$px4_dir" ]; then
+  [ -x "$snapshot/prepare.sh" ] || { log "no $px4_dir and no snapshot at $snapshot"; exit 2; }
+  mkdir -p "$(dirname "$px4_dir")"
+  tmp="$px4_dir.partial"; rm -rf "$tmp"
+  "$snapshot/prepare.sh" "$tmp" >&2
+  mv "$tmp" "$px4_dir"
+fi
+if [ ! -x "$venv/bin/python" ] || ! cmp -s "$here/px4_sitl_requirements.txt" "$venv/requirements.txt"; then
+  rm -rf "$venv"
+  python3 -m venv --system-site-packages "$venv"
+  "$venv/bin/pip" install --quiet -r "$here/px4_sitl_requirements.txt"
+  cp "$here/px4_sitl_requirements.txt" "$venv/requirements.txt"
+fi
+# PX4's build runs with the venv first on PATH; the helper runs with the project's python3
+# (arva_es and pyulog from `pip install -e '.[test]'`, as .ci/install does).
+py=python3
+
+# 2. The modules, as an EXTERNAL_MODULES_LOCATION (PX4's tree is not edited).  Files are
+#    replaced only when their content changed: a rewritten .msg regenerates every uORB header.
+"$py" "$here/px4_sitl.py" modules --config "$config" --out "$ext"
+
+# 3. Build px4_sitl_default (a warm tree rebuilds only the modules)
+if command -v ccache >/dev/null 2>&1; then
+  export CCACHE_DIR="${CCACHE_DIR:-$px4_dir-ccache}" CCACHE_MAXSIZE="${CCACHE_MAXSIZE:-2G}"
+fi
+log "building px4_sitl_default in $px4_dir ($(date +%T))"
+start=$(date +%s)
+(cd "$px4_dir" && PATH="$venv/bin:$PATH" GIT_SUBMODULES_ARE_EVIL=1 \
+   make px4_sitl_default EXTERNAL_MODULES_LOCATION="$ext" > "$px4_dir-build.log" 2>&1) || {
+  tail -40 "$px4_dir-build.log" >&2; log "PX4 build failed (log: $px4_dir-build.log)"; exit 1; }
+log "build done in $(( $(date +%s) - start )) s"
+
+# 4. Fly each mode and read its ULog
+exec "$py" "$here/px4_sitl.py" fly --config "$config" --build "$px4_dir/build/px4_sitl_default" \
+  --runs "$runs" --modes $modes --duration "$duration" --speed "$speed"
