@@ -22,6 +22,8 @@ from arva_es.codegen import px4
 from tests.codegen import px4_api
 from tests.conftest import in_ci, require_module, require_tool
 
+pytestmark = pytest.mark.slow   # a PX4 tree, PX4's generators, a dozen PX4 compiles
+
 MODULE = px4.DEFAULT_NAME
 SIM = MODULE + px4.SIM_SUFFIX
 

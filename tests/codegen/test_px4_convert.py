@@ -289,6 +289,7 @@ def test_trajectory_reference_nonfinite_feedforward_is_zero(conv):
     assert list(out.acceleration) == [0.0, 0.0, 0.0]
 
 
+@pytest.mark.slow
 def test_feedforward_is_the_motion_of_the_reference(conv, paper_design):
     """Flown closed loop (SIL): the velocity feed-forward is exactly the reference's motion per
     tick, and the acceleration feed-forward the change of that velocity from one ES step to
