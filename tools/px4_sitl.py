@@ -179,7 +179,8 @@ def fly(design, build: Path, work: Path, mode: str, duration_s: float, speed: fl
                       in (work / "px4.log").read_text(), 120)
         params = design_airframe(design)
         params.update({"ARVA_EN": 1, "ARVA_OUT_MODE": MODES[mode], "MIS_TAKEOFF_ALT": -start_d,
-                       "COM_DISARM_PRFLT": -1.0, "NAV_DLL_ACT": 0, "COM_RCL_EXCEPT": 4})
+                       "COM_DISARM_PRFLT": -1.0, "NAV_DLL_ACT": 0, "COM_RC_IN_MODE": 4,
+                       "COM_RCL_EXCEPT": 8})
         for name, value in params.items():
             sitl.cmd("param", "set", name, f"{value:.9g}" if isinstance(value, float) else str(value))
         sitl.cmd("arva_search_sim", "start")
