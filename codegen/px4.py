@@ -202,6 +202,7 @@ class ModuleSpec:
     alpha_tol: float
     request_id: int
     min_height_default_m: float
+    es_omega: float
     supported_px4: str
     px4_commit: str
     messages: dict
@@ -236,7 +237,7 @@ def module_spec(design, name: str = DEFAULT_NAME) -> ModuleSpec:
         max_age_us=dict(MAX_AGE_US), plane_tol_rad=PLANE_TOL_RAD, plane_tol_m=PLANE_TOL_M,
         alpha_tol=ALPHA_TOL,
         request_id=int(design.config_hash[:8], 16) if design.config_hash else 0x41525641,
-        min_height_default_m=MIN_HEIGHT_DEFAULT_M, supported_px4=SUPPORTED_PX4,
+        min_height_default_m=MIN_HEIGHT_DEFAULT_M, es_omega=design.es.omega, supported_px4=SUPPORTED_PX4,
         px4_commit=PX4_COMMIT, messages=dict(PX4_MESSAGES))
 
 

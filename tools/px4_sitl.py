@@ -101,6 +101,15 @@ def design_airframe(design) -> dict[str, float | int]:
     return params
 
 
+#: PX4 position-control gains for reference-only mode.  PX4's defaults (MPC_XY_P 0.95 rad/s,
+#: 1.5 x omega) track the 5.5 m orbit with a lag whose out-of-plane part the ES reads as a
+#: gradient: measured with the defaults, the loiter centre settled 0.5 m from p*.  The ES
+#: design assumes the position loop much faster than omega (time-scale separation); these
+#: are PX4's largest position gains (MPC_XY_P, MPC_Z_P at their maximum) with velocity loops
+#: twice as fast.
+REFERENCE_TRACKING = {"MPC_XY_P": 2.0, "MPC_Z_P": 1.5, "MPC_XY_VEL_P_ACC": 4.0, "MPC_Z_VEL_P_ACC": 8.0}
+
+
 class Sitl:
     """One PX4 SITL instance (SIH, headless, lockstep) in its own working folder."""
 
@@ -160,9 +169,10 @@ class Sitl:
         self.console.close()
 
 
-LOGGED_TOPICS = ("vehicle_local_position_groundtruth 0", "arva_measurement 0",
-                 "trajectory_setpoint 0", "vehicle_thrust_setpoint 0", "vehicle_torque_setpoint 0",
-                 "vehicle_control_mode 0", "setpoint_config_reply 0")
+#: Topics logged besides PX4's default set ("name interval_ms instance").
+LOGGED_TOPICS = ("vehicle_local_position_groundtruth 0 0", "arva_measurement 0 0",
+                 "trajectory_setpoint 0 0", "vehicle_thrust_setpoint 0 0", "vehicle_torque_setpoint 0 0",
+                 "vehicle_control_mode 0 0", "setpoint_config_reply 0 0")
 
 
 def fly(design, build: Path, work: Path, mode: str, duration_s: float, speed: float) -> Path:
@@ -178,6 +188,8 @@ def fly(design, build: Path, work: Path, mode: str, duration_s: float, speed: fl
         sitl.wait_for("PX4 to boot", lambda: "Startup script returned successfully"
                       in (work / "px4.log").read_text(), 120)
         params = design_airframe(design)
+        if mode == "reference":
+            params.update(REFERENCE_TRACKING)
         params.update({"ARVA_EN": 1, "ARVA_OUT_MODE": MODES[mode], "MIS_TAKEOFF_ALT": -start_d,
                        "COM_DISARM_PRFLT": -1.0, "NAV_DLL_ACT": 0, "COM_RC_IN_MODE": 4,
                        "COM_RCL_EXCEPT": 8})

@@ -185,7 +185,8 @@ def _px4_built_extension(build, name: str, options: list[str]):
         px4_api._run(px4_api.compile_command(build["root"], MODULE, src, obj, options), cwd=out)
         objects.append(str(obj))
     ffi = cffi.FFI()
-    ffi.cdef(sil.CDEF)
+    headers = {n: build["files"][MODULE]["lib/" + n] for n in ("arva_es.h", "arva_es_math.h")}
+    ffi.cdef(sil.cdef(headers))
     mod_name = f"_arva_es_px4_{name}"
     ffi.set_source(mod_name, '#include "arva_es.h"\n',
                    include_dirs=[str(build["root"] / "src" / "modules" / MODULE / "lib")],
