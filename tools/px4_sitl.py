@@ -200,6 +200,10 @@ def fly(design, build: Path, work: Path, mode: str, duration_s: float, speed: fl
         sitl.wait_for("the Search mode registration", lambda: "Search mode registered" in sitl.cmd(
             "arva_search", "status", check=False), 60)
         sitl.wait_for("a position estimate", lambda: sitl.field("vehicle_local_position", "xy_valid") == 1, 120)
+        # modules read parameter changes in their own loops: let 2 simulated seconds pass so
+        # that the take-off height and the airframe are in force before anything moves
+        t_set = sitl.sim_time_s()
+        sitl.wait_for("the parameters to apply", lambda: sitl.sim_time_s() >= t_set + 2.0, 120)
         sitl.wait_for("arming and take-off", lambda: _try_takeoff(sitl), 180, 2.0)
         sitl.wait_for("the take-off", lambda: (sitl.field("vehicle_status", "nav_state") == NAV_AUTO_LOITER
                                                and (sitl.field("vehicle_local_position", "z") or 0.0)
