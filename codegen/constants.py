@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from arva_es.design.design import INPUT_LIMITS, LOOP_ORDER
+from arva_es.design.design import INPUT_LIMITS, LOOP_ORDER, STALE_TICKS
 
 
 @dataclass(frozen=True)
@@ -96,6 +96,7 @@ def design_constants(design) -> list[Constant]:
         If a value is not finite, overflows binary32 or an integer does not fit int32.
     """
     es, arva, rates, geo, lim = design.es, design.arva, design.rates, design.geometry, design.limits
+    sh = design.shaper
     out = [
         _int("rates", "LLC_HZ", rates.llc_hz, "low-level (tick) rate, Hz"),
         _int("rates", "TICKS_PER_ES", rates.ticks_per_es, "ticks per ES step (llc_hz / es_hz)"),
@@ -119,6 +120,15 @@ def design_constants(design) -> list[Constant]:
         _real("arva", "MAX_FIELD", arva.max_field, "largest accepted field strength"),
         _real("arva", "LP_A", arva.lowpass.a, "ARVA low-pass (Tustin) pole a"),
         _real("arva", "LP_C", arva.lowpass.c, "ARVA low-pass error-form input gain 1-b"),
+        _real("arva", "GATE_STEP", arva.gate_step, "gate on y: allowed change per ES step since the last sample"),
+        _real("arva", "GATE_NOISE", arva.gate_noise, "gate on y: allowed EMI change per unit of y^4"),
+        _real("es", "ES_HZ", 1.0 / es.ts, "ES rate, Hz (feed-forward velocity = delta * ES_HZ)"),
+        _real("shaper", "SH_KP", sh.kp, "shaper velocity demand per metre of error, 1/s"),
+        _real("shaper", "SH_KV", sh.kv, "shaper acceleration demand per m/s of error, 1/s"),
+        _real("shaper", "V_MAX", sh.v_max, "speed limit of the shaped reference, m/s"),
+        _real("shaper", "A_MAX", sh.a_max, "acceleration limit of the shaped reference, m/s^2"),
+        _real("shaper", "JERK_STEP", sh.jerk_step, "largest change of the shaper acceleration per tick, m/s^2"),
+        _real("shaper", "TS_LLC", sh.ts, "low-level period, s"),
     ]
     for i in range(3):
         for j in range(3):
@@ -131,6 +141,8 @@ def design_constants(design) -> list[Constant]:
               "clamp of the position error fed to the loops, m"),
         _real("llc", "HOVER_THRUST", lim.hover_thrust_n,
               "hover thrust M g, N (vertical loop offset and the safe output)"),
+        _int("llc", "STALE_TICKS", STALE_TICKS,
+             "repeats of the same nonzero rate triple after which the inputs count as frozen"),
         _real("llc", "INPUT_LIMIT_POSITION", INPUT_LIMITS["position"], "input check |position|, m"),
         _real("llc", "INPUT_LIMIT_VELOCITY", INPUT_LIMITS["velocity"], "input check |velocity|, m/s"),
         _real("llc", "INPUT_LIMIT_ANGLE", INPUT_LIMITS["angle"], "input check |angle|, rad"),
@@ -145,6 +157,10 @@ def design_constants(design) -> list[Constant]:
             out.append(_real(grp, f"{up}_KN_{j}", k, f"{name} loop -K[{j}] (state {s})"))
         out.append(_real(grp, f"{up}_U_MIN", loop.u_min, f"{name} loop lower saturation of {loop.input_name}"))
         out.append(_real(grp, f"{up}_U_MAX", loop.u_max, f"{name} loop upper saturation of {loop.input_name}"))
+        for j, w in enumerate(design.cascade_limits.get(name, ())):
+            what = ("speed command", "tilt command", "tilt-rate command")[j]
+            out.append(_real(grp, f"{up}_W{j + 1}_MAX", w, f"{name} cascade: bound of the {what} part "
+                             f"(|KN[{j + 1}]| x its limit)"))
         if loop.has_internal_model:
             dphi, gd = loop.im_delta, loop.im_g_d
             for r in range(3):

@@ -64,6 +64,7 @@ GROUP_TITLES = {
     "es": "extremum seeking (bounded update rate, forward Euler at the ES rate)",
     "arva": "ARVA sample validity and low-pass filter (at the ARVA rate)",
     "plane": "search plane: p_ned = R_P [x_p, y_p, 0] + O_P",
+    "shaper": "reference shaper: speed, acceleration and jerk limits of the tracked reference",
     "llc": "low-level controller: protections",
     "loop:roll": "roll loop (torque x, N m): z = [e_y, v_y, roll, p, xi0, xi1, xi2]",
     "loop:pitch": "pitch loop (torque y, N m): z = [e_x, v_x, pitch, q, xi0, xi1, xi2]",

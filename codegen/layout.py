@@ -61,6 +61,8 @@ STATE_FIELDS = (
     Field("mode", "i32", 1, "ES mode: ARVA_ES_MODE_WAIT, _SEEK or _HOLD"),
     Field("have_y", "i32", 1, "nonzero once a valid ARVA sample was taken"),
     Field("since_y", "i32", 1, "ES steps since the last valid sample, saturated at SINCE_MAX"),
+    Field("shaping", "i32", 1, "nonzero while the reference shaper follows the ES target"),
+    Field("stale", "i32", 1, "consecutive ticks with the same nonzero rate triple, saturated"),
     Field("ref_plane", "real", 2, "ES reference at the start of the ES interval (x_p, y_p), m"),
     Field("delta", "real", 2, "ES reference increment over the interval, interpolated per tick, m"),
     Field("phase", "real", 1, "dither phase omega t, wrapped to [-pi, pi), rad"),
@@ -73,10 +75,15 @@ STATE_FIELDS = (
     Field("lp_u_prev", "real", 1, "ARVA low-pass previous input"),
     Field("y_f", "real", 1, "filtered conditioned signal 1/cbrt(|h_m|)"),
     Field("y_raw", "real", 1, "last unfiltered conditioned signal"),
+    Field("sh_pos", "real", 3, "shaped reference on the plane (x_p, y_p, z_p), m"),
+    Field("sh_vel", "real", 3, "shaped reference velocity, plane axes, m/s"),
+    Field("sh_acc", "real", 3, "shaped reference acceleration, plane axes, m/s^2"),
+    Field("last_rates", "real", 3, "body rates of the last tick, for the stale-input check"),
     Field("xi_roll", "real", 3, "roll loop internal-model state"),
     Field("xi_pitch", "real", 3, "pitch loop internal-model state"),
     Field("xi_vertical", "real", 3, "vertical loop internal-model state"),
-    Field("sat", "i32", 4, "last saturation of roll, pitch, yaw, vertical (-1, 0, +1)"),
+    Field("sat", "i32", 4, "saturations of roll, pitch, yaw, vertical on the last tick: bit 0 "
+          "speed command, bit 1 tilt command, bit 2 actuator"),
 )
 
 STRUCTS = {"input": INPUT_FIELDS, "output": OUTPUT_FIELDS, "state": STATE_FIELDS}
@@ -103,5 +110,12 @@ STATUS_ARVA_ACCEPTED = 1 << 2
 STATUS_ES_RAN = 1 << 3
 STATUS_SAT_SHIFT = 4
 STATUS_MODE_SHIFT = 8
+STATUS_GROUP_SHIFT = 10          # bits 10..13: position, velocity, angles, rates invalid
+STATUS_REF_INVALID = 1 << 14
+STATUS_ARVA_GATED = 1 << 15
+#: Input groups (``arva_es_input_groups``; an invalid group is NaN in the input struct).
+GROUP_POSITION, GROUP_VELOCITY, GROUP_ANGLE, GROUP_RATE = 1, 2, 4, 8
+GROUP_NAV = GROUP_POSITION | GROUP_VELOCITY
+GROUP_ALL = 15
 #: ES modes (state field ``mode``, status bits 8..9).
 MODE_WAIT, MODE_SEEK, MODE_HOLD = 0, 1, 2

@@ -109,6 +109,10 @@ class Vehicle:
     motor_tau_down_s: float = _f(1e-4, 1.0, unit="s", doc="rotor lag time constant, spinning down")
     v_max_mps: float = _f(0.1, 30.0, unit="m/s", doc="platform speed limit")
     a_max_mps2: float = _f(0.1, 30.0, unit="m/s^2", doc="reference acceleration limit")
+    jerk_max_mps3: float = _f(0.1, 1000.0, unit="m/s^3", doc="reference jerk limit (reference shaper)")
+    max_tilt_rad: float = _f(0.05, 1.2, unit="rad", doc="largest tilt the roll/pitch cascade commands")
+    max_tilt_rate_rad_s: float = _f(0.1, 20.0, unit="rad/s",
+                                    doc="largest roll/pitch rate the cascade commands")
 
 
 @dataclass(frozen=True)
@@ -129,6 +133,10 @@ class LLC:
     vertical: LoopWeights = _f(doc="vertical loop: [e_z, v_z, eta1..3]")
     max_position_error_m: float = _f(0.1, 100.0, unit="m",
                                      doc="position error clamp fed to the loops")
+    shaper_kp_per_s: float = _f(0.01, 100.0, unit="1/s",
+                                doc="reference shaper: velocity demand per metre of position error")
+    shaper_kv_per_s: float = _f(0.1, 1000.0, unit="1/s",
+                                doc="reference shaper: acceleration demand per m/s of velocity error")
     torque_margin: float = _f(0.0, 0.9, doc="fraction of the hover torque authority held back")
     thrust_margin: float = _f(0.0, 0.9, doc="fraction of the total thrust range held back")
     spectral_radius_max: float = _f(0.5, 1.0, hi_open=True,

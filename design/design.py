@@ -24,6 +24,14 @@ from .vehicle import ActuatorLimits, actuator_limits, mixer_matrix
 __all__ = ["CBRT_DOMAIN", "Check", "Design", "INPUT_LIMITS", "LOOP_ORDER", "POSITION_LOOPS",
            "TRIG_RANGE", "compute_design"]
 
+#: Repeats of one nonzero body-rate triple after which the inputs count as frozen (a gyro
+#: with noise never repeats itself; 3 ticks = 12 ms at 250 Hz).
+STALE_TICKS = 3
+
+#: Margins of the ARVA gate over the flight part and the EMI part of the largest change of y.
+GATE_MARGIN_FLIGHT = 1.5
+GATE_MARGIN_NOISE = 2.0
+
 LOOP_ORDER = ("roll", "pitch", "yaw", "vertical")
 POSITION_LOOPS = ("roll", "pitch", "vertical")
 
@@ -91,12 +99,33 @@ class ESDesign:
 
 
 @dataclass(frozen=True)
+class ShaperDesign:
+    """The reference shaper between the ES and the loops (CONTROLLER.md, "Reference shaper"):
+    a speed-, acceleration- and jerk-limited follower of the ES target at the low-level rate."""
+
+    kp: float
+    kv: float
+    v_max: float
+    a_max: float
+    jerk_max: float
+    ts: float
+
+    @property
+    def jerk_step(self) -> float:
+        """Largest change of the shaper's acceleration per tick, m/s^2."""
+        return self.jerk_max * self.ts
+
+
+@dataclass(frozen=True)
 class ArvaDesign:
-    """Receiver chain: sample validity window and the Tustin low-pass on y at the ARVA rate."""
+    """Receiver chain: sample validity window, the Tustin low-pass on y at the ARVA rate and
+    the gate on y (``|y - y_prev| <= gate_step * es_steps + gate_noise * y_prev^4``)."""
 
     lowpass: FirstOrderTustin
     min_field: float
     max_field: float
+    gate_step: float = 0.0
+    gate_noise: float = 0.0
 
     @property
     def y_max(self) -> float:
@@ -113,6 +142,8 @@ class Design:
     arva: ArvaDesign
     geometry: SearchGeometry
     loops: dict[str, LoopDesign]
+    shaper: ShaperDesign
+    cascade_limits: dict[str, tuple[float, ...]]
     limits: ActuatorLimits
     mixer: np.ndarray
     hover_a: np.ndarray
@@ -223,17 +254,31 @@ def compute_design(cfg: Config) -> Design:
                   alpha_filter=first_order_lowpass(cfg.es.alpha_filter_lambda_s, rates.ts_es),
                   timeout_steps=max(1, int(round(cfg.es.signal_timeout_s * rates.es_hz))),
                   hold_step_m=es_speed * rates.ts_es)
-    arva = ArvaDesign(lowpass=lowpass_from_cutoff(cfg.arva.lowpass_cutoff_hz, rates.ts_arva),
-                      min_field=cfg.arva.min_field, max_field=cfg.arva.max_field)
     geometry = search_geometry(cfg.scenario)
+    grad = max_plane_gradient(geometry)
+    # y can move by |grad y| per metre flown (at most v_max per second; margin 1.5) and by
+    # the EMI: |h| changes by up to 2 noise_max between samples, and dy = |dh| y^4 / 3 (margin 2)
+    arva = ArvaDesign(lowpass=lowpass_from_cutoff(cfg.arva.lowpass_cutoff_hz, rates.ts_arva),
+                      min_field=cfg.arva.min_field, max_field=cfg.arva.max_field,
+                      gate_step=GATE_MARGIN_FLIGHT * grad * v.v_max_mps * rates.ts_es,
+                      gate_noise=GATE_MARGIN_NOISE * 2.0 * cfg.sim.arva_noise_max / 3.0)
+    shaper = ShaperDesign(kp=cfg.llc.shaper_kp_per_s, kv=cfg.llc.shaper_kv_per_s, v_max=v.v_max_mps,
+                          a_max=v.a_max_mps2, jerk_max=v.jerk_max_mps3, ts=rates.ts_llc)
+    cascade = {}
+    for name in ("roll", "pitch"):
+        kn = -loops[name].gain[0]
+        cascade[name] = (abs(kn[1]) * v.v_max_mps, abs(kn[2]) * v.max_tilt_rad,
+                         abs(kn[3]) * v.max_tilt_rate_rad_s)
+    cascade["vertical"] = (abs(-loops["vertical"].gain[0][1]) * v.v_max_mps,)
 
     bw = {name: bandwidth(loops[name]) for name in POSITION_LOOPS}
     acc = reference_acceleration(es)
     # each ARVA sample moves y_f by up to |grad y| * speed * T_arva (before the low-pass),
     # which turns the ES heading kappa * y_f by a step: the one acceleration the smooth
     # reference analysis above cannot include.
-    jump = es.kappa * max_plane_gradient(geometry) * es.speed_mps * rates.ts_arva
+    jump = es.kappa * grad * es.speed_mps * rates.ts_arva
     partial = Design(config=cfg, rates=rates, es=es, arva=arva, geometry=geometry, loops=loops,
+                     shaper=shaper, cascade_limits=cascade,
                      limits=limits, mixer=mixer_matrix(v), hover_a=a_h, hover_b=b_h,
                      max_ref_accel_mps2=acc, max_heading_jump_rad=jump, bandwidth_rad_s=bw,
                      checks=())

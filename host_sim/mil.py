@@ -15,9 +15,16 @@ from __future__ import annotations
 import numpy as np
 
 from arva_es.codegen import mathlib
-from arva_es.design.design import INPUT_LIMITS, LOOP_ORDER
+from arva_es.design.design import INPUT_LIMITS, LOOP_ORDER, STALE_TICKS, TRIG_RANGE
 
 from .controller import (
+    GROUP_ALL,
+    GROUP_ANGLE,
+    GROUP_NAV,
+    GROUP_RATE,
+    STATUS_ARVA_GATED,
+    STATUS_GROUP_SHIFT,
+    STATUS_REF_INVALID,
     INPUT_DTYPE,
     MODE_HOLD,
     MODE_SEEK,
@@ -121,6 +128,11 @@ _LP_E, _LP_U_PREV, _Y_F, _Y_RAW = (_WORDS[n] for n in ("lp_e", "lp_u_prev", "y_f
 _XI = {name: tuple(_WORDS[f"xi_{name}[{r}]"] for r in range(3))
        for name in ("roll", "pitch", "vertical")}
 _SAT = tuple(_WORDS[f"sat[{i}]"] for i in range(4))
+_SHAPING = _WORDS["shaping"]
+_STALE = _WORDS["stale"]
+_LAST_RATES = tuple(_WORDS[f"last_rates[{i}]"] for i in range(3))
+_SH_POS, _SH_VEL, _SH_ACC = (tuple(_WORDS[f"{n}[{i}]"] for i in range(3))
+                             for n in ("sh_pos", "sh_vel", "sh_acc"))
 
 _IN = {name: i for i, name in enumerate(word_names(INPUT_DTYPE))}
 _OUT = {name: i for i, name in enumerate(word_names(OUTPUT_DTYPE))}
@@ -178,6 +190,15 @@ class MILController:
         self.hover_thrust = f32(design.limits.hover_thrust_n)
         self.input_limits = tuple(f32(INPUT_LIMITS[g])
                                   for g in ("position", "velocity", "angle", "rate"))
+        self.gate_step = f32(arva.gate_step)
+        self.gate_noise = f32(arva.gate_noise)
+        self.es_hz = f32(1.0 / es.ts)
+        self.trig_range = f32(TRIG_RANGE)
+        sh = design.shaper
+        self.sh_kp, self.sh_kv = f32(sh.kp), f32(sh.kv)
+        self.v_max, self.a_max, self.jerk_step = f32(sh.v_max), f32(sh.a_max), f32(sh.jerk_step)
+        self.ts_llc = f32(sh.ts)
+        self.w_max = {name: tuple(f32(w) for w in ws) for name, ws in design.cascade_limits.items()}
         self.loops = {name: _Loop(design.loops[name],
                                   design.limits.hover_thrust_n if name == "vertical" else 0.0)
                       for name in LOOP_ORDER}
@@ -200,56 +221,54 @@ class MILController:
         self._buf[...] = np.asarray(state, dtype=STATE_DTYPE).reshape(1)
 
     def tick(self, inp: np.ndarray) -> np.ndarray:
-        """One 250 Hz call of ``arva_es_tick``; returns a 0-d OUTPUT_DTYPE array.
-
-        Two points CONTROLLER.md leaves open, resolved as the generated C does: before the
-        start, a non-finite position gives the safe output with the (unchanged) reference
-        fields and the mode bits; ``ES_RAN`` is set whenever the 10 Hz step is executed,
-        WAIT included.
-        """
+        """One 250 Hz call of ``arva_es_tick``; returns a 0-d OUTPUT_DTYPE array."""
         out = np.zeros(1, OUTPUT_DTYPE)
         x = np.asarray(inp, dtype=INPUT_DTYPE).reshape(1).view(np.float32)
         xi = x.view(np.int32)
         of = out.view(np.float32)
         s, si = self._f, self._i
-        pos = (x[0], x[1], x[2])
-        if not si[_STARTED]:
-            if not self._inputs_valid(x):
-                # no trustworthy start point yet: safe output, the (unchanged) reference
-                self._safe_output(of)
-                self._reference_output(of)
-                out.view(np.uint32)[_OUT["status"]] = (
-                    STATUS_INPUT_INVALID | int(si[_MODE]) << STATUS_MODE_SHIFT)
-                return out.reshape(())
-            xy = self.ned_to_plane(pos)
-            s[_REF[0]], s[_REF[1]] = xy
-            si[_STARTED] = 1
         status = 0
-        if xi[_IN["arva_new"]]:
-            status |= self.arva_sample(x[_IN["field_strength"]])
-        if si[_TICK] == 0:
-            status |= self.es_step()
-        frac = f32(int(si[_TICK])) * self.inv_ticks_per_es
-        ref_now = (s[_REF[0]] + frac * s[_DELTA[0]], s[_REF[1]] + frac * s[_DELTA[1]])
-        si[_TICK] = si[_TICK] + 1
-        if si[_TICK] >= self.ticks_per_es:
-            si[_TICK] = 0
-        ref_ned = self._reference_output(of, ref_now)
+        groups = self.input_groups(x)
+        nav_ok = (groups & GROUP_NAV) == GROUP_NAV
+        self._sanitise()
+        if not si[_STARTED] and nav_ok:
+            s[_REF[0]], s[_REF[1]] = self.ned_to_plane((x[0], x[1], x[2]))
+            si[_STARTED] = 1
+        if si[_STARTED]:
+            if xi[_IN["arva_new"]]:
+                status |= self.arva_sample(x[_IN["field_strength"]])
+            if si[_TICK] == 0:
+                status |= self.es_step()
+            frac = f32(int(si[_TICK])) * self.inv_ticks_per_es
+            target = (s[_REF[0]] + frac * s[_DELTA[0]], s[_REF[1]] + frac * s[_DELTA[1]], _ZERO)
+            vff = (s[_DELTA[0]] * self.es_hz, s[_DELTA[1]] * self.es_hz, _ZERO)
+            si[_TICK] = si[_TICK] + 1
+            if si[_TICK] >= self.ticks_per_es:
+                si[_TICK] = 0
+            if nav_ok:
+                if not si[_SHAPING] or not self._shaper_ok():
+                    self._shaper_start(x)
+                self._shaper_step(target, vff)
+            else:
+                si[_SHAPING] = 0
+        ref_ned = self.plane3_to_ned(tuple(s[w] for w in _SH_POS))
         status |= self._llc(x, ref_ned, of)
-        status |= int(si[_MODE]) << STATUS_MODE_SHIFT
+        of[_OUT["ref_ned_m[0]"]], of[_OUT["ref_ned_m[1]"]], of[_OUT["ref_ned_m[2]"]] = ref_ned
+        of[_OUT["ref_plane_m[0]"]], of[_OUT["ref_plane_m[1]"]] = s[_SH_POS[0]], s[_SH_POS[1]]
+        status |= (int(si[_MODE]) << STATUS_MODE_SHIFT) & (3 << STATUS_MODE_SHIFT)
         out.view(np.uint32)[_OUT["status"]] = status
         return out.reshape(())
 
-    def _reference_output(self, of, ref_plane=None):
-        """Write ``ref_plane_m`` and ``ref_ned_m`` (default: the interval start in the state);
-        returns the NED reference."""
-        s = self._f
-        if ref_plane is None:
-            ref_plane = (s[_REF[0]], s[_REF[1]])
-        ref_ned = self.plane_to_ned(ref_plane)
-        of[_OUT["ref_plane_m[0]"]], of[_OUT["ref_plane_m[1]"]] = ref_plane
-        of[_OUT["ref_ned_m[0]"]], of[_OUT["ref_ned_m[1]"]], of[_OUT["ref_ned_m[2]"]] = ref_ned
-        return ref_ned
+    def _sanitise(self) -> None:
+        s, si = self._f, self._i
+        if si[_TICK] < 0 or si[_TICK] >= self.ticks_per_es:
+            si[_TICK] = 0
+        if si[_MODE] < MODE_WAIT or si[_MODE] > MODE_HOLD:
+            si[_MODE] = MODE_WAIT
+        if si[_SINCE_Y] < 0 or si[_SINCE_Y] > self.since_max:
+            si[_SINCE_Y] = self.since_max
+        if not (s[_PHASE] >= -self.pi and s[_PHASE] < self.pi):
+            s[_PHASE] = _ZERO
 
     # ------------------------------------------------------------------ the pieces
 
@@ -259,12 +278,23 @@ class MILController:
         r, o = self.r_p, self.o_p
         return tuple((r[i][0] * xp + r[i][1] * yp) + o[i] for i in range(3))
 
-    def ned_to_plane(self, ned) -> tuple[np.float32, np.float32]:
-        """Inverse transform (``R_P^T (p - O_P)``), as ``arva_es_ned_to_plane``."""
+    def plane3_to_ned(self, p) -> tuple[np.float32, np.float32, np.float32]:
+        """``((R_P[i][0] p0 + R_P[i][1] p1) + R_P[i][2] p2) + O_P[i]`` (``arva_es_plane3_to_ned``)."""
+        r, o = self.r_p, self.o_p
+        return tuple(((r[i][0] * p[0] + r[i][1] * p[1]) + r[i][2] * p[2]) + o[i] for i in range(3))
+
+    def ned_to_plane3(self, ned) -> tuple[np.float32, np.float32, np.float32]:
+        """``R_P^T (p - O_P)``, all three coordinates, as ``arva_es_ned_to_plane3``."""
         r, o = self.r_p, self.o_p
         d0, d1, d2 = (f32(ned[i]) - o[i] for i in range(3))
-        return ((r[0][0] * d0 + r[1][0] * d1) + r[2][0] * d2,
-                (r[0][1] * d0 + r[1][1] * d1) + r[2][1] * d2)
+        return tuple((r[0][i] * d0 + r[1][i] * d1) + r[2][i] * d2 for i in range(3))
+
+    def ned_to_plane(self, ned) -> tuple[np.float32, np.float32]:
+        """Inverse transform (``R_P^T (p - O_P)``), as ``arva_es_ned_to_plane``."""
+        return self.ned_to_plane3(ned)[:2]
+
+    def _trig_arg(self, v):
+        return v if (v >= -self.trig_range and v <= self.trig_range) else _ZERO
 
     def arva_sample(self, h) -> int:
         """One ARVA sample (``arva_es_arva_sample``); returns the status bits it set."""
@@ -278,6 +308,11 @@ class MILController:
             s[_LP_U_PREV] = y
             s[_Y_F] = y
         else:
+            yp = s[_LP_U_PREV]
+            gate = self.gate_step * f32(int(si[_SINCE_Y])) + self.gate_noise * ((yp * yp) * (yp * yp))
+            d = y - yp
+            if not (d <= gate and d >= -gate):
+                return STATUS_ARVA_GATED
             e = self.lp_a * s[_LP_E] + self.lp_c * (y - s[_LP_U_PREV])
             s[_LP_E] = e
             s[_LP_U_PREV] = y
@@ -300,7 +335,7 @@ class MILController:
         s[_REF[1]] = s[_REF[1]] + s[_DELTA[1]]
         if mode == MODE_SEEK and si[_SINCE_Y] >= self.timeout_steps:
             rad = s[_SPEED] / self.omega
-            arg = s[_ARG]
+            arg = self._trig_arg(s[_ARG])
             s[_HOLD[0]] = s[_REF[0]] - rad * sinf(arg)
             s[_HOLD[1]] = s[_REF[1]] + rad * cosf(arg)
             mode = si[_MODE] = MODE_HOLD
@@ -327,7 +362,7 @@ class MILController:
         s[_ALPHA_U_PREV] = self.alpha_max
         alpha = self.alpha_max - alpha_e
         speed = np.sqrt(alpha * self.omega)
-        arg = s[_PHASE] + self.kappa * s[_Y_F]
+        arg = self._trig_arg(s[_PHASE] + self.kappa * s[_Y_F])
         step = speed * self.ts_es
         s[_SPEED] = speed
         s[_ARG] = arg
@@ -346,7 +381,7 @@ class MILController:
         Returns
         -------
         status : int
-            The bits the step set (INPUT_INVALID or the saturation bits).
+            The bits the step set (saturations, and the fallback bits if one was sent).
         out : np.ndarray
             0-d OUTPUT_DTYPE with thrust and torques written (other fields zero).
         """
@@ -355,80 +390,182 @@ class MILController:
         status = self._llc(x, tuple(f32(v) for v in ref_ned), out.view(np.float32))
         return status, out.reshape(())
 
+    # ------------------------------------------------------------------ shaper
+
+    @staticmethod
+    def _limit_norm(v, lim):
+        n2 = (v[0] * v[0] + v[1] * v[1]) + v[2] * v[2]
+        if n2 > lim * lim:
+            g = lim / np.sqrt(n2)
+            return [v[0] * g, v[1] * g, v[2] * g]
+        return list(v)
+
+    def _shaper_start(self, x) -> None:
+        s, r = self._f, self.r_p
+        p = self.ned_to_plane3((x[0], x[1], x[2]))
+        v = [(r[0][i] * x[3] + r[1][i] * x[4]) + r[2][i] * x[5] for i in range(3)]
+        v = self._limit_norm(v, self.v_max)
+        for i in range(3):
+            s[_SH_POS[i]] = p[i]
+            s[_SH_VEL[i]] = v[i]
+            s[_SH_ACC[i]] = _ZERO
+        self._i[_SHAPING] = 1
+
+    def _shaper_ok(self) -> bool:
+        s = self._f
+        lp = self.input_limits[0]
+        return all(-lp <= s[w] <= lp for w in _SH_POS)
+
+    def _shaper_step(self, target, vff) -> None:
+        s = self._f
+        p = [s[w] for w in _SH_POS]
+        v = [s[w] for w in _SH_VEL]
+        a = [s[w] for w in _SH_ACC]
+        c = self._limit_norm([vff[i] + self.sh_kp * (target[i] - p[i]) for i in range(3)], self.v_max)
+        c = self._limit_norm([self.sh_kv * (c[i] - v[i]) for i in range(3)], self.a_max)
+        c = self._limit_norm([c[i] - a[i] for i in range(3)], self.jerk_step)
+        a = [a[i] + c[i] for i in range(3)]
+        v = self._limit_norm([v[i] + self.ts_llc * a[i] for i in range(3)], self.v_max)
+        for i in range(3):
+            s[_SH_ACC[i]] = a[i]
+            s[_SH_VEL[i]] = v[i]
+            s[_SH_POS[i]] = p[i] + self.ts_llc * v[i]
+
     # ------------------------------------------------------------------ low level
 
-    def _safe_output(self, of) -> None:
-        of[_OUT["thrust_n"]] = self.hover_thrust
-        of[_OUT["torque_nm[0]"]] = of[_OUT["torque_nm[1]"]] = of[_OUT["torque_nm[2]"]] = _ZERO
-
-    def _inputs_valid(self, x) -> bool:
+    def input_groups(self, x) -> int:
+        """Valid input groups (``arva_es_input_groups``)."""
+        bits = 0
         for group in range(4):
             lim = self.input_limits[group]
             neg = -lim
-            for j in range(3 * group, 3 * group + 3):
-                v = x[j]
-                if not isfinite32(v) or not (neg <= v <= lim):
-                    return False
-        return True
+            if all(neg <= x[j] <= lim for j in range(3 * group, 3 * group + 3)):
+                bits |= 1 << group
+        return bits
 
-    def _loop(self, name: str, z, e, sat_word: int):
-        """``u = sat(KN z + offset)``, anti-windup update of the internal model."""
+    @staticmethod
+    def _clip(u, lim):
+        if u > lim:
+            return lim, 1
+        if u < -lim:
+            return -lim, 1
+        return u, 0
+
+    def _im_update(self, name, e) -> None:
         lp = self.loops[name]
-        kn = lp.kn
-        acc = kn[0] * z[0]
-        for j in range(1, len(z)):
-            acc = acc + kn[j] * z[j]
-        u = acc + lp.offset if name == "vertical" else acc
-        if u > lp.u_max:
-            u, sat = lp.u_max, 1
-        elif u < lp.u_min:
-            u, sat = lp.u_min, -1
+        s = self._f
+        w = _XI[name]
+        x0, x1, x2 = s[w[0]], s[w[1]], s[w[2]]
+        dp, gd = lp.dphi, lp.gd
+        t = [((dp[r][0] * x0 + dp[r][1] * x1) + dp[r][2] * x2) + gd[r] * e for r in range(3)]
+        s[w[0]] = x0 + t[0]
+        s[w[1]] = x1 + t[1]
+        s[w[2]] = x2 + t[2]
+
+    def _position_part(self, name, e, m):
+        kn = self.loops[name].kn
+        s = self._f
+        w = _XI[name]
+        return ((kn[0] * e + kn[m] * s[w[0]]) + kn[m + 1] * s[w[1]]) + kn[m + 2] * s[w[2]]
+
+    def _lateral(self, name, e, v, ang, rate):
+        kn = self.loops[name].kn
+        w1, w2, w3 = self.w_max[name]
+        w, s1 = self._clip(self._position_part(name, e, 4), w1)
+        w, s2 = self._clip(w + kn[1] * v, w2)
+        w, s2b = self._clip(w + kn[2] * ang, w3)
+        w, s3 = self._clip(w + kn[3] * rate, self.loops[name].u_max)
+        sat = s1 | ((s2 | s2b) << 1) | (s3 << 2)
+        if sat == 0:
+            self._im_update(name, e)
+        return w, sat
+
+    @staticmethod
+    def _safe_clamp(u, lo, hi, fb):
+        if u > hi:
+            return hi
+        if u < lo:
+            return lo
+        return u if u == u else fb
+
+    def _fresh_groups(self, x) -> int:
+        s, si = self._f, self._i
+        r = (x[9], x[10], x[11])
+        same = all(r[i] == s[_LAST_RATES[i]] for i in range(3))
+        zero = all(v == _ZERO for v in r)
+        if same and not zero:
+            st = si[_STALE]
+            si[_STALE] = st + 1 if (0 <= st < STALE_TICKS) else STALE_TICKS
         else:
-            sat = 0
-        self._i[sat_word] = sat
-        if lp.dphi is not None and sat == 0:
-            s = self._f
-            w = _XI[name]
-            x0, x1, x2 = s[w[0]], s[w[1]], s[w[2]]
-            dp, gd = lp.dphi, lp.gd
-            t = [((dp[r][0] * x0 + dp[r][1] * x1) + dp[r][2] * x2) + gd[r] * e for r in range(3)]
-            s[w[0]] = x0 + t[0]
-            s[w[1]] = x1 + t[1]
-            s[w[2]] = x2 + t[2]
-        return u, sat
+            si[_STALE] = 0
+        for i in range(3):
+            s[_LAST_RATES[i]] = r[i]
+        return 0 if si[_STALE] >= STALE_TICKS else self.input_groups(x)
 
     def _llc(self, x, ref_ned, of) -> int:
-        if not self._inputs_valid(x):
-            self._safe_output(of)
-            return STATUS_INPUT_INVALID
+        groups = self._fresh_groups(x)
+        lp = self.input_limits[0]
+        ref_ok = all(-lp <= r <= lp for r in ref_ned)
+        sat = [0, 0, 0, 0]
+        u = [_ZERO] * 4
+        bits = 0
+        L = self.loops
+        if groups == GROUP_ALL and ref_ok:
+            lim, nlim = self.max_pos_err, -self.max_pos_err
+            e = []
+            for i in range(3):
+                d = x[i] - ref_ned[i]
+                e.append(lim if d > lim else (nlim if d < nlim else d))
+            u[0], sat[0] = self._lateral("roll", e[1], x[4], x[6], x[9])
+            u[1], sat[1] = self._lateral("pitch", e[0], x[3], x[7], x[10])
+            w, sat[3] = self._clip(self._position_part("vertical", e[2], 2), self.w_max["vertical"][0])
+            w = (w + L["vertical"].kn[1] * x[5]) + self.hover_thrust
+            if w > L["vertical"].u_max:
+                w, sat[3] = L["vertical"].u_max, sat[3] | 4
+            elif w < L["vertical"].u_min:
+                w, sat[3] = L["vertical"].u_min, sat[3] | 4
+            u[3] = w
+            if sat[3] == 0:
+                self._im_update("vertical", e[2])
+        else:
+            bits = (STATUS_INPUT_INVALID | ((~groups & GROUP_ALL) << STATUS_GROUP_SHIFT)
+                    | (0 if ref_ok else STATUS_REF_INVALID))
+            u[3] = self.hover_thrust
+            if groups & GROUP_RATE:
+                u[0] = L["roll"].kn[3] * x[9]
+                u[1] = L["pitch"].kn[3] * x[10]
+                if groups & GROUP_ANGLE:
+                    u[0] = L["roll"].kn[2] * x[6] + u[0]
+                    u[1] = L["pitch"].kn[2] * x[7] + u[1]
+                u[0], c0 = self._clip(u[0], L["roll"].u_max)
+                u[1], c1 = self._clip(u[1], L["pitch"].u_max)
+                sat[0], sat[1] = c0 << 2, c1 << 2
+        if groups & GROUP_RATE:
+            u[2] = L["yaw"].kn[1] * x[11]
+            if groups & GROUP_ANGLE:
+                yaw = x[8]
+                if yaw >= self.pi:
+                    yaw = yaw - self.two_pi
+                elif yaw < -self.pi:
+                    yaw = yaw + self.two_pi
+                u[2] = L["yaw"].kn[0] * yaw + u[2]
+            u[2], c2 = self._clip(u[2], L["yaw"].u_max)
+            sat[2] = c2 << 2
+        of[_OUT["torque_nm[0]"]] = self._safe_clamp(u[0], L["roll"].u_min, L["roll"].u_max, _ZERO)
+        of[_OUT["torque_nm[1]"]] = self._safe_clamp(u[1], L["pitch"].u_min, L["pitch"].u_max, _ZERO)
+        of[_OUT["torque_nm[2]"]] = self._safe_clamp(u[2], L["yaw"].u_min, L["yaw"].u_max, _ZERO)
+        of[_OUT["thrust_n"]] = self._safe_clamp(u[3], L["vertical"].u_min, L["vertical"].u_max,
+                                                self.hover_thrust)
         s = self._f
-        lim, nlim = self.max_pos_err, -self.max_pos_err
-        e = []
-        for i in range(3):
-            d = x[i] - ref_ned[i]
-            e.append(lim if d > lim else (nlim if d < nlim else d))
-        xr, xp, xv = _XI["roll"], _XI["pitch"], _XI["vertical"]
-        u_roll, sr = self._loop("roll", (e[1], x[4], x[6], x[9], s[xr[0]], s[xr[1]], s[xr[2]]),
-                                e[1], _SAT[0])
-        u_pitch, sp = self._loop("pitch", (e[0], x[3], x[7], x[10], s[xp[0]], s[xp[1]], s[xp[2]]),
-                                 e[0], _SAT[1])
-        yaw = x[8]
-        if yaw >= self.pi:
-            yaw = yaw - self.two_pi
-        elif yaw < -self.pi:
-            yaw = yaw + self.two_pi
-        u_yaw, sy = self._loop("yaw", (yaw, x[11]), None, _SAT[2])
-        u_vert, sv = self._loop("vertical", (e[2], x[5], s[xv[0]], s[xv[1]], s[xv[2]]),
-                                e[2], _SAT[3])
-        of[_OUT["thrust_n"]] = u_vert
-        of[_OUT["torque_nm[0]"]] = u_roll
-        of[_OUT["torque_nm[1]"]] = u_pitch
-        of[_OUT["torque_nm[2]"]] = u_yaw
-        status = 0
-        for i, sat in enumerate((sr, sp, sy, sv)):
-            if sat:
-                status |= 1 << (STATUS_SAT_SHIFT + i)
-        return status
+        for idx, name in ((0, "roll"), (1, "pitch"), (3, "vertical")):
+            if not (u[idx] == u[idx]):
+                for w in _XI[name]:
+                    s[w] = _ZERO
+        for i in range(4):
+            self._i[_SAT[i]] = sat[i]
+            if sat[i]:
+                bits |= 1 << (STATUS_SAT_SHIFT + i)
+        return bits
 
 
 __all__ = ["MILController", "cbrtf", "cosf", "from_u32", "isfinite32", "sinf", "u32",

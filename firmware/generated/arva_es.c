@@ -18,6 +18,13 @@
 
 #define ARVA_ES_R(x) ((arva_es_real_t)(x))
 
+/* |x|: one exact instruction (VABS.F32, ANDPS); NaN stays NaN, so |x| <= L is false for it. */
+#if ARVA_ES_REAL_IS_DOUBLE
+#define ARVA_ES_FABS(x) __builtin_fabs(x)
+#else
+#define ARVA_ES_FABS(x) __builtin_fabsf(x)
+#endif
+
 /* Gain tables of the loops (-K, binary32) and the internal models in delta form. */
 static const arva_es_real_t arva_es_roll_kn[7] = {
     ARVA_ES_ROLL_KN_0,
@@ -87,6 +94,8 @@ void arva_es_reset(arva_es_state_t *state)
     state->mode = 0;
     state->have_y = 0;
     state->since_y = 0;
+    state->shaping = 0;
+    state->stale = 0;
     {
         int32_t i;
         for (i = 0; i < 2; ++i) {
@@ -114,6 +123,30 @@ void arva_es_reset(arva_es_state_t *state)
     state->lp_u_prev = ARVA_ES_R(0.0f);
     state->y_f = ARVA_ES_R(0.0f);
     state->y_raw = ARVA_ES_R(0.0f);
+    {
+        int32_t i;
+        for (i = 0; i < 3; ++i) {
+            state->sh_pos[i] = ARVA_ES_R(0.0f);
+        }
+    }
+    {
+        int32_t i;
+        for (i = 0; i < 3; ++i) {
+            state->sh_vel[i] = ARVA_ES_R(0.0f);
+        }
+    }
+    {
+        int32_t i;
+        for (i = 0; i < 3; ++i) {
+            state->sh_acc[i] = ARVA_ES_R(0.0f);
+        }
+    }
+    {
+        int32_t i;
+        for (i = 0; i < 3; ++i) {
+            state->last_rates[i] = ARVA_ES_R(0.0f);
+        }
+    }
     {
         int32_t i;
         for (i = 0; i < 3; ++i) {
@@ -155,11 +188,44 @@ void arva_es_plane_to_ned(const arva_es_real_t plane_xy[2], arva_es_real_t ned[3
 
 void arva_es_ned_to_plane(const arva_es_real_t ned[3], arva_es_real_t plane_xy[2])
 {
+    arva_es_real_t p[3];
+    arva_es_ned_to_plane3(ned, p);
+    plane_xy[0] = p[0];
+    plane_xy[1] = p[1];
+}
+
+void arva_es_ned_to_plane3(const arva_es_real_t ned[3], arva_es_real_t plane[3])
+{
     const arva_es_real_t d0 = ned[0] - arva_es_o_p[0];
     const arva_es_real_t d1 = ned[1] - arva_es_o_p[1];
     const arva_es_real_t d2 = ned[2] - arva_es_o_p[2];
-    plane_xy[0] = (arva_es_r_p[0][0] * d0 + arva_es_r_p[1][0] * d1) + arva_es_r_p[2][0] * d2;
-    plane_xy[1] = (arva_es_r_p[0][1] * d0 + arva_es_r_p[1][1] * d1) + arva_es_r_p[2][1] * d2;
+    int32_t i;
+    for (i = 0; i < 3; ++i) {
+        plane[i] = (arva_es_r_p[0][i] * d0 + arva_es_r_p[1][i] * d1) + arva_es_r_p[2][i] * d2;
+    }
+}
+
+void arva_es_plane3_to_ned(const arva_es_real_t plane[3], arva_es_real_t ned[3])
+{
+    int32_t i;
+    for (i = 0; i < 3; ++i) {
+        ned[i] = ((arva_es_r_p[i][0] * plane[0] + arva_es_r_p[i][1] * plane[1])
+                  + arva_es_r_p[i][2] * plane[2]) + arva_es_o_p[i];
+    }
+}
+
+
+/* Finite and |x| <= limit: false for NaN and for +-Inf (the limit is finite), so this is
+ * the finiteness test too, with no call. */
+static int32_t arva_es_plausible(arva_es_real_t v, arva_es_real_t limit)
+{
+    return ARVA_ES_FABS(v) <= limit;
+}
+
+/* A trigonometric argument inside the range of the sine/cosine, or 0 (corrupted state). */
+static arva_es_real_t arva_es_trig_arg(arva_es_real_t x)
+{
+    return arva_es_plausible(x, ARVA_ES_TRIG_RANGE) ? x : ARVA_ES_R(0.0f);
 }
 
 uint32_t arva_es_arva_sample(arva_es_state_t *state, float field_strength)
@@ -177,6 +243,14 @@ uint32_t arva_es_arva_sample(arva_es_state_t *state, float field_strength)
         state->lp_u_prev = y;
         state->y_f = y;
     } else {
+        /* gate: y moves at most GATE_STEP per ES step of flight plus the EMI it can carry */
+        const arva_es_real_t yp = state->lp_u_prev;
+        const arva_es_real_t gate = ARVA_ES_GATE_STEP * (arva_es_real_t)state->since_y
+                                    + ARVA_ES_GATE_NOISE * ((yp * yp) * (yp * yp));
+        const arva_es_real_t d = y - yp;
+        if (!((d <= gate) && (d >= -gate))) {
+            return ARVA_ES_STATUS_ARVA_GATED;
+        }
         state->lp_e = ARVA_ES_LP_A * state->lp_e + ARVA_ES_LP_C * (y - state->lp_u_prev);
         state->lp_u_prev = y;
         state->y_f = y - state->lp_e;
@@ -208,8 +282,9 @@ uint32_t arva_es_es_step(arva_es_state_t *state)
     if ((state->mode == ARVA_ES_MODE_SEEK) && (state->since_y >= ARVA_ES_TIMEOUT_STEPS)) {
         /* signal lost: hold the centre of the current orbit */
         const arva_es_real_t rad = state->speed / ARVA_ES_OMEGA;
-        state->hold[0] = state->ref_plane[0] - rad * arva_es_sinf(state->arg);
-        state->hold[1] = state->ref_plane[1] + rad * arva_es_cosf(state->arg);
+        const arva_es_real_t arg = arva_es_trig_arg(state->arg);
+        state->hold[0] = state->ref_plane[0] - rad * arva_es_sinf(arg);
+        state->hold[1] = state->ref_plane[1] + rad * arva_es_cosf(arg);
         state->mode = ARVA_ES_MODE_HOLD;
         state->alpha_e = ARVA_ES_R(0.0f);
         state->alpha_u_prev = ARVA_ES_R(0.0f);
@@ -225,7 +300,7 @@ uint32_t arva_es_es_step(arva_es_state_t *state)
                 state->delta[0] = dx;
                 state->delta[1] = dy;
             } else {
-                const arva_es_real_t g = ARVA_ES_HOLD_STEP / d;
+                const arva_es_real_t g = ARVA_ES_HOLD_STEP / d; /* d > 0 here, NaN fails above */
                 state->delta[0] = dx * g;
                 state->delta[1] = dy * g;
             }
@@ -239,7 +314,7 @@ uint32_t arva_es_es_step(arva_es_state_t *state)
     state->alpha_u_prev = ARVA_ES_ALPHA_MAX;
     alpha = ARVA_ES_ALPHA_MAX - state->alpha_e;
     state->speed = ARVA_ES_SQRT(alpha * ARVA_ES_OMEGA);
-    state->arg = state->phase + ARVA_ES_KAPPA * state->y_f;
+    state->arg = arva_es_trig_arg(state->phase + ARVA_ES_KAPPA * state->y_f);
     step = state->speed * ARVA_ES_TS_ES;
     state->delta[0] = step * arva_es_cosf(state->arg);
     state->delta[1] = step * arva_es_sinf(state->arg);
@@ -251,61 +326,53 @@ uint32_t arva_es_es_step(arva_es_state_t *state)
     return ARVA_ES_STATUS_ES_RAN;
 }
 
-/* Finite and |x| <= limit: both comparisons are false for NaN and one of them for +-Inf
- * (the limit is finite), so this is the finiteness test too, with no call. */
-static int32_t arva_es_plausible(float x, arva_es_real_t limit)
+/* Validity bit of each input group: all three values finite and within the group's limit. */
+static uint32_t arva_es_group_valid(const float v[3], arva_es_real_t limit, uint32_t bit)
 {
-    const arva_es_real_t v = (arva_es_real_t)x;
-    return (v >= -limit) && (v <= limit);
+    return (arva_es_plausible((arva_es_real_t)v[0], limit) && arva_es_plausible((arva_es_real_t)v[1], limit)
+            && arva_es_plausible((arva_es_real_t)v[2], limit)) ? bit : 0u;
 }
 
-static int32_t arva_es_input_ok(const arva_es_input_t *input)
+uint32_t arva_es_input_groups(const arva_es_input_t *input)
 {
-    int32_t ok = 1;
-    int32_t i;
-    for (i = 0; i < 3; ++i) {
-        ok = ok && arva_es_plausible(input->pos_ned_m[i], ARVA_ES_INPUT_LIMIT_POSITION);
-        ok = ok && arva_es_plausible(input->vel_ned_mps[i], ARVA_ES_INPUT_LIMIT_VELOCITY);
-        ok = ok && arva_es_plausible(input->euler_rad[i], ARVA_ES_INPUT_LIMIT_ANGLE);
-        ok = ok && arva_es_plausible(input->rates_body_rps[i], ARVA_ES_INPUT_LIMIT_RATE);
-    }
-    return ok;
+    return arva_es_group_valid(input->pos_ned_m, ARVA_ES_INPUT_LIMIT_POSITION, ARVA_ES_GROUP_POSITION)
+           | arva_es_group_valid(input->vel_ned_mps, ARVA_ES_INPUT_LIMIT_VELOCITY, ARVA_ES_GROUP_VELOCITY)
+           | arva_es_group_valid(input->euler_rad, ARVA_ES_INPUT_LIMIT_ANGLE, ARVA_ES_GROUP_ANGLE)
+           | arva_es_group_valid(input->rates_body_rps, ARVA_ES_INPUT_LIMIT_RATE, ARVA_ES_GROUP_RATE);
 }
 
-static arva_es_real_t arva_es_clamp_error(arva_es_real_t e)
+/* Clip *u to [-lim, lim]; returns 1 if it clipped. */
+static int32_t arva_es_clip(arva_es_real_t *u, arva_es_real_t lim)
 {
-    if (e > ARVA_ES_MAX_POS_ERR) {
-        return ARVA_ES_MAX_POS_ERR;
-    }
-    if (e < -ARVA_ES_MAX_POS_ERR) {
-        return -ARVA_ES_MAX_POS_ERR;
-    }
-    return e;
-}
-
-/* acc = kn[0] z[0], then acc = acc + kn[j] z[j] for j = 1..n-1 (left to right). */
-static arva_es_real_t arva_es_feedback(const arva_es_real_t *kn, const arva_es_real_t *z, int32_t n)
-{
-    arva_es_real_t acc = kn[0] * z[0];
-    int32_t j;
-    for (j = 1; j < n; ++j) {
-        acc = acc + kn[j] * z[j];
-    }
-    return acc;
-}
-
-/* Clip *u to [lo, hi]; returns +1 (clipped at hi), -1 (at lo) or 0. */
-static int32_t arva_es_saturate(arva_es_real_t *u, arva_es_real_t lo, arva_es_real_t hi)
-{
-    if (*u > hi) {
-        *u = hi;
+    if (*u > lim) {
+        *u = lim;
         return 1;
     }
-    if (*u < lo) {
-        *u = lo;
-        return -1;
+    if (*u < -lim) {
+        *u = -lim;
+        return 1;
     }
     return 0;
+}
+
+/* The last word on an actuator: finite and inside [lo, hi] whatever came in (NaN -> fb). */
+static arva_es_real_t arva_es_safe_clamp(arva_es_real_t u, arva_es_real_t lo, arva_es_real_t hi,
+                                         arva_es_real_t fb)
+{
+    if (u > hi) {
+        return hi;
+    }
+    if (u < lo) {
+        return lo;
+    }
+    return (u == u) ? u : fb;
+}
+
+/* p = KN[0] e + KN[m] xi[0] + KN[m+1] xi[1] + KN[m+2] xi[2] (left to right). */
+static arva_es_real_t arva_es_position_part(const arva_es_real_t *kn, int32_t m, arva_es_real_t e,
+                                            const arva_es_real_t xi[3])
+{
+    return ((kn[0] * e + kn[m] * xi[0]) + kn[m + 1] * xi[1]) + kn[m + 2] * xi[2];
 }
 
 /* xi = xi + (DPHI xi + GD e), all rows from the old xi. */
@@ -322,6 +389,30 @@ static void arva_es_internal_model(arva_es_real_t xi[3], const arva_es_real_t dp
     }
 }
 
+/* One roll or pitch loop, the LQR law as a saturated cascade (CONTROLLER.md): the position
+ * part bounded to the velocity-command limit, the velocity part to the tilt limit, the
+ * torque to its limit.  Inside all three limits this is u = -K z.  Returns the sat bits. */
+static int32_t arva_es_lateral(const arva_es_real_t *kn, arva_es_real_t w1_max, arva_es_real_t w2_max,
+                               arva_es_real_t w3_max, arva_es_real_t u_max, arva_es_real_t e, arva_es_real_t v,
+                               arva_es_real_t ang, arva_es_real_t rate, arva_es_real_t xi[3],
+                               const arva_es_real_t dphi[3][3], const arva_es_real_t gd[3],
+                               arva_es_real_t *u)
+{
+    arva_es_real_t w = arva_es_position_part(kn, 4, e, xi);
+    int32_t sat = arva_es_clip(&w, w1_max);
+    w = w + kn[1] * v;
+    sat = sat | (arva_es_clip(&w, w2_max) << 1);
+    w = w + kn[2] * ang;
+    sat = sat | (arva_es_clip(&w, w3_max) << 1);
+    w = w + kn[3] * rate;
+    sat = sat | (arva_es_clip(&w, u_max) << 2);
+    if (sat == 0) {
+        arva_es_internal_model(xi, dphi, gd, e);
+    }
+    *u = w;
+    return sat;
+}
+
 static arva_es_real_t arva_es_wrap_angle(arva_es_real_t a)
 {
     if (a >= ARVA_ES_PI) {
@@ -333,12 +424,15 @@ static arva_es_real_t arva_es_wrap_angle(arva_es_real_t a)
     return a;
 }
 
-static void arva_es_safe_output(arva_es_output_t *output)
+static arva_es_real_t arva_es_clamp_error(arva_es_real_t e)
 {
-    output->thrust_n = (float)ARVA_ES_HOVER_THRUST;
-    output->torque_nm[0] = 0.0f;
-    output->torque_nm[1] = 0.0f;
-    output->torque_nm[2] = 0.0f;
+    if (e > ARVA_ES_MAX_POS_ERR) {
+        return ARVA_ES_MAX_POS_ERR;
+    }
+    if (e < -ARVA_ES_MAX_POS_ERR) {
+        return -ARVA_ES_MAX_POS_ERR;
+    }
+    return e;
 }
 
 static uint32_t arva_es_sat_bit(int32_t sat, int32_t loop_index)
@@ -346,134 +440,289 @@ static uint32_t arva_es_sat_bit(int32_t sat, int32_t loop_index)
     return (sat != 0) ? (1u << (ARVA_ES_STATUS_SAT_SHIFT + loop_index)) : 0u;
 }
 
-uint32_t arva_es_llc_step(arva_es_state_t *state, const arva_es_input_t *input,
-                          const arva_es_real_t ref_ned[3], arva_es_output_t *output)
+/* A gyro never repeats a nonzero triple exactly: after STALE_TICKS repeats the estimator
+ * output is taken as frozen and every group as invalid.  Returns the groups to use. */
+static uint32_t arva_es_fresh_groups(arva_es_state_t *state, const arva_es_input_t *input,
+                                     uint32_t groups)
 {
-    arva_es_real_t z[7];
-    arva_es_real_t e;
-    arva_es_real_t u_roll;
-    arva_es_real_t u_pitch;
-    arva_es_real_t u_yaw;
-    arva_es_real_t u_vertical;
+    const arva_es_real_t r0 = (arva_es_real_t)input->rates_body_rps[0];
+    const arva_es_real_t r1 = (arva_es_real_t)input->rates_body_rps[1];
+    const arva_es_real_t r2 = (arva_es_real_t)input->rates_body_rps[2];
+    const int32_t same = (r0 == state->last_rates[0]) && (r1 == state->last_rates[1])
+                         && (r2 == state->last_rates[2]);
+    const int32_t zero = (r0 == ARVA_ES_R(0.0f)) && (r1 == ARVA_ES_R(0.0f)) && (r2 == ARVA_ES_R(0.0f));
+    if (same && !zero) {
+        if ((state->stale >= 0) && (state->stale < ARVA_ES_STALE_TICKS)) {
+            state->stale = state->stale + 1;
+        } else {
+            state->stale = ARVA_ES_STALE_TICKS;
+        }
+    } else {
+        state->stale = 0;
+    }
+    state->last_rates[0] = r0;
+    state->last_rates[1] = r1;
+    state->last_rates[2] = r2;
+    return (state->stale >= ARVA_ES_STALE_TICKS) ? 0u : groups;
+}
+
+/* The low-level step with the input groups already known (arva_es_input_groups()). */
+static uint32_t arva_es_llc(arva_es_state_t *state, const arva_es_input_t *input, uint32_t valid,
+                            const arva_es_real_t ref_ned[3], arva_es_output_t *output)
+{
+    const uint32_t groups = arva_es_fresh_groups(state, input, valid);
+    const int32_t ref_ok = arva_es_plausible(ref_ned[0], ARVA_ES_INPUT_LIMIT_POSITION)
+                           && arva_es_plausible(ref_ned[1], ARVA_ES_INPUT_LIMIT_POSITION)
+                           && arva_es_plausible(ref_ned[2], ARVA_ES_INPUT_LIMIT_POSITION);
+    arva_es_real_t u[4];
+    int32_t sat[4];
     int32_t i;
     uint32_t bits = 0u;
 
-    if (arva_es_input_ok(input) == 0) {
-        arva_es_safe_output(output);
-        return ARVA_ES_STATUS_INPUT_INVALID;
+    sat[0] = 0; /* one by one: an initialiser list becomes a call to memset at -Os */
+    sat[1] = 0;
+    sat[2] = 0;
+    sat[3] = 0;
+
+    if ((groups == ARVA_ES_GROUP_ALL) && ref_ok) {
+        arva_es_real_t e;
+        /* roll: y axis; pitch: x axis */
+        e = arva_es_clamp_error((arva_es_real_t)input->pos_ned_m[1] - ref_ned[1]);
+        sat[0] = arva_es_lateral(arva_es_roll_kn, ARVA_ES_ROLL_W1_MAX, ARVA_ES_ROLL_W2_MAX,
+                                 ARVA_ES_ROLL_W3_MAX, ARVA_ES_ROLL_U_MAX, e, (arva_es_real_t)input->vel_ned_mps[1],
+                                 (arva_es_real_t)input->euler_rad[0], (arva_es_real_t)input->rates_body_rps[0],
+                                 state->xi_roll, arva_es_roll_dphi, arva_es_roll_gd, &u[0]);
+        e = arva_es_clamp_error((arva_es_real_t)input->pos_ned_m[0] - ref_ned[0]);
+        sat[1] = arva_es_lateral(arva_es_pitch_kn, ARVA_ES_PITCH_W1_MAX, ARVA_ES_PITCH_W2_MAX,
+                                 ARVA_ES_PITCH_W3_MAX, ARVA_ES_PITCH_U_MAX, e, (arva_es_real_t)input->vel_ned_mps[0],
+                                 (arva_es_real_t)input->euler_rad[1], (arva_es_real_t)input->rates_body_rps[1],
+                                 state->xi_pitch, arva_es_pitch_dphi, arva_es_pitch_gd, &u[1]);
+        /* vertical: position part bounded to the climb-rate limit, then thrust */
+        e = arva_es_clamp_error((arva_es_real_t)input->pos_ned_m[2] - ref_ned[2]);
+        u[3] = arva_es_position_part(arva_es_vertical_kn, 2, e, state->xi_vertical);
+        sat[3] = arva_es_clip(&u[3], ARVA_ES_VERTICAL_W1_MAX);
+        u[3] = (u[3] + arva_es_vertical_kn[1] * (arva_es_real_t)input->vel_ned_mps[2]) + ARVA_ES_HOVER_THRUST;
+        if (u[3] > ARVA_ES_VERTICAL_U_MAX) {
+            u[3] = ARVA_ES_VERTICAL_U_MAX;
+            sat[3] = sat[3] | 4;
+        } else if (u[3] < ARVA_ES_VERTICAL_U_MIN) {
+            u[3] = ARVA_ES_VERTICAL_U_MIN;
+            sat[3] = sat[3] | 4;
+        }
+        if (sat[3] == 0) {
+            arva_es_internal_model(state->xi_vertical, arva_es_vertical_dphi, arva_es_vertical_gd, e);
+        }
+    } else {
+        /* fallback: hover thrust; level the vehicle with the attitude part of the roll and
+         * pitch laws if angles and rates are valid, else damp the rates if they are, else
+         * no torque.  The internal models do not move. */
+        bits = ARVA_ES_STATUS_INPUT_INVALID | ((~groups & ARVA_ES_GROUP_ALL) << ARVA_ES_STATUS_GROUP_SHIFT)
+               | (ref_ok ? 0u : ARVA_ES_STATUS_REF_INVALID);
+        u[3] = ARVA_ES_HOVER_THRUST;
+        if ((groups & ARVA_ES_GROUP_RATE) != 0u) {
+            const int32_t ang_ok = (groups & ARVA_ES_GROUP_ANGLE) != 0u;
+            u[0] = arva_es_roll_kn[3] * (arva_es_real_t)input->rates_body_rps[0];
+            u[1] = arva_es_pitch_kn[3] * (arva_es_real_t)input->rates_body_rps[1];
+            if (ang_ok) {
+                u[0] = arva_es_roll_kn[2] * (arva_es_real_t)input->euler_rad[0] + u[0];
+                u[1] = arva_es_pitch_kn[2] * (arva_es_real_t)input->euler_rad[1] + u[1];
+            }
+            sat[0] = arva_es_clip(&u[0], ARVA_ES_ROLL_U_MAX) << 2;
+            sat[1] = arva_es_clip(&u[1], ARVA_ES_PITCH_U_MAX) << 2;
+        } else {
+            u[0] = ARVA_ES_R(0.0f);
+            u[1] = ARVA_ES_R(0.0f);
+        }
+    }
+    /* yaw: [wrap(yaw), rate_r], no internal model; rate damping alone without the angle */
+    if ((groups & ARVA_ES_GROUP_RATE) != 0u) {
+        u[2] = arva_es_yaw_kn[1] * (arva_es_real_t)input->rates_body_rps[2];
+        if ((groups & ARVA_ES_GROUP_ANGLE) != 0u) {
+            u[2] = arva_es_yaw_kn[0] * arva_es_wrap_angle((arva_es_real_t)input->euler_rad[2]) + u[2];
+        }
+        sat[2] = arva_es_clip(&u[2], ARVA_ES_YAW_U_MAX) << 2;
+    } else {
+        u[2] = ARVA_ES_R(0.0f);
     }
 
-    /* roll: [e_y, vel_y, roll, rate_p, xi0, xi1, xi2] */
-    e = arva_es_clamp_error((arva_es_real_t)input->pos_ned_m[1] - ref_ned[1]);
-    z[0] = e;
-    z[1] = (arva_es_real_t)input->vel_ned_mps[1];
-    z[2] = (arva_es_real_t)input->euler_rad[0];
-    z[3] = (arva_es_real_t)input->rates_body_rps[0];
+    /* final NaN-safe clamp (a corrupted internal model is reset) */
+    output->torque_nm[0] = (float)arva_es_safe_clamp(u[0], ARVA_ES_ROLL_U_MIN, ARVA_ES_ROLL_U_MAX, ARVA_ES_R(0.0f));
+    output->torque_nm[1] = (float)arva_es_safe_clamp(u[1], ARVA_ES_PITCH_U_MIN, ARVA_ES_PITCH_U_MAX, ARVA_ES_R(0.0f));
+    output->torque_nm[2] = (float)arva_es_safe_clamp(u[2], ARVA_ES_YAW_U_MIN, ARVA_ES_YAW_U_MAX, ARVA_ES_R(0.0f));
+    output->thrust_n = (float)arva_es_safe_clamp(u[3], ARVA_ES_VERTICAL_U_MIN, ARVA_ES_VERTICAL_U_MAX,
+                                                 ARVA_ES_HOVER_THRUST);
     for (i = 0; i < 3; ++i) {
-        z[4 + i] = state->xi_roll[i];
+        if (!(u[0] == u[0])) {
+            state->xi_roll[i] = ARVA_ES_R(0.0f);
+        }
+        if (!(u[1] == u[1])) {
+            state->xi_pitch[i] = ARVA_ES_R(0.0f);
+        }
+        if (!(u[3] == u[3])) {
+            state->xi_vertical[i] = ARVA_ES_R(0.0f);
+        }
     }
-    u_roll = arva_es_feedback(arva_es_roll_kn, z, 7);
-    state->sat[0] = arva_es_saturate(&u_roll, ARVA_ES_ROLL_U_MIN, ARVA_ES_ROLL_U_MAX);
-    if (state->sat[0] == 0) {
-        arva_es_internal_model(state->xi_roll, arva_es_roll_dphi, arva_es_roll_gd, e);
-    }
-
-    /* pitch: [e_x, vel_x, pitch, rate_q, xi0, xi1, xi2] */
-    e = arva_es_clamp_error((arva_es_real_t)input->pos_ned_m[0] - ref_ned[0]);
-    z[0] = e;
-    z[1] = (arva_es_real_t)input->vel_ned_mps[0];
-    z[2] = (arva_es_real_t)input->euler_rad[1];
-    z[3] = (arva_es_real_t)input->rates_body_rps[1];
-    for (i = 0; i < 3; ++i) {
-        z[4 + i] = state->xi_pitch[i];
-    }
-    u_pitch = arva_es_feedback(arva_es_pitch_kn, z, 7);
-    state->sat[1] = arva_es_saturate(&u_pitch, ARVA_ES_PITCH_U_MIN, ARVA_ES_PITCH_U_MAX);
-    if (state->sat[1] == 0) {
-        arva_es_internal_model(state->xi_pitch, arva_es_pitch_dphi, arva_es_pitch_gd, e);
-    }
-
-    /* yaw: [wrap(yaw), rate_r], no internal model */
-    z[0] = arva_es_wrap_angle((arva_es_real_t)input->euler_rad[2]);
-    z[1] = (arva_es_real_t)input->rates_body_rps[2];
-    u_yaw = arva_es_feedback(arva_es_yaw_kn, z, 2);
-    state->sat[2] = arva_es_saturate(&u_yaw, ARVA_ES_YAW_U_MIN, ARVA_ES_YAW_U_MAX);
-
-    /* vertical: [e_z, vel_z, xi0, xi1, xi2], offset by the hover thrust */
-    e = arva_es_clamp_error((arva_es_real_t)input->pos_ned_m[2] - ref_ned[2]);
-    z[0] = e;
-    z[1] = (arva_es_real_t)input->vel_ned_mps[2];
-    for (i = 0; i < 3; ++i) {
-        z[2 + i] = state->xi_vertical[i];
-    }
-    u_vertical = arva_es_feedback(arva_es_vertical_kn, z, 5) + ARVA_ES_HOVER_THRUST;
-    state->sat[3] = arva_es_saturate(&u_vertical, ARVA_ES_VERTICAL_U_MIN, ARVA_ES_VERTICAL_U_MAX);
-    if (state->sat[3] == 0) {
-        arva_es_internal_model(state->xi_vertical, arva_es_vertical_dphi, arva_es_vertical_gd, e);
-    }
-
-    output->torque_nm[0] = (float)u_roll;
-    output->torque_nm[1] = (float)u_pitch;
-    output->torque_nm[2] = (float)u_yaw;
-    output->thrust_n = (float)u_vertical;
     for (i = 0; i < 4; ++i) {
-        bits |= arva_es_sat_bit(state->sat[i], i);
+        state->sat[i] = sat[i];
+        bits |= arva_es_sat_bit(sat[i], i);
     }
     return bits;
 }
 
+uint32_t arva_es_llc_step(arva_es_state_t *state, const arva_es_input_t *input,
+                          const arva_es_real_t ref_ned[3], arva_es_output_t *output)
+{
+    return arva_es_llc(state, input, arva_es_input_groups(input), ref_ned, output);
+}
+
+/* x = x * (lim / |x|) if |x| > lim (3 components). */
+static void arva_es_limit_norm(arva_es_real_t x[3], arva_es_real_t lim)
+{
+    const arva_es_real_t n2 = (x[0] * x[0] + x[1] * x[1]) + x[2] * x[2];
+    if (n2 > lim * lim) {
+        const arva_es_real_t g = lim / ARVA_ES_SQRT(n2);
+        x[0] = x[0] * g;
+        x[1] = x[1] * g;
+        x[2] = x[2] * g;
+    }
+}
+
+/* The shaper starts at the vehicle: its plane position, its velocity (speed-limited), a = 0. */
+static void arva_es_shaper_start(arva_es_state_t *state, const arva_es_input_t *input)
+{
+    arva_es_real_t pos[3];
+    int32_t i;
+    for (i = 0; i < 3; ++i) {
+        pos[i] = (arva_es_real_t)input->pos_ned_m[i];
+    }
+    arva_es_ned_to_plane3(pos, state->sh_pos);
+    for (i = 0; i < 3; ++i) {
+        state->sh_vel[i] = (arva_es_r_p[0][i] * (arva_es_real_t)input->vel_ned_mps[0]
+                            + arva_es_r_p[1][i] * (arva_es_real_t)input->vel_ned_mps[1])
+                           + arva_es_r_p[2][i] * (arva_es_real_t)input->vel_ned_mps[2];
+        state->sh_acc[i] = ARVA_ES_R(0.0f);
+    }
+    arva_es_limit_norm(state->sh_vel, ARVA_ES_V_MAX);
+    state->shaping = 1;
+}
+
+/* Shaper position finite and plausible (else it restarts at the vehicle).  A non-finite
+ * velocity or acceleration reaches the position within the same step, so checking the
+ * position before each step catches any corruption one tick later. */
+static int32_t arva_es_shaper_ok(const arva_es_state_t *state)
+{
+    return arva_es_plausible(state->sh_pos[0], ARVA_ES_INPUT_LIMIT_POSITION)
+           && arva_es_plausible(state->sh_pos[1], ARVA_ES_INPUT_LIMIT_POSITION)
+           && arva_es_plausible(state->sh_pos[2], ARVA_ES_INPUT_LIMIT_POSITION);
+}
+
+/* One shaper step towards target[3] (plane) with velocity feed-forward vff[3]. */
+static void arva_es_shaper_step(arva_es_state_t *state, const arva_es_real_t target[3],
+                                const arva_es_real_t vff[3])
+{
+    arva_es_real_t c[3];
+    int32_t i;
+    for (i = 0; i < 3; ++i) {
+        c[i] = vff[i] + ARVA_ES_SH_KP * (target[i] - state->sh_pos[i]);
+    }
+    arva_es_limit_norm(c, ARVA_ES_V_MAX);
+    for (i = 0; i < 3; ++i) {
+        c[i] = ARVA_ES_SH_KV * (c[i] - state->sh_vel[i]);
+    }
+    arva_es_limit_norm(c, ARVA_ES_A_MAX);
+    for (i = 0; i < 3; ++i) {
+        c[i] = c[i] - state->sh_acc[i];
+    }
+    arva_es_limit_norm(c, ARVA_ES_JERK_STEP);
+    for (i = 0; i < 3; ++i) {
+        state->sh_acc[i] = state->sh_acc[i] + c[i];
+        state->sh_vel[i] = state->sh_vel[i] + ARVA_ES_TS_LLC * state->sh_acc[i];
+    }
+    arva_es_limit_norm(state->sh_vel, ARVA_ES_V_MAX);
+    for (i = 0; i < 3; ++i) {
+        state->sh_pos[i] = state->sh_pos[i] + ARVA_ES_TS_LLC * state->sh_vel[i];
+    }
+}
+
 /* The reference fields of the output and the mode bits, from the state. */
-static void arva_es_finish_output(const arva_es_state_t *state, const arva_es_real_t ref_plane[2],
-                                  const arva_es_real_t ref_ned[3], uint32_t status,
-                                  arva_es_output_t *output)
+static void arva_es_finish_output(const arva_es_state_t *state, const arva_es_real_t ref_ned[3],
+                                  uint32_t status, arva_es_output_t *output)
 {
     output->ref_ned_m[0] = (float)ref_ned[0];
     output->ref_ned_m[1] = (float)ref_ned[1];
     output->ref_ned_m[2] = (float)ref_ned[2];
-    output->ref_plane_m[0] = (float)ref_plane[0];
-    output->ref_plane_m[1] = (float)ref_plane[1];
+    output->ref_plane_m[0] = (float)state->sh_pos[0];
+    output->ref_plane_m[1] = (float)state->sh_pos[1];
     output->status = status
                      | (((uint32_t)state->mode << ARVA_ES_STATUS_MODE_SHIFT) & ARVA_ES_STATUS_MODE_MASK);
+}
+
+/* Integer and phase words brought back into range (a corrupted state never reaches an
+ * overflowing conversion or addition). */
+static void arva_es_sanitise(arva_es_state_t *state)
+{
+    if ((state->tick < 0) || (state->tick >= ARVA_ES_TICKS_PER_ES)) {
+        state->tick = 0;
+    }
+    if ((state->mode < ARVA_ES_MODE_WAIT) || (state->mode > ARVA_ES_MODE_HOLD)) {
+        state->mode = ARVA_ES_MODE_WAIT;
+    }
+    if ((state->since_y < 0) || (state->since_y > ARVA_ES_SINCE_MAX)) {
+        state->since_y = ARVA_ES_SINCE_MAX;
+    }
+    if (!((state->phase >= -ARVA_ES_PI) && (state->phase < ARVA_ES_PI))) {
+        state->phase = ARVA_ES_R(0.0f);
+    }
 }
 
 void arva_es_tick(arva_es_state_t *state, const arva_es_input_t *input, arva_es_output_t *output)
 {
     uint32_t status = 0u;
-    arva_es_real_t ref_now[2];
+    const uint32_t groups = arva_es_input_groups(input);
+    const int32_t nav_ok = (groups & ARVA_ES_GROUP_NAV) == ARVA_ES_GROUP_NAV;
     arva_es_real_t ref_ned[3];
-    arva_es_real_t frac;
 
-    if (state->started == 0) {
+    arva_es_sanitise(state);
+    if ((state->started == 0) && nav_ok) {
         arva_es_real_t pos[3];
-        if (arva_es_input_ok(input) == 0) {
-            /* no trustworthy start point yet: safe output, nothing changes */
-            arva_es_safe_output(output);
-            arva_es_plane_to_ned(state->ref_plane, ref_ned);
-            arva_es_finish_output(state, state->ref_plane, ref_ned, ARVA_ES_STATUS_INPUT_INVALID,
-                                  output);
-            return;
-        }
         pos[0] = (arva_es_real_t)input->pos_ned_m[0];
         pos[1] = (arva_es_real_t)input->pos_ned_m[1];
         pos[2] = (arva_es_real_t)input->pos_ned_m[2];
         arva_es_ned_to_plane(pos, state->ref_plane);
         state->started = 1;
     }
-    if (input->arva_new != 0) {
-        status |= arva_es_arva_sample(state, input->field_strength);
+    if (state->started != 0) {
+        arva_es_real_t target[3];
+        arva_es_real_t vff[3];
+        arva_es_real_t frac;
+        if (input->arva_new != 0) {
+            status |= arva_es_arva_sample(state, input->field_strength);
+        }
+        if (state->tick == 0) {
+            status |= arva_es_es_step(state);
+        }
+        /* ES target: x_k + (j / N) delta_k at the j-th tick of the interval, on the plane */
+        frac = (arva_es_real_t)state->tick * ARVA_ES_INV_TICKS_PER_ES;
+        target[0] = state->ref_plane[0] + frac * state->delta[0];
+        target[1] = state->ref_plane[1] + frac * state->delta[1];
+        target[2] = ARVA_ES_R(0.0f);
+        vff[0] = state->delta[0] * ARVA_ES_ES_HZ;
+        vff[1] = state->delta[1] * ARVA_ES_ES_HZ;
+        vff[2] = ARVA_ES_R(0.0f);
+        state->tick = state->tick + 1;
+        if (state->tick >= ARVA_ES_TICKS_PER_ES) {
+            state->tick = 0;
+        }
+        if (nav_ok) {
+            if ((state->shaping == 0) || (arva_es_shaper_ok(state) == 0)) {
+                arva_es_shaper_start(state, input);
+            }
+            arva_es_shaper_step(state, target, vff);
+        } else {
+            state->shaping = 0; /* rejoin from wherever the vehicle is when navigation returns */
+        }
     }
-    if (state->tick == 0) {
-        status |= arva_es_es_step(state);
-    }
-    /* linear interpolation over the ES interval: x_k + (j / N) delta_k, j = tick */
-    frac = (arva_es_real_t)state->tick * ARVA_ES_INV_TICKS_PER_ES;
-    ref_now[0] = state->ref_plane[0] + frac * state->delta[0];
-    ref_now[1] = state->ref_plane[1] + frac * state->delta[1];
-    state->tick = state->tick + 1;
-    if (state->tick >= ARVA_ES_TICKS_PER_ES) {
-        state->tick = 0;
-    }
-    arva_es_plane_to_ned(ref_now, ref_ned);
-    status |= arva_es_llc_step(state, input, ref_ned, output);
-    arva_es_finish_output(state, ref_now, ref_ned, status, output);
+    arva_es_plane3_to_ned(state->sh_pos, ref_ned);
+    status |= arva_es_llc(state, input, groups, ref_ned, output);
+    arva_es_finish_output(state, ref_ned, status, output);
 }

@@ -26,20 +26,36 @@
  * torques in newton-metres about the body axes.  Search plane: p_ned = R_P [x_p, y_p, 0]
  * + O_P (constants ARVA_ES_R_P_i_j, ARVA_ES_O_P_i).
  *
- * Defined behaviour on bad input:
- * - A position, velocity, angle or rate input that is NaN, infinite or beyond its
- *   plausibility limit (ARVA_ES_INPUT_LIMIT_*: 1e5 m, 100 m/s, 2 pi rad, 50 rad/s) makes
- *   the low-level step send the safe output: thrust ARVA_ES_HOVER_THRUST, zero torques,
- *   status bit ARVA_ES_STATUS_INPUT_INVALID; the loop states do not change.
- * - Before the first tick with a finite position the controller has no start point: every
- *   tick sends the safe output until one arrives.
+ * Defined behaviour on bad input.  The caller marks an invalid input group by writing NaN
+ * into it (the PX4 converter does so when xy_valid etc. are false); a value beyond its
+ * plausibility limit (ARVA_ES_INPUT_LIMIT_*: 1e5 m, 100 m/s, 2 pi rad, 50 rad/s) counts
+ * as invalid too.  Groups: position, velocity, angles, rates (ARVA_ES_GROUP_*).
+ * - Position or velocity invalid (angles and rates valid): hover thrust, the attitude part
+ *   of the roll/pitch laws levels the vehicle (rates damped), yaw held; the reference shaper
+ *   stops and restarts at the vehicle's position and velocity when navigation returns, so the
+ *   vehicle rejoins the search through the shaper, never by a step.
+ * - Angles invalid, rates valid: hover thrust, rate damping only (torque = -K_rate * rate).
+ * - Rates invalid: hover thrust, zero torque.
+ * - A reference word into arva_es_llc_step() that is NaN or beyond the position limit:
+ *   the levelling fallback, status bit ARVA_ES_STATUS_REF_INVALID.
+ * - Every fallback sets ARVA_ES_STATUS_INPUT_INVALID and one bit per invalid group
+ *   (ARVA_ES_STATUS_GROUP_SHIFT); the internal models do not move.
+ * - Before the first tick with valid position and velocity there is no start point: the ES
+ *   does not run and the output is the fallback of the groups that are invalid.
  * - A flagged ARVA sample that is NaN, infinite, zero, negative or outside
- *   [ARVA_ES_MIN_FIELD, ARVA_ES_MAX_FIELD] is ignored as missing (ARVA_ES_STATUS_ARVA_REJECTED).
- * - No valid sample yet: mode WAIT, the reference stays at the start point.  No valid sample
- *   for ARVA_ES_TIMEOUT_STEPS ES steps: mode HOLD, the reference moves at the orbit speed to
+ *   [ARVA_ES_MIN_FIELD, ARVA_ES_MAX_FIELD] is ignored as missing (ARVA_ES_STATUS_ARVA_REJECTED);
+ *   one whose conditioned value y jumps from the last accepted one by more than flight and
+ *   EMI allow (the gate ARVA_ES_GATE_STEP * steps + ARVA_ES_GATE_NOISE * y^4) is ignored too
+ *   (ARVA_ES_STATUS_ARVA_GATED); after a signal loss the next valid sample is accepted.
+ * - No valid sample yet: mode WAIT, the ES target stays at the start point.  No valid sample
+ *   for ARVA_ES_TIMEOUT_STEPS ES steps: mode HOLD, the target moves at the orbit speed to
  *   the estimated loiter centre and stays there; the next valid sample resumes SEEK.
- * - Outputs are always finite: thrust in [ARVA_ES_VERTICAL_U_MIN, ARVA_ES_VERTICAL_U_MAX] N,
- *   torque i in [ARVA_ES_<loop>_U_MIN, ARVA_ES_<loop>_U_MAX] N m.
+ * - The reference the loops track always comes out of the shaper: speed <= ARVA_ES_V_MAX,
+ *   acceleration <= ARVA_ES_A_MAX, change of acceleration <= ARVA_ES_JERK_STEP per tick.
+ * - Outputs are always finite, even from a corrupted state (a final NaN-safe clamp): thrust
+ *   in [ARVA_ES_VERTICAL_U_MIN, ARVA_ES_VERTICAL_U_MAX] N, torque i in
+ *   [ARVA_ES_<loop>_U_MIN, ARVA_ES_<loop>_U_MAX] N m; corrupted tick, mode, counter and
+ *   phase words are brought back into range before use.
  *
  * In the flown build arva_es_real_t is float; `-DARVA_ES_REAL=double` builds a double
  * version for cost comparison only, in which the state struct holds doubles while the input
@@ -60,13 +76,24 @@ extern "C" {
 #define ARVA_ES_MODE_HOLD 2 /**< signal lost: the reference goes to the loiter centre */
 
 /** Status bits of arva_es_output_t.status, rebuilt every tick. */
-#define ARVA_ES_STATUS_INPUT_INVALID (1u << 0) /**< input rejected, safe output sent */
+#define ARVA_ES_STATUS_INPUT_INVALID (1u << 0) /**< an input group or the reference invalid: fallback sent */
 #define ARVA_ES_STATUS_ARVA_REJECTED (1u << 1) /**< a flagged sample was invalid */
 #define ARVA_ES_STATUS_ARVA_ACCEPTED (1u << 2) /**< a flagged sample was used */
 #define ARVA_ES_STATUS_ES_RAN (1u << 3)        /**< the ES step was called on this tick */
 #define ARVA_ES_STATUS_SAT_SHIFT 4             /**< bits 4..7: roll, pitch, yaw, vertical saturated */
 #define ARVA_ES_STATUS_MODE_SHIFT 8            /**< bits 8..9: ES mode after this tick */
 #define ARVA_ES_STATUS_MODE_MASK (3u << ARVA_ES_STATUS_MODE_SHIFT)
+#define ARVA_ES_STATUS_GROUP_SHIFT 10          /**< bits 10..13: position, velocity, angles, rates invalid */
+#define ARVA_ES_STATUS_REF_INVALID (1u << 14)  /**< the reference into the low-level step was invalid */
+#define ARVA_ES_STATUS_ARVA_GATED (1u << 15)   /**< a flagged sample was outside the gate */
+
+/** Input groups (arva_es_input_groups(), status bits 10..13 when invalid). */
+#define ARVA_ES_GROUP_POSITION (1u << 0)
+#define ARVA_ES_GROUP_VELOCITY (1u << 1)
+#define ARVA_ES_GROUP_ANGLE (1u << 2)
+#define ARVA_ES_GROUP_RATE (1u << 3)
+#define ARVA_ES_GROUP_NAV (ARVA_ES_GROUP_POSITION | ARVA_ES_GROUP_VELOCITY)
+#define ARVA_ES_GROUP_ALL 15u
 
 /** Measurements of one tick (all float; layout of host_sim INPUT_DTYPE). */
 typedef struct {
@@ -94,6 +121,8 @@ typedef struct {
     int32_t mode; /**< ES mode: ARVA_ES_MODE_WAIT, _SEEK or _HOLD */
     int32_t have_y; /**< nonzero once a valid ARVA sample was taken */
     int32_t since_y; /**< ES steps since the last valid sample, saturated at SINCE_MAX */
+    int32_t shaping; /**< nonzero while the reference shaper follows the ES target */
+    int32_t stale; /**< consecutive ticks with the same nonzero rate triple, saturated */
     arva_es_real_t ref_plane[2]; /**< ES reference at the start of the ES interval (x_p, y_p), m */
     arva_es_real_t delta[2]; /**< ES reference increment over the interval, interpolated per tick, m */
     arva_es_real_t phase; /**< dither phase omega t, wrapped to [-pi, pi), rad */
@@ -106,10 +135,14 @@ typedef struct {
     arva_es_real_t lp_u_prev; /**< ARVA low-pass previous input */
     arva_es_real_t y_f; /**< filtered conditioned signal 1/cbrt(|h_m|) */
     arva_es_real_t y_raw; /**< last unfiltered conditioned signal */
+    arva_es_real_t sh_pos[3]; /**< shaped reference on the plane (x_p, y_p, z_p), m */
+    arva_es_real_t sh_vel[3]; /**< shaped reference velocity, plane axes, m/s */
+    arva_es_real_t sh_acc[3]; /**< shaped reference acceleration, plane axes, m/s^2 */
+    arva_es_real_t last_rates[3]; /**< body rates of the last tick, for the stale-input check */
     arva_es_real_t xi_roll[3]; /**< roll loop internal-model state */
     arva_es_real_t xi_pitch[3]; /**< pitch loop internal-model state */
     arva_es_real_t xi_vertical[3]; /**< vertical loop internal-model state */
-    int32_t sat[4]; /**< last saturation of roll, pitch, yaw, vertical (-1, 0, +1) */
+    int32_t sat[4]; /**< saturations of roll, pitch, yaw, vertical on the last tick: bit 0 speed command, bit 1 tilt command, bit 2 actuator */
 } arva_es_state_t;
 
 /**
@@ -127,10 +160,10 @@ void arva_es_reset(arva_es_state_t *state);
 
 /**
  * The multirate entry point, called at ARVA_ES_LLC_HZ: takes the start point on the first
- * tick whose inputs pass the input check, feeds a flagged ARVA sample, runs the ES step every
- * ARVA_ES_TICKS_PER_ES ticks (the first tick included), interpolates the plane reference
- * linearly over the ES interval (x_k + (j / N) delta_k at the j-th tick of the interval),
- * maps it to NED and runs the low-level step.
+ * tick with valid position and velocity, feeds a flagged ARVA sample, runs the ES step every
+ * ARVA_ES_TICKS_PER_ES ticks (the first tick included), interpolates the ES target linearly
+ * over the ES interval, moves the reference shaper towards it (speed, acceleration and jerk
+ * bounded), maps the shaped reference to NED and runs the low-level step.
  * @param state caller-owned state
  * @param input measurements of this tick (units and frames in arva_es_input_t)
  * @param output thrust (N), torques (N m), the reference (NED m, plane m) and status bits;
@@ -164,6 +197,27 @@ uint32_t arva_es_es_step(arva_es_state_t *state);
 void arva_es_plane_to_ned(const arva_es_real_t plane_xy[2], arva_es_real_t ned[3]);
 
 /**
+ * Search plane (x_p, y_p, z_p) to inertial: ned = R_P plane + O_P.
+ * @param plane plane coordinates, m
+ * @param ned position, inertial NED, m
+ */
+void arva_es_plane3_to_ned(const arva_es_real_t plane[3], arva_es_real_t ned[3]);
+
+/**
+ * Inertial to search plane, all three coordinates: plane = R_P^T (ned - O_P).
+ * @param ned position, inertial NED, m
+ * @param plane plane coordinates (x_p, y_p, z_p), m
+ */
+void arva_es_ned_to_plane3(const arva_es_real_t ned[3], arva_es_real_t plane[3]);
+
+/**
+ * Which input groups are valid: all three values finite and within ARVA_ES_INPUT_LIMIT_*.
+ * @param input measurements of this tick
+ * @return OR of ARVA_ES_GROUP_* bits
+ */
+uint32_t arva_es_input_groups(const arva_es_input_t *input);
+
+/**
  * Inertial to search plane (the projection along the plane normal): plane = R_P^T (ned - O_P),
  * first two components.
  * @param ned position, inertial NED, m
@@ -172,14 +226,16 @@ void arva_es_plane_to_ned(const arva_es_real_t plane_xy[2], arva_es_real_t ned[3
 void arva_es_ned_to_plane(const arva_es_real_t ned[3], arva_es_real_t plane_xy[2]);
 
 /**
- * Low-level step: input check, then the roll, pitch, yaw and vertical loops (LQR with
- * internal model, saturation, anti-windup by freezing the internal model while saturated).
- * Writes output->thrust_n and output->torque_nm only.
+ * Low-level step: input groups and reference checked, then the roll, pitch, yaw and
+ * vertical loops: the LQR law with internal model as a saturated cascade (position part
+ * bounded to the speed limit, velocity part to ARVA_ES_MAX_TILT, torque/thrust to their
+ * limits; anti-windup by freezing the internal model while any of them is active), or the
+ * fallback of the invalid groups.  Writes output->thrust_n and output->torque_nm only.
  * @param state caller-owned state
  * @param input measurements of this tick
  * @param ref_ned position reference, inertial NED, m
  * @param output receives thrust (N) and torques (N m)
- * @return ARVA_ES_STATUS_INPUT_INVALID, or the saturation bits of this tick
+ * @return the saturation bits of this tick, with the fallback bits if one was sent
  */
 uint32_t arva_es_llc_step(arva_es_state_t *state, const arva_es_input_t *input,
                           const arva_es_real_t ref_ned[3], arva_es_output_t *output);

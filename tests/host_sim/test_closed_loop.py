@@ -18,15 +18,17 @@ def test_records_and_on_tick(paper_design):
     require_tool("gcc", "the plant step is compiled C")
     from arva_es.host_sim.closed_loop import simulate
     from arva_es.host_sim.mil import MILController
+    from arva_es.host_sim.faults import FaultScenario
     seen = []
     res = simulate(paper_design, MILController(paper_design), 2.0, seed=4,
-                   on_tick=lambda k, inp, out: seen.append((k, int(inp["arva_new"]), float(out["thrust_n"]))))
+                   on_tick=lambda k, inp, out: seen.append((k, int(inp["arva_new"]), float(out["thrust_n"]))),
+                   faults=FaultScenario(noise_scale=0.0))
     n = 2 * paper_design.rates.llc_hz
     assert res.steps == n and [s[0] for s in seen] == list(range(n))
     assert [s[2] for s in seen] == list(res.outputs["thrust_n"].astype(float))
     np.testing.assert_array_equal(np.nonzero(res.inputs["arva_new"])[0], [0, paper_design.rates.ticks_per_arva])
     np.testing.assert_allclose(res.true_state[0, :3], paper_design.config.scenario.start_ned_m)
-    # the controller saw the true state rounded to float32 (no noise configured)
+    # the controller saw the true state rounded to float32 (estimator noise scaled to zero)
     np.testing.assert_array_equal(res.inputs["pos_ned_m"], res.true_state[:, :3].astype(np.float32))
 
 

@@ -144,7 +144,7 @@ def test_closed_loop_applies_the_faults(paper_design):
     from arva_es.host_sim.mil import MILController
     scen = FaultScenario(faults=(Fault("posvel_invalid", 1.0, 0.2), Fault("arva_silence", 2.0, 1.5),
                                  Fault("position_glitch", 0.5, 0.1, magnitude=0.3)),
-                         start_velocity_ned_mps=(0.5, 0.0, 0.0))
+                         start_velocity_ned_mps=(0.5, 0.0, 0.0), noise_scale=0.0)
     res = simulate(paper_design, MILController(paper_design), 4.0, seed=2, faults=scen)
     t = res.time_s
     inv = (t >= 1.0) & (t < 1.2)

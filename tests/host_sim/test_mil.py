@@ -14,7 +14,9 @@ from arva_es.host_sim.controller import (
     MODE_WAIT,
     STATE_DTYPE,
     STATUS_ARVA_ACCEPTED,
+    STATUS_ARVA_GATED,
     STATUS_ARVA_REJECTED,
+    STATUS_GROUP_SHIFT,
     STATUS_ES_RAN,
     STATUS_INPUT_INVALID,
     STATUS_MODE_SHIFT,
@@ -82,8 +84,16 @@ def test_math_returns_float32():
 
 # --------------------------------------------------------------------------- ARVA sample, filters
 
-def test_error_form_lowpass_reaches_a_constant_input_exactly(mil):
+def _open_gate(mil, since_y):
+    """Pretend ``since_y`` ES steps have passed since the last sample: the gate on y widens."""
+    st = mil.state()
+    st["since_y"] = since_y
+    mil.set_state(st)
+
+
+def test_error_form_lowpass_reaches_a_constant_input_exactly(mil, paper_design):
     assert mil.arva_sample(f32(1e-3)) == STATUS_ARVA_ACCEPTED
+    _open_gate(mil, paper_design.es.timeout_steps - 1)     # y jumps 10 -> 34
     h = f32(2.5e-5)
     y = f32(1.0) / cbrtf(h)
     for _ in range(200):
@@ -107,7 +117,8 @@ def test_lowpass_step_matches_hand_computation(mil, paper_design):
     mil.arva_sample(f32(1e-4))
     y0 = f32(1.0) / cbrtf(f32(1e-4))
     y1 = f32(1.0) / cbrtf(f32(3e-4))
-    mil.arva_sample(f32(3e-4))
+    _open_gate(mil, paper_design.es.timeout_steps - 1)
+    assert mil.arva_sample(f32(3e-4)) == STATUS_ARVA_ACCEPTED
     a, c = f32(paper_design.arva.lowpass.a), f32(paper_design.arva.lowpass.c)
     e = a * f32(0.0) + c * (y1 - y0)
     st = mil.state()
@@ -121,6 +132,28 @@ def test_invalid_field_strength_is_rejected_and_changes_nothing(mil, h):
     before = mil.state()
     assert mil.arva_sample(f32(h)) == STATUS_ARVA_REJECTED
     assert mil.state().tobytes() == before.tobytes()
+
+
+def test_gate_rejects_a_jump_beyond_flight_and_emi_and_reopens_after_a_loss(mil, paper_design):
+    """One wrong sample cannot swing the orbit: y may move GATE_STEP per ES step since the
+    last sample plus GATE_NOISE y^4, not more; after a signal loss anything valid is taken."""
+    arva = paper_design.arva
+    h0 = f32(3e-5)
+    mil.arva_sample(h0)
+    y0 = f32(1.0) / cbrtf(h0)
+    steps = 10                                            # one ARVA period of ES steps
+    _open_gate(mil, steps)
+    gate = f32(arva.gate_step) * f32(steps) + f32(arva.gate_noise) * ((y0 * y0) * (y0 * y0))
+    inside = (y0 + f32(0.99) * gate) ** -3
+    outside = (y0 + f32(1.02) * gate) ** -3
+    before = mil.state()
+    assert mil.arva_sample(f32(outside)) == STATUS_ARVA_GATED
+    assert mil.state().tobytes() == before.tobytes()
+    for bad in (f32(h0) * f32(0.1), f32(h0) * f32(10.0), f32(arva.min_field), f32(arva.max_field)):
+        assert mil.arva_sample(bad) == STATUS_ARVA_GATED, bad
+    assert mil.arva_sample(f32(inside)) == STATUS_ARVA_ACCEPTED
+    _open_gate(mil, paper_design.es.timeout_steps)        # signal lost: the next valid one counts
+    assert mil.arva_sample(f32(arva.max_field)) == STATUS_ARVA_ACCEPTED
 
 
 def test_window_edges_are_accepted(mil, paper_design):
@@ -202,26 +235,35 @@ def test_es_step_matches_hand_computation(mil, paper_design):
     assert st2["ref_plane"][1] == st["ref_plane"][1] + st["delta"][1]
 
 
-def test_tick_interpolates_the_reference_over_the_es_interval(mil, paper_design):
-    """Between ES steps the reference moves by delta/N per tick (no 0.36 m jumps)."""
-    from arva_es.host_sim.controller import INPUT_DTYPE
-    n = paper_design.rates.ticks_per_es
-    inp = np.zeros((), INPUT_DTYPE)
-    inp["field_strength"] = f32(1e-5)
-    inp["arva_new"] = 1
-    refs = []
-    for k in range(3 * n):
-        refs.append(mil.tick(inp)["ref_plane_m"].copy())
-        inp["arva_new"] = 0
-    refs = np.array(refs, dtype=np.float64)
-    steps = np.linalg.norm(np.diff(refs, axis=0), axis=1)
-    moving = steps[n:]                         # after the first ES step has set a delta
-    assert moving.max() < 2.0 * moving.mean()  # no jump at the ES ticks
-    inv = f32(1.0 / n)
+def test_shaped_reference_respects_speed_acceleration_and_jerk(mil, paper_design):
+    """Whatever the ES target does (start off the plane, heading jumps of the 1 Hz samples,
+    HOLD), the reference the loops see stays within v_max, a_max and the jerk bound."""
+    sh = paper_design.shaper
+    start = np.asarray(paper_design.config.scenario.start_ned_m, float)
+    inp = hover_input(paper_design, pos=start + [0.0, 4.0, 3.0])   # 5 m off the plane
+    inp["vel_ned_mps"] = [2.0, 0.0, 0.0]
+    inp["rates_body_rps"] = [1e-3, 0.0, 0.0]
+    rng = np.random.default_rng(3)
+    vel, acc = [], []
+    n = 12 * paper_design.rates.llc_hz
+    for k in range(n):
+        inp["arva_new"] = int(k % paper_design.rates.ticks_per_arva == 0 and k < n // 2)
+        inp["field_strength"] = f32(1e-5 * (1.0 + 0.3 * rng.standard_normal()))   # noisy: jumps
+        inp["rates_body_rps"][0] = f32(1e-3 * (k % 7 + 1))
+        mil.tick(inp)
+        st = mil.state()
+        vel.append(st["sh_vel"].astype(float))
+        acc.append(st["sh_acc"].astype(float))
+    vel, acc = np.array(vel), np.array(acc)
+    assert np.linalg.norm(vel, axis=1).max() <= sh.v_max * (1 + 1e-6)
+    dv = np.linalg.norm(np.diff(vel, axis=0), axis=1) / sh.ts
+    assert dv.max() <= sh.a_max * (1 + 1e-5)
+    assert np.linalg.norm(acc, axis=1).max() <= sh.a_max * (1 + 1e-6)
+    assert np.linalg.norm(np.diff(acc, axis=0), axis=1).max() <= sh.jerk_step * (1 + 1e-5)
+    # it started at the vehicle (not on the plane) and joined the plane
     st = mil.state()
-    j = int(st["tick"]) - 1 if st["tick"] > 0 else n - 1
-    expect = st["ref_plane"][0] + (f32(j) * inv) * st["delta"][0]
-    assert refs[-1][0] == np.float64(expect)
+    assert abs(float(st["sh_pos"][2])) < 0.05
+    assert mil.state()["mode"] == MODE_HOLD                          # samples stopped at 6 s
 
 
 def _circumcentre(p1, p2, p3):
@@ -283,8 +325,8 @@ def test_anti_windup_freezes_the_internal_models_while_saturated(mil, paper_desi
     for name in ("xi_roll", "xi_pitch", "xi_vertical"):
         assert np.array_equal(after[name], st[name])
     lim = paper_design.limits
-    assert out["torque_nm"][0] == f32(paper_design.loops["roll"].u_max) or \
-        out["torque_nm"][0] == f32(paper_design.loops["roll"].u_min)
+    # the cascade bounds the roll torque by the tilt-rate command, inside the actuator limit
+    assert abs(out["torque_nm"][0]) == f32(paper_design.cascade_limits["roll"][2])
     assert out["thrust_n"] in (f32(lim.thrust_min_n), f32(lim.thrust_max_n))
     assert np.all(after["sat"] != 0)
     assert status == sum(1 << (STATUS_SAT_SHIFT + i) for i in range(4))
@@ -324,16 +366,22 @@ def test_unsaturated_step_matches_hand_computation(mil, paper_design):
     ("rates_body_rps", 1, np.inf), ("rates_body_rps", 2, 1.01 * INPUT_LIMITS["rate"]),
 ])
 def test_invalid_inputs_give_hover_thrust_and_change_nothing(mil, paper_design, field, i, value):
+    """Level at rest: every fallback gives hover thrust and zero torque, names the group and
+    leaves the internal models alone."""
     mil.arva_sample(f32(1e-4))
     inp = hover_input(paper_design)
     mil.tick(inp)                                    # started, some state
     before = mil.state()
     inp[field][i] = value
     status, out = mil.llc_step(inp, np.zeros(3, np.float32))
-    assert status == STATUS_INPUT_INVALID
+    group = ("pos_ned_m", "vel_ned_mps", "euler_rad", "rates_body_rps").index(field)
+    assert status == STATUS_INPUT_INVALID | (1 << (STATUS_GROUP_SHIFT + group))
     assert out["thrust_n"] == f32(paper_design.limits.hover_thrust_n)
     assert np.all(out["torque_nm"] == 0)
-    assert mil.state().tobytes() == before.tobytes()
+    after = mil.state()
+    for name in STATE_DTYPE.names:                   # the stale check remembers the rates
+        if name not in ("last_rates", "stale"):
+            assert after[name].tobytes() == before[name].tobytes(), name
 
 
 def test_inputs_exactly_at_the_limits_are_valid(mil, paper_design):
@@ -417,3 +465,93 @@ def test_no_value_other_than_float32_reaches_the_state(paper_design):
     assert mil.state()["mode"] != MODE_WAIT and out["thrust_n"] > 0
     assert type(mil.plane_to_ned((f32(1), f32(2)))[0]) is np.float32
     assert type(mil.ned_to_plane((f32(1), f32(2), f32(3)))[0]) is np.float32
+
+
+# --------------------------------------------------------------------------- degraded inputs
+
+def _tilted_input(design):
+    inp = hover_input(design)
+    inp["euler_rad"] = [0.2, -0.1, 0.3]
+    inp["rates_body_rps"] = [0.5, -0.4, 0.1]
+    return inp
+
+
+@pytest.mark.parametrize("invalid", ["pos_ned_m", "vel_ned_mps"])
+def test_nav_invalid_levels_the_vehicle_with_hover_thrust(mil, paper_design, invalid):
+    inp = _tilted_input(paper_design)
+    inp[invalid][1] = np.nan
+    status, out = mil.llc_step(inp, np.asarray(paper_design.config.scenario.start_ned_m, np.float32))
+    assert status & STATUS_INPUT_INVALID
+    r, p = (paper_design.loops[n] for n in ("roll", "pitch"))
+    kr, kp = [f32(-v) for v in r.gain.ravel()], [f32(-v) for v in p.gain.ravel()]
+    assert out["torque_nm"][0] == kr[2] * f32(0.2) + kr[3] * f32(0.5)
+    assert out["torque_nm"][1] == kp[2] * f32(-0.1) + kp[3] * f32(-0.4)
+    assert out["torque_nm"][0] < 0 and out["torque_nm"][1] > 0        # back towards level
+    assert out["thrust_n"] == f32(paper_design.limits.hover_thrust_n)
+
+
+def test_angles_invalid_damps_the_rates_and_rates_invalid_gives_zero_torque(mil, paper_design):
+    ref = np.asarray(paper_design.config.scenario.start_ned_m, np.float32)
+    inp = _tilted_input(paper_design)
+    inp["euler_rad"][0] = np.nan
+    status, out = mil.llc_step(inp, ref)
+    kr = [f32(-v) for v in paper_design.loops["roll"].gain.ravel()]
+    ky = [f32(-v) for v in paper_design.loops["yaw"].gain.ravel()]
+    assert out["torque_nm"][0] == kr[3] * f32(0.5) and out["torque_nm"][2] == ky[1] * f32(0.1)
+    assert status & (1 << (STATUS_GROUP_SHIFT + 2))
+    inp = _tilted_input(paper_design)
+    inp["rates_body_rps"][2] = np.inf
+    status, out = mil.llc_step(inp, ref)
+    assert np.all(out["torque_nm"] == 0) and out["thrust_n"] == f32(paper_design.limits.hover_thrust_n)
+
+
+def test_nan_reference_is_rejected(mil, paper_design):
+    from arva_es.host_sim.controller import STATUS_REF_INVALID
+    before = mil.state()
+    status, out = mil.llc_step(hover_input(paper_design), np.array([0.0, np.nan, 0.0], np.float32))
+    assert status & STATUS_REF_INVALID and status & STATUS_INPUT_INVALID
+    assert out["thrust_n"] == f32(paper_design.limits.hover_thrust_n)
+    for name in ("xi_roll", "xi_pitch", "xi_vertical"):
+        assert np.array_equal(mil.state()[name], before[name])
+
+
+def test_frozen_rates_count_as_invalid_after_stale_ticks(mil, paper_design):
+    from arva_es.design.design import STALE_TICKS
+    inp = _tilted_input(paper_design)
+    ref = np.asarray(paper_design.config.scenario.start_ned_m, np.float32)
+    statuses = [mil.llc_step(inp, ref)[0] for _ in range(STALE_TICKS + 2)]
+    assert [bool(s & STATUS_INPUT_INVALID) for s in statuses] == [False] * STALE_TICKS + [True] * 2
+    _, out = mil.llc_step(inp, ref)
+    assert np.all(out["torque_nm"] == 0)
+    inp["rates_body_rps"][0] = f32(0.51)                     # fresh again
+    assert not mil.llc_step(inp, ref)[0] & STATUS_INPUT_INVALID
+
+
+def test_corrupted_state_gives_bounded_outputs_and_words_back_in_range(mil, paper_design):
+    """NaN internal models, out-of-range counters and phase, NaN shaper: every actuator word
+    finite and inside its limit, the integer and phase words back in range."""
+    inp = _tilted_input(paper_design)
+    inp["arva_new"], inp["field_strength"] = 1, f32(1e-4)
+    mil.tick(inp)
+    st = mil.state()
+    st["xi_roll"] = [np.nan, 1.0, 2.0]
+    st["xi_vertical"] = [np.inf, 0.0, 0.0]
+    st["tick"], st["mode"], st["since_y"] = 2**31 - 1, -7, -2**31
+    st["phase"], st["arg"], st["y_f"] = np.nan, 1e30, np.inf
+    st["sh_vel"] = [np.nan, 0.0, 0.0]
+    mil.set_state(st)
+    lo = [f32(paper_design.loops[n].u_min) for n in ("roll", "pitch", "yaw")]
+    hi = [f32(paper_design.loops[n].u_max) for n in ("roll", "pitch", "yaw")]
+    for _ in range(3):
+        out = mil.tick(inp)
+        assert np.all(np.isfinite(out["torque_nm"])) and np.isfinite(out["thrust_n"])
+        assert all(lo[i] <= out["torque_nm"][i] <= hi[i] for i in range(3))
+        v = paper_design.loops["vertical"]
+        assert f32(v.u_min) <= out["thrust_n"] <= f32(v.u_max)
+        inp["rates_body_rps"][0] += f32(1e-3)
+    st = mil.state()
+    assert 0 <= st["tick"] < paper_design.rates.ticks_per_es
+    assert st["mode"] in (MODE_WAIT, MODE_SEEK, MODE_HOLD)
+    assert 0 <= st["since_y"] <= paper_design.es.timeout_steps
+    assert -np.pi <= st["phase"] < np.pi
+    assert np.all(np.isfinite(st["xi_roll"])) and np.all(np.isfinite(st["sh_vel"]))
