@@ -55,7 +55,14 @@ def firmware_values(d) -> dict[str, float]:
            "arva.min_field": arva.min_field, "arva.max_field": arva.max_field,
            "arva.lowpass.a": arva.lowpass.a, "arva.lowpass.c": arva.lowpass.c,
            "limits.hover_thrust_n": lim.hover_thrust_n,
-           "llc.max_position_error_m": d.config.llc.max_position_error_m}
+           "llc.max_position_error_m": d.config.llc.max_position_error_m,
+           "es_hz": 1.0 / es.ts, "arva.gate_step": arva.gate_step, "arva.gate_noise": arva.gate_noise,
+           "shaper.kp": d.shaper.kp, "shaper.kv": d.shaper.kv, "shaper.v_max": d.shaper.v_max,
+           "shaper.a_max": d.shaper.a_max, "shaper.jerk_step": d.shaper.jerk_step,
+           "shaper.ts": d.shaper.ts}
+    for name, limits in d.cascade_limits.items():
+        for j, w in enumerate(limits):
+            out[f"cascade.{name}.w{j + 1}_max"] = w
     arrays = {"geometry.plane_rotation": geo.plane_rotation,
               "geometry.plane_origin": geo.plane_origin}
     for name, loop in d.loops.items():
