@@ -486,13 +486,13 @@ class MILController:
             return hi
         if u < lo:
             return lo
-        return u if u == u else fb
+        return u if u >= lo else fb
 
     def _fresh_groups(self, x) -> int:
         s, si = self._f, self._i
         r = (x[9], x[10], x[11])
-        same = all(r[i] == s[_LAST_RATES[i]] for i in range(3))
-        zero = all(v == _ZERO for v in r)
+        same = all(not (r[i] < s[_LAST_RATES[i]]) and not (r[i] > s[_LAST_RATES[i]]) for i in range(3))
+        zero = all(not (v < _ZERO) and not (v > _ZERO) for v in r)
         if same and not zero:
             st = si[_STALE]
             si[_STALE] = st + 1 if (0 <= st < STALE_TICKS) else STALE_TICKS

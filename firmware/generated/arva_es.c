@@ -365,7 +365,7 @@ static arva_es_real_t arva_es_safe_clamp(arva_es_real_t u, arva_es_real_t lo, ar
     if (u < lo) {
         return lo;
     }
-    return (u == u) ? u : fb;
+    return (u >= lo) ? u : fb; /* only NaN fails here */
 }
 
 /* p = KN[0] e + KN[m] xi[0] + KN[m+1] xi[1] + KN[m+2] xi[2] (left to right). */
@@ -448,9 +448,13 @@ static uint32_t arva_es_fresh_groups(arva_es_state_t *state, const arva_es_input
     const arva_es_real_t r0 = (arva_es_real_t)input->rates_body_rps[0];
     const arva_es_real_t r1 = (arva_es_real_t)input->rates_body_rps[1];
     const arva_es_real_t r2 = (arva_es_real_t)input->rates_body_rps[2];
-    const int32_t same = (r0 == state->last_rates[0]) && (r1 == state->last_rates[1])
-                         && (r2 == state->last_rates[2]);
-    const int32_t zero = (r0 == ARVA_ES_R(0.0f)) && (r1 == ARVA_ES_R(0.0f)) && (r2 == ARVA_ES_R(0.0f));
+    /* equality written without == (-Wfloat-equal in PX4); NaN counts as equal, and NaN rates
+     * make the rate group invalid anyway */
+    const int32_t same = !(r0 < state->last_rates[0]) && !(r0 > state->last_rates[0])
+                         && !(r1 < state->last_rates[1]) && !(r1 > state->last_rates[1])
+                         && !(r2 < state->last_rates[2]) && !(r2 > state->last_rates[2]);
+    const int32_t zero = !(r0 < ARVA_ES_R(0.0f)) && !(r0 > ARVA_ES_R(0.0f)) && !(r1 < ARVA_ES_R(0.0f))
+                         && !(r1 > ARVA_ES_R(0.0f)) && !(r2 < ARVA_ES_R(0.0f)) && !(r2 > ARVA_ES_R(0.0f));
     if (same && !zero) {
         if ((state->stale >= 0) && (state->stale < ARVA_ES_STALE_TICKS)) {
             state->stale = state->stale + 1;
@@ -552,13 +556,13 @@ static uint32_t arva_es_llc(arva_es_state_t *state, const arva_es_input_t *input
     output->thrust_n = (float)arva_es_safe_clamp(u[3], ARVA_ES_VERTICAL_U_MIN, ARVA_ES_VERTICAL_U_MAX,
                                                  ARVA_ES_HOVER_THRUST);
     for (i = 0; i < 3; ++i) {
-        if (!(u[0] == u[0])) {
+        if (!(u[0] >= u[0])) { /* NaN */
             state->xi_roll[i] = ARVA_ES_R(0.0f);
         }
-        if (!(u[1] == u[1])) {
+        if (!(u[1] >= u[1])) { /* NaN */
             state->xi_pitch[i] = ARVA_ES_R(0.0f);
         }
-        if (!(u[3] == u[3])) {
+        if (!(u[3] >= u[3])) { /* NaN */
             state->xi_vertical[i] = ARVA_ES_R(0.0f);
         }
     }
