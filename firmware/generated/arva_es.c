@@ -365,6 +365,7 @@ static arva_es_real_t arva_es_safe_clamp(arva_es_real_t u, arva_es_real_t lo, ar
     if (u < lo) {
         return lo;
     }
+    /* cppcheck-suppress knownConditionTrueFalse ; false exactly for NaN, which cppcheck ignores */
     return (u >= lo) ? u : fb; /* only NaN fails here */
 }
 
@@ -556,12 +557,15 @@ static uint32_t arva_es_llc(arva_es_state_t *state, const arva_es_input_t *input
     output->thrust_n = (float)arva_es_safe_clamp(u[3], ARVA_ES_VERTICAL_U_MIN, ARVA_ES_VERTICAL_U_MAX,
                                                  ARVA_ES_HOVER_THRUST);
     for (i = 0; i < 3; ++i) {
+        /* cppcheck-suppress duplicateExpression ; x >= x is false only for NaN (no float ==) */
         if (!(u[0] >= u[0])) { /* NaN */
             state->xi_roll[i] = ARVA_ES_R(0.0f);
         }
+        /* cppcheck-suppress duplicateExpression ; x >= x is false only for NaN (no float ==) */
         if (!(u[1] >= u[1])) { /* NaN */
             state->xi_pitch[i] = ARVA_ES_R(0.0f);
         }
+        /* cppcheck-suppress duplicateExpression ; x >= x is false only for NaN (no float ==) */
         if (!(u[3] >= u[3])) { /* NaN */
             state->xi_vertical[i] = ARVA_ES_R(0.0f);
         }
