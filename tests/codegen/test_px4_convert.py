@@ -35,9 +35,9 @@ uint32_t arva_px4_convert_estimate(const arva_px4_estimate_t *est, uint64_t now_
                                    const arva_px4_max_age_t *max_age, arva_px4_state_t *out);
 uint32_t arva_px4_thrust_normalise(float thrust_n, float fallback_n, float thrust_max_n, float xyz[3]);
 uint32_t arva_px4_torque_normalise(const float torque_nm[3], const float scale_nm[3], float xyz[3]);
-void arva_px4_reference_feedforward(const float delta_plane[2], int seeking, float ts_es, float omega,
+void arva_px4_reference_feedforward(const float vel_plane[3], const float acc_plane[3],
                                     const float plane_x_ned[3], const float plane_y_ned[3],
-                                    float vel_ned[3], float acc_ned[3]);
+                                    const float plane_z_ned[3], float vel_ned[3], float acc_ned[3]);
 uint32_t arva_px4_trajectory_reference(const float ref_ned_m[3], const float vel_ned[3],
                                        const float acc_ned[3], float yaw_rad, float z_max_ned_m,
                                        arva_px4_trajectory_t *out);
@@ -291,48 +291,46 @@ def test_trajectory_reference_nonfinite_feedforward_is_zero(conv):
 
 @pytest.mark.slow
 def test_feedforward_is_the_motion_of_the_reference(conv, paper_design):
-    """Flown closed loop (SIL): the velocity feed-forward is exactly the reference's motion per
-    tick, and the acceleration feed-forward the change of that velocity from one ES step to
-    the next (the dither turning the heading at omega) wherever no ARVA sample arrives."""
+    """trajectory_setpoint's velocity and acceleration are the motion of its position: the
+    shaper integrates pos += Ts vel (after vel += Ts acc), so the finite differences of the
+    recorded reference equal the next tick's feed-forward up to binary32 rounding."""
     from arva_es.host_sim.closed_loop import simulate
     from arva_es.host_sim.sil import SILController
 
     ffi, lib = conv
     d = paper_design
     r_p = np.asarray(d.geometry.plane_rotation, dtype=float)
-    ex, ey = f3(ffi, r_p[:, 0]), f3(ffi, r_p[:, 1])
+    ex, ey, ez = f3(ffi, r_p[:, 0]), f3(ffi, r_p[:, 1]), f3(ffi, r_p[:, 2])
     ctrl = SILController(d)
     rec = []
 
     def on_tick(k, inp, out):
         s = ctrl.state()
-        rec.append((np.array(s["delta"], np.float32), int(s["mode"]), np.array(out["ref_ned_m"], float)))
+        rec.append((np.array(s["sh_vel"], np.float32), np.array(s["sh_acc"], np.float32),
+                    np.array(out["ref_ned_m"], float)))
 
     simulate(d, ctrl, 60.0, seed=1, on_tick=on_tick)
-    dt, ts = 1.0 / d.rates.llc_hz, 1.0 / d.rates.es_hz
+    dt = 1.0 / d.rates.llc_hz
     vel, acc = ffi.new("float[3]"), ffi.new("float[3]")
     v_ff, a_ff = [], []
-    for delta, mode, _ in rec:
-        lib.arva_px4_reference_feedforward(ffi.new("float[2]", delta.tolist()), int(mode == 1), ts,
-                                           d.es.omega, ex, ey, vel, acc)
+    for sv, sa, _ in rec:
+        lib.arva_px4_reference_feedforward(f3(ffi, sv), f3(ffi, sa), ex, ey, ez, vel, acc)
         v_ff.append(list(vel))
         a_ff.append(list(acc))
     v_ff, a_ff = np.array(v_ff), np.array(a_ff)
     ref = np.array([r for _, _, r in rec])
-    seeking = np.array([m == 1 for _, m, _ in rec])
-    moving = seeking[:-1] & seeking[1:]
-    assert moving.sum() > 0.8 * len(rec)
-    np.testing.assert_allclose((ref[1:] - ref[:-1])[moving] / dt, v_ff[:-1][moving], atol=2e-3)
-    n = d.rates.llc_hz // d.rates.es_hz
-    steps = np.arange(0, len(rec) - n, n)
-    # steps without an ARVA sample: a sample moves y_f and turns the heading by kappa * dy_f
-    # and after the alpha ramp's first time constant (its tangential acceleration is not fed)
-    steps = steps[seeking[steps] & seeking[steps + n] & ((steps + n) % d.rates.ticks_per_arva != 0)
-                  & (steps * dt > d.config.es.alpha_filter_lambda_s)]
-    fd = (v_ff[steps + n] - v_ff[steps]) / ts
-    centripetal = d.es.omega * math.sqrt(d.es.alpha_max * d.es.omega)   # of the full orbit
-    err = np.linalg.norm(fd - a_ff[steps], axis=1) / centripetal
-    assert len(steps) > 100 and np.max(err) < 0.05, np.max(err)   # Euler steps: ~omega Ts / 2
+    assert np.max(np.linalg.norm(v_ff, axis=1)) > 0.5 * d.config.vehicle.v_max_mps   # it moves
+    # rounding: two binary32 positions (and the NED conversion) per difference, over dt
+    pos_ulp = float(np.spacing(np.float32(np.max(np.abs(ref)))))
+    np.testing.assert_allclose((ref[1:] - ref[:-1]) / dt, v_ff[1:], atol=8 * pos_ulp / dt)
+    # where the speed limit clips the integrated velocity, sh_acc is the commanded, not the
+    # realised, acceleration: compare on the ticks the limit leaves alone
+    vel_ulp = float(np.spacing(np.float32(np.max(np.abs(v_ff)))))
+    free = np.linalg.norm(v_ff, axis=1) < d.config.vehicle.v_max_mps * (1.0 - 1e-4)
+    free = free[1:] & free[:-1]
+    assert free.mean() > 0.9
+    np.testing.assert_allclose(((v_ff[1:] - v_ff[:-1]) / dt)[free], a_ff[1:][free],
+                               atol=8 * vel_ulp / dt)
 
 
 def test_verification_parameters_match(conv):
