@@ -29,7 +29,7 @@ from arva_es.design.config import values_hash
 from arva_es.errors import InputError, require_passing
 from arva_es.files import check_output_dir, replace_folder
 
-from . import mathlib
+from . import locate, mathlib
 from .constants import Constant, design_constants, loop_has_internal_model, loop_sizes
 from .layout import INPUT_FIELDS, OUTPUT_FIELDS, STATE_FIELDS
 
@@ -54,6 +54,8 @@ FILES = {
     "arva_es_math.c": "arva_es_math.c.j2",
     "arva_es.h": "arva_es.h.j2",
     "arva_es.c": "arva_es.c.j2",
+    "arva_es_locate.h": "arva_es_locate.h.j2",
+    "arva_es_locate.c": "arva_es_locate.c.j2",
 }
 #: Loop state sizes the arva_es.c template is written for (firmware/CONTROLLER.md).
 EXPECTED_LOOP_SIZES = {"roll": 7, "pitch": 7, "yaw": 2, "vertical": 5}
@@ -133,6 +135,9 @@ def file_hashes(design) -> dict[str, dict[str, str]]:
                            "note": "none: independent of the configuration, hash of ()"},
         "arva_es_math.c": {"value": independent,
                            "note": "none: independent of the configuration, hash of ()"},
+        **{name: {"value": locate.file_hash(design),
+                  "note": "the [locate] section, the ARVA field window and the search plane"}
+           for name in ("arva_es_locate.h", "arva_es_locate.c")},
     }
 
 
@@ -181,6 +186,7 @@ def _context(design) -> dict:
         "state_fields": STATE_FIELDS,
         "loops": [{"name": n, "upper": n.upper(), "n": sizes[n], "has_im": im[n]} for n in sizes],
         "sizes": sizes,
+        **locate.context(design),
     }
 
 

@@ -160,6 +160,24 @@ class Sim:
 
 
 @dataclass(frozen=True)
+class Locate:
+    """Onboard victim localisation: a fixed-size dipole fit over the accepted ARVA samples."""
+
+    recent_samples: int = _f(8, 256, doc="ring buffer of the most recent accepted samples")
+    archive_samples: int = _f(1, 256, doc="older samples kept for their spread (one per archive_spacing_m)")
+    archive_spacing_m: float = _f(0.1, 100.0, unit="m",
+                                  doc="an evicted sample is archived only this far from every archived one")
+    fit_min_samples: int = _f(8, 512, doc="samples needed before a fit starts (at most recent + archive)")
+    rows_per_step: int = _f(1, 512, doc="samples processed per work-step call (bounds one call's cost)")
+    max_iterations: int = _f(1, 200, doc="Levenberg-Marquardt iterations per start")
+    start_depths_m: tuple[float, ...] = _f(0.1, 100.0, unit="m",
+                                           doc="1 to 8 start depths below the strongest sample (x 3 axes each)")
+    field_noise: float = _f(0.0, 1e-3, doc="standard deviation of the EMI on the field magnitude (receiver units)")
+    relative_noise: float = _f(1e-6, 0.5, doc="model-error floor, relative standard deviation of the field magnitude")
+    work_hz: int = _f(1, 1000, unit="Hz", doc="rate at which the caller runs the work step (divides rates.llc_hz)")
+
+
+@dataclass(frozen=True)
 class Config:
     """The whole configuration; ``source`` and ``sha256`` identify the file it came from."""
 
@@ -170,6 +188,7 @@ class Config:
     vehicle: Vehicle
     llc: LLC
     sim: Sim
+    locate: Locate
     source: str = field(default="", compare=False, metadata={"internal": True})
     sha256: str = field(default="", metadata={"internal": True})
 
@@ -274,6 +293,15 @@ def _cross_checks(cfg: Config) -> None:
     if sum(cfg.vehicle.rotor_spin) != 0:
         raise ConfigError(f"vehicle.rotor_spin: value {list(cfg.vehicle.rotor_spin)!r} must have two +1 "
                           "and two -1 entries (a quadrotor needs balanced reaction torques)")
+    loc = cfg.locate
+    if not 1 <= len(loc.start_depths_m) <= 8:
+        raise ConfigError(f"locate.start_depths_m: expected 1 to 8 entries, got {len(loc.start_depths_m)}")
+    if loc.fit_min_samples > loc.recent_samples + loc.archive_samples:
+        raise ConfigError(f"locate.fit_min_samples: value {loc.fit_min_samples} is out of range; allowed "
+                          f"[8, {loc.recent_samples + loc.archive_samples}] (recent_samples + archive_samples)")
+    if r.llc_hz % loc.work_hz:
+        raise ConfigError(f"locate.work_hz: value {loc.work_hz} does not divide rates.llc_hz = {r.llc_hz}; "
+                          f"allowed: a divisor of {r.llc_hz}")
     expected = {"roll": 7, "pitch": 7, "yaw": 2, "vertical": 5}
     for loop, n in expected.items():
         q = getattr(cfg.llc, loop).q

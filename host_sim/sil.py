@@ -54,12 +54,23 @@ def cdef(sources: dict[str, str]) -> str:
     return structs + "\n".join(functions) + "\n"
 
 
+def locate_cdef(sources: dict[str, str]) -> str:
+    """The cffi declarations of the localisation unit (arva_es_locate.h): its structs opaque
+    (cffi takes their size from the compiler; host_sim/locate_c.py checks it against
+    codegen/locate.py), its functions as the header declares them."""
+    functions = [" ".join(m.group(0).split())
+                 for m in _PROTOTYPE.finditer(sources["arva_es_locate.h"])]
+    return ("typedef struct { ...; } arva_es_locate_state_t;\n"
+            "typedef struct { ...; } arva_es_locate_estimate_t;\n" + "\n".join(functions) + "\n")
+
+
 #: The C files of the library that are compiled (headers are found through the include path).
-_C_FILES = ("arva_es.c", "arva_es_math.c")
+_C_FILES = ("arva_es.c", "arva_es_math.c", "arva_es_locate.c")
 
 
 def _build_key(design, sources: dict[str, str]) -> str:
-    parts = [design.config_hash, toolchain.HOST_CC, " ".join(toolchain.HOST_CFLAGS), cdef(sources),
+    parts = [design.config_hash, toolchain.HOST_CC, " ".join(toolchain.HOST_CFLAGS),
+             cdef(sources) + locate_cdef(sources),
              cffi.__version__, sys.version, sysconfig.get_config_var("EXT_SUFFIX") or ""]
     return digest(*parts, *(f"{name}\0{text}" for name, text in sorted(sources.items())),
                   length=20)
@@ -87,7 +98,8 @@ def compile_library_objects(sources: dict[str, str], build_dir: Path) -> tuple[P
 def _compile(sources: dict[str, str], build_dir: Path, module_name: str) -> Path:
     """Compile and link the extension of the generated ``sources`` in ``build_dir``."""
     src, objects = compile_library_objects(sources, build_dir)
-    return compile_cffi(build_dir, module_name, cdef(sources), '#include "arva_es.h"\n',
+    return compile_cffi(build_dir, module_name, cdef(sources) + locate_cdef(sources),
+                        '#include "arva_es.h"\n#include "arva_es_locate.h"\n',
                         include_dirs=[str(src)], extra_objects=objects)
 
 

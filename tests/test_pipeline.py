@@ -17,7 +17,8 @@ def test_run_end_to_end(tmp_path, capsys):
     assert metrics["t_box5_s"] is not None and metrics["t_box1_s"] is not None
     assert (out / "paper_figure.png").stat().st_size > 50_000
     assert sorted(p.name for p in (out / "generated").iterdir()) == [
-        "arva_es.c", "arva_es.h", "arva_es_config.h", "arva_es_math.c", "arva_es_math.h"]
+        "arva_es.c", "arva_es.h", "arva_es_config.h", "arva_es_locate.c", "arva_es_locate.h",
+        "arva_es_math.c", "arva_es_math.h"]
 
 
 @pytest.mark.slow

@@ -35,7 +35,8 @@ def test_folder_contents(files):
     expected = {"CMakeLists.txt", "Kconfig", "module.yaml", "README.md", "msg/ArvaMeasurement.msg",
                 "arva_px4_design.h", "arva_px4_convert.h", "arva_px4_convert.c",
                 "arva_search.hpp", "arva_search.cpp", "lib/arva_es.h", "lib/arva_es.c",
-                "lib/arva_es_config.h", "lib/arva_es_math.h", "lib/arva_es_math.c"}
+                "lib/arva_es_config.h", "lib/arva_es_math.h", "lib/arva_es_math.c",
+                "lib/arva_es_locate.h", "lib/arva_es_locate.c"}
     assert set(files) == expected
 
 
@@ -71,7 +72,7 @@ def test_reproducible_byte_for_byte(paper_design, tmp_path):
     px4.write_module(paper_design, b)
     fa = sorted(p.relative_to(a) for p in a.rglob("*") if p.is_file())
     fb = sorted(p.relative_to(b) for p in b.rglob("*") if p.is_file())
-    assert fa == fb and len(fa) == 15
+    assert fa == fb and len(fa) == 17
     for rel in fa:
         assert (a / rel).read_bytes() == (b / rel).read_bytes(), rel
 
@@ -177,7 +178,7 @@ def test_cli_writes_folder(tmp_path, capsys):
     out = tmp_path / "px4" / "arva_search"
     assert cli.main(["px4", "--out", str(out)]) == 0
     assert (out / "arva_search.cpp").is_file() and (out / "lib" / "arva_es.c").is_file()
-    assert "wrote 15 files" in capsys.readouterr().out
+    assert "wrote 17 files" in capsys.readouterr().out
     assert sorted(p.name for p in out.parent.iterdir()) == ["arva_search"]
 
 
