@@ -144,7 +144,10 @@ def cmd_firmware_metrics(args) -> int:
     require_passing(design, "nothing measured")
     run = simulate(design, SILController(design), args.duration, seed=1)   # the host build flies
     m = fm.measure(design, run.inputs, reference_outputs=run.outputs)
-    print(json.dumps(m, indent=2) if args.json else fm.format_report(m))
+    from arva_es.firmware import locate_metrics
+    m["locate"] = locate_metrics.measure_locate(design, run.inputs)   # the same samples
+    print(json.dumps(m, indent=2) if args.json
+          else fm.format_report(m) + "\n" + locate_metrics.format_locate(m["locate"]))
     return 0 if all(m[o].get("mismatched_words", 0) == 0 for o in fm.OPT_LEVELS) else 1
 
 

@@ -31,6 +31,22 @@ def _plane_grid(geo, xy_all: np.ndarray, n: int = 120):
     return gx, gy, y
 
 
+def _draw_dig_point(g, a3d, geo, track) -> None:
+    """The localisation's last estimate: dig point, 95 % confidence circle, fitted transmitter."""
+    if track is None or not len(track.estimates):
+        return
+    e = track.estimates[-1]
+    dig = e["dig_plane_m"].astype(float)
+    g.plot(*dig, "P", color="C2", ms=10, label=f"dig point (fit), {float(e['depth_m']):.1f} m deep")
+    r = float(e["radius_m"])
+    if r < 1e3:
+        ph = np.linspace(0, 2 * np.pi, 100)
+        g.plot(dig[0] + r * np.cos(ph), dig[1] + r * np.sin(ph), color="C2", lw=1.0,
+               label=f"95 % confidence, r = {r:.2f} m")
+    t = e["transmitter_ned_m"].astype(float)
+    a3d.scatter(t[0], t[1], -t[2], color="C2", marker="P", s=50, label="fitted transmitter")
+
+
 def save_paper_figure(result, path, title: str = "") -> Path:
     """Draw the nine panels of ``result`` (a SimResult) into a PNG at ``path`` (atomic write).
 
@@ -101,6 +117,7 @@ def save_paper_figure(result, path, title: str = "") -> Path:
         g.plot(centre[:, 0], centre[:, 1], color="C1", lw=1.5, label="loiter centre (1 ES period)")
     g.plot(*p_star, "*", color="C3", ms=12, label="p* (optimum on the plane)")
     g.plot(*proj, "x", color="k", ms=9, label="victim projection")
+    _draw_dig_point(g, ax["a"], geo, result.extra.get("locate"))
     g.set_xlabel("x_p (m)")
     g.set_ylabel("y_p (m)")
     g.set_aspect("equal", adjustable="datalim")

@@ -45,10 +45,10 @@ def run_localisation(design, inputs: np.ndarray, unit=None) -> LocateTrack:
         The controller inputs of a closed-loop run, one per tick.
     unit : optional
         A localisation implementation (``init``, ``push``, ``step``); default the host build
-        (:class:`host_sim.locate_c.LocateSIL`).
+        (:class:`host_sim.locate_sil.LocateSIL`).
     """
     if unit is None:
-        from .locate_c import LocateSIL
+        from .locate_sil import LocateSIL
         unit = LocateSIL(design)
     unit.init()
     every = design.rates.llc_hz // design.config.locate.work_hz

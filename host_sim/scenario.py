@@ -35,6 +35,9 @@ def run_scenario(design, mode: str, duration_s: float, seed: int, out_dir: Path 
     result = simulate(design, make_controller(design, mode), duration_s, seed=seed)
     metrics = compute_metrics(result)
     metrics["mode"] = mode
+    from .locate_run import locate_metrics, run_localisation
+    result.extra["locate"] = run_localisation(design, result.inputs)   # host build of the unit
+    metrics.update(locate_metrics(design, result.extra["locate"]))
     if out_dir is not None:
         out_dir = Path(out_dir)
         if figures:
@@ -58,6 +61,9 @@ def format_report(metrics: dict) -> str:
     lines += [f"final loiter centre to p*:            {num('final_centre_error_m', 'm')}",
               f"final loiter centre to victim projection: {num('victim_projection_error_m', 'm')}"
               f" (p* is {metrics['p_star_offset_m']:.2f} m from it)",
+              f"dig point (localisation) to victim projection: {num('dig_point_error_m', 'm')}, "
+              f"found within 0.5 m at {num('t_dig_s', 's')}, depth error {num('depth_error_m', 'm')}, "
+              f"95 % radius {num('dig_radius_m', 'm')}",
               f"max speed {num('max_speed_mps', 'm/s')}, max acceleration {num('max_accel_mps2', 'm/s^2')}, "
               f"max tracking error {num('max_tracking_error_m', 'm')}"]
     return "\n".join(lines)

@@ -56,7 +56,7 @@ def cdef(sources: dict[str, str]) -> str:
 
 def locate_cdef(sources: dict[str, str]) -> str:
     """The cffi declarations of the localisation unit (arva_es_locate.h): its structs opaque
-    (cffi takes their size from the compiler; host_sim/locate_c.py checks it against
+    (cffi takes their size from the compiler; host_sim/locate_sil.py checks it against
     codegen/locate.py), its functions as the header declares them."""
     functions = [" ".join(m.group(0).split())
                  for m in _PROTOTYPE.finditer(sources["arva_es_locate.h"])]

@@ -1,4 +1,4 @@
-/* Harness of the localisation unit for the unicorn PIL (host_sim/locate_c.py): the state,
+/* Harness of the localisation unit for the unicorn PIL (firmware/locate_pil.py): the state,
    the estimate and the push arguments live in globals the host writes, and two argument-less
    wrappers call the unit on them (a few instructions of call overhead each). */
 #include <stdint.h>

@@ -34,6 +34,12 @@ def test_firmware_metrics_json(capsys):
     assert m["double_over_float"]["es_tick"] > 2
     # -Os is smaller than -O2
     assert m["Os"]["flash_bytes"] < m["O2"]["flash_bytes"]
+    # the localisation unit, on the same (2) samples: too few for a fit, every step waits
+    loc = m["locate"]
+    assert loc["work_hz"] == 50 and loc["state_bytes"] > 0
+    for opt in ("Os", "O2"):
+        assert loc[opt]["push"]["calls"] == 2 and loc[opt]["step"]["calls"] == 100
+        assert set(loc[opt]["step_by_kind"]) == {"waiting"}
 
 
 def test_bad_duration_is_rejected(capsys):

@@ -20,14 +20,14 @@ REJECTED_POSITION = 1 << PUSH_BITS["REJECTED_POSITION"]
 
 @pytest.fixture(scope="module")
 def sil(paper_design):
-    from arva_es.host_sim.locate_c import LocateSIL
+    from arva_es.host_sim.locate_sil import LocateSIL
     return LocateSIL(paper_design)
 
 
 @pytest.fixture(scope="module")
 def pil(paper_design):
     require_tool(toolchain.ARM_CC)
-    from arva_es.host_sim.locate_c import LocatePIL
+    from arva_es.firmware.locate_pil import LocatePIL
     return LocatePIL(paper_design)
 
 

@@ -1,0 +1,117 @@
+"""Dig-point accuracy over random scenarios: ``python3 -m arva_es.host_sim.locate_campaign``.
+
+Each run flies the SIL controller of one configuration (the paper's, with realistic estimator
+noise: 2 cm, 5 cm/s, 0.3 deg, 0.6 deg/s) against a transmitter at a random depth of 1-15 m
+below the plane, 15-40 m from the start in a random direction, with a random axis and an EMI
+radius drawn up to the authors' 2.397e-7 (plus a random bias up to 5e-8), then runs the
+localisation on the delivered samples.  The controller never knows the victim, so only the
+receiver changes between runs and one build serves them all.  Prints per-run lines and the
+median / p90 of the dig-point error, next to the distance of p* (where the ES settles).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+from arva_es.design import compute_design, parse_config
+from arva_es.design.config import DEFAULT_CONFIG_PATH
+from arva_es.design.geometry import SearchGeometry, _argmin_on_plane
+
+AUTHORS_EMI = 2.397e-7
+NOISE = {"noise_position_m": 0.02, "noise_velocity_mps": 0.05,
+         "noise_angle_rad": 0.3 * np.pi / 180, "noise_rate_rps": 0.6 * np.pi / 180}
+
+
+def noisy_design():
+    text = DEFAULT_CONFIG_PATH.read_text()
+    for key, value in NOISE.items():
+        text, n = re.subn(rf"^{key} = .*$", f"{key} = {value!r}", text, flags=re.M)
+        assert n == 1, key
+    return compute_design(parse_config(text, source="paper.toml+estimator-noise"))
+
+
+def one_run(args) -> dict:
+    seed, duration = args
+    from .arva_sensor import ArvaSensor
+    from .closed_loop import simulate
+    from .locate_run import run_localisation
+    from .sil import SILController
+    design = _DESIGN or noisy_design()
+    geo = design.geometry
+    rng = np.random.default_rng(1000 + seed)
+    depth = rng.uniform(1.0, 15.0)
+    ang = rng.uniform(0, 2 * np.pi)
+    victim_xy = geo.start_plane[:2] + rng.uniform(15.0, 40.0) * np.array([np.cos(ang), np.sin(ang)])
+    victim_ned = geo.plane_to_ned(victim_xy) + geo.plane_rotation[:, 2] * depth
+    axis = rng.standard_normal(3)
+    axis /= np.linalg.norm(axis)
+    bias = rng.standard_normal(3)
+    bias *= rng.uniform(0, 5e-8) / np.linalg.norm(bias)
+    sensor = ArvaSensor(design, np.random.default_rng(seed), noise_max=rng.uniform(0, AUTHORS_EMI),
+                        bias=bias)
+    sensor.victim_ned, sensor.moment_dir = victim_ned, axis
+    run = simulate(design, SILController(design), duration, seed=seed, sensor=sensor)
+    track = run_localisation(design, run.inputs)
+    partial = SearchGeometry(geo.plane_rotation, geo.plane_origin, axis, victim_ned,
+                             np.r_[victim_xy, depth], geo.start_plane, np.zeros(2))
+    p_star = _argmin_on_plane(partial, victim_xy)
+    out = {"seed": seed, "depth_m": depth, "estimates": int(len(track.estimates)),
+           "p_star_offset_m": float(np.linalg.norm(p_star - victim_xy))}
+    if len(track.estimates):
+        e = track.estimates[-1]
+        err = np.linalg.norm(track.estimates["dig_plane_m"].astype(float) - victim_xy, axis=1)
+        out.update(dig_point_error_m=float(err[-1]), depth_error_m=float(e["depth_m"]) - depth,
+                   radius_m=float(e["radius_m"]))
+        if err[-1] <= 0.5:
+            outside = np.nonzero(err > 0.5)[0]
+            out["t_dig_s"] = float(track.time_s[0 if len(outside) == 0 else outside[-1] + 1])
+    return out
+
+
+_DESIGN = None
+
+
+def _init():
+    global _DESIGN
+    _DESIGN = noisy_design()
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=200)
+    ap.add_argument("--duration", type=float, default=300.0)
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--json", metavar="PATH", default=None)
+    a = ap.parse_args(argv)
+    from .sil import build_library
+    build_library(noisy_design())                  # build once before the workers start
+    with ProcessPoolExecutor(a.jobs, initializer=_init) as pool:
+        runs = list(pool.map(one_run, [(s, a.duration) for s in range(a.runs)]))
+    for r in runs:
+        print(json.dumps(r, sort_keys=True))
+    err = np.array([r.get("dig_point_error_m", np.inf) for r in runs])
+    ok = np.isfinite(err)
+    pst = np.array([r["p_star_offset_m"] for r in runs])
+    tdig = np.array([r["t_dig_s"] for r in runs if "t_dig_s" in r])
+    summary = {"runs": len(runs), "duration_s": a.duration,
+               "with_dig_point_pct": round(100.0 * ok.mean(), 1),
+               "dig_point_error_median_m": round(float(np.median(err)), 3),
+               "dig_point_error_p90_m": round(float(np.percentile(err, 90)), 3),
+               "within_0p5_m_pct": round(100.0 * float(np.mean(err <= 0.5)), 1),
+               "t_dig_median_s": round(float(np.median(tdig)), 1) if len(tdig) else None,
+               "p_star_offset_median_m": round(float(np.median(pst)), 3),
+               "p_star_offset_p90_m": round(float(np.percentile(pst, 90)), 3)}
+    print(json.dumps(summary, sort_keys=True))
+    if a.json:
+        with open(a.json, "w") as f:
+            json.dump({"summary": summary, "runs": runs}, f, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
