@@ -54,7 +54,7 @@ def givens_row(r: np.ndarray, z: np.ndarray, v: np.ndarray, j0: int) -> None:
     """Rotate row ``v`` (6 Jacobian entries, residual) into R (6 x 6 view) and z, in place."""
     for j in range(j0, NP):
         b = v[j]
-        if b != ZERO:
+        if b > ZERO or b < ZERO:  # as the C: no float ==, a NaN b skips the rotation
             a = r[j, j]
             rr = np.sqrt(a * a + b * b)
             c = a / rr

@@ -88,7 +88,7 @@ static void givens_row(arva_es_real_t r[NP * NP], arva_es_real_t z[NP], arva_es_
     int32_t j, k;
     for (j = j0; j < NP; ++j) {
         const arva_es_real_t b = v[j];
-        if (b != ZERO) {
+        if (b > ZERO || b < ZERO) {  /* b != 0 without == on floats (PX4: -Wfloat-equal); NaN skips */
             const arva_es_real_t a = r[j * NP + j];
             const arva_es_real_t rr = ARVA_ES_SQRT(a * a + b * b);
             const arva_es_real_t c = a / rr;

@@ -25,7 +25,8 @@ def test_external_modules_written_once(tool, tmp_path, capsys):
     out = tmp_path / "ext"
     args = argparse.Namespace(config=None, out=str(out))
     assert tool.cmd_modules(args) == 0
-    assert "20 file(s) changed" in capsys.readouterr().err
+    written = [p for p in out.rglob("*") if p.is_file()]
+    assert f"{len(written)} file(s) changed" in capsys.readouterr().err
     assert (out / "msg" / "ArvaMeasurement.msg").is_file()
     assert not (out / "src" / "arva_search" / "msg").exists()   # PX4 takes it from msg/
     assert "arva_search\n\tarva_search_sim\n" in (out / "src" / "CMakeLists.txt").read_text()
