@@ -13,7 +13,26 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from arva_es.design.design import INPUT_LIMITS, LOOP_ORDER, STALE_TICKS
+from arva_es.design.design import INPUT_LIMITS, STALE_TICKS
+from arva_es.design.loop_structure import LOOP_ORDER, LOOPS
+
+
+def c_float(value: float) -> str:
+    """C literal of the binary32 rounding of ``value`` (9 significant digits round-trip)."""
+    v = float(np.float32(value))
+    if not math.isfinite(v):
+        raise ValueError(f"value {value!r} is not finite in binary32")
+    return f"{v:.8e}f"
+
+
+def f32_decimal(value: float) -> str:
+    """The shortest decimal that reads back as the binary32 rounding of ``value``: how a
+    design value is shown in comments and text.  A function of the binary32 value only: the
+    double's last digits depend on the machine's BLAS (design/binary32.py)."""
+    v = np.float32(value)
+    if not np.isfinite(v):
+        raise ValueError(f"value {value!r} is not finite in binary32")
+    return str(v)
 
 
 @dataclass(frozen=True)
@@ -40,7 +59,7 @@ class Constant:
         """C literal of the binary32 value: 9 significant digits (round-trips), ``f`` suffix."""
         if self.kind == "int":
             return str(int(self.value))
-        return f"{float(self.float32):.8e}f"
+        return c_float(self.value)
 
     @property
     def decimal(self) -> str:
@@ -49,7 +68,11 @@ class Constant:
         A function of the literal only: the double-precision design value carries
         linear-algebra noise in its last digits (design/binary32.py), so it is not printed.
         """
-        return str(self.float32) if self.kind == "real" else str(int(self.value))
+        return f32_decimal(self.value) if self.kind == "real" else str(int(self.value))
+
+
+#: What the cascade bound ending at a state of each role limits (design.cascade_limits).
+CASCADE_COMMAND = {"velocity": "speed command", "angle": "tilt command", "rate": "tilt-rate command"}
 
 
 def _real(group, name, value, doc):
@@ -148,7 +171,8 @@ def design_constants(design) -> list[Constant]:
         _real("llc", "INPUT_LIMIT_ANGLE", INPUT_LIMITS["angle"], "input check |angle|, rad"),
         _real("llc", "INPUT_LIMIT_RATE", INPUT_LIMITS["rate"], "input check |rate|, rad/s"),
     ]
-    for name in LOOP_ORDER:
+    for lp in LOOPS:
+        name = lp.name
         loop = design.loops[name]
         grp = f"loop:{name}"
         up = name.upper()
@@ -158,16 +182,16 @@ def design_constants(design) -> list[Constant]:
         out.append(_real(grp, f"{up}_U_MIN", loop.u_min, f"{name} loop lower saturation of {loop.input_name}"))
         out.append(_real(grp, f"{up}_U_MAX", loop.u_max, f"{name} loop upper saturation of {loop.input_name}"))
         for j, w in enumerate(design.cascade_limits.get(name, ())):
-            what = ("speed command", "tilt command", "tilt-rate command")[j]
+            what = CASCADE_COMMAND[lp.states[j + 1].role]
             out.append(_real(grp, f"{up}_W{j + 1}_MAX", w, f"{name} cascade: bound of the {what} part "
                              f"(|KN[{j + 1}]| x its limit)"))
-        if loop.has_internal_model:
+        if lp.has_internal_model:
             dphi, gd = loop.im_delta, loop.im_g_d
-            for r in range(3):
-                for c in range(3):
+            for r in range(lp.im_order):
+                for c in range(lp.im_order):
                     out.append(_real(grp, f"{up}_DPHI_{r}_{c}", dphi[r, c],
                                      f"{name} internal model Phi_d - I, [{r}][{c}]"))
-            for r in range(3):
+            for r in range(lp.im_order):
                 out.append(_real(grp, f"{up}_GD_{r}", gd[r, 0], f"{name} internal model G_d[{r}]"))
     names = [c.name for c in out]
     assert len(names) == len(set(names)), "duplicate constant name"

@@ -18,20 +18,20 @@ from, so that a changed tuning value changes only the files that depend on it:
 from __future__ import annotations
 
 import functools
-import math
 from importlib import metadata
 from pathlib import Path
 
 import jinja2
-import numpy as np
 
 from arva_es.design.config import values_hash
+from arva_es.design.loop_structure import INTERNAL_MODEL_ORDER, LOOPS
 from arva_es.errors import InputError, require_passing
 from arva_es.files import check_output_dir, replace_folder
 
 from . import locate, mathlib
-from .constants import Constant, design_constants, loop_has_internal_model, loop_sizes
-from .layout import INPUT_FIELDS, OUTPUT_FIELDS, STATE_FIELDS
+from .constants import (Constant, c_float, design_constants, f32_decimal, loop_has_internal_model,
+                        loop_sizes)
+from .layout import INPUT_FIELDS, OUTPUT_FIELDS, STATE_FIELDS, STATUS_SAT_SHIFT
 
 GENERATOR = "arva-es codegen"
 TEMPLATE_DIR = Path(__file__).resolve().parent / "templates"
@@ -57,10 +57,6 @@ FILES = {
     "arva_es_locate.h": "arva_es_locate.h.j2",
     "arva_es_locate.c": "arva_es_locate.c.j2",
 }
-#: Loop state sizes the arva_es.c template is written for (firmware/CONTROLLER.md).
-EXPECTED_LOOP_SIZES = {"roll": 7, "pitch": 7, "yaw": 2, "vertical": 5}
-EXPECTED_INTERNAL_MODEL = {"roll": True, "pitch": True, "yaw": False, "vertical": True}
-
 GROUP_TITLES = {
     "rates": "rates",
     "es": "extremum seeking (bounded update rate, forward Euler at the ES rate)",
@@ -68,10 +64,7 @@ GROUP_TITLES = {
     "plane": "search plane: p_ned = R_P [x_p, y_p, 0] + O_P",
     "shaper": "reference shaper: speed, acceleration and jerk limits of the tracked reference",
     "llc": "low-level controller: protections",
-    "loop:roll": "roll loop (torque x, N m): z = [e_y, v_y, roll, p, xi0, xi1, xi2]",
-    "loop:pitch": "pitch loop (torque y, N m): z = [e_x, v_x, pitch, q, xi0, xi1, xi2]",
-    "loop:yaw": "yaw loop (torque z, N m): z = [wrap(yaw), r]",
-    "loop:vertical": "vertical loop (thrust, N): z = [e_z, v_z, xi0, xi1, xi2]",
+    **{f"loop:{lp.name}": lp.title for lp in LOOPS},
 }
 
 
@@ -83,12 +76,13 @@ def version() -> str:
         return "0+unknown"
 
 
-def c_float(value: float) -> str:
-    """C literal of the binary32 rounding of ``value`` (9 significant digits round-trip)."""
-    v = float(np.float32(value))
-    if not math.isfinite(v):
-        raise ValueError(f"value {value!r} is not finite in binary32")
-    return f"{v:.8e}f"
+def lr_sum(terms) -> str:
+    """C sum of ``terms`` added left to right, parenthesised as CONTROLLER.md writes it:
+    ``["a", "b", "c"]`` -> ``(a + b) + c``."""
+    out = terms[0]
+    for i, t in enumerate(terms[1:]):
+        out = f"{out if i == 0 else f'({out})'} + {t}"
+    return out
 
 
 @functools.cache
@@ -102,7 +96,7 @@ def make_environment() -> jinja2.Environment:
         order; their names do not overlap), ``StrictUndefined`` (a missing value is an
         error, never an empty string), ``trim_blocks``, ``lstrip_blocks``,
         ``keep_trailing_newline``, no autoescape; filters ``cf`` (:func:`c_float`) and
-        ``g`` (``%g`` with ``digits`` significant digits).
+        ``f32`` (:func:`f32_decimal`), ``lr_sum`` (:func:`lr_sum`).
     """
     env = jinja2.Environment(loader=jinja2.FileSystemLoader([str(TEMPLATE_DIR),
                                                              str(TEMPLATE_DIR / "px4")]),
@@ -110,7 +104,8 @@ def make_environment() -> jinja2.Environment:
                              lstrip_blocks=True, keep_trailing_newline=True,
                              autoescape=False)
     env.filters["cf"] = c_float
-    env.filters["g"] = lambda v, digits=6: f"{float(v):.{digits}g}"
+    env.filters["lr_sum"] = lr_sum
+    env.filters["f32"] = f32_decimal
     return env
 
 
@@ -151,11 +146,29 @@ def _math_constants() -> list[Constant]:
     return out
 
 
+def _loop_context(lp) -> dict:
+    """What the templates know of one loop, from its declaration (design/loop_structure.py):
+    sizes, its place, and per state role its index in z (``z``) and input word (``word``)."""
+    return {"name": lp.name, "upper": lp.name.upper(), "n": lp.n_state, "n_plant": lp.n_plant,
+            "has_im": lp.has_internal_model, "im_order": lp.im_order, "index": lp.index,
+            "actuator": lp.actuator,
+            "axis": lp.states[0].axis, "output": lp.output_word,
+            "z": {s.role: i for i, s in enumerate(lp.states)},
+            "word": {s.role: s.word for s in lp.states}}
+
+
 def _context(design) -> dict:
     sizes, im = loop_sizes(design), loop_has_internal_model(design)
-    if sizes != EXPECTED_LOOP_SIZES or im != EXPECTED_INTERNAL_MODEL:
-        raise ValueError(f"loop structure {sizes}, internal models {im} differ from the "
-                         f"structure the templates implement ({EXPECTED_LOOP_SIZES})")
+    declared = ({lp.name: lp.n_state for lp in LOOPS}, {lp.name: lp.has_internal_model for lp in LOOPS})
+    if (sizes, im) != declared:
+        raise ValueError(f"loop structure {sizes}, internal models {im} of the design differ "
+                         f"from the declaration the templates are rendered from {declared}")
+    loops = [_loop_context(lp) for lp in LOOPS]
+    # the loops with the full cascade share one C function: one layout of z for all of them
+    lateral = [lp for lp in loops if set(lp["z"]) == {"position", "velocity", "angle", "rate"}]
+    if len({(lp["n_plant"], tuple(sorted(lp["z"].items()))) for lp in lateral}) != 1:
+        raise ValueError("the lateral loops (position, velocity, angle, rate) must share one "
+                         "state order; arva_es_lateral() serves them all")
     groups: dict[str, list[Constant]] = {}
     for c in design_constants(design):
         groups.setdefault(c.group, []).append(c)
@@ -184,8 +197,13 @@ def _context(design) -> dict:
                     "initialise with arva_es_init()."},
         ],
         "state_fields": STATE_FIELDS,
-        "loops": [{"name": n, "upper": n.upper(), "n": sizes[n], "has_im": im[n]} for n in sizes],
-        "sizes": sizes,
+        "loops": loops,
+        "loop_by_name": {lp["name"]: lp for lp in loops},
+        "lateral_loops": lateral,
+        "lateral": lateral[0],
+        "n_loops": len(loops),
+        "status_sat_shift": STATUS_SAT_SHIFT,
+        "im_order": INTERNAL_MODEL_ORDER,
         **locate.context(design),
     }
 

@@ -17,6 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from arva_es.design.loop_structure import LOOPS
+
 C_TYPES = {"f32": "float", "real": "arva_es_real_t", "i32": "int32_t", "u32": "uint32_t"}
 
 
@@ -79,11 +81,12 @@ STATE_FIELDS = (
     Field("sh_vel", "real", 3, "shaped reference velocity, plane axes, m/s"),
     Field("sh_acc", "real", 3, "shaped reference acceleration, plane axes, m/s^2"),
     Field("last_rates", "real", 3, "body rates of the last tick, for the stale-input check"),
-    Field("xi_roll", "real", 3, "roll loop internal-model state"),
-    Field("xi_pitch", "real", 3, "pitch loop internal-model state"),
-    Field("xi_vertical", "real", 3, "vertical loop internal-model state"),
-    Field("sat", "i32", 4, "saturations of roll, pitch, yaw, vertical on the last tick: bit 0 "
-          "speed command, bit 1 tilt command, bit 2 actuator"),
+    # one internal-model state per loop that has one, then one saturation word per loop
+    # (design/loop_structure.py)
+    *(Field(f"xi_{lp.name}", "real", lp.im_order, f"{lp.name} loop internal-model state")
+      for lp in LOOPS if lp.has_internal_model),
+    Field("sat", "i32", len(LOOPS), f"saturations of {', '.join(lp.name for lp in LOOPS)} on the "
+          "last tick: bit 0 speed command, bit 1 tilt command, bit 2 actuator"),
 )
 
 STRUCTS = {"input": INPUT_FIELDS, "output": OUTPUT_FIELDS, "state": STATE_FIELDS}
@@ -108,7 +111,7 @@ STATUS_INPUT_INVALID = 1 << 0
 STATUS_ARVA_REJECTED = 1 << 1
 STATUS_ARVA_ACCEPTED = 1 << 2
 STATUS_ES_RAN = 1 << 3
-STATUS_SAT_SHIFT = 4
+STATUS_SAT_SHIFT = 4             # bits 4..7: one per loop, in loop order
 STATUS_MODE_SHIFT = 8
 STATUS_GROUP_SHIFT = 10          # bits 10..13: position, velocity, angles, rates invalid
 STATUS_REF_INVALID = 1 << 14
@@ -119,3 +122,4 @@ GROUP_NAV = GROUP_POSITION | GROUP_VELOCITY
 GROUP_ALL = 15
 #: ES modes (state field ``mode``, status bits 8..9).
 MODE_WAIT, MODE_SEEK, MODE_HOLD = 0, 1, 2
+assert STATUS_SAT_SHIFT + len(LOOPS) <= STATUS_MODE_SHIFT, "one saturation bit per loop"

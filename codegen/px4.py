@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from arva_es.design.vehicle import allocator_torque_per_unit
 from arva_es.errors import InputError, require_passing
 from arva_es.files import check_output_dir, replace_folder
 
@@ -141,15 +142,8 @@ def class_name(name: str) -> str:
 def px4_torque_per_unit(design) -> tuple[float, float, float]:
     """Torque (N m) about each body axis that PX4 produces for a normalised torque setpoint of 1.
 
-    PX4's multicopter control allocator (``ControlAllocationPseudoInverse`` with
-    ``normalize_rpy``) takes the pseudo-inverse ``P`` of the actuator effectiveness matrix
-    and divides the roll and pitch columns by ``sqrt(max(|P_roll|^2, |P_pitch|^2) / (n/2))``
-    and the yaw column by ``max(P_yaw)``.  Because ``B P = I``, a normalised torque of 1 about
-    an axis then yields ``1 / scale`` of physical torque.  The effectiveness is built from
-    the configured rotor geometry with the rotor thrust at full command equal to the design's
-    ``rotor_max_n`` (PX4: ``CA_ROTORi_CT``, linear thrust model ``THR_MDL_FAC = 0``) and
-    ``CA_ROTORi_KM`` = +-moment_constant.  See the module README for the parameters this
-    assumes.
+    :func:`arva_es.design.vehicle.allocator_torque_per_unit` of the design's mixer and rotor
+    thrust (a design value: the design's ``binary32_rounding`` check covers it).
 
     Parameters
     ----------
@@ -160,14 +154,7 @@ def px4_torque_per_unit(design) -> tuple[float, float, float]:
     tuple of float
         ``(roll, pitch, yaw)`` in N m per unit normalised torque.
     """
-    b = np.asarray(design.mixer, dtype=float) * design.limits.rotor_max_n  # rows T, tx, ty, tz
-    n = b.shape[1]
-    p = np.linalg.pinv(b[[1, 2, 3, 0], :])  # columns: roll, pitch, yaw, thrust
-    s_rp = math.sqrt(max(float(p[:, 0] @ p[:, 0]), float(p[:, 1] @ p[:, 1])) / (n / 2.0))
-    s_yaw = float(np.max(p[:, 2]))
-    if not (s_rp > 0.0 and s_yaw > 0.0):
-        raise ValueError("the mixer gives no roll/pitch or yaw authority")
-    return (1.0 / s_rp, 1.0 / s_rp, 1.0 / s_yaw)
+    return allocator_torque_per_unit(design.mixer, design.limits.rotor_max_n)
 
 
 @dataclass(frozen=True)

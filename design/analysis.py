@@ -46,7 +46,7 @@ def tracking_error_gain(loop: LoopDesign, omega: float) -> tuple[float, float]:
 def float32_internal_model(loop: LoopDesign, omega: float) -> tuple[float, float]:
     """Radius and relative frequency error of the oscillatory pole pair of ``I + fl32(Phi_d - I)``,
     the internal model as the firmware stores it (delta form, binary32)."""
-    m = np.eye(3) + loop.im_delta.astype(np.float32).astype(np.float64)
+    m = np.eye(len(loop.im_delta)) + loop.im_delta.astype(np.float32).astype(np.float64)
     ev = np.linalg.eigvals(m)
     osc = ev[np.argmax(np.abs(np.angle(ev)))]
     freq = abs(np.angle(osc)) / loop.ts

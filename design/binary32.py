@@ -17,6 +17,7 @@ import math
 import numpy as np
 
 from .checks import Check
+from .vehicle import allocator_torque_per_unit
 
 #: Relative noise the design values are assumed to carry from the linear algebra (100 x the
 #: largest difference observed between mathematically equal gains).
@@ -44,8 +45,8 @@ def firmware_values(d) -> dict[str, float]:
     """Every computed double the generated firmware receives as a binary32 constant, by name.
 
     ``d`` is a :class:`~arva_es.design.design.Design` (its checks may be empty).  Signs do
-    not matter for the margin; the codegen tests check that each printed constant is one
-    of these values.
+    not matter for the margin; the codegen tests check that each printed constant of the
+    library and of the PX4 module is one of these values.
     """
     es, arva, geo, lim = d.es, d.arva, d.geometry, d.limits
     out = {"1/ticks_per_es": 1.0 / d.rates.ticks_per_es, "es.alpha_max": es.alpha_max,
@@ -60,6 +61,15 @@ def firmware_values(d) -> dict[str, float]:
            "shaper.kp": d.shaper.kp, "shaper.kv": d.shaper.kv, "shaper.v_max": d.shaper.v_max,
            "shaper.a_max": d.shaper.a_max, "shaper.jerk_step": d.shaper.jerk_step,
            "shaper.ts": d.shaper.ts}
+    # what the PX4 module prints besides the library (codegen/px4.py ModuleSpec)
+    out["limits.rotor_max_n"] = lim.rotor_max_n
+    out["px4.thrust_max_n"] = d.mixer.shape[1] * lim.rotor_max_n
+    try:
+        scale = allocator_torque_per_unit(d.mixer, lim.rotor_max_n)
+    except ValueError:          # no torque authority: the hover_torque check fails the design
+        scale = ()
+    for i, v in enumerate(scale):
+        out[f"px4.torque_per_unit[{i}]"] = v
     for name, limits in d.cascade_limits.items():
         for j, w in enumerate(limits):
             out[f"cascade.{name}.w{j + 1}_max"] = w

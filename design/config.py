@@ -20,6 +20,8 @@ from typing import Any, get_args, get_origin
 
 from arva_es.errors import ConfigError
 
+from .loop_structure import LOOP_BY_NAME, LOOPS
+
 #: The configuration shipped with the toolkit (package data of ``arva_es.configs``): the
 #: paper's scenario.  A :class:`importlib.resources.abc.Traversable`, readable with
 #: ``read_text`` whether the package is a checkout, an editable install or a wheel.
@@ -127,10 +129,11 @@ class LoopWeights:
 class LLC:
     """Low-level controller: LQR weights per loop and the protections around it."""
 
-    roll: LoopWeights = _f(doc="lateral (y) loop: [e_y, v_y, phi, phi_dot, eta1..3]")
-    pitch: LoopWeights = _f(doc="longitudinal (x) loop: [e_x, v_x, theta, theta_dot, eta1..3]")
-    yaw: LoopWeights = _f(doc="heading loop: [psi, psi_dot]")
-    vertical: LoopWeights = _f(doc="vertical loop: [e_z, v_z, eta1..3]")
+    # one field per loop of design/loop_structure.py (a test keeps the two in step)
+    roll: LoopWeights = _f(doc=LOOP_BY_NAME["roll"].weights_doc)
+    pitch: LoopWeights = _f(doc=LOOP_BY_NAME["pitch"].weights_doc)
+    yaw: LoopWeights = _f(doc=LOOP_BY_NAME["yaw"].weights_doc)
+    vertical: LoopWeights = _f(doc=LOOP_BY_NAME["vertical"].weights_doc)
     max_position_error_m: float = _f(0.1, 100.0, unit="m",
                                      doc="position error clamp fed to the loops")
     shaper_kp_per_s: float = _f(0.01, 100.0, unit="1/s",
@@ -302,13 +305,13 @@ def _cross_checks(cfg: Config) -> None:
     if r.llc_hz % loc.work_hz:
         raise ConfigError(f"locate.work_hz: value {loc.work_hz} does not divide rates.llc_hz = {r.llc_hz}; "
                           f"allowed: a divisor of {r.llc_hz}")
-    expected = {"roll": 7, "pitch": 7, "yaw": 2, "vertical": 5}
-    for loop, n in expected.items():
-        q = getattr(cfg.llc, loop).q
-        if len(q) != n:
-            raise ConfigError(f"llc.{loop}.q: expected {n} entries, got {len(q)} ({list(q)!r})")
+    for loop in LOOPS:
+        q = getattr(cfg.llc, loop.name).q
+        if len(q) != loop.n_state:
+            raise ConfigError(f"llc.{loop.name}.q: expected {loop.n_state} entries, one per state "
+                              f"[{', '.join(loop.state_names)}], got {len(q)} ({list(q)!r})")
         if q[0] <= 0.0:
-            raise ConfigError(f"llc.{loop}.q[0]: value {q[0]!r} must be positive: the loop's "
+            raise ConfigError(f"llc.{loop.name}.q[0]: value {q[0]!r} must be positive: the loop's "
                               "tracked quantity must carry weight, or the LQR has no stabilising "
                               "solution (e.g. an all-zero Q)")
 

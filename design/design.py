@@ -16,6 +16,7 @@ from .checks import Check
 from .config import Config
 from .filters import FirstOrderTustin, first_order_lowpass, lowpass_from_cutoff
 from .geometry import SearchGeometry, search_geometry
+from .loop_structure import LOOP_BY_NAME, LOOP_ORDER, LOOPS, POSITION_LOOPS
 from .loops import LoopDesign, design_loop
 from .rigid_body import decoupled_subsystems, hover_jacobians, newton_euler
 from .firmware_spec import CBRT_DOMAIN, INPUT_LIMITS, TRIG_RANGE
@@ -31,9 +32,6 @@ STALE_TICKS = 3
 #: Margins of the ARVA gate over the flight part and the EMI part of the largest change of y.
 GATE_MARGIN_FLIGHT = 1.5
 GATE_MARGIN_NOISE = 2.0
-
-LOOP_ORDER = ("roll", "pitch", "yaw", "vertical")
-POSITION_LOOPS = ("roll", "pitch", "vertical")
 
 
 @dataclass(frozen=True)
@@ -211,6 +209,24 @@ def max_plane_gradient(geometry: SearchGeometry, half_width_m: float = 60.0, n: 
     return float(np.max(np.hypot(gx, gy)))
 
 
+def cascade_limits(loops: dict[str, LoopDesign], limit: dict[str, float]) -> dict[str, tuple[float, ...]]:
+    """Bounds of the cascade parts of each position loop (CONTROLLER.md, "Low-level loops").
+
+    The law ``u = KN z`` is summed state by state after the position part; bound j
+    (``W<j>_MAX``, j >= 1) is ``|KN[j]|`` times the limit of the role of plant state j
+    (velocity: v_max, angle: max_tilt, rate: max_tilt_rate).  Loops without a position
+    error have no cascade.
+    """
+    out = {}
+    for name, loop in loops.items():
+        lp = LOOP_BY_NAME[name]
+        if not lp.is_position_loop:
+            continue
+        kn = -loop.gain[0]
+        out[name] = tuple(abs(kn[j]) * limit[s.role] for j, s in enumerate(lp.states) if j > 0)
+    return out
+
+
 def compute_design(cfg: Config) -> Design:
     """Run the whole design for one configuration.
 
@@ -231,22 +247,17 @@ def compute_design(cfg: Config) -> Design:
     subs = decoupled_subsystems(a_h, b_h)
     limits = actuator_limits(v, cfg.llc.torque_margin, cfg.llc.thrust_margin)
 
-    names = {"roll": (("e_y", "v_y", "phi", "phi_dot"), "tau_x"),
-             "pitch": (("e_x", "v_x", "theta", "theta_dot"), "tau_y"),
-             "yaw": (("psi", "psi_dot"), "tau_z"),
-             "vertical": (("e_z", "v_z"), "T")}
     loops = {}
-    for i, name in enumerate(LOOP_ORDER):
-        a_c, b_c = subs[name]
-        w = getattr(cfg.llc, name)
-        if name == "vertical":
+    for lp in LOOPS:
+        a_c, b_c = subs[lp.name]
+        w = getattr(cfg.llc, lp.name)
+        if lp.actuator == "thrust":
             lo, hi, off = limits.thrust_min_n, limits.thrust_max_n, limits.hover_thrust_n
         else:
-            tmax = limits.torque_max_nm[i]
+            tmax = limits.torque_max_nm[lp.axis]
             lo, hi, off = -tmax, tmax, 0.0
-        loops[name] = design_loop(name, names[name][0], names[name][1], a_c, b_c, rates.ts_llc,
-                                  cfg.es.omega_rad_s, w.q, w.r, lo, hi, off,
-                                  with_internal_model=(name != "yaw"))
+        loops[lp.name] = design_loop(lp, a_c, b_c, rates.ts_llc, cfg.es.omega_rad_s, w.q, w.r,
+                                     lo, hi, off)
 
     es_speed = math.sqrt(cfg.es.alpha_max * cfg.es.omega_rad_s)
     es = ESDesign(alpha_max=cfg.es.alpha_max, kappa=cfg.es.kappa, omega=cfg.es.omega_rad_s,
@@ -264,12 +275,8 @@ def compute_design(cfg: Config) -> Design:
                       gate_noise=GATE_MARGIN_NOISE * 2.0 * cfg.sim.arva_noise_max / 3.0)
     shaper = ShaperDesign(kp=cfg.llc.shaper_kp_per_s, kv=cfg.llc.shaper_kv_per_s, v_max=v.v_max_mps,
                           a_max=v.a_max_mps2, jerk_max=v.jerk_max_mps3, ts=rates.ts_llc)
-    cascade = {}
-    for name in ("roll", "pitch"):
-        kn = -loops[name].gain[0]
-        cascade[name] = (abs(kn[1]) * v.v_max_mps, abs(kn[2]) * v.max_tilt_rad,
-                         abs(kn[3]) * v.max_tilt_rate_rad_s)
-    cascade["vertical"] = (abs(-loops["vertical"].gain[0][1]) * v.v_max_mps,)
+    cascade = cascade_limits(loops, {"velocity": v.v_max_mps, "angle": v.max_tilt_rad,
+                                     "rate": v.max_tilt_rate_rad_s})
 
     bw = {name: bandwidth(loops[name]) for name in POSITION_LOOPS}
     acc = reference_acceleration(es)

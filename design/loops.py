@@ -15,12 +15,14 @@ import numpy as np
 from arva_es.errors import ConfigError
 
 from .discretize import tustin, zoh
+from .loop_structure import INTERNAL_MODEL_ORDER, LoopStructure
 
 
 def internal_model(omega: float) -> tuple[np.ndarray, np.ndarray]:
     """Phi(omega) and G of the paper: a chain with eigenvalues 0, +-j omega, driven by e."""
     phi = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, -omega**2, 0.0]])
     g = np.array([[0.0], [0.0], [1.0]])
+    assert phi.shape == (INTERNAL_MODEL_ORDER, INTERNAL_MODEL_ORDER)
     return phi, g
 
 
@@ -64,7 +66,7 @@ class LoopDesign:
 
     @property
     def im_delta(self) -> np.ndarray:
-        return _frozen(self.im_phi_d - np.eye(3))
+        return _frozen(self.im_phi_d - np.eye(self.im_phi_d.shape[0]))
 
     @property
     def poles(self) -> np.ndarray:
@@ -75,18 +77,15 @@ class LoopDesign:
         return float(np.max(np.abs(self.poles)))
 
 
-def design_loop(name, state_names, input_name, a_c, b_c, ts, omega, q_diag, r,
-                u_min, u_max, u_offset=0.0, with_internal_model=True) -> LoopDesign:
+def design_loop(structure: LoopStructure, a_c, b_c, ts, omega, q_diag, r,
+                u_min, u_max, u_offset=0.0) -> LoopDesign:
     """Discretise one subsystem, append the internal model and solve the discrete LQR.
 
     Parameters
     ----------
-    name : str
-        Loop name (roll, pitch, yaw, vertical).
-    state_names : tuple of str
-        Names of the plant states (position error first where there is one).
-    input_name : str
-        Name of the loop's input.
+    structure : LoopStructure
+        The loop's declaration: name, states (position error first where there is one),
+        input and internal-model order (design/loop_structure.py).
     a_c, b_c : ndarray
         Continuous plant (n x n, n x 1).
     ts : float
@@ -99,18 +98,21 @@ def design_loop(name, state_names, input_name, a_c, b_c, ts, omega, q_diag, r,
         Input weight.
     u_min, u_max, u_offset : float
         Input saturation and the operating-point offset (hover thrust for the vertical loop).
-    with_internal_model : bool
-        False for the yaw loop (state feedback only, as in the paper).
     """
+    name = structure.name
     a_d, b_d = zoh(a_c, b_c, ts)
     n = a_c.shape[0]
-    if with_internal_model:
+    if a_c.shape != (structure.n_plant, structure.n_plant) or b_c.shape != (structure.n_plant, 1):
+        raise ValueError(f"{name} loop: plant {a_c.shape}, {b_c.shape} does not match its "
+                         f"{structure.n_plant} declared states")
+    m = structure.im_order
+    if structure.has_internal_model:
         phi, g = internal_model(omega)
         phi_d, g_d = tustin(phi, g, ts, prewarp_rad_s=omega)
         c = np.zeros((1, n))
         c[0, 0] = 1.0
-        a_aug = np.block([[a_d, np.zeros((n, 3))], [g_d @ c, phi_d]])
-        b_aug = np.vstack([b_d, np.zeros((3, 1))])
+        a_aug = np.block([[a_d, np.zeros((n, m))], [g_d @ c, phi_d]])
+        b_aug = np.vstack([b_d, np.zeros((m, 1))])
     else:
         phi_d = g_d = None
         a_aug, b_aug = a_d, b_d
@@ -123,8 +125,7 @@ def design_loop(name, state_names, input_name, a_c, b_c, ts, omega, q_diag, r,
                           "circle (position error and internal model)") from None
     k = np.asarray(k)
     return LoopDesign(
-        name=name, state_names=tuple(state_names) + (("eta1", "eta2", "eta3") if with_internal_model else ()),
-        input_name=input_name, a_c=_frozen(a_c), b_c=_frozen(b_c), a_d=_frozen(a_d), b_d=_frozen(b_d),
+        name=name, state_names=structure.state_names, input_name=structure.input, a_c=_frozen(a_c), b_c=_frozen(b_c), a_d=_frozen(a_d), b_d=_frozen(b_d),
         im_phi_d=None if phi_d is None else _frozen(phi_d), im_g_d=None if g_d is None else _frozen(g_d),
         a_aug=_frozen(a_aug), b_aug=_frozen(b_aug), q=_frozen(q), r=float(r), gain=_frozen(k),
         closed_loop=_frozen(a_aug - b_aug @ k), u_min=float(u_min), u_max=float(u_max),

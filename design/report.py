@@ -6,7 +6,8 @@ import math
 
 import numpy as np
 
-from .design import LOOP_ORDER, POSITION_LOOPS, Design
+from .design import Design
+from .loop_structure import LOOP_ORDER, POSITION_LOOPS
 
 #: The paper's figures that the design reports against (errata: reference-facts section 2).
 PAPER_RADIUS_M = 3.6

@@ -10,6 +10,8 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from .loop_structure import LOOPS
+
 STATE_NAMES = ("x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "wx", "wy", "wz")
 INPUT_NAMES = ("T", "tau_x", "tau_y", "tau_z")
 
@@ -80,13 +82,9 @@ def hover_jacobians(f: ca.Function, mass: float, gravity: float) -> tuple[np.nda
     return np.array(a), np.array(b)
 
 
-#: Which states and input of the 12-state model each decoupled subsystem uses (paper's order).
-SUBSYSTEMS = {
-    "roll": (("y", "vy", "phi", "wx"), "tau_x"),
-    "pitch": (("x", "vx", "theta", "wy"), "tau_y"),
-    "yaw": (("psi", "wz"), "tau_z"),
-    "vertical": (("z", "vz"), "T"),
-}
+#: Which states and input of the 12-state model each decoupled subsystem uses (paper's
+#: order), from the loop declaration (design/loop_structure.py).
+SUBSYSTEMS = {lp.name: (lp.model_states, lp.input) for lp in LOOPS}
 
 
 def decoupled_subsystems(a: np.ndarray, b: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:

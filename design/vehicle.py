@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import math
+
 import numpy as np
 from scipy.optimize import linprog
 
@@ -55,3 +57,38 @@ def actuator_limits(vehicle, torque_margin: float, thrust_margin: float) -> Actu
         thrust_min_n=thrust_margin * total, thrust_max_n=(1.0 - thrust_margin) * total,
         torque_max_nm=tuple((1.0 - torque_margin) * a for a in authority),
         torque_authority_nm=tuple(authority))
+
+
+def allocator_torque_per_unit(mixer: np.ndarray, rotor_max_n: float) -> tuple[float, float, float]:
+    """Torque (N m) about each body axis that PX4 produces for a normalised torque setpoint of 1.
+
+    PX4's multicopter control allocator (``ControlAllocationPseudoInverse`` with
+    ``normalize_rpy``) takes the pseudo-inverse ``P`` of the actuator effectiveness matrix
+    and divides the roll and pitch columns by ``sqrt(max(|P_roll|^2, |P_pitch|^2) / (n/2))``
+    and the yaw column by ``max(P_yaw)``.  Because ``B P = I``, a normalised torque of 1 about
+    an axis then yields ``1 / scale`` of physical torque.  The effectiveness is built from
+    the configured rotor geometry with the rotor thrust at full command equal to the design's
+    ``rotor_max_n`` (PX4: ``CA_ROTORi_CT``, linear thrust model ``THR_MDL_FAC = 0``) and
+    ``CA_ROTORi_KM`` = +-moment_constant.  See the module README for the parameters this
+    assumes.
+
+    Parameters
+    ----------
+    mixer : ndarray
+        :func:`mixer_matrix` (rows T, tau_x, tau_y, tau_z per unit rotor thrust).
+    rotor_max_n : float
+        Rotor thrust at full command, N.
+
+    Returns
+    -------
+    tuple of float
+        ``(roll, pitch, yaw)`` in N m per unit normalised torque.
+    """
+    b = np.asarray(mixer, dtype=float) * rotor_max_n  # rows T, tx, ty, tz
+    n = b.shape[1]
+    p = np.linalg.pinv(b[[1, 2, 3, 0], :])  # columns: roll, pitch, yaw, thrust
+    s_rp = math.sqrt(max(float(p[:, 0] @ p[:, 0]), float(p[:, 1] @ p[:, 1])) / (n / 2.0))
+    s_yaw = float(np.max(p[:, 2]))
+    if not (s_rp > 0.0 and s_yaw > 0.0):
+        raise ValueError("the mixer gives no roll/pitch or yaw authority")
+    return (1.0 / s_rp, 1.0 / s_rp, 1.0 / s_yaw)

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from arva_es.codegen import mathlib
-from arva_es.design.design import INPUT_LIMITS, LOOP_ORDER, STALE_TICKS, TRIG_RANGE
+from arva_es.design.design import INPUT_LIMITS, STALE_TICKS, TRIG_RANGE
 
 from .controller import (
     GROUP_ALL,
@@ -41,6 +41,12 @@ from .controller import (
 )
 
 f32 = np.float32
+
+#: The loops as CONTROLLER.md specifies them, written here independently of
+#: design/loop_structure.py (tests/host_sim/test_mil.py checks the two against each other):
+#: their order (output and saturation index), and the loops with an internal model.
+LOOP_ORDER = ("roll", "pitch", "yaw", "vertical")
+IM_LOOPS = ("roll", "pitch", "vertical")
 
 # --------------------------------------------------------------------------- math routines
 
@@ -125,9 +131,8 @@ _PHASE, _ALPHA_E, _ALPHA_U_PREV, _SPEED, _ARG = (
 _HOLD = (_WORDS["hold[0]"], _WORDS["hold[1]"])
 _DELTA = (_WORDS["delta[0]"], _WORDS["delta[1]"])
 _LP_E, _LP_U_PREV, _Y_F, _Y_RAW = (_WORDS[n] for n in ("lp_e", "lp_u_prev", "y_f", "y_raw"))
-_XI = {name: tuple(_WORDS[f"xi_{name}[{r}]"] for r in range(3))
-       for name in ("roll", "pitch", "vertical")}
-_SAT = tuple(_WORDS[f"sat[{i}]"] for i in range(4))
+_XI = {name: tuple(_WORDS[f"xi_{name}[{r}]"] for r in range(3)) for name in IM_LOOPS}
+_SAT = tuple(_WORDS[f"sat[{i}]"] for i in range(len(LOOP_ORDER)))
 _SHAPING = _WORDS["shaping"]
 _STALE = _WORDS["stale"]
 _LAST_RATES = tuple(_WORDS[f"last_rates[{i}]"] for i in range(3))

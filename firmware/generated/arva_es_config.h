@@ -79,7 +79,7 @@
 #define ARVA_ES_INPUT_LIMIT_ANGLE ((arva_es_real_t)6.28318548e+00f) /* 6.2831855: input check |angle|, rad */
 #define ARVA_ES_INPUT_LIMIT_RATE ((arva_es_real_t)5.00000000e+01f) /* 50.0: input check |rate|, rad/s */
 
-/* --- roll loop (torque x, N m): z = [e_y, v_y, roll, p, xi0, xi1, xi2] --- */
+/* --- roll loop (torque x, N m): z = [e_y, v_y, phi, phi_dot, eta1, eta2, eta3] --- */
 #define ARVA_ES_ROLL_KN_0 ((arva_es_real_t)-1.85219021e+01f) /* -18.521902: roll loop -K[0] (state e_y) */
 #define ARVA_ES_ROLL_KN_1 ((arva_es_real_t)-6.09973192e+00f) /* -6.099732: roll loop -K[1] (state v_y) */
 #define ARVA_ES_ROLL_KN_2 ((arva_es_real_t)-1.00393238e+01f) /* -10.039324: roll loop -K[2] (state phi) */
@@ -105,7 +105,7 @@
 #define ARVA_ES_ROLL_GD_1 ((arva_es_real_t)7.99999543e-06f) /* 7.999995e-06: roll internal model G_d[1] */
 #define ARVA_ES_ROLL_GD_2 ((arva_es_real_t)3.99999553e-03f) /* 0.0039999955: roll internal model G_d[2] */
 
-/* --- pitch loop (torque y, N m): z = [e_x, v_x, pitch, q, xi0, xi1, xi2] --- */
+/* --- pitch loop (torque y, N m): z = [e_x, v_x, theta, theta_dot, eta1, eta2, eta3] --- */
 #define ARVA_ES_PITCH_KN_0 ((arva_es_real_t)1.85219021e+01f) /* 18.521902: pitch loop -K[0] (state e_x) */
 #define ARVA_ES_PITCH_KN_1 ((arva_es_real_t)6.09973192e+00f) /* 6.099732: pitch loop -K[1] (state v_x) */
 #define ARVA_ES_PITCH_KN_2 ((arva_es_real_t)-1.00393238e+01f) /* -10.039324: pitch loop -K[2] (state theta) */
@@ -131,13 +131,13 @@
 #define ARVA_ES_PITCH_GD_1 ((arva_es_real_t)7.99999543e-06f) /* 7.999995e-06: pitch internal model G_d[1] */
 #define ARVA_ES_PITCH_GD_2 ((arva_es_real_t)3.99999553e-03f) /* 0.0039999955: pitch internal model G_d[2] */
 
-/* --- yaw loop (torque z, N m): z = [wrap(yaw), r] --- */
+/* --- yaw loop (torque z, N m): z = [psi, psi_dot] --- */
 #define ARVA_ES_YAW_KN_0 ((arva_es_real_t)-9.83523786e-01f) /* -0.9835238: yaw loop -K[0] (state psi) */
 #define ARVA_ES_YAW_KN_1 ((arva_es_real_t)-4.53168958e-01f) /* -0.45316896: yaw loop -K[1] (state psi_dot) */
 #define ARVA_ES_YAW_U_MIN ((arva_es_real_t)-6.98471844e-01f) /* -0.69847184: yaw loop lower saturation of tau_z */
 #define ARVA_ES_YAW_U_MAX ((arva_es_real_t)6.98471844e-01f) /* 0.69847184: yaw loop upper saturation of tau_z */
 
-/* --- vertical loop (thrust, N): z = [e_z, v_z, xi0, xi1, xi2] --- */
+/* --- vertical loop (thrust, N): z = [e_z, v_z, eta1, eta2, eta3] --- */
 #define ARVA_ES_VERTICAL_KN_0 ((arva_es_real_t)7.88709183e+01f) /* 78.87092: vertical loop -K[0] (state e_z) */
 #define ARVA_ES_VERTICAL_KN_1 ((arva_es_real_t)1.81688290e+01f) /* 18.168829: vertical loop -K[1] (state v_z) */
 #define ARVA_ES_VERTICAL_KN_2 ((arva_es_real_t)9.25619049e+01f) /* 92.561905: vertical loop -K[2] (state eta1) */

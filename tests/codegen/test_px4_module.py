@@ -81,7 +81,7 @@ def test_design_values_in_header(files, paper_design):
     h = files["arva_px4_design.h"]
 
     def value(name):
-        m = re.search(rf"#define {name} (\S+?)f?u?$", h, re.M)
+        m = re.search(rf"#define {name} (\S+?)f?u?(?: /\* \S+ \*/)?$", h, re.M)
         assert m, name
         return float(m.group(1))
 

@@ -81,3 +81,77 @@ def test_an_underflowing_value_fails_the_check(paper_design):
                                                                       min_field=1e-40))
     check = rounding_check(tiny)
     assert not check.ok and "arva.min_field" in check.detail
+
+
+# --------------------------------------------------------------------------- PX4 module
+
+def _perturbed(value, sign):
+    """``value`` with every float in it moved by a relative NOISE_REL (ints unchanged)."""
+    if isinstance(value, float):
+        return value * (1.0 + sign * NOISE_REL)
+    if isinstance(value, tuple):
+        return tuple(_perturbed(v, sign) for v in value)
+    if isinstance(value, dict):
+        return {k: _perturbed(v, sign) for k, v in value.items()}
+    return value
+
+
+def _floats(value):
+    if isinstance(value, float):
+        yield value
+    elif isinstance(value, (tuple, list)):
+        for v in value:
+            yield from _floats(v)
+    elif isinstance(value, dict):
+        for v in value.values():
+            yield from _floats(v)
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_perturbed_values_give_a_byte_identical_px4_module(paper_design, monkeypatch, sign):
+    """Every design value the PX4 module prints (ModuleSpec) and every library constant,
+    moved by +-NOISE_REL as another BLAS kernel would: the module folder is unchanged."""
+    from arva_es.codegen import px4
+    reference = px4.render_module(paper_design)
+    real_spec, real_constants = px4.module_spec, generator.design_constants
+
+    def spec(design, name=px4.DEFAULT_NAME):
+        s = real_spec(design, name)
+        return dataclasses.replace(s, **{f.name: _perturbed(getattr(s, f.name), sign)
+                                         for f in dataclasses.fields(s)})
+
+    monkeypatch.setattr(px4, "module_spec", spec)
+    monkeypatch.setattr(generator, "design_constants", lambda d: [
+        dataclasses.replace(c, value=c.value * (1.0 + sign * NOISE_REL)) if c.kind == "real" else c
+        for c in real_constants(d)])
+    assert px4.module_spec(paper_design).torque_scale_nm != real_spec(paper_design).torque_scale_nm
+    perturbed = px4.render_module(paper_design)
+    assert perturbed.keys() == reference.keys()
+    for name in reference:
+        assert perturbed[name] == reference[name], name
+
+
+#: ModuleSpec fields computed from integers, configuration values and module constants by
+#: exact or correctly rounded arithmetic (no linear algebra, no libm).
+PX4_EXACT_FIELDS = ("lib_timeout_s", "sig_timeout_default_s", "sig_timeout_max_s", "plane_tol_rad",
+                    "plane_tol_m", "alpha_tol", "min_height_default_m", "plane_rpy_rad", "rotors",
+                    "moment_constant", "alpha_max", "es_omega")
+
+
+def test_every_printed_px4_value_is_covered_by_the_check(paper_design):
+    from arva_es.codegen import px4
+    spec = px4.module_spec(paper_design)
+    covered = {abs(v) for v in firmware_values(paper_design).values()}
+    missing = [f.name for f in dataclasses.fields(spec) if f.name not in PX4_EXACT_FIELDS
+               and any(abs(v) not in covered for v in _floats(getattr(spec, f.name)))]
+    assert missing == []
+    assert "px4.torque_per_unit[2]" in firmware_values(paper_design)
+
+
+def test_px4_design_header_prints_values_as_the_library_does(paper_design):
+    from arva_es.codegen import px4
+    from arva_es.codegen.constants import c_float, f32_decimal
+    header = px4.render_module(paper_design)["arva_px4_design.h"]
+    scale = px4.px4_torque_per_unit(paper_design)[0]
+    assert f"#define ARVA_PX4_TORQUE_SCALE_X_NM {c_float(scale)} /* {f32_decimal(scale)} */" in header
+    assert np.float32(f32_decimal(scale)) == np.float32(scale)

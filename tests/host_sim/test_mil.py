@@ -555,3 +555,42 @@ def test_corrupted_state_gives_bounded_outputs_and_words_back_in_range(mil, pape
     assert 0 <= st["since_y"] <= paper_design.es.timeout_steps
     assert -np.pi <= st["phase"] < np.pi
     assert np.all(np.isfinite(st["xi_roll"])) and np.all(np.isfinite(st["sh_vel"]))
+
+
+# --------------------------------------------------------------------------- loop structure
+
+def test_reference_loops_match_the_declaration(paper_design):
+    """host_sim/mil.py spells the loops out itself; they must be the declared ones."""
+    from arva_es.design.loop_structure import INTERNAL_MODEL_LOOPS, LOOP_ORDER, LOOPS
+    from arva_es.host_sim import mil as ref
+    assert ref.LOOP_ORDER == LOOP_ORDER and ref.IM_LOOPS == INTERNAL_MODEL_LOOPS
+    assert {n: len(w) for n, w in ref._XI.items()} == {lp.name: lp.im_order for lp in LOOPS
+                                                       if lp.has_internal_model}
+    assert len(ref._SAT) == len(LOOPS)
+    assert [len(MILController(paper_design).loops[lp.name].kn) for lp in LOOPS] == [lp.n_state for lp in LOOPS]
+
+
+def _output_word(out, word):
+    name, _, idx = word.partition("[")
+    return float(out[name][int(idx[:-1])]) if idx else float(out[name])
+
+
+def test_reference_wiring_matches_the_declaration(paper_design):
+    """A small change of each declared measured word moves exactly the declared loop's
+    output, by KN[j] times the change (the state's place j in z), and nothing else."""
+    from arva_es.design.loop_structure import LOOPS
+    ref = np.asarray(paper_design.config.scenario.start_ned_m, np.float32)
+    base_in = hover_input(paper_design)
+    _, base = MILController(paper_design).llc_step(base_in, ref)
+    d = 1e-3
+    for lp in LOOPS:
+        kn = -paper_design.loops[lp.name].gain[0]
+        for j, s in enumerate(lp.states):
+            inp = base_in.copy()
+            name, _, idx = s.word.partition("[")
+            inp[name][int(idx[:-1])] += d
+            _, out = MILController(paper_design).llc_step(inp, ref)
+            for other in LOOPS:
+                got = _output_word(out, other.output_word) - _output_word(base, other.output_word)
+                want = kn[j] * d if other is lp else 0.0
+                assert got == pytest.approx(want, rel=2e-3, abs=1e-6), (lp.name, s.word, other.name)
