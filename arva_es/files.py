@@ -71,11 +71,30 @@ def check_output_dir(path: str | Path) -> Path:
     return real
 
 
-def _default_dir_mode() -> int:
-    """0o777 minus the process umask: what ``mkdir`` would have given (mkdtemp gives 0o700)."""
+def _umask() -> int:
+    """The process umask, read without changing it where the system says (Linux), else by
+    setting and restoring it."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
     mask = os.umask(0)
     os.umask(mask)
-    return 0o777 & ~mask
+    return mask
+
+
+def _default_dir_mode() -> int:
+    """0o777 minus the process umask: what ``mkdir`` would have given (mkdtemp gives 0o700)."""
+    return 0o777 & ~_umask()
+
+
+def _default_file_mode() -> int:
+    """0o666 minus the process umask: what ``open(path, "w")`` would have given (mkstemp
+    gives 0o600)."""
+    return 0o666 & ~_umask()
 
 
 def _remove_tree(path: Path) -> None:
@@ -171,14 +190,21 @@ def atomic_file(path: str | Path) -> Iterator[Path]:
     """A temporary path next to ``path`` that becomes ``path`` when the block succeeds.
 
     The temporary file keeps ``path``'s suffix, so writers that look at it (matplotlib's
-    ``savefig``) pick the right format.  On failure it is removed and ``path`` is untouched.
+    ``savefig``) pick the right format.  The result has the mode a plain write gives: that
+    of the file it replaces, else ``0o666`` minus the umask.  On failure the temporary file
+    is removed and ``path`` is untouched.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        mode = stat.S_IMODE(path.stat().st_mode) if path.is_file() else _default_file_mode()
+    except OSError:
+        mode = _default_file_mode()
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
     os.close(fd)
     try:
         yield Path(tmp)
+        os.chmod(tmp, mode)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

@@ -153,7 +153,7 @@ def _loop_context(lp) -> dict:
             "has_im": lp.has_internal_model, "im_order": lp.im_order, "index": lp.index,
             "actuator": lp.actuator,
             "axis": lp.states[0].axis, "output": lp.output_word,
-            "z": {s.role: i for i, s in enumerate(lp.states)},
+            "z": lp.role_index,
             "word": {s.role: s.word for s in lp.states}}
 
 

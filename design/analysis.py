@@ -12,15 +12,27 @@ from .firmware_spec import CBRT_DOMAIN, TRIG_RANGE
 from .loops import LoopDesign, reference_to_position
 
 
+def frequency_response(sys, z: np.ndarray) -> np.ndarray:
+    """``C (z I - A)^-1 B + D`` of a SISO state-space system at every point of ``z``.
+
+    The same solve per point as python-control's evaluation, in one batched LAPACK call
+    (python-control loops over the points in Python: seconds for a bandwidth sweep).
+    """
+    a, b, c, d = (np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C, sys.D))
+    n = a.shape[0]
+    lhs = z[:, None, None] * np.eye(n) - a
+    x = np.linalg.solve(lhs, np.broadcast_to(b.astype(complex), (len(z), n, 1)))
+    return (c @ x)[:, 0, 0] + d[0, 0]
+
+
 def bandwidth(loop: LoopDesign, drop_db: float = -3.0) -> float:
     """-3 dB bandwidth (rad/s) of the reference-to-position closed loop of a position loop.
 
     The lowest frequency above which ``|T(e^{j w T})|`` stays below ``10^(drop/20)``;
     between DC and omega the internal model holds the gain at 1.
     """
-    sys = reference_to_position(loop)
     w = np.geomspace(1e-3, math.pi / loop.ts * 0.999, 20000)
-    mag = np.abs(sys(np.exp(1j * w * loop.ts)))
+    mag = np.abs(frequency_response(reference_to_position(loop), np.exp(1j * w * loop.ts)))
     level = 10.0 ** (drop_db / 20.0)
     above = np.nonzero(mag >= level)[0]
     if len(above) == 0:

@@ -103,10 +103,6 @@ class LoopStructure:
         return tuple(s.name for s in self.states) + self.im_state_names
 
     @property
-    def plant_state_names(self) -> tuple[str, ...]:
-        return tuple(s.name for s in self.states)
-
-    @property
     def model_states(self) -> tuple[str, ...]:
         """The rigid-body model states of the subsystem, in the loop's order."""
         return tuple(s.model for s in self.states)
@@ -120,21 +116,16 @@ class LoopStructure:
     def output_label(self) -> str:
         return f"torque {'xyz'[self.axis]}, N m" if self.actuator == "torque" else "thrust, N"
 
-    def role_index(self, role: str) -> int:
-        """Index in z of the plant state with ``role``."""
-        for i, s in enumerate(self.states):
-            if s.role == role:
-                return i
-        raise KeyError(f"loop {self.name} has no {role} state")
-
-    def state(self, role: str) -> PlantState:
-        return self.states[self.role_index(role)]
+    @property
+    def role_index(self) -> dict[str, int]:
+        """Index in z of the plant state of each role the loop has."""
+        return {s.role: i for i, s in enumerate(self.states)}
 
     @property
     def weights_doc(self) -> str:
         """What ``llc.<name>.q`` weighs, for the configuration reference."""
         im = f", eta1..{self.im_order}" if self.im_order else ""
-        return f"{self.summary}: [{', '.join(self.plant_state_names)}{im}]"
+        return f"{self.summary}: [{', '.join(s.name for s in self.states)}{im}]"
 
     @property
     def title(self) -> str:

@@ -147,3 +147,25 @@ def test_bad_durations_and_seeds_exit_2_before_any_work(argv, message, tmp_path,
     assert cli.main(argv + extra) == 2
     assert message in capsys.readouterr().err
     assert not out.exists()
+
+
+@pytest.mark.parametrize("umask", [0o022, 0o027, 0o077])
+def test_written_files_get_the_mode_of_a_plain_write(tmp_path, umask):
+    """0o666 minus the umask for a new file (mkstemp alone gives 0o600), the old file's
+    mode for a replaced one; folder members as a plain write gives them too."""
+    old = os.umask(umask)
+    try:
+        new = files.write_text_atomic(tmp_path / "new.json", "{}\n")
+        plain = tmp_path / "plain.txt"
+        plain.write_text("x")
+        kept = tmp_path / "kept.txt"
+        kept.write_text("old")
+        os.chmod(kept, 0o640)
+        files.write_text_atomic(kept, "new")
+        written = files.replace_folder(tmp_path / "out", FILES)
+    finally:
+        os.umask(old)
+    assert (new.stat().st_mode & 0o777) == (plain.stat().st_mode & 0o777) == 0o666 & ~umask
+    assert (kept.stat().st_mode & 0o777) == 0o640 and kept.read_text() == "new"
+    assert all((p.stat().st_mode & 0o777) == 0o666 & ~umask for p in written)
+    assert files._umask() == old
