@@ -20,11 +20,18 @@ from arva_es.design.arva_field import dipole_field
 def uniform_in_ball(rng: np.random.Generator, radius: float, n: int | None = None) -> np.ndarray:
     """Vectors uniformly distributed in the 3-D ball of ``radius`` (``n`` x 3, or 3 if None)."""
     m = 1 if n is None else n
-    d = rng.standard_normal((m, 3))
-    d /= np.linalg.norm(d, axis=1, keepdims=True)
-    r = radius * rng.random(m) ** (1.0 / 3.0)
-    out = d * r[:, None]
+    out = uniform_in_ball_from(rng.standard_normal((m, 3)), rng.random(m), radius)
     return out[0] if n is None else out
+
+
+def uniform_in_ball_from(normals: np.ndarray, uniforms: np.ndarray, radius: float) -> np.ndarray:
+    """The ball vectors of :func:`uniform_in_ball` from its draws (``m`` x 3 normals, ``m`` uniforms).
+
+    Row by row the same operations, so a caller that must interleave the draws with others
+    (host_sim/compiled_loop.py) draws them one at a time and converts them all at once.
+    """
+    d = normals / np.linalg.norm(normals, axis=1, keepdims=True)
+    return d * (radius * uniforms ** (1.0 / 3.0))[:, None]
 
 
 @dataclass(frozen=True)

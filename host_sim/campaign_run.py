@@ -36,7 +36,7 @@ from arva_es.design import compute_design, parse_config
 from arva_es.design.geometry import search_geometry
 
 from .campaign_spec import CampaignSpec, RunScenario, parse_spec, sample_run
-from .metrics import compute_metrics, loiter_centre, tilt_rad, vehicle_lost
+from .metrics import compute_metrics, loiter_centre, max_tilt_rad, vehicle_lost
 
 OUTCOMES = ("success", "flip", "divergence", "never_converges", "converges_off_p_star", "design_refused")
 FAILURES = OUTCOMES[1:]
@@ -79,7 +79,7 @@ def judge(result, design) -> dict:
     """Metrics and outcome class of a flown run (see the module docstring)."""
     lost, reason = vehicle_lost(result)
     m = compute_metrics(result) if result.steps > 1 else {}
-    tilt = tilt_rad(result.true_state)
+    max_tilt = max_tilt_rad(result.true_state)
     geo = design.geometry
     start_err = float(np.linalg.norm(np.asarray(geo.start_plane[:2]) - geo.p_star_plane))
     final = m.get("final_centre_error_m")
@@ -107,7 +107,7 @@ def judge(result, design) -> dict:
                         "final_centre_error_m": final, "start_error_m": start_err,
                         "p_star_plane_m": [float(x) for x in geo.p_star_plane],
                         "p_star_offset_m": geo.p_star_offset_m,
-                        "max_tilt_deg": _num(math.degrees(float(np.max(tilt)))) if len(tilt) else None,
+                        "max_tilt_deg": _num(math.degrees(max_tilt)),
                         "max_speed_mps": _num(m.get("max_speed_mps")),
                         "max_tracking_error_m": _num(m.get("max_tracking_error_m")),
                         "flown_s": result.steps * result.dt}}

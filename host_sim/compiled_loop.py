@@ -29,7 +29,7 @@ from arva_es.build_cache import cached_build, compile_cffi, digest, load_extensi
 from arva_es.codegen import toolchain
 from arva_es.codegen.generator import generate_sources
 
-from .arva_sensor import uniform_in_ball
+from .arva_sensor import uniform_in_ball_from
 from .closed_loop import _NOISE_CHUNK, SimResult, sensor_noise_sigma
 from .controller import INPUT_DTYPE, OUTPUT_DTYPE
 from .faults import KINDS, MAX_TILT_RAD, OUTLIER_VARIANTS, FaultScenario
@@ -146,16 +146,21 @@ def draw_noise(design, n: int, seed: int, faults: FaultScenario, noise_sigma=Non
     tpa = design.rates.ticks_per_arva
     n_chunks = -(-n // _NOISE_CHUNK)
     nav = _noise_buffer(n_chunks * _NOISE_CHUNK) if noisy else None
-    balls = []
-    ticks = sorted(set(range(0, n, tpa)) | (set(range(0, n, _NOISE_CHUNK)) if noisy else set()))
-    for k in ticks:
-        if k % tpa == 0:
-            balls.append(uniform_in_ball(rng, radius))
-        if noisy and k % _NOISE_CHUNK == 0:
+    n_samples = -(-n // tpa)
+    directions, radii = np.empty((n_samples, 3)), np.empty(n_samples)
+    chunk_ticks = range(0, n, _NOISE_CHUNK) if noisy else ()
+    events = sorted([(k, 0) for k in range(0, n, tpa)] + [(k, 1) for k in chunk_ticks])
+    sample = 0
+    for k, is_chunk in events:                   # at a common tick the sample comes first
+        if is_chunk:
             chunk = nav[k:k + _NOISE_CHUNK]
             rng.standard_normal(out=chunk)       # the same numbers as standard_normal(shape)
             chunk *= sigma
-    return nav, np.ascontiguousarray(np.array(balls, dtype=float).reshape(-1, 3))
+        else:                                    # uniform_in_ball's draws, its arithmetic below
+            rng.standard_normal(out=directions[sample])
+            radii[sample] = rng.random()
+            sample += 1
+    return nav, uniform_in_ball_from(directions, radii, radius)
 
 
 _NOISE = np.empty((0, N_MEAS))

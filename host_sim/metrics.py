@@ -60,6 +60,11 @@ def time_inside_box(t: np.ndarray, points: np.ndarray, centre, side_m: float) ->
     return float(t[0]) if len(outside) == 0 else float(t[outside[-1] + 1])
 
 
+def max_norm(rows: np.ndarray) -> float:
+    """Largest Euclidean norm of the rows: one square root (sqrt is monotone), no (n,) temporary."""
+    return float(np.sqrt(np.einsum("ij,ij->i", rows, rows).max()))
+
+
 def _finite_or_none(x: float) -> float | None:
     return None if x is None or not math.isfinite(x) else float(x)
 
@@ -74,9 +79,7 @@ def compute_metrics(result) -> dict:
     p_star = np.asarray(geo.p_star_plane)
     proj = np.asarray(geo.victim_projection_plane)
     vel = result.vel_ned
-    speed = np.linalg.norm(vel, axis=1)
-    acc = np.linalg.norm(np.diff(vel, axis=0), axis=1) / result.dt if len(vel) > 1 else np.zeros(1)
-    track = np.linalg.norm(result.pos_ned - result.ref_ned, axis=1)
+    max_acc = max_norm(np.diff(vel, axis=0)) / result.dt if len(vel) > 1 else 0.0
     final = centre[-1] if len(centre) else np.full(2, np.nan)
     return {
         "mode": result.controller,
@@ -89,10 +92,10 @@ def compute_metrics(result) -> dict:
         "final_centre_error_m": _finite_or_none(float(np.linalg.norm(final - p_star))),
         "victim_projection_error_m": _finite_or_none(float(np.linalg.norm(final - proj))),
         "p_star_offset_m": geo.p_star_offset_m,
-        "max_speed_mps": float(speed.max()),
-        "max_accel_mps2": float(acc.max()),
-        "max_tracking_error_m": float(track.max()),
-        "max_tilt_deg": float(np.degrees(tilt_rad(result.true_state).max())),
+        "max_speed_mps": max_norm(vel),
+        "max_accel_mps2": max_acc,
+        "max_tracking_error_m": max_norm(result.pos_ned - result.ref_ned),
+        "max_tilt_deg": math.degrees(max_tilt_rad(result.true_state)),
         "steps": result.steps,
         "wall_s": result.wall_s,
         "realtime_factor": result.realtime_factor,
@@ -115,6 +118,18 @@ def tilt_rad(true_state: np.ndarray) -> np.ndarray:
     """Angle between body z and inertial z, ``arccos(cos(roll) cos(pitch))``, per tick."""
     c = np.cos(true_state[:, 6]) * np.cos(true_state[:, 7])
     return np.arccos(np.clip(c, -1.0, 1.0))
+
+
+def max_tilt_rad(true_state: np.ndarray) -> float:
+    """``max(tilt_rad(true_state))`` (NaN for no ticks) with one arccos instead of one per tick.
+
+    arccos is decreasing, so the largest tilt is the arccos of the smallest
+    ``cos(roll) cos(pitch)``: the same bits, a fifth of the time over a 600 s run.
+    """
+    if not len(true_state):
+        return math.nan
+    c = np.cos(true_state[:, 6]) * np.cos(true_state[:, 7])
+    return float(np.arccos(np.clip(c.min(), -1.0, 1.0)))
 
 
 def vehicle_lost(result) -> tuple[bool, str]:
@@ -141,9 +156,8 @@ def vehicle_lost(result) -> tuple[bool, str]:
     if not np.all(np.isfinite(st)):
         k = int(np.nonzero(~np.all(np.isfinite(st), axis=1))[0][0])
         return True, f"state not finite at t = {k * result.dt:.2f} s"
-    tilt = tilt_rad(st)
-    if len(tilt) and tilt.max() > MAX_TILT_RAD:
-        k = int(np.argmax(tilt > MAX_TILT_RAD))
+    if len(st) and max_tilt_rad(st) > MAX_TILT_RAD:
+        k = int(np.argmax(tilt_rad(st) > MAX_TILT_RAD))
         return True, f"tilt above 90 deg at t = {k * result.dt:.2f} s"
     if result.aborted is not None:
         return True, f"run aborted at t = {result.duration_s:.2f} s: {result.aborted}"

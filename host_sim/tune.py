@@ -28,11 +28,16 @@ from .campaign import MANIFEST, fly_campaign, write_json_atomic
 from .campaign_run import design_of
 from .campaign_spec import DEFAULT_SPEC_PATH, CampaignSpecError, parse_spec
 
-#: Searched parameters: (section, key, low, high, log scale).  Ranges bracket the paper's
-#: tuning (kappa 0.07, alpha_max 20, omega 0.65, lambda 20 s, cutoff 0.2 Hz) by 2-4x.
-SPACE = (("es", "kappa", 0.02, 0.3, True), ("es", "alpha_max", 5.0, 40.0, True),
-         ("es", "omega_rad_s", 0.3, 1.2, True), ("es", "alpha_filter_lambda_s", 5.0, 60.0, True),
-         ("arva", "lowpass_cutoff_hz", 0.05, 0.45, True))
+#: Searched parameters: (section, key, low, high, log scale).  The ranges hold the paper's
+#: tuning (kappa 0.07, alpha_max 20, omega 0.65, lambda 20 s, cutoff 0.3 Hz) and reach the
+#: small orbits the default campaign needs: the ES settles where the orbit-averaged map is
+#: least, up to 2 m from p* for the paper's 5.6 m orbit (README, "Tuned configuration"), so
+#: alpha_max goes down to 1 (0.7 m/s, 1.2 m orbit at omega 0.65) and kappa up to 1 to keep the
+#: gain kappa*alpha.  omega stops where the low-level loops' time-scale check (>= 10 x omega)
+#: still passes with the shipped LQR weights; the cutoff where the 1 Hz Tustin pole stays > 0.
+SPACE = (("es", "kappa", 0.02, 1.0, True), ("es", "alpha_max", 1.0, 40.0, True),
+         ("es", "omega_rad_s", 0.3, 0.68, True), ("es", "alpha_filter_lambda_s", 2.0, 60.0, True),
+         ("arva", "lowpass_cutoff_hz", 0.05, 0.31, True))
 #: Objective of an infeasible trial: behind every feasible one (t_box1 <= duration), then by success.
 INFEASIBLE = 1e6
 

@@ -63,3 +63,12 @@ def test_sample_and_hold_with_dropouts_and_nan(paper_design):
     assert vals[1] == vals[0] and np.isfinite(vals[0])
     assert np.isnan(vals[5 * n]) and np.isnan(vals[5 * n + 1])
     assert np.isfinite(vals[6 * n])
+
+
+def test_ball_from_draws_is_uniform_in_ball():
+    """uniform_in_ball_from on the draws of uniform_in_ball gives its vectors bit for bit."""
+    from arva_es.host_sim.arva_sensor import uniform_in_ball, uniform_in_ball_from
+    a = uniform_in_ball(np.random.default_rng(9), 2.5e-7, 50)
+    rng = np.random.default_rng(9)
+    b = uniform_in_ball_from(rng.standard_normal((50, 3)), rng.random(50), 2.5e-7)
+    assert np.array_equal(a, b)

@@ -39,3 +39,25 @@ def test_short_run_has_no_centre():
     tc, centre = loiter_centre(t, np.zeros((len(t), 2)), 9.67)
     assert len(tc) == 0 and centre.shape == (0, 2)
     assert time_inside_box(tc, centre, [0, 0], 5.0) is None
+
+
+def test_one_pass_maxima_are_the_per_tick_maxima():
+    """max_tilt_rad / max_norm (one arccos, one sqrt) give the bits of the per-tick versions."""
+    from arva_es.host_sim.metrics import max_norm, max_tilt_rad, tilt_rad
+    rng = np.random.default_rng(3)
+    st = rng.normal(scale=0.8, size=(5000, 12))
+    assert max_tilt_rad(st) == tilt_rad(st).max()
+    assert np.isnan(max_tilt_rad(st[:0]))
+    v = st[:, 3:6]
+    assert max_norm(v) == np.linalg.norm(v, axis=1).max()
+
+
+def test_plane_coordinates_do_not_depend_on_blas(paper_design):
+    """ned_to_plane sums in a fixed order (no BLAS): the same bits as the written-out sum."""
+    geo = paper_design.geometry
+    p = np.random.default_rng(4).normal(scale=30.0, size=(2000, 3))
+    d = p - geo.plane_origin
+    r = geo.plane_rotation
+    expect = (d[:, :1] * r[0] + d[:, 1:2] * r[1]) + d[:, 2:3] * r[2]
+    assert np.array_equal(geo.ned_to_plane(p), expect)
+    assert np.array_equal(geo.ned_to_plane(p[7]), expect[7])
