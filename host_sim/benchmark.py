@@ -14,7 +14,8 @@ import time
 from arva_es.design import compute_design, load_config
 
 from .closed_loop import simulate
-from .compiled_loop import simulate_compiled
+from .compiled_loop import draw_noise, simulate_compiled
+from .faults import FaultScenario
 from .metrics import compute_metrics
 from .quadrotor import Quadrotor
 
@@ -43,19 +44,28 @@ def main(argv=None) -> int:
     print(f"plant only: {plant_cost_us(design):.2f} us per 4 ms tick "
           f"({design.config.sim.rk4_substeps} RK4 substeps)")
     simulate_compiled(design, 1.0)                       # build or load the extension
-    loop, run, cpu = [], [], []
+    loop, run, cpu, noise, metrics = [], [], [], [], []
+    n = int(round(a.duration / design.rates.ts_llc))
     for seed in range(a.compiled_runs):
         t0, c0 = time.perf_counter(), time.process_time()
         res = simulate_compiled(design, a.duration, seed=seed)
+        t1 = time.perf_counter()
         compute_metrics(res)
         run.append(time.perf_counter() - t0)
         cpu.append(time.process_time() - c0)
         loop.append(res.wall_s)
+        metrics.append(time.perf_counter() - t1)
+        t2 = time.perf_counter()
+        draw_noise(design, n, seed, FaultScenario())     # the draw simulate_compiled made, again
+        noise.append(time.perf_counter() - t2)
     w_loop, w_run, c_run = statistics.median(loop), statistics.median(run), statistics.median(cpu)
     print(f"compiled SIL {a.duration:.0f} s closed loop: median {w_loop:.3f} s wall in C, {w_run:.3f} s wall "
           f"({c_run:.3f} s CPU) per run with noise draw and metrics, of {a.compiled_runs} runs; "
           f"{60.0 / w_run:.0f} runs per core-minute by wall time, {60.0 / c_run:.0f} by CPU time "
           f"(target <= 0.25 s, >= 240 per core-minute; wall time counts what other processes take)")
+    w_noise, w_metrics = statistics.median(noise), statistics.median(metrics)
+    print(f"  per run: C loop {w_loop:.3f} s, noise draw {w_noise:.3f} s, metrics {w_metrics:.3f} s, "
+          f"the rest (buffers, run set-up) {max(0.0, w_run - w_loop - w_noise - w_metrics):.3f} s (wall medians)")
     walls = [simulate(design, SILController(design), a.duration).wall_s for _ in range(a.sil_runs)]
     w = statistics.median(walls)
     print(f"SIL {a.duration:.0f} s closed loop: median {w:.2f} s wall of {a.sil_runs} "

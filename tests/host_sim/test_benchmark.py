@@ -15,4 +15,5 @@ def test_benchmark_prints_per_run_wall_time_and_runs_per_core_minute(capsys):
     out = capsys.readouterr().out
     assert re.search(r"compiled SIL 2 s closed loop: median [0-9.]+ s wall in C, [0-9.]+ s wall "
                      r"\([0-9.]+ s CPU\) per run .* [0-9]+ runs per core-minute by wall time", out), out
+    assert re.search(r"per run: C loop [0-9.]+ s, noise draw [0-9.]+ s, metrics [0-9.]+ s", out), out
     assert "SIL 2 s closed loop" in out and "MIL 2 s closed loop" in out
