@@ -151,10 +151,8 @@ def _loop_context(lp) -> dict:
     sizes, its place, and per state role its index in z (``z``) and input word (``word``)."""
     return {"name": lp.name, "upper": lp.name.upper(), "n": lp.n_state, "n_plant": lp.n_plant,
             "has_im": lp.has_internal_model, "im_order": lp.im_order, "index": lp.index,
-            "actuator": lp.actuator,
-            "axis": lp.states[0].axis, "output": lp.output_word,
-            "z": lp.role_index,
-            "word": {s.role: s.word for s in lp.states}}
+            "actuator": lp.actuator, "axis": lp.states[0].axis, "output": lp.output_word,
+            "z": lp.role_index, "word": {s.role: s.word for s in lp.states}}
 
 
 def _context(design) -> dict:

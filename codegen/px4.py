@@ -15,12 +15,9 @@ refuses the search mode when they differ from the compiled values).
 from __future__ import annotations
 
 import keyword
-import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
-
-import numpy as np
 
 from arva_es.design.vehicle import allocator_torque_per_unit
 from arva_es.errors import InputError, require_passing

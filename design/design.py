@@ -16,14 +16,13 @@ from .checks import Check
 from .config import Config
 from .filters import FirstOrderTustin, first_order_lowpass, lowpass_from_cutoff
 from .geometry import SearchGeometry, search_geometry
-from .loop_structure import LOOP_BY_NAME, LOOP_ORDER, LOOPS, POSITION_LOOPS
+from .loop_structure import LOOP_BY_NAME, LOOPS, POSITION_LOOPS
 from .loops import LoopDesign, design_loop
 from .rigid_body import decoupled_subsystems, hover_jacobians, newton_euler
 from .firmware_spec import CBRT_DOMAIN, INPUT_LIMITS, TRIG_RANGE
 from .vehicle import ActuatorLimits, actuator_limits, mixer_matrix
 
-__all__ = ["CBRT_DOMAIN", "Check", "Design", "INPUT_LIMITS", "LOOP_ORDER", "POSITION_LOOPS",
-           "TRIG_RANGE", "compute_design"]
+__all__ = ["CBRT_DOMAIN", "Check", "Design", "INPUT_LIMITS", "TRIG_RANGE", "compute_design"]
 
 #: Repeats of one nonzero body-rate triple after which the inputs count as frozen (a gyro
 #: with noise never repeats itself; 3 ticks = 12 ms at 250 Hz).
@@ -210,7 +209,7 @@ def max_plane_gradient(geometry: SearchGeometry, half_width_m: float = 60.0, n: 
 
 
 def cascade_limits(loops: dict[str, LoopDesign], limit: dict[str, float]) -> dict[str, tuple[float, ...]]:
-    """Bounds of the cascade parts of each position loop (CONTROLLER.md, "Low-level loops").
+    """Bounds of the cascade parts of each position loop (CONTROLLER.md, "Low-level step").
 
     The law ``u = KN z`` is summed state by state after the position part; bound j
     (``W<j>_MAX``, j >= 1) is ``|KN[j]|`` times the limit of the role of plant state j

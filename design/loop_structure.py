@@ -8,8 +8,8 @@ configuration check of the Q lengths, the subsystem cut of the rigid-body model,
 design, the report, the C struct layout, the constant titles and the C templates.  The
 numpy reference (host_sim/mil.py) is written independently and only tested against it.
 
-This is structure, not tuning: no configuration value changes it, and the generated
-``arva_es.h``/``arva_es.c`` hash it as their structural input.
+This is structure, not tuning: no configuration value changes it (the structural hash in
+the preamble of ``arva_es.h``/``arva_es.c`` covers its sizes).
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from dataclasses import dataclass
 INTERNAL_MODEL_ORDER = 3
 
 #: Roles a plant state can have; the cascade bounds the part of the law up to each role
-#: (firmware/CONTROLLER.md, "Low-level loops").
+#: (firmware/CONTROLLER.md, "Low-level step").
 ROLES = ("position", "velocity", "angle", "rate")
 
 
