@@ -278,6 +278,22 @@ def render_module(design, name: str = DEFAULT_NAME) -> dict[str, str]:
     return dict(sorted(files.items()))
 
 
+#: Significant digits of the receiver simulator's computed doubles (the transmitter axis, from
+#: libm sin/cos): 12 digits sit far above libm's last-bit differences between machines (1e-16)
+#: and far below anything the simulated field notices.
+SIM_DIGITS = 12
+
+
+def libm_safe_decimal(x: float) -> str:
+    """``x`` to :data:`SIM_DIGITS` significant digits, a C++ double literal.
+
+    The transmitter axis comes from sin/cos, whose last bit differs between libm builds; its
+    17-digit ``repr`` would make the generated simulator depend on the machine.
+    """
+    text = format(float(x), f".{SIM_DIGITS}g")
+    return text + ".0" if text.lstrip("-").isdigit() else text
+
+
 @dataclass(frozen=True)
 class SimReceiverSpec:
     """Values of the receiver-simulator module (host_sim's ARVA model, see :mod:`host_sim.arva_sensor`)."""
@@ -298,11 +314,12 @@ def sim_receiver_spec(design, name: str = DEFAULT_NAME) -> SimReceiverSpec:
     rates = design.rates
     if 1_000_000 % rates.arva_hz:
         raise ValueError(f"rates.arva_hz = {rates.arva_hz} Hz has no whole-microsecond period")
-    d = lambda v: tuple(repr(float(x)) for x in v)  # noqa: E731 - shortest round-trip doubles
+    d = lambda v: tuple(repr(float(x)) for x in v)  # noqa: E731 - configuration values: exact
     seed = (int(design.config_hash[:16], 16) if design.config_hash else 0x41525641) | 1
     return SimReceiverSpec(
         name=sim_name, class_name=class_name(sim_name), period_us=1_000_000 // rates.arva_hz,
-        victim_ned=d(design.geometry.victim_ned), moment_dir_ned=d(design.geometry.moment_dir_ned),
+        victim_ned=d(design.geometry.victim_ned),
+        moment_dir_ned=tuple(libm_safe_decimal(x) for x in design.geometry.moment_dir_ned),
         bias_ned=d(design.config.sim.arva_bias), noise_max=repr(float(design.config.sim.arva_noise_max)),
         seed=seed)
 

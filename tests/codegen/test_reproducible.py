@@ -9,6 +9,7 @@ check ``binary32_rounding`` is what makes that hold.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -155,3 +156,31 @@ def test_px4_design_header_prints_values_as_the_library_does(paper_design):
     scale = px4.px4_torque_per_unit(paper_design)[0]
     assert f"#define ARVA_PX4_TORQUE_SCALE_X_NM {c_float(scale)} /* {f32_decimal(scale)} */" in header
     assert np.float32(f32_decimal(scale)) == np.float32(scale)
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_receiver_simulator_is_libm_independent(paper_design, sign):
+    """The simulator's transmitter axis (libm sin/cos) moved by 1e-14 relative - 100x the last-bit
+    difference between libm builds: the generated simulator is unchanged, and the paper's
+    axis is printed with room to spare from a SIM_DIGITS rounding boundary."""
+    import decimal
+    from arva_es.codegen import px4
+    reference = px4.render_sim_receiver(paper_design)
+    geo = paper_design.geometry
+    moved = dataclasses.replace(geo, moment_dir_ned=geo.moment_dir_ned * (1.0 + sign * 1e-14))
+    perturbed = px4.render_sim_receiver(dataclasses.replace(paper_design, geometry=moved))
+    assert perturbed == reference
+    assert "MOMENT_DIR_NED" in "".join(reference.values())
+    for x in geo.moment_dir_ned:
+        text = px4.libm_safe_decimal(x)
+        assert abs(float(text) - x) <= 0.5 * 10.0 ** (math.floor(math.log10(abs(x))) - px4.SIM_DIGITS + 1) if x else text.endswith("0.0")
+        if x != 0.0:            # distance to the nearest rounding boundary, relative
+            step = decimal.Decimal(1).scaleb(decimal.Decimal(abs(x)).adjusted() - px4.SIM_DIGITS + 1)
+            frac = (decimal.Decimal(abs(x)) / step) % 1
+            assert abs(frac - decimal.Decimal("0.5")) * step / decimal.Decimal(abs(x)) > decimal.Decimal("1e-13")
+
+
+def test_libm_safe_decimal_is_a_cxx_double_literal():
+    from arva_es.codegen.px4 import libm_safe_decimal
+    assert [libm_safe_decimal(x) for x in (0.0, -0.0, 1.0, -0.7071067811865476, 2.5e-20)] == \
+        ["0.0", "-0.0", "1.0", "-0.707106781187", "2.5e-20"]
