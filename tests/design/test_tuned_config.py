@@ -1,0 +1,27 @@
+"""configs/tuned.toml is configs/paper.toml with only the ES retuned, and its design passes."""
+
+import tomllib
+from importlib import resources
+
+from arva_es.design import compute_design, parse_config
+
+#: The values the tuning changed (configs/tuned.toml header; README "Tuned configuration").
+TUNED_ES = {"alpha_max": 2.5, "kappa": 0.4}
+
+
+def _text(name: str) -> str:
+    return (resources.files("arva_es.configs") / name).read_text(encoding="utf-8")
+
+
+def test_tuned_config_is_the_paper_config_with_the_tuned_es():
+    paper, tuned = tomllib.loads(_text("paper.toml")), tomllib.loads(_text("tuned.toml"))
+    assert {k: tuned["es"][k] for k in TUNED_ES} == TUNED_ES
+    paper["es"].update(TUNED_ES)
+    assert tuned == paper, ("configs/tuned.toml differs from configs/paper.toml outside the tuned ES "
+                            "values: carry the paper.toml change over to tuned.toml")
+
+
+def test_tuned_design_passes_and_keeps_a_small_orbit():
+    d = compute_design(parse_config(_text("tuned.toml"), source="configs/tuned.toml"))
+    assert d.ok, [c.name for c in d.failed]
+    assert d.es.radius_m < 2.0                 # the orbit-averaged offset stays inside the 1x1 m box
