@@ -140,8 +140,15 @@ def _progress(total: int, initial: int, quiet: bool):
     if quiet:
         return None
     from tqdm import tqdm
-    return tqdm(total=total, initial=initial, unit="run", desc="campaign", dynamic_ncols=True,
-                file=sys.stderr, smoothing=0.1)
+    try:
+        size = os.get_terminal_size(sys.stderr.fileno())
+    except (OSError, ValueError, AttributeError):
+        size = os.terminal_size((0, 0))
+    # A terminal that reports 0 x 0 (a pty nobody sized: `script` without a terminal, some CI
+    # runners) hides tqdm's bar (0 columns, 0 rows to draw in): draw 80 x 24 there instead.
+    width = {"dynamic_ncols": True} if size.columns > 0 and size.lines > 0 else {"ncols": 80, "nrows": 24}
+    return tqdm(total=total, initial=initial, unit="run", desc="campaign", file=sys.stderr,
+                smoothing=0.1, **width)
 
 
 def fly_campaign(out: Path, config_text: str, spec_text: str, runs: int, jobs: int,

@@ -219,3 +219,24 @@ def test_resume_after_kill_loses_and_duplicates_nothing(local_campaign, tmp_path
     from arva_es.host_sim.campaign_run import run_record
     fresh = run_record(recs[-1]["run"], DEFAULT_CONFIG_PATH.read_text(), spec.read_text())
     assert fresh == recs[-1]
+
+
+def test_progress_bar_shows_on_an_unsized_terminal(monkeypatch):
+    """A pty that reports 0 columns (``script`` without a terminal) still gets a drawn bar."""
+    import pty
+
+    from arva_es.host_sim import campaign
+    master, slave = pty.openpty()                    # a fresh pty: 0 x 0 until someone sizes it
+    try:
+        assert os.get_terminal_size(slave).columns == 0
+        with os.fdopen(os.dup(slave), "w") as tty:
+            monkeypatch.setattr(sys, "stderr", tty)
+            bar = campaign._progress(3, 0, quiet=False)
+            bar.update(3)
+            bar.close()
+            tty.flush()
+        out = os.read(master, 65536).decode(errors="replace")
+    finally:
+        os.close(master)
+        os.close(slave)
+    assert "campaign: 100%" in out and "3/3" in out, out
