@@ -71,8 +71,6 @@ class Constant:
         return f32_decimal(self.value) if self.kind == "real" else str(int(self.value))
 
 
-#: What the cascade bound ending at a state of each role limits (design.cascade_limits).
-CASCADE_COMMAND = {"velocity": "speed command", "angle": "tilt command", "rate": "tilt-rate command"}
 
 
 def _real(group, name, value, doc):
@@ -162,6 +160,10 @@ def design_constants(design) -> list[Constant]:
     out += [
         _real("llc", "MAX_POS_ERR", design.config.llc.max_position_error_m,
               "clamp of the position error fed to the loops, m"),
+        _real("llc", "MAX_TILT", design.cascade.max_tilt,
+              "largest tilt vector |(roll, pitch)| the cascade commands, rad"),
+        _real("llc", "MAX_TILT_RATE", design.cascade.max_tilt_rate,
+              "largest roll or pitch rate the cascade commands, rad/s"),
         _real("llc", "HOVER_THRUST", lim.hover_thrust_n,
               "hover thrust M g, N (vertical loop offset and the safe output)"),
         _int("llc", "STALE_TICKS", STALE_TICKS,
@@ -181,10 +183,20 @@ def design_constants(design) -> list[Constant]:
             out.append(_real(grp, f"{up}_KN_{j}", k, f"{name} loop -K[{j}] (state {s})"))
         out.append(_real(grp, f"{up}_U_MIN", loop.u_min, f"{name} loop lower saturation of {loop.input_name}"))
         out.append(_real(grp, f"{up}_U_MAX", loop.u_max, f"{name} loop upper saturation of {loop.input_name}"))
-        for j, w in enumerate(design.cascade_limits.get(name, ())):
-            what = CASCADE_COMMAND[lp.states[j + 1].role]
-            out.append(_real(grp, f"{up}_W{j + 1}_MAX", w, f"{name} cascade: bound of the {what} part "
-                             f"(|KN[{j + 1}]| x its limit)"))
+        ax = design.cascade.axes.get(name)
+        if ax is not None:
+            out.append(_real(grp, f"{up}_KPV", ax.kpv, f"{name} cascade: position error to velocity "
+                             "command, KN[0]/KN[1], 1/s"))
+            if name != "vertical":    # the vertical loop's are its gains KN[2..4]
+                for j, k in enumerate(ax.ki):
+                    out.append(_real(grp, f"{up}_KI_{j}", k, f"{name} cascade: internal model "
+                                     f"state {j} to tilt, -KN[{j + 4}]/KN[2], rad"))
+                out.append(_real(grp, f"{up}_GT", ax.gt, f"{name} cascade: velocity error to tilt "
+                                 "command, KN[1]/KN[2], rad/(m/s)"))
+                out.append(_real(grp, f"{up}_AFF", ax.aff, f"{name} cascade: tilt per m/s^2 of "
+                                 "reference acceleration (feed-forward), rad/(m/s^2)"))
+                out.append(_real(grp, f"{up}_GR", ax.gr, f"{name} cascade: tilt error to tilt-rate "
+                                 "command, KN[2]/KN[3], 1/s"))
         if lp.has_internal_model:
             dphi, gd = loop.im_delta, loop.im_g_d
             for r in range(lp.im_order):

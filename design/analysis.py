@@ -103,6 +103,11 @@ def run_checks(d) -> list:
     out.append(Check("acceleration", d.max_ref_accel_mps2 <= v.a_max_mps2,
                      f"worst reference acceleration {d.max_ref_accel_mps2:.3f} m/s^2 "
                      f"(centripetal {d.es.centripetal_mps2:.3f}) <= a_max {v.a_max_mps2:g} m/s^2"))
+    sh = d.shaper
+    out.append(Check("shaper_jerk", sh.kv * sh.a_max <= sh.jerk_max * (1.0 + 1e-12),
+                     f"shaper kv * a_max = {sh.kv * sh.a_max:.3g} m/s^3 <= jerk_max {sh.jerk_max:g} "
+                     "m/s^3 (faster, the jerk-limited shaper limit-cycles and the fed-forward "
+                     "acceleration swings the tilt)"))
     lim = d.limits
     per_rotor = lim.hover_thrust_n / 4.0
     out.append(Check("hover_thrust", lim.thrust_min_n < lim.hover_thrust_n < lim.thrust_max_n

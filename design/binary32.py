@@ -70,9 +70,7 @@ def firmware_values(d) -> dict[str, float]:
         scale = ()
     for i, v in enumerate(scale):
         out[f"px4.torque_per_unit[{i}]"] = v
-    for name, limits in d.cascade_limits.items():
-        for j, w in enumerate(limits):
-            out[f"cascade.{name}.w{j + 1}_max"] = w
+    out.update(d.cascade.values())
     arrays = {"geometry.plane_rotation": geo.plane_rotation,
               "geometry.plane_origin": geo.plane_origin}
     for name, loop in d.loops.items():

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .analysis import bandwidth, run_checks
+from .cascade import CascadeDesign, cascade_design
 from .checks import Check
 from .config import Config
 from .filters import FirstOrderTustin, first_order_lowpass, lowpass_from_cutoff
@@ -140,7 +141,7 @@ class Design:
     geometry: SearchGeometry
     loops: dict[str, LoopDesign]
     shaper: ShaperDesign
-    cascade_limits: dict[str, tuple[float, ...]]
+    cascade: CascadeDesign
     limits: ActuatorLimits
     mixer: np.ndarray
     hover_a: np.ndarray
@@ -208,24 +209,6 @@ def max_plane_gradient(geometry: SearchGeometry, half_width_m: float = 60.0, n: 
     return float(np.max(np.hypot(gx, gy)))
 
 
-def cascade_limits(loops: dict[str, LoopDesign], limit: dict[str, float]) -> dict[str, tuple[float, ...]]:
-    """Bounds of the cascade parts of each position loop (CONTROLLER.md, "Low-level step").
-
-    The law ``u = KN z`` is summed state by state after the position part; bound j
-    (``W<j>_MAX``, j >= 1) is ``|KN[j]|`` times the limit of the role of plant state j
-    (velocity: v_max, angle: max_tilt, rate: max_tilt_rate).  Loops without a position
-    error have no cascade.
-    """
-    out = {}
-    for name, loop in loops.items():
-        lp = LOOP_BY_NAME[name]
-        if not lp.is_position_loop:
-            continue
-        kn = -loop.gain[0]
-        out[name] = tuple(abs(kn[j]) * limit[s.role] for j, s in enumerate(lp.states) if j > 0)
-    return out
-
-
 def compute_design(cfg: Config) -> Design:
     """Run the whole design for one configuration.
 
@@ -274,8 +257,7 @@ def compute_design(cfg: Config) -> Design:
                       gate_noise=GATE_MARGIN_NOISE * 2.0 * cfg.sim.arva_noise_max / 3.0)
     shaper = ShaperDesign(kp=cfg.llc.shaper_kp_per_s, kv=cfg.llc.shaper_kv_per_s, v_max=v.v_max_mps,
                           a_max=v.a_max_mps2, jerk_max=v.jerk_max_mps3, ts=rates.ts_llc)
-    cascade = cascade_limits(loops, {"velocity": v.v_max_mps, "angle": v.max_tilt_rad,
-                                     "rate": v.max_tilt_rate_rad_s})
+    cascade = cascade_design(loops, v.v_max_mps, v.max_tilt_rad, v.max_tilt_rate_rad_s)
 
     bw = {name: bandwidth(loops[name]) for name in POSITION_LOOPS}
     acc = reference_acceleration(es)
@@ -284,7 +266,7 @@ def compute_design(cfg: Config) -> Design:
     # reference analysis above cannot include.
     jump = es.kappa * grad * es.speed_mps * rates.ts_arva
     partial = Design(config=cfg, rates=rates, es=es, arva=arva, geometry=geometry, loops=loops,
-                     shaper=shaper, cascade_limits=cascade,
+                     shaper=shaper, cascade=cascade,
                      limits=limits, mixer=mixer_matrix(v), hover_a=a_h, hover_b=b_h,
                      max_ref_accel_mps2=acc, max_heading_jump_rad=jump, bandwidth_rad_s=bw,
                      checks=())

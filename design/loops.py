@@ -109,6 +109,15 @@ def design_loop(structure: LoopStructure, a_c, b_c, ts, omega, q_diag, r,
     if structure.has_internal_model:
         phi, g = internal_model(omega)
         phi_d, g_d = tustin(phi, g, ts, prewarp_rad_s=omega)
+        # Phi's first column is zero (the integrator state feeds no other state), so Tustin's
+        # Phi_d has e0 as its first column in exact arithmetic; the firmware relies on it
+        # (its delta-form update does not multiply the zero column: CONTROLLER.md).
+        e0 = np.eye(3)[:, 0]
+        if np.max(np.abs(phi_d[:, 0] - e0)) > 1e-12:
+            raise ConfigError(f"llc.{name}: the discrete internal model lost its integrator "
+                              f"structure (first column {phi_d[:, 0]})")
+        phi_d = phi_d.copy()
+        phi_d[:, 0] = e0
         c = np.zeros((1, n))
         c[0, 0] = 1.0
         a_aug = np.block([[a_d, np.zeros((n, m))], [g_d @ c, phi_d]])

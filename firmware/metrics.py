@@ -85,12 +85,18 @@ def replay_counts(design, inputs: np.ndarray, opt: str, real: str = "float",
     return TickCounts(instructions=instr, status=outputs["status"].copy(), outputs=outputs)
 
 
+#: Library objects that are not the controller: the localisation unit reports its own
+#: footprint (firmware/locate_metrics.py), so the controller's budget does not carry it.
+NOT_CONTROLLER = ("arva_es_locate",)
+
+
 def footprint(image: FirmwareImage) -> dict[str, int]:
-    """Flash (text + rodata + data initialisers) and static RAM (data + bss) of the library
-    objects, from ``arm-none-eabi-size`` (Berkeley format: text includes rodata)."""
+    """Flash (text + rodata + data initialisers) and static RAM (data + bss) of the
+    controller's library objects (all but :data:`NOT_CONTROLLER`), from ``arm-none-eabi-size``
+    (Berkeley format: text includes rodata)."""
     size = find_tool(ARM_SIZE)
-    res = subprocess.run([size, *map(str, image.library_objects)], capture_output=True,
-                         text=True, check=True)
+    objects = [p for p in image.library_objects if p.stem not in NOT_CONTROLLER]
+    res = subprocess.run([size, *map(str, objects)], capture_output=True, text=True, check=True)
     text = data = bss = 0
     for line in res.stdout.splitlines()[1:]:
         cols = line.split()

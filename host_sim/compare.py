@@ -202,8 +202,10 @@ def compare_closed_loop(design, controllers, duration_s: float, seed: int = 1) -
 def synthetic_inputs(design, n_ticks: int, seed: int = 0) -> np.ndarray:
     """A deterministic input sequence that exercises every path of the controller.
 
-    Not a flight: the position follows the reference of a float32 reference run
-    (``pos = previous ref + small noise``, velocity, attitude and rates small noise, so the
+    Not a flight: the position and velocity follow the reference of a float32 reference run
+    (``pos = previous ref + small noise``, ``vel = the reference's last finite-difference
+    velocity + small noise``: the loops feed the velocity error back), attitude and rates
+    small noise, so the
     loops mostly run unsaturated and the internal models move; the ES steps' reference
     jumps saturate briefly), and scheduled events cover the first ticks without a valid
     position, 1 Hz ARVA samples (NaN, Inf, zero, negative, too small, too large and the
@@ -278,12 +280,12 @@ def synthetic_inputs(design, n_ticks: int, seed: int = 0) -> np.ndarray:
         at(k, name, i, v)
         at(k + 1, name, i, v)
 
-    seq["vel_ned_mps"] = dvel
     follow = MILController(design)
     ref_hist = np.tile(np.asarray(design.config.scenario.start_ned_m, dtype=float), (n + 1, 1))
     for k in range(n):
         ref = ref_hist[k]
         seq["pos_ned_m"][k] = ref + dpos[k]
+        seq["vel_ned_mps"][k] = dvel[k] + (ref - ref_hist[k - 1]) * fs if k > 0 else dvel[k]
         for name, i, v in overrides.get(k, ()):
             seq[name][k, i] = v
         out = follow.tick(seq[k:k + 1].reshape(()))

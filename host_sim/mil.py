@@ -143,6 +143,18 @@ _IN = {name: i for i, name in enumerate(word_names(INPUT_DTYPE))}
 _OUT = {name: i for i, name in enumerate(word_names(OUTPUT_DTYPE))}
 
 
+def _limit_norm(v, lim) -> tuple[list, int]:
+    """``arva_es_limit_norm``: v scaled to length lim if longer (sum of squares left to right);
+    the flag says whether it was (never for NaN)."""
+    n2 = v[0] * v[0]
+    for c in v[1:]:
+        n2 = n2 + c * c
+    if n2 > lim * lim:
+        g = lim / np.sqrt(n2)
+        return [c * g for c in v], 1
+    return list(v), 0
+
+
 class _Loop:
     """Binary32 constants of one low-level loop: ``KN = -K``, limits and the delta-form model."""
 
@@ -203,7 +215,13 @@ class MILController:
         self.sh_kp, self.sh_kv = f32(sh.kp), f32(sh.kv)
         self.v_max, self.a_max, self.jerk_step = f32(sh.v_max), f32(sh.a_max), f32(sh.jerk_step)
         self.ts_llc = f32(sh.ts)
-        self.w_max = {name: tuple(f32(w) for w in ws) for name, ws in design.cascade_limits.items()}
+        cas = design.cascade
+        self.max_tilt, self.max_tilt_rate = f32(cas.max_tilt), f32(cas.max_tilt_rate)
+        self.kpv = {name: f32(ax.kpv) for name, ax in cas.axes.items()}
+        self.gt = {name: f32(cas.axes[name].gt) for name in ("roll", "pitch")}
+        self.gr = {name: f32(cas.axes[name].gr) for name in ("roll", "pitch")}
+        self.aff = {name: f32(cas.axes[name].aff) for name in ("roll", "pitch")}
+        self.ki = {name: tuple(f32(k) for k in cas.axes[name].ki) for name in ("roll", "pitch")}
         self.loops = {name: _Loop(design.loops[name],
                                   design.limits.hover_thrust_n if name == "vertical" else 0.0)
                       for name in LOOP_ORDER}
@@ -257,7 +275,7 @@ class MILController:
             else:
                 si[_SHAPING] = 0
         ref_ned = self.plane3_to_ned(tuple(s[w] for w in _SH_POS))
-        status |= self._llc(x, ref_ned, of)
+        status |= self._llc(x, ref_ned, self._rotate_to_ned(_SH_VEL), self._rotate_to_ned(_SH_ACC), of)
         of[_OUT["ref_ned_m[0]"]], of[_OUT["ref_ned_m[1]"]], of[_OUT["ref_ned_m[2]"]] = ref_ned
         of[_OUT["ref_plane_m[0]"]], of[_OUT["ref_plane_m[1]"]] = s[_SH_POS[0]], s[_SH_POS[1]]
         status |= (int(si[_MODE]) << STATUS_MODE_SHIFT) & (3 << STATUS_MODE_SHIFT)
@@ -282,6 +300,11 @@ class MILController:
         xp, yp = f32(xy[0]), f32(xy[1])
         r, o = self.r_p, self.o_p
         return tuple((r[i][0] * xp + r[i][1] * yp) + o[i] for i in range(3))
+
+    def _rotate_to_ned(self, words) -> tuple[np.float32, np.float32, np.float32]:
+        """A plane vector of the state in NED, ``R_P v`` (``arva_es_rotate_to_ned``)."""
+        r, v = self.r_p, [self._f[w] for w in words]
+        return tuple((r[i][0] * v[0] + r[i][1] * v[1]) + r[i][2] * v[2] for i in range(3))
 
     def plane3_to_ned(self, p) -> tuple[np.float32, np.float32, np.float32]:
         """``((R_P[i][0] p0 + R_P[i][1] p1) + R_P[i][2] p2) + O_P[i]`` (``arva_es_plane3_to_ned``)."""
@@ -392,18 +415,14 @@ class MILController:
         """
         out = np.zeros(1, OUTPUT_DTYPE)
         x = np.asarray(inp, dtype=INPUT_DTYPE).reshape(1).view(np.float32)
-        status = self._llc(x, tuple(f32(v) for v in ref_ned), out.view(np.float32))
+        status = self._llc(x, tuple(f32(v) for v in ref_ned), self._rotate_to_ned(_SH_VEL), self._rotate_to_ned(_SH_ACC), out.view(np.float32))
         return status, out.reshape(())
 
     # ------------------------------------------------------------------ shaper
 
     @staticmethod
     def _limit_norm(v, lim):
-        n2 = (v[0] * v[0] + v[1] * v[1]) + v[2] * v[2]
-        if n2 > lim * lim:
-            g = lim / np.sqrt(n2)
-            return [v[0] * g, v[1] * g, v[2] * g]
-        return list(v)
+        return _limit_norm(v, lim)[0]
 
     def _shaper_start(self, x) -> None:
         s, r = self._f, self.r_p
@@ -462,28 +481,20 @@ class MILController:
         w = _XI[name]
         x0, x1, x2 = s[w[0]], s[w[1]], s[w[2]]
         dp, gd = lp.dphi, lp.gd
-        t = [((dp[r][0] * x0 + dp[r][1] * x1) + dp[r][2] * x2) + gd[r] * e for r in range(3)]
+        t = [(dp[r][1] * x1 + dp[r][2] * x2) + gd[r] * e for r in range(3)]   # DPHI[:, 0] == 0
         s[w[0]] = x0 + t[0]
         s[w[1]] = x1 + t[1]
         s[w[2]] = x2 + t[2]
 
-    def _position_part(self, name, e, m):
-        kn = self.loops[name].kn
+    def _im_part(self, k, name):
         s = self._f
         w = _XI[name]
-        return ((kn[0] * e + kn[m] * s[w[0]]) + kn[m + 1] * s[w[1]]) + kn[m + 2] * s[w[2]]
+        return (k[0] * s[w[0]] + k[1] * s[w[1]]) + k[2] * s[w[2]]
 
-    def _lateral(self, name, e, v, ang, rate):
-        kn = self.loops[name].kn
-        w1, w2, w3 = self.w_max[name]
-        w, s1 = self._clip(self._position_part(name, e, 4), w1)
-        w, s2 = self._clip(w + kn[1] * v, w2)
-        w, s2b = self._clip(w + kn[2] * ang, w3)
-        w, s3 = self._clip(w + kn[3] * rate, self.loops[name].u_max)
-        sat = s1 | ((s2 | s2b) << 1) | (s3 << 2)
-        if sat == 0:
-            self._im_update(name, e)
-        return w, sat
+    def _attitude(self, name, tc, ang, rate):
+        rc, c1 = self._clip((tc - ang) * self.gr[name], self.max_tilt_rate)
+        u, c2 = self._clip((rate - rc) * self.loops[name].kn[3], self.loops[name].u_max)
+        return u, (c1 << 1) | (c2 << 2)
 
     @staticmethod
     def _safe_clamp(u, lo, hi, fb):
@@ -507,10 +518,10 @@ class MILController:
             s[_LAST_RATES[i]] = r[i]
         return 0 if si[_STALE] >= STALE_TICKS else self.input_groups(x)
 
-    def _llc(self, x, ref_ned, of) -> int:
+    def _llc(self, x, ref_ned, ref_vel, ref_acc, of) -> int:
         groups = self._fresh_groups(x)
-        lp = self.input_limits[0]
-        ref_ok = all(-lp <= r <= lp for r in ref_ned)
+        lp, lv = self.input_limits[0], self.input_limits[1]
+        ref_ok = all(-lp <= r <= lp for r in ref_ned) and all(-lv <= r <= lv for r in ref_vel)
         sat = [0, 0, 0, 0]
         u = [_ZERO] * 4
         bits = 0
@@ -521,17 +532,30 @@ class MILController:
             for i in range(3):
                 d = x[i] - ref_ned[i]
                 e.append(lim if d > lim else (nlim if d < nlim else d))
-            u[0], sat[0] = self._lateral("roll", e[1], x[4], x[6], x[9])
-            u[1], sat[1] = self._lateral("pitch", e[0], x[3], x[7], x[10])
-            w, sat[3] = self._clip(self._position_part("vertical", e[2], 2), self.w_max["vertical"][0])
-            w = (w + L["vertical"].kn[1] * x[5]) + self.hover_thrust
+            vc, s_speed = _limit_norm([ref_vel[0] - e[0] * self.kpv["pitch"],
+                                       ref_vel[1] - e[1] * self.kpv["roll"],
+                                       ref_vel[2] - e[2] * self.kpv["vertical"]], self.v_max)
+            tc, s_tilt = _limit_norm(
+                [(ref_acc[1] * self.aff["roll"] + (vc[1] - x[4]) * self.gt["roll"])
+                 + self._im_part(self.ki["roll"], "roll"),
+                 (ref_acc[0] * self.aff["pitch"] + (vc[0] - x[3]) * self.gt["pitch"])
+                 + self._im_part(self.ki["pitch"], "pitch")], self.max_tilt)
+            u[0], a0 = self._attitude("roll", tc[0], x[6], x[9])
+            u[1], a1 = self._attitude("pitch", tc[1], x[7], x[10])
+            sat[0] = s_speed | (s_tilt << 1) | a0
+            sat[1] = s_speed | (s_tilt << 1) | a1
+            kv = L["vertical"].kn
+            w = (x[5] - vc[2]) * kv[1] + self._im_part(kv[2:5], "vertical")
+            w = w + self.hover_thrust
+            sat[3] = s_speed
             if w > L["vertical"].u_max:
                 w, sat[3] = L["vertical"].u_max, sat[3] | 4
             elif w < L["vertical"].u_min:
                 w, sat[3] = L["vertical"].u_min, sat[3] | 4
             u[3] = w
-            if sat[3] == 0:
-                self._im_update("vertical", e[2])
+            for idx, name, ei in ((0, "roll", e[1]), (1, "pitch", e[0]), (3, "vertical", e[2])):
+                if sat[idx] == 0:
+                    self._im_update(name, ei)
         else:
             bits = (STATUS_INPUT_INVALID | ((~groups & GROUP_ALL) << STATUS_GROUP_SHIFT)
                     | (0 if ref_ok else STATUS_REF_INVALID))

@@ -25,7 +25,7 @@
 #define ARVA_ES_FABS(x) __builtin_fabsf(x)
 #endif
 
-/* Gain tables of the loops (-K, binary32) and the internal models in delta form. */
+/* Gain tables of the loops (-K, binary32) and the internal models' tilt gains. */
 static const arva_es_real_t arva_es_roll_kn[7] = {
     ARVA_ES_ROLL_KN_0,
     ARVA_ES_ROLL_KN_1,
@@ -35,13 +35,8 @@ static const arva_es_real_t arva_es_roll_kn[7] = {
     ARVA_ES_ROLL_KN_5,
     ARVA_ES_ROLL_KN_6
 };
-static const arva_es_real_t arva_es_roll_dphi[3][3] = {
-    {ARVA_ES_ROLL_DPHI_0_0, ARVA_ES_ROLL_DPHI_0_1, ARVA_ES_ROLL_DPHI_0_2},
-    {ARVA_ES_ROLL_DPHI_1_0, ARVA_ES_ROLL_DPHI_1_1, ARVA_ES_ROLL_DPHI_1_2},
-    {ARVA_ES_ROLL_DPHI_2_0, ARVA_ES_ROLL_DPHI_2_1, ARVA_ES_ROLL_DPHI_2_2}
-};
-static const arva_es_real_t arva_es_roll_gd[3] = {
-    ARVA_ES_ROLL_GD_0, ARVA_ES_ROLL_GD_1, ARVA_ES_ROLL_GD_2
+static const arva_es_real_t arva_es_roll_ki[3] = {
+    ARVA_ES_ROLL_KI_0, ARVA_ES_ROLL_KI_1, ARVA_ES_ROLL_KI_2
 };
 static const arva_es_real_t arva_es_pitch_kn[7] = {
     ARVA_ES_PITCH_KN_0,
@@ -52,13 +47,8 @@ static const arva_es_real_t arva_es_pitch_kn[7] = {
     ARVA_ES_PITCH_KN_5,
     ARVA_ES_PITCH_KN_6
 };
-static const arva_es_real_t arva_es_pitch_dphi[3][3] = {
-    {ARVA_ES_PITCH_DPHI_0_0, ARVA_ES_PITCH_DPHI_0_1, ARVA_ES_PITCH_DPHI_0_2},
-    {ARVA_ES_PITCH_DPHI_1_0, ARVA_ES_PITCH_DPHI_1_1, ARVA_ES_PITCH_DPHI_1_2},
-    {ARVA_ES_PITCH_DPHI_2_0, ARVA_ES_PITCH_DPHI_2_1, ARVA_ES_PITCH_DPHI_2_2}
-};
-static const arva_es_real_t arva_es_pitch_gd[3] = {
-    ARVA_ES_PITCH_GD_0, ARVA_ES_PITCH_GD_1, ARVA_ES_PITCH_GD_2
+static const arva_es_real_t arva_es_pitch_ki[3] = {
+    ARVA_ES_PITCH_KI_0, ARVA_ES_PITCH_KI_1, ARVA_ES_PITCH_KI_2
 };
 static const arva_es_real_t arva_es_yaw_kn[2] = {
     ARVA_ES_YAW_KN_0,
@@ -70,14 +60,6 @@ static const arva_es_real_t arva_es_vertical_kn[5] = {
     ARVA_ES_VERTICAL_KN_2,
     ARVA_ES_VERTICAL_KN_3,
     ARVA_ES_VERTICAL_KN_4
-};
-static const arva_es_real_t arva_es_vertical_dphi[3][3] = {
-    {ARVA_ES_VERTICAL_DPHI_0_0, ARVA_ES_VERTICAL_DPHI_0_1, ARVA_ES_VERTICAL_DPHI_0_2},
-    {ARVA_ES_VERTICAL_DPHI_1_0, ARVA_ES_VERTICAL_DPHI_1_1, ARVA_ES_VERTICAL_DPHI_1_2},
-    {ARVA_ES_VERTICAL_DPHI_2_0, ARVA_ES_VERTICAL_DPHI_2_1, ARVA_ES_VERTICAL_DPHI_2_2}
-};
-static const arva_es_real_t arva_es_vertical_gd[3] = {
-    ARVA_ES_VERTICAL_GD_0, ARVA_ES_VERTICAL_GD_1, ARVA_ES_VERTICAL_GD_2
 };
 
 static const arva_es_real_t arva_es_r_p[3][3] = {
@@ -205,12 +187,24 @@ void arva_es_ned_to_plane3(const arva_es_real_t ned[3], arva_es_real_t plane[3])
     }
 }
 
+/* A plane vector in NED axes, R_P v (the shaper's velocity and acceleration); written out
+ * with the constants, no table walk (three calls every tick). */
+static void arva_es_rotate_to_ned(const arva_es_real_t v[3], arva_es_real_t ned[3])
+{
+    const arva_es_real_t v0 = v[0];
+    const arva_es_real_t v1 = v[1];
+    const arva_es_real_t v2 = v[2];
+    ned[0] = (ARVA_ES_R_P_0_0 * v0 + ARVA_ES_R_P_0_1 * v1) + ARVA_ES_R_P_0_2 * v2;
+    ned[1] = (ARVA_ES_R_P_1_0 * v0 + ARVA_ES_R_P_1_1 * v1) + ARVA_ES_R_P_1_2 * v2;
+    ned[2] = (ARVA_ES_R_P_2_0 * v0 + ARVA_ES_R_P_2_1 * v1) + ARVA_ES_R_P_2_2 * v2;
+}
+
 void arva_es_plane3_to_ned(const arva_es_real_t plane[3], arva_es_real_t ned[3])
 {
     int32_t i;
+    arva_es_rotate_to_ned(plane, ned);
     for (i = 0; i < 3; ++i) {
-        ned[i] = ((arva_es_r_p[i][0] * plane[0] + arva_es_r_p[i][1] * plane[1])
-                  + arva_es_r_p[i][2] * plane[2]) + arva_es_o_p[i];
+        ned[i] = ned[i] + arva_es_o_p[i];
     }
 }
 
@@ -369,49 +363,64 @@ static arva_es_real_t arva_es_safe_clamp(arva_es_real_t u, arva_es_real_t lo, ar
     return (u >= lo) ? u : fb; /* only NaN fails here */
 }
 
-/* p = KN[0] e + KN[m] xi[0] + KN[m+1] xi[1] + KN[m+2] xi[2] (left to right). */
-static arva_es_real_t arva_es_position_part(const arva_es_real_t *kn, int32_t m, arva_es_real_t e,
-                                            const arva_es_real_t xi[3])
+/* (k[0] * xi[0] + k[1] * xi[1]) + k[2] * xi[2]: the internal model's part of a command. */
+static arva_es_real_t arva_es_im_part(const arva_es_real_t k[3], const arva_es_real_t xi[3])
 {
-    return ((kn[0] * e + kn[m] * xi[0]) + kn[m + 1] * xi[1]) + kn[m + 2] * xi[2];
+    return (k[0] * xi[0] + k[1] * xi[1]) + k[2] * xi[2];
 }
 
-/* xi = xi + (DPHI xi + GD e), all rows from the old xi. */
-static void arva_es_internal_model(arva_es_real_t xi[3], const arva_es_real_t dphi[3][3],
-                                   const arva_es_real_t gd[3], arva_es_real_t e)
+/* roll: xi = xi + (DPHI xi + GD e), all rows from the old xi; column 0 of DPHI is
+ * exactly zero (the integrator state feeds no other state) and is not multiplied. */
+static void arva_es_roll_internal_model(arva_es_real_t xi[3], arva_es_real_t e)
 {
-    arva_es_real_t t[3];
-    int32_t r;
-    for (r = 0; r < 3; ++r) {
-        t[r] = ((dphi[r][0] * xi[0] + dphi[r][1] * xi[1]) + dphi[r][2] * xi[2]) + gd[r] * e;
-    }
-    for (r = 0; r < 3; ++r) {
-        xi[r] = xi[r] + t[r];
-    }
+    const arva_es_real_t x1 = xi[1];
+    const arva_es_real_t x2 = xi[2];
+    const arva_es_real_t t0 = (ARVA_ES_ROLL_DPHI_0_1 * x1 + ARVA_ES_ROLL_DPHI_0_2 * x2) + ARVA_ES_ROLL_GD_0 * e;
+    const arva_es_real_t t1 = (ARVA_ES_ROLL_DPHI_1_1 * x1 + ARVA_ES_ROLL_DPHI_1_2 * x2) + ARVA_ES_ROLL_GD_1 * e;
+    const arva_es_real_t t2 = (ARVA_ES_ROLL_DPHI_2_1 * x1 + ARVA_ES_ROLL_DPHI_2_2 * x2) + ARVA_ES_ROLL_GD_2 * e;
+    xi[0] = xi[0] + t0;
+    xi[1] = x1 + t1;
+    xi[2] = x2 + t2;
 }
 
-/* One roll or pitch loop, the LQR law as a saturated cascade (CONTROLLER.md): the position
- * part bounded to the velocity-command limit, the velocity part to the tilt limit, the
- * torque to its limit.  Inside all three limits this is u = -K z.  Returns the sat bits. */
-static int32_t arva_es_lateral(const arva_es_real_t *kn, arva_es_real_t w1_max, arva_es_real_t w2_max,
-                               arva_es_real_t w3_max, arva_es_real_t u_max, arva_es_real_t e, arva_es_real_t v,
-                               arva_es_real_t ang, arva_es_real_t rate, arva_es_real_t xi[3],
-                               const arva_es_real_t dphi[3][3], const arva_es_real_t gd[3],
-                               arva_es_real_t *u)
+/* pitch: xi = xi + (DPHI xi + GD e), all rows from the old xi; column 0 of DPHI is
+ * exactly zero (the integrator state feeds no other state) and is not multiplied. */
+static void arva_es_pitch_internal_model(arva_es_real_t xi[3], arva_es_real_t e)
 {
-    arva_es_real_t w = arva_es_position_part(kn, 4, e, xi);
-    int32_t sat = arva_es_clip(&w, w1_max);
-    w = w + kn[1] * v;
-    sat = sat | (arva_es_clip(&w, w2_max) << 1);
-    w = w + kn[2] * ang;
-    sat = sat | (arva_es_clip(&w, w3_max) << 1);
-    w = w + kn[3] * rate;
-    sat = sat | (arva_es_clip(&w, u_max) << 2);
-    if (sat == 0) {
-        arva_es_internal_model(xi, dphi, gd, e);
-    }
-    *u = w;
-    return sat;
+    const arva_es_real_t x1 = xi[1];
+    const arva_es_real_t x2 = xi[2];
+    const arva_es_real_t t0 = (ARVA_ES_PITCH_DPHI_0_1 * x1 + ARVA_ES_PITCH_DPHI_0_2 * x2) + ARVA_ES_PITCH_GD_0 * e;
+    const arva_es_real_t t1 = (ARVA_ES_PITCH_DPHI_1_1 * x1 + ARVA_ES_PITCH_DPHI_1_2 * x2) + ARVA_ES_PITCH_GD_1 * e;
+    const arva_es_real_t t2 = (ARVA_ES_PITCH_DPHI_2_1 * x1 + ARVA_ES_PITCH_DPHI_2_2 * x2) + ARVA_ES_PITCH_GD_2 * e;
+    xi[0] = xi[0] + t0;
+    xi[1] = x1 + t1;
+    xi[2] = x2 + t2;
+}
+
+/* vertical: xi = xi + (DPHI xi + GD e), all rows from the old xi; column 0 of DPHI is
+ * exactly zero (the integrator state feeds no other state) and is not multiplied. */
+static void arva_es_vertical_internal_model(arva_es_real_t xi[3], arva_es_real_t e)
+{
+    const arva_es_real_t x1 = xi[1];
+    const arva_es_real_t x2 = xi[2];
+    const arva_es_real_t t0 = (ARVA_ES_VERTICAL_DPHI_0_1 * x1 + ARVA_ES_VERTICAL_DPHI_0_2 * x2) + ARVA_ES_VERTICAL_GD_0 * e;
+    const arva_es_real_t t1 = (ARVA_ES_VERTICAL_DPHI_1_1 * x1 + ARVA_ES_VERTICAL_DPHI_1_2 * x2) + ARVA_ES_VERTICAL_GD_1 * e;
+    const arva_es_real_t t2 = (ARVA_ES_VERTICAL_DPHI_2_1 * x1 + ARVA_ES_VERTICAL_DPHI_2_2 * x2) + ARVA_ES_VERTICAL_GD_2 * e;
+    xi[0] = xi[0] + t0;
+    xi[1] = x1 + t1;
+    xi[2] = x2 + t2;
+}
+
+/* The attitude and rate stages of a roll or pitch loop: tilt command tc (already limited)
+ * to a tilt-rate command (clipped to MAX_TILT_RATE, sat bit 1) to the torque (clipped to
+ * u_max, sat bit 2).  Returns the sat bits. */
+static int32_t arva_es_attitude(arva_es_real_t tc, arva_es_real_t ang, arva_es_real_t rate, arva_es_real_t gr,
+                                arva_es_real_t kr, arva_es_real_t u_max, arva_es_real_t *u)
+{
+    arva_es_real_t rc = (tc - ang) * gr;
+    int32_t sat = arva_es_clip(&rc, ARVA_ES_MAX_TILT_RATE) << 1;
+    *u = (rate - rc) * kr;
+    return sat | (arva_es_clip(u, u_max) << 2);
 }
 
 static arva_es_real_t arva_es_wrap_angle(arva_es_real_t a)
@@ -439,6 +448,25 @@ static arva_es_real_t arva_es_clamp_error(arva_es_real_t e)
 static uint32_t arva_es_sat_bit(int32_t sat, int32_t loop_index)
 {
     return (sat != 0) ? (1u << (ARVA_ES_STATUS_SAT_SHIFT + loop_index)) : 0u;
+}
+
+/* x = x * (lim / |x|) if |x| > lim (n components, the sum of squares left to right);
+ * returns 1 if it limited (never for NaN: n2 > lim2 is false). */
+static int32_t arva_es_limit_norm(arva_es_real_t *x, int32_t n, arva_es_real_t lim)
+{
+    arva_es_real_t n2 = x[0] * x[0];
+    int32_t i;
+    for (i = 1; i < n; ++i) {
+        n2 = n2 + x[i] * x[i];
+    }
+    if (n2 > lim * lim) {
+        const arva_es_real_t g = lim / ARVA_ES_SQRT(n2);
+        for (i = 0; i < n; ++i) {
+            x[i] = x[i] * g;
+        }
+        return 1;
+    }
+    return 0;
 }
 
 /* A gyro never repeats a nonzero triple exactly: after STALE_TICKS repeats the estimator
@@ -471,14 +499,25 @@ static uint32_t arva_es_fresh_groups(arva_es_state_t *state, const arva_es_input
     return (state->stale >= ARVA_ES_STALE_TICKS) ? 0u : groups;
 }
 
+static void arva_es_zero_im(arva_es_real_t x[3])
+{
+    x[0] = ARVA_ES_R(0.0f);
+    x[1] = ARVA_ES_R(0.0f);
+    x[2] = ARVA_ES_R(0.0f);
+}
+
 /* The low-level step with the input groups already known (arva_es_input_groups()). */
 static uint32_t arva_es_llc(arva_es_state_t *state, const arva_es_input_t *input, uint32_t valid,
-                            const arva_es_real_t ref_ned[3], arva_es_output_t *output)
+                            const arva_es_real_t ref_ned[3], const arva_es_real_t ref_vel[3],
+                            const arva_es_real_t ref_acc[3], arva_es_output_t *output)
 {
     const uint32_t groups = arva_es_fresh_groups(state, input, valid);
     const int32_t ref_ok = arva_es_plausible(ref_ned[0], ARVA_ES_INPUT_LIMIT_POSITION)
                            && arva_es_plausible(ref_ned[1], ARVA_ES_INPUT_LIMIT_POSITION)
-                           && arva_es_plausible(ref_ned[2], ARVA_ES_INPUT_LIMIT_POSITION);
+                           && arva_es_plausible(ref_ned[2], ARVA_ES_INPUT_LIMIT_POSITION)
+                           && arva_es_plausible(ref_vel[0], ARVA_ES_INPUT_LIMIT_VELOCITY)
+                           && arva_es_plausible(ref_vel[1], ARVA_ES_INPUT_LIMIT_VELOCITY)
+                           && arva_es_plausible(ref_vel[2], ARVA_ES_INPUT_LIMIT_VELOCITY);
     arva_es_real_t u[4];
     int32_t sat[4];
     int32_t i;
@@ -490,23 +529,41 @@ static uint32_t arva_es_llc(arva_es_state_t *state, const arva_es_input_t *input
     sat[3] = 0;
 
     if ((groups == ARVA_ES_GROUP_ALL) && ref_ok) {
-        arva_es_real_t e;
-        /* roll: y axis; pitch: x axis */
-        e = arva_es_clamp_error((arva_es_real_t)input->pos_ned_m[1] - ref_ned[1]);
-        sat[0] = arva_es_lateral(arva_es_roll_kn, ARVA_ES_ROLL_W1_MAX, ARVA_ES_ROLL_W2_MAX,
-                                 ARVA_ES_ROLL_W3_MAX, ARVA_ES_ROLL_U_MAX, e, (arva_es_real_t)input->vel_ned_mps[1],
-                                 (arva_es_real_t)input->euler_rad[0], (arva_es_real_t)input->rates_body_rps[0],
-                                 state->xi_roll, arva_es_roll_dphi, arva_es_roll_gd, &u[0]);
-        e = arva_es_clamp_error((arva_es_real_t)input->pos_ned_m[0] - ref_ned[0]);
-        sat[1] = arva_es_lateral(arva_es_pitch_kn, ARVA_ES_PITCH_W1_MAX, ARVA_ES_PITCH_W2_MAX,
-                                 ARVA_ES_PITCH_W3_MAX, ARVA_ES_PITCH_U_MAX, e, (arva_es_real_t)input->vel_ned_mps[0],
-                                 (arva_es_real_t)input->euler_rad[1], (arva_es_real_t)input->rates_body_rps[1],
-                                 state->xi_pitch, arva_es_pitch_dphi, arva_es_pitch_gd, &u[1]);
-        /* vertical: position part bounded to the climb-rate limit, then thrust */
-        e = arva_es_clamp_error((arva_es_real_t)input->pos_ned_m[2] - ref_ned[2]);
-        u[3] = arva_es_position_part(arva_es_vertical_kn, 2, e, state->xi_vertical);
-        sat[3] = arva_es_clip(&u[3], ARVA_ES_VERTICAL_W1_MAX);
-        u[3] = (u[3] + arva_es_vertical_kn[1] * (arva_es_real_t)input->vel_ned_mps[2]) + ARVA_ES_HOVER_THRUST;
+        /* the saturated cascade (CONTROLLER.md): NED axes x (pitch), y (roll), z (vertical) */
+        arva_es_real_t e[3];
+        arva_es_real_t vc[3];
+        arva_es_real_t tc[2];
+        int32_t lim;
+        for (i = 0; i < 3; ++i) {
+            e[i] = arva_es_clamp_error((arva_es_real_t)input->pos_ned_m[i] - ref_ned[i]);
+        }
+        /* velocity command: the reference's velocity plus the position loop, |vc| <= V_MAX */
+        vc[0] = ref_vel[0] - e[0] * ARVA_ES_PITCH_KPV;
+        vc[1] = ref_vel[1] - e[1] * ARVA_ES_ROLL_KPV;
+        vc[2] = ref_vel[2] - e[2] * ARVA_ES_VERTICAL_KPV;
+        lim = arva_es_limit_norm(vc, 3, ARVA_ES_V_MAX);
+        sat[0] = lim;
+        sat[1] = lim;
+        sat[3] = lim;
+        /* tilt command [roll, pitch]: the reference's acceleration, the velocity loop and the
+         * internal model (orbit and wind), |tc| <= MAX_TILT */
+        tc[0] = (ref_acc[1] * ARVA_ES_ROLL_AFF
+                 + (vc[1] - (arva_es_real_t)input->vel_ned_mps[1]) * ARVA_ES_ROLL_GT)
+                + arva_es_im_part(arva_es_roll_ki, state->xi_roll);
+        tc[1] = (ref_acc[0] * ARVA_ES_PITCH_AFF
+                 + (vc[0] - (arva_es_real_t)input->vel_ned_mps[0]) * ARVA_ES_PITCH_GT)
+                + arva_es_im_part(arva_es_pitch_ki, state->xi_pitch);
+        lim = arva_es_limit_norm(tc, 2, ARVA_ES_MAX_TILT) << 1;
+        sat[0] = sat[0] | lim | arva_es_attitude(tc[0], (arva_es_real_t)input->euler_rad[0],
+                                                  (arva_es_real_t)input->rates_body_rps[0], ARVA_ES_ROLL_GR,
+                                                  arva_es_roll_kn[3], ARVA_ES_ROLL_U_MAX, &u[0]);
+        sat[1] = sat[1] | lim | arva_es_attitude(tc[1], (arva_es_real_t)input->euler_rad[1],
+                                                  (arva_es_real_t)input->rates_body_rps[1], ARVA_ES_PITCH_GR,
+                                                  arva_es_pitch_kn[3], ARVA_ES_PITCH_U_MAX, &u[1]);
+        /* thrust: vertical velocity loop plus the internal model, about hover */
+        u[3] = ((arva_es_real_t)input->vel_ned_mps[2] - vc[2]) * arva_es_vertical_kn[1]
+               + arva_es_im_part(&arva_es_vertical_kn[2], state->xi_vertical);
+        u[3] = u[3] + ARVA_ES_HOVER_THRUST;
         if (u[3] > ARVA_ES_VERTICAL_U_MAX) {
             u[3] = ARVA_ES_VERTICAL_U_MAX;
             sat[3] = sat[3] | 4;
@@ -514,8 +571,15 @@ static uint32_t arva_es_llc(arva_es_state_t *state, const arva_es_input_t *input
             u[3] = ARVA_ES_VERTICAL_U_MIN;
             sat[3] = sat[3] | 4;
         }
+        /* anti-windup: an internal model moves only while its loop is inside every limit */
+        if (sat[0] == 0) {
+            arva_es_roll_internal_model(state->xi_roll, e[1]);
+        }
+        if (sat[1] == 0) {
+            arva_es_pitch_internal_model(state->xi_pitch, e[0]);
+        }
         if (sat[3] == 0) {
-            arva_es_internal_model(state->xi_vertical, arva_es_vertical_dphi, arva_es_vertical_gd, e);
+            arva_es_vertical_internal_model(state->xi_vertical, e[2]);
         }
     } else {
         /* fallback: hover thrust; level the vehicle with the attitude part of the roll and
@@ -556,19 +620,17 @@ static uint32_t arva_es_llc(arva_es_state_t *state, const arva_es_input_t *input
     output->torque_nm[2] = (float)arva_es_safe_clamp(u[2], ARVA_ES_YAW_U_MIN, ARVA_ES_YAW_U_MAX, ARVA_ES_R(0.0f));
     output->thrust_n = (float)arva_es_safe_clamp(u[3], ARVA_ES_VERTICAL_U_MIN, ARVA_ES_VERTICAL_U_MAX,
                                                  ARVA_ES_HOVER_THRUST);
-    for (i = 0; i < 3; ++i) {
-        /* cppcheck-suppress duplicateExpression ; x >= x is false only for NaN (no float ==) */
-        if (!(u[0] >= u[0])) { /* NaN */
-            state->xi_roll[i] = ARVA_ES_R(0.0f);
-        }
-        /* cppcheck-suppress duplicateExpression ; x >= x is false only for NaN (no float ==) */
-        if (!(u[1] >= u[1])) { /* NaN */
-            state->xi_pitch[i] = ARVA_ES_R(0.0f);
-        }
-        /* cppcheck-suppress duplicateExpression ; x >= x is false only for NaN (no float ==) */
-        if (!(u[3] >= u[3])) { /* NaN */
-            state->xi_vertical[i] = ARVA_ES_R(0.0f);
-        }
+    /* cppcheck-suppress duplicateExpression ; x >= x is false only for NaN (no float ==) */
+    if (!(u[0] >= u[0])) { /* NaN */
+        arva_es_zero_im(state->xi_roll);
+    }
+    /* cppcheck-suppress duplicateExpression ; x >= x is false only for NaN (no float ==) */
+    if (!(u[1] >= u[1])) { /* NaN */
+        arva_es_zero_im(state->xi_pitch);
+    }
+    /* cppcheck-suppress duplicateExpression ; x >= x is false only for NaN (no float ==) */
+    if (!(u[3] >= u[3])) { /* NaN */
+        arva_es_zero_im(state->xi_vertical);
     }
     for (i = 0; i < 4; ++i) {
         state->sat[i] = sat[i];
@@ -580,19 +642,11 @@ static uint32_t arva_es_llc(arva_es_state_t *state, const arva_es_input_t *input
 uint32_t arva_es_llc_step(arva_es_state_t *state, const arva_es_input_t *input,
                           const arva_es_real_t ref_ned[3], arva_es_output_t *output)
 {
-    return arva_es_llc(state, input, arva_es_input_groups(input), ref_ned, output);
-}
-
-/* x = x * (lim / |x|) if |x| > lim (3 components). */
-static void arva_es_limit_norm(arva_es_real_t x[3], arva_es_real_t lim)
-{
-    const arva_es_real_t n2 = (x[0] * x[0] + x[1] * x[1]) + x[2] * x[2];
-    if (n2 > lim * lim) {
-        const arva_es_real_t g = lim / ARVA_ES_SQRT(n2);
-        x[0] = x[0] * g;
-        x[1] = x[1] * g;
-        x[2] = x[2] * g;
-    }
+    arva_es_real_t ref_vel[3];
+    arva_es_real_t ref_acc[3];
+    arva_es_rotate_to_ned(state->sh_vel, ref_vel);
+    arva_es_rotate_to_ned(state->sh_acc, ref_acc);
+    return arva_es_llc(state, input, arva_es_input_groups(input), ref_ned, ref_vel, ref_acc, output);
 }
 
 /* The shaper starts at the vehicle: its plane position, its velocity (speed-limited), a = 0. */
@@ -610,7 +664,7 @@ static void arva_es_shaper_start(arva_es_state_t *state, const arva_es_input_t *
                            + arva_es_r_p[2][i] * (arva_es_real_t)input->vel_ned_mps[2];
         state->sh_acc[i] = ARVA_ES_R(0.0f);
     }
-    arva_es_limit_norm(state->sh_vel, ARVA_ES_V_MAX);
+    (void)arva_es_limit_norm(state->sh_vel, 3, ARVA_ES_V_MAX);
     state->shaping = 1;
 }
 
@@ -633,20 +687,20 @@ static void arva_es_shaper_step(arva_es_state_t *state, const arva_es_real_t tar
     for (i = 0; i < 3; ++i) {
         c[i] = vff[i] + ARVA_ES_SH_KP * (target[i] - state->sh_pos[i]);
     }
-    arva_es_limit_norm(c, ARVA_ES_V_MAX);
+    (void)arva_es_limit_norm(c, 3, ARVA_ES_V_MAX);
     for (i = 0; i < 3; ++i) {
         c[i] = ARVA_ES_SH_KV * (c[i] - state->sh_vel[i]);
     }
-    arva_es_limit_norm(c, ARVA_ES_A_MAX);
+    (void)arva_es_limit_norm(c, 3, ARVA_ES_A_MAX);
     for (i = 0; i < 3; ++i) {
         c[i] = c[i] - state->sh_acc[i];
     }
-    arva_es_limit_norm(c, ARVA_ES_JERK_STEP);
+    (void)arva_es_limit_norm(c, 3, ARVA_ES_JERK_STEP);
     for (i = 0; i < 3; ++i) {
         state->sh_acc[i] = state->sh_acc[i] + c[i];
         state->sh_vel[i] = state->sh_vel[i] + ARVA_ES_TS_LLC * state->sh_acc[i];
     }
-    arva_es_limit_norm(state->sh_vel, ARVA_ES_V_MAX);
+    (void)arva_es_limit_norm(state->sh_vel, 3, ARVA_ES_V_MAX);
     for (i = 0; i < 3; ++i) {
         state->sh_pos[i] = state->sh_pos[i] + ARVA_ES_TS_LLC * state->sh_vel[i];
     }
@@ -689,6 +743,8 @@ void arva_es_tick(arva_es_state_t *state, const arva_es_input_t *input, arva_es_
     const uint32_t groups = arva_es_input_groups(input);
     const int32_t nav_ok = (groups & ARVA_ES_GROUP_NAV) == ARVA_ES_GROUP_NAV;
     arva_es_real_t ref_ned[3];
+    arva_es_real_t ref_vel[3];
+    arva_es_real_t ref_acc[3];
 
     arva_es_sanitise(state);
     if ((state->started == 0) && nav_ok) {
@@ -731,6 +787,8 @@ void arva_es_tick(arva_es_state_t *state, const arva_es_input_t *input, arva_es_
         }
     }
     arva_es_plane3_to_ned(state->sh_pos, ref_ned);
-    status |= arva_es_llc(state, input, groups, ref_ned, output);
+    arva_es_rotate_to_ned(state->sh_vel, ref_vel);
+    arva_es_rotate_to_ned(state->sh_acc, ref_acc);
+    status |= arva_es_llc(state, input, groups, ref_ned, ref_vel, ref_acc, output);
     arva_es_finish_output(state, ref_ned, status, output);
 }

@@ -227,10 +227,12 @@ void arva_es_ned_to_plane(const arva_es_real_t ned[3], arva_es_real_t plane_xy[2
 
 /**
  * Low-level step: input groups and reference checked, then the roll, pitch, yaw and
- * vertical loops: the LQR law with internal model as a saturated cascade (position part
- * bounded to the speed limit, velocity part to ARVA_ES_MAX_TILT, torque/thrust to their
- * limits; anti-windup by freezing the internal model while any of them is active), or the
- * fallback of the invalid groups.  Writes output->thrust_n and output->torque_nm only.
+ * vertical loops: the LQR law with internal model as a saturated cascade (3-D velocity
+ * command bounded to ARVA_ES_V_MAX, the tilt vector to ARVA_ES_MAX_TILT, the tilt rates to
+ * ARVA_ES_MAX_TILT_RATE, torque/thrust to their limits; anti-windup by freezing the
+ * internal model while any of them is active), or the fallback of the invalid groups.  The
+ * velocity and acceleration references are the state's shaper words (sh_vel, sh_acc).
+ * Writes output->thrust_n and output->torque_nm only.
  * @param state caller-owned state
  * @param input measurements of this tick
  * @param ref_ned position reference, inertial NED, m

@@ -43,6 +43,7 @@ def test_design_is_immutable(paper_design):
     (r"^a_max_mps2 = 3\.0", "a_max_mps2 = 1.0", "acceleration"),
     (r"^bandwidth_ratio_min = 10\.0", "bandwidth_ratio_min = 50.0", "time_scale:roll"),
     (r"^mass_kg = 1\.5", "mass_kg = 3.0", "hover_thrust"),
+    (r"^shaper_kv_per_s = 4\.0", "shaper_kv_per_s = 8.0", "shaper_jerk"),
 ])
 @pytest.mark.slow
 def test_a_failing_check_is_reported(pattern, repl, failing):

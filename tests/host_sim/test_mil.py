@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -326,7 +328,8 @@ def test_anti_windup_freezes_the_internal_models_while_saturated(mil, paper_desi
         assert np.array_equal(after[name], st[name])
     lim = paper_design.limits
     # the cascade bounds the roll torque by the tilt-rate command, inside the actuator limit
-    assert abs(out["torque_nm"][0]) == f32(paper_design.cascade_limits["roll"][2])
+    kr = f32(-paper_design.loops["roll"].gain[0][3])
+    assert abs(out["torque_nm"][0]) == abs(f32(paper_design.cascade.max_tilt_rate) * kr)
     assert out["thrust_n"] in (f32(lim.thrust_min_n), f32(lim.thrust_max_n))
     assert np.all(after["sat"] != 0)
     assert status == sum(1 << (STATUS_SAT_SHIFT + i) for i in range(4))
@@ -342,11 +345,16 @@ def test_unsaturated_step_matches_hand_computation(mil, paper_design):
     loop = paper_design.loops["roll"]
     kn = [f32(-v) for v in loop.gain.ravel()]
     e = inp["pos_ned_m"][1] - ref[1]
-    z = [e, inp["vel_ned_mps"][1], f32(0), f32(0), f32(0), f32(0), f32(0)]
-    acc = kn[0] * z[0]
-    for j in range(1, 7):
-        acc = acc + kn[j] * z[j]
-    assert out["torque_nm"][0] == acc
+    ax = paper_design.cascade.axes["roll"]
+    # the cascade of CONTROLLER.md with the shaper at rest (reference velocity and
+    # acceleration 0) and the internal model at 0: velocity, tilt, tilt-rate command, torque
+    vc = f32(0) - e * f32(ax.kpv)
+    tc = (vc - inp["vel_ned_mps"][1]) * f32(ax.gt)
+    rc = (tc - f32(0)) * f32(ax.gr)
+    u = (f32(0) - rc) * kn[3]
+    assert out["torque_nm"][0] == u
+    z = [e, inp["vel_ned_mps"][1], 0, 0, 0, 0, 0]     # inside every limit it is u = -K z
+    assert math.isclose(float(u), sum(float(k) * float(v) for k, v in zip(kn, z)), rel_tol=1e-5)
     gd = [f32(v) for v in loop.im_g_d.ravel()]
     xi = mil.state()["xi_roll"]
     assert np.array_equal(xi, np.array([f32(0) + (f32(0) + gd[r] * e) for r in range(3)]))
