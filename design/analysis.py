@@ -9,7 +9,9 @@ import numpy as np
 from .binary32 import rounding_check
 from .checks import Check
 from .firmware_spec import CBRT_DOMAIN, TRIG_RANGE
+from .loop_structure import LOOP_BY_NAME, POSITION_LOOPS
 from .loops import LoopDesign, reference_to_position
+from .noise_response import noise_response
 
 
 def frequency_response(sys, z: np.ndarray) -> np.ndarray:
@@ -71,6 +73,31 @@ def float32_spectral_radius(loop: LoopDesign) -> float:
     return float(np.max(np.abs(np.linalg.eigvals(loop.a_aug - loop.b_aug @ k32))))
 
 
+#: Largest share of ticks on which the estimator noise alone may drive an actuator to its
+#: limit (Gaussian: the noise's standard deviation at most 1/0.967 of the headroom).
+NOISE_SATURATION_MAX = 1.0 / 3.0
+
+
+def noise_checks(d) -> list:
+    """``noise:<loop>``: the torque (thrust) the configured estimator noise produces through
+    the linear closed loop (design/noise_response.py) leaves the actuator unsaturated on at
+    least 2/3 of the ticks.  Measured on the paper vehicle: 3x the realistic noise puts
+    the pitch torque at its limit on 25 % of the ticks (predicted 29 %), 10x on 33 % with
+    the tilt at its 35 deg limit and the speed beyond 1.05 v_max."""
+    out = []
+    for name in POSITION_LOOPS:
+        loop = d.loops[name]
+        r = noise_response(loop, LOOP_BY_NAME[name], d.config.sim)
+        room = min(loop.u_max - loop.u_offset, loop.u_offset - loop.u_min)
+        share = math.erfc(room / (r.input_std * math.sqrt(2.0))) if r.input_std > 0 else 0.0
+        tilt = "" if r.angle_std is None else f", tilt std {math.degrees(r.angle_std):.2f} deg"
+        out.append(Check(f"noise:{name}", share <= NOISE_SATURATION_MAX,
+                         f"estimator noise alone: {loop.input_name} std {r.input_std:.3g} of "
+                         f"{room:.3g} headroom, at its limit on {100 * share:.1f} % of the ticks "
+                         f"(need <= {100 * NOISE_SATURATION_MAX:.0f} %){tilt}"))
+    return out
+
+
 def run_checks(d) -> list:
     """All pass/fail checks of a :class:`design.design.Design`, each with its numbers.
 
@@ -103,6 +130,7 @@ def run_checks(d) -> list:
     out.append(Check("acceleration", d.max_ref_accel_mps2 <= v.a_max_mps2,
                      f"worst reference acceleration {d.max_ref_accel_mps2:.3f} m/s^2 "
                      f"(centripetal {d.es.centripetal_mps2:.3f}) <= a_max {v.a_max_mps2:g} m/s^2"))
+    out += noise_checks(d)
     sh = d.shaper
     out.append(Check("shaper_jerk", sh.kv * sh.a_max <= sh.jerk_max * (1.0 + 1e-12),
                      f"shaper kv * a_max = {sh.kv * sh.a_max:.3g} m/s^3 <= jerk_max {sh.jerk_max:g} "

@@ -373,12 +373,13 @@ static arva_es_real_t arva_es_im_part(const arva_es_real_t k[3], const arva_es_r
  * exactly zero (the integrator state feeds no other state) and is not multiplied. */
 static void arva_es_roll_internal_model(arva_es_real_t xi[3], arva_es_real_t e)
 {
+    const arva_es_real_t x0 = xi[0];
     const arva_es_real_t x1 = xi[1];
     const arva_es_real_t x2 = xi[2];
     const arva_es_real_t t0 = (ARVA_ES_ROLL_DPHI_0_1 * x1 + ARVA_ES_ROLL_DPHI_0_2 * x2) + ARVA_ES_ROLL_GD_0 * e;
     const arva_es_real_t t1 = (ARVA_ES_ROLL_DPHI_1_1 * x1 + ARVA_ES_ROLL_DPHI_1_2 * x2) + ARVA_ES_ROLL_GD_1 * e;
     const arva_es_real_t t2 = (ARVA_ES_ROLL_DPHI_2_1 * x1 + ARVA_ES_ROLL_DPHI_2_2 * x2) + ARVA_ES_ROLL_GD_2 * e;
-    xi[0] = xi[0] + t0;
+    xi[0] = x0 + t0;
     xi[1] = x1 + t1;
     xi[2] = x2 + t2;
 }
@@ -387,12 +388,13 @@ static void arva_es_roll_internal_model(arva_es_real_t xi[3], arva_es_real_t e)
  * exactly zero (the integrator state feeds no other state) and is not multiplied. */
 static void arva_es_pitch_internal_model(arva_es_real_t xi[3], arva_es_real_t e)
 {
+    const arva_es_real_t x0 = xi[0];
     const arva_es_real_t x1 = xi[1];
     const arva_es_real_t x2 = xi[2];
     const arva_es_real_t t0 = (ARVA_ES_PITCH_DPHI_0_1 * x1 + ARVA_ES_PITCH_DPHI_0_2 * x2) + ARVA_ES_PITCH_GD_0 * e;
     const arva_es_real_t t1 = (ARVA_ES_PITCH_DPHI_1_1 * x1 + ARVA_ES_PITCH_DPHI_1_2 * x2) + ARVA_ES_PITCH_GD_1 * e;
     const arva_es_real_t t2 = (ARVA_ES_PITCH_DPHI_2_1 * x1 + ARVA_ES_PITCH_DPHI_2_2 * x2) + ARVA_ES_PITCH_GD_2 * e;
-    xi[0] = xi[0] + t0;
+    xi[0] = x0 + t0;
     xi[1] = x1 + t1;
     xi[2] = x2 + t2;
 }
@@ -401,12 +403,13 @@ static void arva_es_pitch_internal_model(arva_es_real_t xi[3], arva_es_real_t e)
  * exactly zero (the integrator state feeds no other state) and is not multiplied. */
 static void arva_es_vertical_internal_model(arva_es_real_t xi[3], arva_es_real_t e)
 {
+    const arva_es_real_t x0 = xi[0];
     const arva_es_real_t x1 = xi[1];
     const arva_es_real_t x2 = xi[2];
     const arva_es_real_t t0 = (ARVA_ES_VERTICAL_DPHI_0_1 * x1 + ARVA_ES_VERTICAL_DPHI_0_2 * x2) + ARVA_ES_VERTICAL_GD_0 * e;
     const arva_es_real_t t1 = (ARVA_ES_VERTICAL_DPHI_1_1 * x1 + ARVA_ES_VERTICAL_DPHI_1_2 * x2) + ARVA_ES_VERTICAL_GD_1 * e;
     const arva_es_real_t t2 = (ARVA_ES_VERTICAL_DPHI_2_1 * x1 + ARVA_ES_VERTICAL_DPHI_2_2 * x2) + ARVA_ES_VERTICAL_GD_2 * e;
-    xi[0] = xi[0] + t0;
+    xi[0] = x0 + t0;
     xi[1] = x1 + t1;
     xi[2] = x2 + t2;
 }
@@ -529,14 +532,14 @@ static uint32_t arva_es_llc(arva_es_state_t *state, const arva_es_input_t *input
     sat[3] = 0;
 
     if ((groups == ARVA_ES_GROUP_ALL) && ref_ok) {
-        /* the saturated cascade (CONTROLLER.md): NED axes x (pitch), y (roll), z (vertical) */
+        /* the saturated cascade (CONTROLLER.md): e, vc on the NED axes, tc over the lateral loops */
         arva_es_real_t e[3];
         arva_es_real_t vc[3];
         arva_es_real_t tc[2];
         int32_t lim;
-        for (i = 0; i < 3; ++i) {
-            e[i] = arva_es_clamp_error((arva_es_real_t)input->pos_ned_m[i] - ref_ned[i]);
-        }
+        e[0] = arva_es_clamp_error((arva_es_real_t)input->pos_ned_m[0] - ref_ned[0]);
+        e[1] = arva_es_clamp_error((arva_es_real_t)input->pos_ned_m[1] - ref_ned[1]);
+        e[2] = arva_es_clamp_error((arva_es_real_t)input->pos_ned_m[2] - ref_ned[2]);
         /* velocity command: the reference's velocity plus the position loop, |vc| <= V_MAX */
         vc[0] = ref_vel[0] - e[0] * ARVA_ES_PITCH_KPV;
         vc[1] = ref_vel[1] - e[1] * ARVA_ES_ROLL_KPV;
@@ -545,8 +548,8 @@ static uint32_t arva_es_llc(arva_es_state_t *state, const arva_es_input_t *input
         sat[0] = lim;
         sat[1] = lim;
         sat[3] = lim;
-        /* tilt command [roll, pitch]: the reference's acceleration, the velocity loop and the
-         * internal model (orbit and wind), |tc| <= MAX_TILT */
+        /* tilt command (roll, pitch): the reference's acceleration, the velocity loop and
+         * the internal model (orbit and wind), |tc| <= MAX_TILT */
         tc[0] = (ref_acc[1] * ARVA_ES_ROLL_AFF
                  + (vc[1] - (arva_es_real_t)input->vel_ned_mps[1]) * ARVA_ES_ROLL_GT)
                 + arva_es_im_part(arva_es_roll_ki, state->xi_roll);
@@ -554,12 +557,14 @@ static uint32_t arva_es_llc(arva_es_state_t *state, const arva_es_input_t *input
                  + (vc[0] - (arva_es_real_t)input->vel_ned_mps[0]) * ARVA_ES_PITCH_GT)
                 + arva_es_im_part(arva_es_pitch_ki, state->xi_pitch);
         lim = arva_es_limit_norm(tc, 2, ARVA_ES_MAX_TILT) << 1;
-        sat[0] = sat[0] | lim | arva_es_attitude(tc[0], (arva_es_real_t)input->euler_rad[0],
-                                                  (arva_es_real_t)input->rates_body_rps[0], ARVA_ES_ROLL_GR,
-                                                  arva_es_roll_kn[3], ARVA_ES_ROLL_U_MAX, &u[0]);
-        sat[1] = sat[1] | lim | arva_es_attitude(tc[1], (arva_es_real_t)input->euler_rad[1],
-                                                  (arva_es_real_t)input->rates_body_rps[1], ARVA_ES_PITCH_GR,
-                                                  arva_es_pitch_kn[3], ARVA_ES_PITCH_U_MAX, &u[1]);
+        sat[0] = sat[0] | lim
+                 | arva_es_attitude(tc[0], (arva_es_real_t)input->euler_rad[0],
+                                    (arva_es_real_t)input->rates_body_rps[0], ARVA_ES_ROLL_GR,
+                                    arva_es_roll_kn[3], ARVA_ES_ROLL_U_MAX, &u[0]);
+        sat[1] = sat[1] | lim
+                 | arva_es_attitude(tc[1], (arva_es_real_t)input->euler_rad[1],
+                                    (arva_es_real_t)input->rates_body_rps[1], ARVA_ES_PITCH_GR,
+                                    arva_es_pitch_kn[3], ARVA_ES_PITCH_U_MAX, &u[1]);
         /* thrust: vertical velocity loop plus the internal model, about hover */
         u[3] = ((arva_es_real_t)input->vel_ned_mps[2] - vc[2]) * arva_es_vertical_kn[1]
                + arva_es_im_part(&arva_es_vertical_kn[2], state->xi_vertical);

@@ -26,7 +26,7 @@ def test_generated_c_sizes_are_the_declared_ones():
     for lp in LOOPS:
         assert f"arva_es_{lp.name}_kn[{lp.n_state}]" in c
         if lp.has_internal_model:
-            assert f"arva_es_{lp.name}_dphi[{lp.im_order}][{lp.im_order}]" in c
+            assert f"arva_es_{lp.name}_internal_model(arva_es_real_t xi[{lp.im_order}], " in c
         assert f"output->{lp.output_word} = (float)arva_es_safe_clamp(u[{lp.index}]" in c
     assert f"arva_es_real_t u[{len(LOOPS)}];" in c and f"int32_t sat[{len(LOOPS)}];" in c
     for lp in LOOPS:
@@ -42,7 +42,7 @@ def test_templates_carry_no_loop_sizes():
     text = (generator.TEMPLATE_DIR / "arva_es.c.j2").read_text()
     start = text.index("/* Gain tables")
     end = text.index("static const arva_es_real_t arva_es_r_p")
-    llc = text[text.index("static arva_es_real_t arva_es_position_part"):text.index("uint32_t arva_es_llc_step")]
+    llc = text[text.index("static arva_es_real_t arva_es_im_part"):text.index("uint32_t arva_es_llc_step")]
     for part in (text[start:end], llc):
         code = re.sub(r"/\*.*?\*/|\{\{.*?\}\}|\{%.*?%\}", "", part, flags=re.S)
         literal = re.findall(r"(?:_kn|\bu|\bsat|\bxi|dphi|\bgd|\bt)\[\d|\b[ir] < \d|_part\([^,]*, \d", code)
