@@ -77,3 +77,20 @@ def test_shaped_reference_in_the_loop_respects_v_max_and_a_max(paper_design, sil
     rounding = 4 * float(np.spacing(np.float32(sh.v_max))) / sh.ts    # binary32 velocity words
     assert (np.linalg.norm(np.diff(v, axis=0), axis=1) / sh.ts).max() <= sh.a_max + rounding
     assert np.all(np.isfinite(res.vel_ned))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case, speed_bound", [("paper_100s", 1.05), ("position_step_5m", 1.15)])
+def test_speed_and_combined_tilt_stay_at_their_limits(paper_design, case, speed_bound):
+    """The cascade's 3-D velocity command and tilt-vector limits in flight: the paper
+    scenario within 1.05 v_max; a 5 m diagonal position step (the loops are asked for v_max
+    in a diagonal direction: 6.5 m/s and 48 deg before the limits were vectors) within
+    1.15 v_max; the true tilt within 1 deg of max_tilt in both."""
+    require_tool("gcc", "the compiled closed loop")
+    from arva_es.host_sim.compiled_loop import simulate_compiled
+    from arva_es.host_sim.metrics import tilt_rad
+    scen, dur = (None, 100.0) if case == "paper_100s" else CATALOGUE[case]
+    run = simulate_compiled(paper_design, dur, seed=1, faults=scen)
+    v = paper_design.config.vehicle
+    assert np.linalg.norm(run.vel_ned, axis=1).max() <= speed_bound * v.v_max_mps
+    assert tilt_rad(run.true_state).max() <= v.max_tilt_rad + math.radians(1.0)
