@@ -22,9 +22,10 @@ from importlib import metadata
 from pathlib import Path
 
 import jinja2
+import numpy as np
 
 from arva_es.design.config import values_hash
-from arva_es.design.loop_structure import INTERNAL_MODEL_ORDER, LOOPS
+from arva_es.design.loop_structure import INTERNAL_MODEL_ORDER, LOOP_BY_NAME, LOOPS
 from arva_es.errors import InputError, require_passing
 from arva_es.files import check_output_dir, replace_folder
 
@@ -167,6 +168,18 @@ def _context(design) -> dict:
     if len({(lp["n_plant"], tuple(sorted(lp["z"].items()))) for lp in lateral}) != 1:
         raise ValueError("the lateral loops (position, velocity, angle, rate) must share one "
                          "state order; arva_es_lateral() serves them all")
+    # loops whose internal models have the same binary32 constants share one update function
+    # (the same Phi(omega) and G for every loop: one function, not copies the compiler folds)
+    im_groups: dict[tuple, list[str]] = {}
+    for lp in LOOPS:
+        if lp.has_internal_model:
+            ld = design.loops[lp.name]
+            key = tuple(np.float32(np.asarray(ld.im_delta, dtype=float)).ravel().tolist()
+                        + np.float32(np.asarray(ld.im_g_d, dtype=float)).ravel().tolist())
+            im_groups.setdefault(key, []).append(lp.name)
+    im_functions = [{"name": names[0], "upper": names[0].upper(), "loops": names,
+                     "im_order": LOOP_BY_NAME[names[0]].im_order} for names in im_groups.values()]
+    im_function_of = {n: f["name"] for f in im_functions for n in f["loops"]}
     groups: dict[str, list[Constant]] = {}
     for c in design_constants(design):
         groups.setdefault(c.group, []).append(c)
@@ -198,6 +211,8 @@ def _context(design) -> dict:
         "loops": loops,
         "loop_by_name": {lp["name"]: lp for lp in loops},
         "lateral_loops": lateral,
+        "im_functions": im_functions,
+        "im_function_of": im_function_of,
         "lateral": lateral[0],
         "n_loops": len(loops),
         "status_sat_shift": STATUS_SAT_SHIFT,

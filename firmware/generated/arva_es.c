@@ -369,8 +369,9 @@ static arva_es_real_t arva_es_im_part(const arva_es_real_t k[3], const arva_es_r
     return (k[0] * xi[0] + k[1] * xi[1]) + k[2] * xi[2];
 }
 
-/* roll: xi = xi + (DPHI xi + GD e), all rows from the old xi; column 0 of DPHI is
- * exactly zero (the integrator state feeds no other state) and is not multiplied. */
+/* xi = xi + (DPHI xi + GD e), all rows from the old xi: the internal model of
+ * roll, pitch, vertical (the same binary32 constants).  Column 0 of DPHI is exactly
+ * zero (the integrator state feeds no other state) and is not multiplied. */
 static void arva_es_roll_internal_model(arva_es_real_t xi[3], arva_es_real_t e)
 {
     const arva_es_real_t x0 = xi[0];
@@ -379,36 +380,6 @@ static void arva_es_roll_internal_model(arva_es_real_t xi[3], arva_es_real_t e)
     const arva_es_real_t t0 = (ARVA_ES_ROLL_DPHI_0_1 * x1 + ARVA_ES_ROLL_DPHI_0_2 * x2) + ARVA_ES_ROLL_GD_0 * e;
     const arva_es_real_t t1 = (ARVA_ES_ROLL_DPHI_1_1 * x1 + ARVA_ES_ROLL_DPHI_1_2 * x2) + ARVA_ES_ROLL_GD_1 * e;
     const arva_es_real_t t2 = (ARVA_ES_ROLL_DPHI_2_1 * x1 + ARVA_ES_ROLL_DPHI_2_2 * x2) + ARVA_ES_ROLL_GD_2 * e;
-    xi[0] = x0 + t0;
-    xi[1] = x1 + t1;
-    xi[2] = x2 + t2;
-}
-
-/* pitch: xi = xi + (DPHI xi + GD e), all rows from the old xi; column 0 of DPHI is
- * exactly zero (the integrator state feeds no other state) and is not multiplied. */
-static void arva_es_pitch_internal_model(arva_es_real_t xi[3], arva_es_real_t e)
-{
-    const arva_es_real_t x0 = xi[0];
-    const arva_es_real_t x1 = xi[1];
-    const arva_es_real_t x2 = xi[2];
-    const arva_es_real_t t0 = (ARVA_ES_PITCH_DPHI_0_1 * x1 + ARVA_ES_PITCH_DPHI_0_2 * x2) + ARVA_ES_PITCH_GD_0 * e;
-    const arva_es_real_t t1 = (ARVA_ES_PITCH_DPHI_1_1 * x1 + ARVA_ES_PITCH_DPHI_1_2 * x2) + ARVA_ES_PITCH_GD_1 * e;
-    const arva_es_real_t t2 = (ARVA_ES_PITCH_DPHI_2_1 * x1 + ARVA_ES_PITCH_DPHI_2_2 * x2) + ARVA_ES_PITCH_GD_2 * e;
-    xi[0] = x0 + t0;
-    xi[1] = x1 + t1;
-    xi[2] = x2 + t2;
-}
-
-/* vertical: xi = xi + (DPHI xi + GD e), all rows from the old xi; column 0 of DPHI is
- * exactly zero (the integrator state feeds no other state) and is not multiplied. */
-static void arva_es_vertical_internal_model(arva_es_real_t xi[3], arva_es_real_t e)
-{
-    const arva_es_real_t x0 = xi[0];
-    const arva_es_real_t x1 = xi[1];
-    const arva_es_real_t x2 = xi[2];
-    const arva_es_real_t t0 = (ARVA_ES_VERTICAL_DPHI_0_1 * x1 + ARVA_ES_VERTICAL_DPHI_0_2 * x2) + ARVA_ES_VERTICAL_GD_0 * e;
-    const arva_es_real_t t1 = (ARVA_ES_VERTICAL_DPHI_1_1 * x1 + ARVA_ES_VERTICAL_DPHI_1_2 * x2) + ARVA_ES_VERTICAL_GD_1 * e;
-    const arva_es_real_t t2 = (ARVA_ES_VERTICAL_DPHI_2_1 * x1 + ARVA_ES_VERTICAL_DPHI_2_2 * x2) + ARVA_ES_VERTICAL_GD_2 * e;
     xi[0] = x0 + t0;
     xi[1] = x1 + t1;
     xi[2] = x2 + t2;
@@ -581,10 +552,10 @@ static uint32_t arva_es_llc(arva_es_state_t *state, const arva_es_input_t *input
             arva_es_roll_internal_model(state->xi_roll, e[1]);
         }
         if (sat[1] == 0) {
-            arva_es_pitch_internal_model(state->xi_pitch, e[0]);
+            arva_es_roll_internal_model(state->xi_pitch, e[0]);
         }
         if (sat[3] == 0) {
-            arva_es_vertical_internal_model(state->xi_vertical, e[2]);
+            arva_es_roll_internal_model(state->xi_vertical, e[2]);
         }
     } else {
         /* fallback: hover thrust; level the vehicle with the attitude part of the roll and

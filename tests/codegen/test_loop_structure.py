@@ -26,7 +26,8 @@ def test_generated_c_sizes_are_the_declared_ones():
     for lp in LOOPS:
         assert f"arva_es_{lp.name}_kn[{lp.n_state}]" in c
         if lp.has_internal_model:
-            assert f"arva_es_{lp.name}_internal_model(arva_es_real_t xi[{lp.im_order}], " in c
+            assert f"_internal_model(state->xi_{lp.name}, e[{lp.states[0].axis}]);" in c
+            assert f"_internal_model(arva_es_real_t xi[{lp.im_order}], arva_es_real_t e)" in c
         assert f"output->{lp.output_word} = (float)arva_es_safe_clamp(u[{lp.index}]" in c
     assert f"arva_es_real_t u[{len(LOOPS)}];" in c and f"int32_t sat[{len(LOOPS)}];" in c
     for lp in LOOPS:
