@@ -4,7 +4,9 @@ The folder holds the generated C99 controller library (``lib/``, from
 :func:`codegen.generator.generate_sources`), the frame and unit conversions between PX4's
 uORB messages and the controller (``arva_px4_convert.[ch]``, plain C so the host tests call
 them directly), a thin ``ModuleBase`` + ``ScheduledWorkItem`` C++ class, ``CMakeLists.txt``,
-``Kconfig``, ``module.yaml``, the ARVA measurement message and a README.  Everything is
+``Kconfig``, ``module.yaml``, the uORB messages (the ARVA measurement in, the localisation's
+sample hand-off, the dig point out) and a README.  The localisation unit of ``lib/`` runs on
+its own low-priority work item (``<name>_locate.cpp``).  Everything is
 rendered from ``codegen/templates/px4/``; every number comes from the design.
 
 Runtime parameters never change what the compiled library does: the plane geometry and
@@ -24,6 +26,7 @@ from arva_es.errors import InputError, require_passing
 from arva_es.files import check_output_dir, replace_folder
 
 from .generator import generate_sources, make_environment, version
+from .layout import MODE_HOLD, MODE_SEEK, MODE_WAIT
 
 #: Module name used when ``--name`` is not given.
 DEFAULT_NAME = "arva_search"
@@ -88,6 +91,24 @@ PX4_MESSAGES = {
 #: against PX4's global ``-fno-signed-zeros -fno-trapping-math -freciprocal-math``.
 LIB_COMPILE_OPTIONS = ("-std=c99", "-ffp-contract=off", "-fno-math-errno", "-fsigned-zeros",
                        "-ftrapping-math", "-fno-reciprocal-math")
+
+#: Rate of the arva_dig_point topic, Hz: a dig point moves by centimetres between fits, and
+#: the ground crew and the log need it, not a control loop.
+DIG_POINT_HZ = 1
+
+#: Depth of the arva_locate_sample queue (the hand-off from the controller's work queue to the
+#: localisation's): at the design's ARVA rate, the seconds the lp_default queue may be starved
+#: without a sample being lost (a loss is counted, arva_dig_point.samples_missed).
+LOCATE_QUEUE_LENGTH = 8
+
+#: arva_dig_point.phase: (name, value, meaning).  0 while the Search mode is not running,
+#: otherwise 1 + the library's phase (the ES mode of the status word, codegen/layout.py).
+DIG_POINT_PHASES = (
+    ("INACTIVE", 0, "the Search mode is not running"),
+    ("WAIT", 1 + MODE_WAIT, "no valid ARVA sample yet: the reference does not move"),
+    ("SEEK", 1 + MODE_SEEK, "extremum seeking"),
+    ("HOLD", 1 + MODE_HOLD, "signal lost: holding the loiter centre"),
+)
 
 #: Default of ARVA_MIN_HGT: lowest reference height over the take-off point, m.
 MIN_HEIGHT_DEFAULT_M = 2.0
@@ -190,6 +211,12 @@ class ModuleSpec:
     supported_px4: str
     px4_commit: str
     messages: dict
+    locate_work_hz: int
+    locate_period_us: int
+    dig_point_hz: int
+    dig_point_interval_us: int
+    locate_queue_length: int
+    dig_point_phases: tuple
 
 
 def module_spec(design, name: str = DEFAULT_NAME) -> ModuleSpec:
@@ -199,6 +226,10 @@ def module_spec(design, name: str = DEFAULT_NAME) -> ModuleSpec:
     rates = design.rates
     if 1_000_000 % rates.llc_hz:
         raise ValueError(f"rates.llc_hz = {rates.llc_hz} Hz has no whole-microsecond period; "
+                         "PX4 schedules work items in microseconds")
+    work_hz = cfg.locate.work_hz
+    if 1_000_000 % work_hz:
+        raise ValueError(f"locate.work_hz = {work_hz} Hz has no whole-microsecond period; "
                          "PX4 schedules work items in microseconds")
     lib_timeout = design.es.timeout_steps / rates.es_hz
     rotors = tuple((float(x), float(y), int(s)) for (x, y), s in
@@ -222,7 +253,10 @@ def module_spec(design, name: str = DEFAULT_NAME) -> ModuleSpec:
         alpha_tol=ALPHA_TOL,
         request_id=int(design.config_hash[:8], 16) if design.config_hash else 0x41525641,
         min_height_default_m=MIN_HEIGHT_DEFAULT_M, es_omega=design.es.omega, supported_px4=SUPPORTED_PX4,
-        px4_commit=PX4_COMMIT, messages=dict(PX4_MESSAGES))
+        px4_commit=PX4_COMMIT, messages=dict(PX4_MESSAGES), locate_work_hz=work_hz,
+        locate_period_us=1_000_000 // work_hz, dig_point_hz=DIG_POINT_HZ,
+        dig_point_interval_us=1_000_000 // DIG_POINT_HZ, locate_queue_length=LOCATE_QUEUE_LENGTH,
+        dig_point_phases=DIG_POINT_PHASES)
 
 
 #: Template -> output path (``{name}`` is the module name).
@@ -232,12 +266,19 @@ TEMPLATES = {
     "module.yaml.j2": "module.yaml",
     "README.md.j2": "README.md",
     "ArvaMeasurement.msg.j2": "msg/ArvaMeasurement.msg",
+    "ArvaLocateSample.msg.j2": "msg/ArvaLocateSample.msg",
+    "ArvaDigPoint.msg.j2": "msg/ArvaDigPoint.msg",
     "arva_px4_design.h.j2": "arva_px4_design.h",
     "arva_px4_convert.h.j2": "arva_px4_convert.h",
     "arva_px4_convert.c.j2": "arva_px4_convert.c",
     "module.hpp.j2": "{name}.hpp",
     "module.cpp.j2": "{name}.cpp",
+    "module_locate.hpp.j2": "{name}_locate.hpp",
+    "module_locate.cpp.j2": "{name}_locate.cpp",
 }
+
+#: The module's own uORB messages (files under ``msg/``), in the order PX4 lists them.
+MESSAGES = tuple(out.split("/", 1)[1] for out in TEMPLATES.values() if out.startswith("msg/"))
 
 
 def render_module(design, name: str = DEFAULT_NAME) -> dict[str, str]:

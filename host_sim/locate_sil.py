@@ -19,8 +19,9 @@ class LocateSIL:
 
     name = "sil"
 
-    def __init__(self, design, cache_dir=None):
-        module = load_library(design, cache_dir)
+    def __init__(self, design, cache_dir=None, module=None):
+        if module is None:      # else an extension of the same cdef built by other means
+            module = load_library(design, cache_dir)   # (e.g. with PX4's flags)
         self.ffi, self.lib = module.ffi, module.lib
         self.dtype = spec.state_dtype(design.config)
         for c_name, dtype in (("arva_es_locate_state_t", self.dtype),

@@ -40,6 +40,10 @@
 
 #include "arva_es_math.h"
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 #define ARVA_ES_LOCATE_RECENT 64 /**< ring buffer of recent samples */
 #define ARVA_ES_LOCATE_ARCHIVE 64 /**< archive of spread-out older samples */
 #define ARVA_ES_LOCATE_FIT 128 /**< snapshot size (recent + archive) */
@@ -190,5 +194,9 @@ uint32_t arva_es_locate_push(arva_es_locate_state_t *state, const float pos_ned_
  * @return ARVA_ES_LOCATE_STEP_* bits
  */
 uint32_t arva_es_locate_step(arva_es_locate_state_t *state, arva_es_locate_estimate_t *estimate);
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif /* ARVA_ES_LOCATE_H */

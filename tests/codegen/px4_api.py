@@ -105,6 +105,18 @@ def generate_uorb_headers(root: Path, extra_msgs: list[Path]) -> Path:
     return out
 
 
+def generate_uorb_sources(root: Path, msgs: list[Path]) -> dict[str, Path]:
+    """Topic sources (the ``ORB_DEFINE`` metadata PX4's ``uorb_msgs`` library compiles) of
+    ``msgs`` into ``root/build/.../msg/topics_sources``, with PX4's generator; topic -> file."""
+    t = tree()
+    out = root / "build" / "px4_sitl_default" / "msg" / "topics_sources"
+    out.mkdir(parents=True)
+    _run([sys.executable, t / "Tools/msg/px_generate_uorb_topic_files.py", "--sources",
+          "-f", *msgs, "-i", t / "msg", t / "msg" / "versioned",
+          "-o", out, "-e", t / "Tools/msg/templates/uorb"], cwd=t / "msg")
+    return {p.stem: p for p in sorted(out.glob("*.cpp")) if p.name != "uORBTopics.cpp"}
+
+
 def generate_parameter_header(root: Path, module_yamls: list[Path], work: Path) -> Path:
     """``px4_parameters.hpp`` from ``module_yamls`` with PX4's three scripts, as
     ``src/lib/parameters/CMakeLists.txt`` runs them."""

@@ -49,11 +49,12 @@ def build(paper_design, tmp_path_factory):
     files = {MODULE: px4.render_module(paper_design), SIM: px4.render_sim_receiver(paper_design)}
     px4_api.layout(root, files)
     mdir = root / "src" / "modules" / MODULE
-    topics = px4_api.generate_uorb_headers(root, [mdir / "msg" / "ArvaMeasurement.msg"])
+    topics = px4_api.generate_uorb_headers(root, [mdir / "msg" / m for m in px4.MESSAGES])
     params = px4_api.generate_parameter_header(root, [mdir / "module.yaml"], work / "params")
     objects = {m: px4_api.compile_module(root, m, work / "obj") for m in files}
+    topic_sources = px4_api.generate_uorb_sources(root, [mdir / "msg" / m for m in px4.MESSAGES])
     return {"work": work, "root": root, "files": files, "topics": topics, "params": params,
-            "objects": objects}
+            "objects": objects, "topic_sources": topic_sources}
 
 
 def test_snapshot_is_the_supported_commit():
@@ -70,6 +71,35 @@ def test_topic_header_regenerated_from_the_module_message(build):
                   "bool valid;"):
         assert field in header
     assert (build["topics"] / "setpoint_config.h").is_file()
+
+
+def test_localisation_messages_through_px4_generator(build):
+    """The sample hand-off and the dig point: PX4's generator accepts them, the structs have
+    the fields the module fills, the phases are the library's modes + 1, the hand-off is queued."""
+    from arva_es.codegen.layout import MODE_HOLD, MODE_SEEK, MODE_WAIT
+
+    sample = (build["topics"] / "arva_locate_sample.h").read_text()
+    for field in ("uint64_t timestamp_sample;", "uint32_t sequence;", "uint16_t flight;",
+                  "float position[3];", "float field_strength;"):
+        assert field in sample, field
+    dig = (build["topics"] / "arva_dig_point.h").read_text()
+    for field in ("uint64_t timestamp;", "uint64_t timestamp_fit;", "bool valid;", "uint32_t cycle;",
+                  "float transmitter[3];", "float dig_point[3];", "float depth;",
+                  "float confidence_radius;", "float residual;", "uint8_t phase;",
+                  "uint16_t samples_missed;"):
+        assert field in dig, field
+    phases = {n: int(v) for n, v in re.findall(r"PHASE_(\w+) = (\d+);", dig)}
+    assert phases == {"INACTIVE": 0, "WAIT": 1 + MODE_WAIT, "SEEK": 1 + MODE_SEEK, "HOLD": 1 + MODE_HOLD}
+    queue = {name: int(re.search(r"ORB_DEFINE\(\w+, struct \w+, \d+, \d+u, [^,]+, (\d+)\);",
+                                 src.read_text()).group(1))
+             for name, src in build["topic_sources"].items()}
+    assert queue == {"arva_measurement": 1, "arva_locate_sample": px4.LOCATE_QUEUE_LENGTH,
+                     "arva_dig_point": 1}
+    # every field the module writes exists in the generated struct
+    cpp = build["files"][MODULE][MODULE + "_locate.cpp"] + build["files"][MODULE][MODULE + ".cpp"]
+    for var, header in (("msg", dig), ("sample", sample)):
+        for field in set(re.findall(rf"\b{var}\.(\w+)(?:\[i\])? =", cpp)):
+            assert re.search(rf"\b{field}(\[\d+\])?;", header), (var, field)
 
 
 def test_module_yaml_passes_px4_validator(build, tmp_path):
@@ -112,8 +142,20 @@ def test_module_links_with_its_library(build):
     assert not [s for s in undefined if "arva_es" in s or "arva_px4" in s]
     assert "arva_es_tick" in subprocess.run(["nm", "--defined-only", str(objects[0].parent / "lib__arva_es.c.o")],
                                             capture_output=True, text=True).stdout
-    # the only ARVA symbol left is the topic's metadata, defined by PX4's uorb_msgs library
-    assert [s for s in undefined if "arva" in s] == ["__orb_arva_measurement"]
+    # the localisation: its unit and its work item are in, and the controller's calls into
+    # the work item (start, stop, set_phase inlined, print_status) resolve
+    cls = px4.class_name(MODULE) + "Locate"
+    for name, symbols in (("lib__arva_es_locate.c.o", ("arva_es_locate_push", "arva_es_locate_step")),
+                          (MODULE + "_locate.cpp.o", (f"{cls}::Run()", f"{cls}::start()"))):
+        defined = subprocess.run(["nm", "-C", "--defined-only", str(objects[0].parent / name)],
+                                 capture_output=True, text=True).stdout
+        assert all(sym in defined for sym in symbols), name
+    assert f"{cls}::start()" in subprocess.run(["nm", "-C", "-u", str(objects[0].parent / (MODULE + ".cpp.o"))],
+                                               capture_output=True, text=True).stdout
+    assert not [s for s in undefined if cls in s]
+    # the only ARVA symbols left are the topics' metadata, defined by PX4's uorb_msgs library
+    assert sorted(s for s in undefined if "arva" in s) == [
+        "__orb_arva_dig_point", "__orb_arva_locate_sample", "__orb_arva_measurement"]
 
 
 def test_missing_extern_c_guards_are_caught_by_the_link(build, tmp_path):
@@ -180,15 +222,16 @@ def _px4_built_extension(build, name: str, options: list[str]):
     out = build["work"] / name
     out.mkdir()
     objects = []
-    for src in ("lib/arva_es.c", "lib/arva_es_math.c"):
+    for src in ("lib/arva_es.c", "lib/arva_es_math.c", "lib/arva_es_locate.c"):
         obj = out / (Path(src).stem + ".o")
         px4_api._run(px4_api.compile_command(build["root"], MODULE, src, obj, options), cwd=out)
         objects.append(str(obj))
     ffi = cffi.FFI()
-    headers = {n: build["files"][MODULE]["lib/" + n] for n in ("arva_es.h", "arva_es_math.h")}
-    ffi.cdef(sil.cdef(headers))
+    headers = {n: build["files"][MODULE]["lib/" + n]
+               for n in ("arva_es.h", "arva_es_math.h", "arva_es_locate.h")}
+    ffi.cdef(sil.cdef(headers) + sil.locate_cdef(headers))
     mod_name = f"_arva_es_px4_{name}"
-    ffi.set_source(mod_name, '#include "arva_es.h"\n',
+    ffi.set_source(mod_name, '#include "arva_es.h"\n#include "arva_es_locate.h"\n',
                    include_dirs=[str(build["root"] / "src" / "modules" / MODULE / "lib")],
                    extra_objects=objects)
     so = ffi.compile(tmpdir=str(out), verbose=False)
@@ -213,6 +256,37 @@ def test_library_with_px4_flags_gives_the_sil_bits(build, paper_design):
     assert result.ok, result.as_dict()
     result = compare_closed_loop(paper_design, [SILController(paper_design), px4_ctrl], 20.0)
     assert result.ok, result.as_dict()
+
+
+def test_localisation_with_px4_flags_gives_the_sil_bits(build, paper_design):
+    """arva_es_locate.c compiled with PX4's global flags + the module's per-source options:
+    every return value, state word and estimate equal to the host SIL build's after every
+    push and work step, over a search that fills the ring, archives and publishes several
+    fits (with rejected samples on the way)."""
+    import numpy as np
+    from arva_es.codegen.locate import ESTIMATE_DTYPE, STEP_BITS
+    from arva_es.host_sim.locate_sil import LocateSIL
+    from tests.host_sim.locate_helpers import samples, search_path
+
+    module = _px4_built_extension(build, "locate", list(px4.LIB_COMPILE_OPTIONS))
+    geo = paper_design.geometry
+    pos, field = samples(paper_design, geo.victim_plane, geo.moment_dir_ned,
+                         search_path(geo.victim_plane[:2], geo.start_plane[:2], 30, 50), seed=3)
+    field[[5, 41]] = [np.nan, np.inf]
+    pos[17, 1] = np.nan
+    units = [LocateSIL(paper_design), LocateSIL(paper_design, module=module)]
+    ests = [np.zeros((), ESTIMATE_DTYPE) for _ in units]
+    published = 0
+    for i, (p, h) in enumerate(zip(pos, field)):
+        assert units[0].push(p, h) == units[1].push(p, h), i
+        for j in range(25):
+            bits = [u.step(e) for u, e in zip(units, ests)]
+            assert bits[0] == bits[1], (i, j, bits)
+            assert units[0].state().tobytes() == units[1].state().tobytes(), (i, j)
+            if bits[0] & (1 << STEP_BITS["PUBLISHED"]):
+                published += 1
+                assert ests[0].tobytes() == ests[1].tobytes(), (i, j)
+    assert published >= 2
 
 
 def test_sim_receiver_dipole_matches_host_sim(build, paper_design, tmp_path):

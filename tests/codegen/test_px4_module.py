@@ -33,8 +33,9 @@ def files(paper_design):
 
 def test_folder_contents(files):
     expected = {"CMakeLists.txt", "Kconfig", "module.yaml", "README.md", "msg/ArvaMeasurement.msg",
+                "msg/ArvaLocateSample.msg", "msg/ArvaDigPoint.msg",
                 "arva_px4_design.h", "arva_px4_convert.h", "arva_px4_convert.c",
-                "arva_search.hpp", "arva_search.cpp", "lib/arva_es.h", "lib/arva_es.c",
+                "arva_search.hpp", "arva_search.cpp", "arva_search_locate.hpp", "arva_search_locate.cpp", "lib/arva_es.h", "lib/arva_es.c",
                 "lib/arva_es_config.h", "lib/arva_es_math.h", "lib/arva_es_math.c",
                 "lib/arva_es_locate.h", "lib/arva_es_locate.c"}
     assert set(files) == expected
@@ -72,7 +73,7 @@ def test_reproducible_byte_for_byte(paper_design, tmp_path):
     px4.write_module(paper_design, b)
     fa = sorted(p.relative_to(a) for p in a.rglob("*") if p.is_file())
     fb = sorted(p.relative_to(b) for p in b.rglob("*") if p.is_file())
-    assert fa == fb and len(fa) == 17
+    assert fa == fb and len(fa) == 21
     for rel in fa:
         assert (a / rel).read_bytes() == (b / rel).read_bytes(), rel
 
@@ -178,7 +179,7 @@ def test_cli_writes_folder(tmp_path, capsys):
     out = tmp_path / "px4" / "arva_search"
     assert cli.main(["px4", "--out", str(out)]) == 0
     assert (out / "arva_search.cpp").is_file() and (out / "lib" / "arva_es.c").is_file()
-    assert "wrote 17 files" in capsys.readouterr().out
+    assert "wrote 21 files" in capsys.readouterr().out
     assert sorted(p.name for p in out.parent.iterdir()) == ["arva_search"]
 
 
@@ -198,7 +199,26 @@ def test_sim_receiver_name_too_long_exit_2(tmp_path, capsys):
 
 def test_message_comment_has_no_table_separator(files):
     """PX4's message docs are Markdown tables built from the comments: a '|' breaks them."""
-    assert "|" not in files["msg/ArvaMeasurement.msg"]
+    for name in px4.MESSAGES:
+        assert "|" not in files["msg/" + name], name
+
+
+def test_localisation_runs_on_its_own_low_priority_work_item(files, paper_design):
+    """The fit never runs on the controller's work queue: the controller only publishes the
+    queued samples and writes the phase; the work item owns the unit's state."""
+    cpp, hpp = files["arva_search.cpp"], files["arva_search.hpp"]
+    loc = files["arva_search_locate.cpp"]
+    assert "arva_es_locate_" not in cpp + hpp
+    assert "px4::wq_configurations::rate_ctrl" in cpp and "px4::wq_configurations::lp_default" in loc
+    assert loc.count("arva_es_locate_step(") == 1 and loc.count("arva_es_locate_push(") == 1
+    assert "ScheduleOnInterval(ARVA_PX4_LOCATE_PERIOD_US)" in loc
+    period = 1_000_000 // paper_design.config.locate.work_hz
+    assert f"#define ARVA_PX4_LOCATE_PERIOD_US {period}u" in files["arva_px4_design.h"]
+    # every accepted sample of an armed flight, with the position of this tick
+    assert "if (armed && arva_new) {\n\t\tpublish_locate_sample(now, converted.pos_ned_m, field_strength);" in cpp
+    # the work item is the last member: destroyed (and its run waited out) before the rest
+    assert hpp.rstrip().endswith("ArvaSearchLocate _locate{};\n};")
+    assert f"ORB_QUEUE_LENGTH = {px4.LOCATE_QUEUE_LENGTH}" in files["msg/ArvaLocateSample.msg"]
 
 
 def test_setpoint_config_api_of_px4_main(files):

@@ -27,7 +27,9 @@ def test_external_modules_written_once(tool, tmp_path, capsys):
     assert tool.cmd_modules(args) == 0
     written = [p for p in out.rglob("*") if p.is_file()]
     assert f"{len(written)} file(s) changed" in capsys.readouterr().err
-    assert (out / "msg" / "ArvaMeasurement.msg").is_file()
+    for msg in px4.MESSAGES:
+        assert (out / "msg" / msg).is_file()
+        assert f"\t{msg}\n" in (out / "msg" / "CMakeLists.txt").read_text()
     assert not (out / "src" / "arva_search" / "msg").exists()   # PX4 takes it from msg/
     assert "arva_search\n\tarva_search_sim\n" in (out / "src" / "CMakeLists.txt").read_text()
     assert (out / "src" / "arva_search_sim" / "arva_search_sim.cpp").is_file()
