@@ -28,8 +28,9 @@ from .stack_usage import read_call_graph, worst_stack
 CPU_HZ = 168e6
 #: Tick classes, by the status bits the tick reported (firmware/CONTROLLER.md).
 TICK_CLASSES = ("llc_tick", "es_tick", "arva_sample")
-#: Targets of the issue (reported, not asserted).
-TARGETS = {"llc_tick": 800, "es_tick": 2000, "flash_bytes": 8 * 1024, "ram_bytes": 512,
+#: Budgets of the flightworthy-control issue (#10; reported, not asserted): low-level tick <=
+#: 1000 instructions, ES tick <= 1500, flash <= 8 KiB, stack <= 256 B; static RAM <= 512 B.
+TARGETS = {"llc_tick": 1000, "es_tick": 1500, "flash_bytes": 8 * 1024, "ram_bytes": 512,
            "stack_bytes": 256}
 ENTRY_POINT = "arva_es_tick"
 
