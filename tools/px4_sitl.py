@@ -173,6 +173,7 @@ class Sitl:
 
 #: Topics logged besides PX4's default set ("name interval_ms instance").
 LOGGED_TOPICS = ("vehicle_local_position_groundtruth 0 0", "arva_measurement 0 0",
+                 "arva_locate_sample 0 0", "arva_dig_point 0 0",
                  "trajectory_setpoint 0 0", "vehicle_thrust_setpoint 0 0", "vehicle_torque_setpoint 0 0",
                  "vehicle_control_mode 0 0", "setpoint_config_reply 0 0")
 
@@ -265,15 +266,74 @@ def analyse(design, ulog_path: Path, duration_s: float | None = None) -> dict:
             "t_box1_s": box[1.0], "final_centre_error_m": float(err[-1]),
             "min_centre_error_m": float(np.nanmin(err)), "max_distance_to_p_star_m":
             float(np.max(np.linalg.norm(plane - p_star, axis=1))),
-            "min_height_over_entry_m": float(np.min(height))}
+            "min_height_over_entry_m": float(np.min(height)),
+            **dig_point_figures(design, data, t_entry, duration_s)}
+
+
+def dig_point_track(design, data: dict, t_entry_s: float, duration_s: float | None = None):
+    """The fits the module published (``arva_dig_point``, one entry per fit cycle) as the
+    host's :class:`host_sim.locate_run.LocateTrack`, times counted from the entry into Search."""
+    from arva_es.codegen.locate import ESTIMATE_DTYPE
+    from arva_es.host_sim.locate_run import LocateTrack
+
+    dig = data.get("arva_dig_point")
+    if dig is None:
+        raise RuntimeError("the ULog has no arva_dig_point (is it in LOGGED_TOPICS?)")
+    valid = dig["valid"].astype(bool)
+    t_fit = dig["timestamp_fit"] * 1e-6 - t_entry_s
+    if duration_s is not None:
+        valid &= t_fit <= duration_s
+    cycles, first = np.unique(dig["cycle"][valid], return_index=True)
+    rows = np.nonzero(valid)[0][first]
+    est = np.zeros(len(rows), ESTIMATE_DTYPE)
+    geo = design.geometry
+    for k, i in enumerate(rows):
+        ned = np.array([dig[f"dig_point[{j}]"][i] for j in range(3)], dtype=float)
+        est[k]["cycle"] = dig["cycle"][i]
+        est[k]["samples"] = dig["samples"][i]
+        est[k]["dig_ned_m"] = ned
+        est[k]["dig_plane_m"] = geo.ned_to_plane(ned)[:2]
+        est[k]["transmitter_ned_m"] = [dig[f"transmitter[{j}]"][i] for j in range(3)]
+        est[k]["depth_m"] = dig["depth"][i]
+        est[k]["radius_m"] = dig["confidence_radius"][i]
+    samples = data.get("arva_locate_sample")
+    first_sample = None if samples is None or not len(samples["timestamp"]) else \
+        float(samples["timestamp"][0] * 1e-6 - t_entry_s)
+    return LocateTrack(t_fit[rows], est, 0, first_sample), dig
+
+
+def dig_point_figures(design, data: dict, t_entry_s: float, duration_s: float | None = None) -> dict:
+    """The host's dig-point figures (host_sim.locate_run.locate_metrics: error of the last fit
+    to the simulated victim's projection, t_dig, depth error, radius) of the flight, and what
+    the module counted (samples received and missed, the phases it reported)."""
+    from arva_es.host_sim.locate_run import locate_metrics
+
+    track, dig = dig_point_track(design, data, t_entry_s, duration_s)
+    m = locate_metrics(design, track)
+    keep = dig["timestamp"] * 1e-6 - t_entry_s <= (np.inf if duration_s is None else duration_s)
+    return {"dig_point_error_m": m["dig_point_error_m"], "t_dig_s": m["t_dig_s"],
+            "depth_error_m": m["depth_error_m"], "dig_radius_m": m["dig_radius_m"],
+            "dig_fits": m["dig_estimates"],
+            "dig_samples_received": int(dig["samples_received"][keep][-1]) if keep.any() else 0,
+            "dig_samples_missed": int(dig["samples_missed"][keep][-1]) if keep.any() else 0,
+            "dig_phases": sorted({int(v) for v in dig["phase"][keep]}),
+            "p_star_to_projection_m": m["p_star_to_projection_m"]}
 
 
 def _fmt(v) -> str:
     return "never" if v is None else f"{v:.1f} s"
 
 
+def _num(v) -> str:
+    return "-" if v is None else f"{v:+.2f}"
+
+
 def cmd_fly(args) -> int:
+    """Fly each mode; it passes if the loiter centre reaches the 1 x 1 m box within 300 s and
+    the last dig point is within DIG_TOLERANCE_M (0.5 m, host_sim's "dig point found") of the
+    simulated victim's projection, with no sample lost between the two work items."""
     from arva_es.design import compute_design, load_config
+    from arva_es.host_sim.locate_run import DIG_TOLERANCE_M
 
     design = compute_design(load_config(args.config))
     build, runs = Path(args.build), Path(args.runs)
@@ -290,11 +350,18 @@ def cmd_fly(args) -> int:
             continue
         r["wall_s"] = round(time.monotonic() - t_wall, 1)
         results[mode] = r
-        ok = r["t_box1_s"] is not None and r["t_box1_s"] <= 300.0
+        converged = r["t_box1_s"] is not None and r["t_box1_s"] <= 300.0
+        dug = r["dig_point_error_m"] is not None and r["dig_point_error_m"] <= DIG_TOLERANCE_M
+        ok = converged and dug and r["dig_samples_missed"] == 0
         passed, failed = passed + ok, failed + (not ok)
+        dig = "none" if r["dig_point_error_m"] is None else f"{r['dig_point_error_m']:.2f} m"
         print(f"{mode:9s}  t_box5 {_fmt(r['t_box5_s']):>8s}  t_box1 {_fmt(r['t_box1_s']):>8s}  "
-              f"final centre error {r['final_centre_error_m']:.2f} m  ({r['flown_s']:.0f} s flown, "
-              f"{r['wall_s']:.0f} s wall)  {'converged' if ok else 'NOT CONVERGED'}")
+              f"final centre error {r['final_centre_error_m']:.2f} m  dig point error {dig} "
+              f"(t_dig {_fmt(r['t_dig_s'])}, depth error {_num(r['depth_error_m'])} m, radius "
+              f"{_num(r['dig_radius_m']).lstrip('+')} m, {r['dig_fits']} fits, {r['dig_samples_received']} samples, "
+              f"{r['dig_samples_missed']} missed)  ({r['flown_s']:.0f} s flown, {r['wall_s']:.0f} s wall)  "
+              f"{'converged' if converged else 'NOT CONVERGED'}, "
+              f"{'dig point found' if dug else 'NO DIG POINT within %.1f m' % DIG_TOLERANCE_M}")
     (runs / "results.json").parent.mkdir(parents=True, exist_ok=True)
     (runs / "results.json").write_text(json.dumps(results, indent=1) + "\n")
     print(f"px4_sitl_check: {passed} passed, {failed} failed")

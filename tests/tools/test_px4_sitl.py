@@ -54,3 +54,36 @@ def test_sih_airframe_is_the_design_vehicle(tool, paper_design):
         assert (p[f"CA_ROTOR{i}_PX"], p[f"CA_ROTOR{i}_PY"]) == (x, y)
         assert p[f"CA_ROTOR{i}_KM"] == pytest.approx(v.moment_constant * s)
     assert px4.px4_torque_per_unit(paper_design)[2] > 0
+
+
+def test_dig_point_figures_from_the_logged_topic(tool, paper_design):
+    """The ULog's arva_dig_point read as the host's track: one estimate per fit cycle, error
+    to the victim's projection on the plane, t_dig from the entry, the module's counters."""
+    import numpy as np
+    geo = paper_design.geometry
+    truth = np.asarray(geo.victim_projection_plane, float)
+    n = 8                                             # 1 Hz messages, fits at cycles 1, 1, 2, 2, 3, ...
+    off = np.array([[3.0, 0.0], [3.0, 0.0], [0.8, 0.0], [0.8, 0.0], [0.3, 0.1], [0.3, 0.1],
+                    [0.2, -0.1], [0.2, -0.1]])
+    dig_ned = geo.plane_to_ned(truth + off)
+    t_entry = 100.0
+    data = {"arva_dig_point": {
+        "timestamp": (t_entry + 10.0 + np.arange(n)) * 1e6,
+        "timestamp_fit": (t_entry + 9.5 + 2.0 * (np.arange(n) // 2)) * 1e6,
+        "valid": np.array([0, 1, 1, 1, 1, 1, 1, 1], np.uint8),
+        "cycle": np.array([0, 1, 2, 2, 3, 3, 4, 4]),
+        "samples": np.full(n, 30), "samples_received": np.arange(n) + 20,
+        "samples_missed": np.zeros(n, int), "phase": np.array([1, 2, 2, 2, 2, 2, 2, 2]),
+        "depth": np.full(n, float(geo.victim_plane[2]) + 0.1), "confidence_radius": np.full(n, 0.4),
+        **{f"dig_point[{j}]": dig_ned[:, j] for j in range(3)},
+        **{f"transmitter[{j}]": dig_ned[:, j] for j in range(3)}},
+        "arva_locate_sample": {"timestamp": np.array([t_entry - 5.0]) * 1e6}}
+    r = tool.dig_point_figures(paper_design, data, t_entry)
+    assert r["dig_fits"] == 4                         # cycles 1-4 (the first message has no fit)
+    assert r["dig_point_error_m"] == pytest.approx(np.hypot(0.2, 0.1), abs=1e-5)
+    assert r["t_dig_s"] == pytest.approx(13.5)        # first fit of the run of fits within 0.5 m
+    assert r["depth_error_m"] == pytest.approx(0.1, abs=1e-5)
+    assert r["dig_samples_received"] == n + 19 and r["dig_samples_missed"] == 0
+    assert r["dig_phases"] == [1, 2]
+    with pytest.raises(RuntimeError, match="arva_dig_point"):
+        tool.dig_point_figures(paper_design, {}, t_entry)
