@@ -33,6 +33,10 @@ def positive_duration(value: float) -> float:
     return d
 
 
+#: Farthest ``--start-distance`` from the victim, m (well beyond any avalanche deposit).
+MAX_START_DISTANCE_M = 1000.0
+
+
 def validate(args: argparse.Namespace) -> None:
     """Check the arguments every command shares, before any design work or output.
 
@@ -47,6 +51,9 @@ def validate(args: argparse.Namespace) -> None:
         args.duration = positive_duration(args.duration)
     if getattr(args, "seed", 0) < 0:
         raise InputError(f"--seed must be a non-negative integer, got {args.seed}")
+    dist = getattr(args, "start_distance", None)
+    if dist is not None and not (math.isfinite(dist) and 0.0 <= dist <= MAX_START_DISTANCE_M):
+        raise InputError(f"--start-distance must be a distance in [0, {MAX_START_DISTANCE_M:g}] m, got {dist!r}")
     if getattr(args, "out", None):
         check_output_dir(args.out)
 
@@ -96,8 +103,10 @@ def cmd_sim(args) -> int:
     design = _design(args)
     require_passing(design, "not flying it")
     out = Path(args.out)
+    from arva_es.host_sim.scenario import start_from_victim
+    start = None if args.start_distance is None else start_from_victim(design, args.start_distance)
     _, metrics = run_scenario(design, args.mode, args.duration, args.seed, out,
-                              figures=not args.no_figures)
+                              figures=not args.no_figures, start_ned=start)
     if args.json:
         print(json.dumps(metrics, sort_keys=True))
     else:
@@ -125,7 +134,9 @@ def cmd_compare(args) -> int:
     modes = compare.parse_modes(args.modes)          # before any expensive work
     design = _design(args)
     require_passing(design, "nothing compared")
-    result = compare.compare_modes(design, modes, args.duration, seed=args.seed)
+    from arva_es.host_sim.scenario import start_from_victim
+    start = None if args.start_distance is None else start_from_victim(design, args.start_distance)
+    result = compare.compare_modes(design, modes, args.duration, seed=args.seed, start_ned=start)
     if args.json:
         print(json.dumps({"config": design.config.source, "config_hash": design.config_hash,
                           "words_per_tick": len(compare.WORD_NAMES), **result.as_dict()},
@@ -209,6 +220,9 @@ def build_parser() -> argparse.ArgumentParser:
     p["sim"].add_argument("--seed", type=int, default=1, metavar="N")
     p["sim"].add_argument("--out", metavar="DIR", default="out/sim")
     p["sim"].add_argument("--json", action="store_true")
+    for name in ("sim", "compare"):
+        p[name].add_argument("--start-distance", type=float, default=None, metavar="M",
+                             help="start this far from the victim's projection on the search plane, along -x_p, m (beyond the receiver range the mission begins with the strip search; default: scenario.start_ned_m)")
     p["sim"].add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p["sim"].add_argument("--campaign", metavar="DIR", default=None,
                           help="fly run --run of the campaign in DIR again (same bits) instead of the paper scenario")

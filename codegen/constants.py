@@ -13,7 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from arva_es.design.config import strip_lines
 from arva_es.design.design import INPUT_LIMITS, STALE_TICKS
+from arva_es.design.firmware_spec import DIG_OVER_M
 from arva_es.design.loop_structure import LOOP_ORDER, LOOPS
 
 
@@ -99,6 +101,29 @@ def loop_sizes(design) -> dict[str, int]:
     return {name: int(design.loops[name].gain.shape[1]) for name in LOOP_ORDER}
 
 
+def mission_constants(design) -> list[Constant]:
+    """The strip pattern and the dig thresholds (firmware/CONTROLLER.md, "Mission")."""
+    mis = design.config.mission
+    n, dy = strip_lines(mis)
+    return [
+        _real("mission", "STRIP_X0", mis.area_min_m[0], "strip lines start/end at x_p = X0 or X1, m"),
+        _real("mission", "STRIP_X1", mis.area_max_m[0], "far end of the strip lines, m"),
+        _real("mission", "STRIP_Y0", mis.area_min_m[1], "y_p of the first strip line, m"),
+        _real("mission", "STRIP_DY", dy, "distance between strip lines (<= strip_spacing_m), m"),
+        _int("mission", "STRIP_WAYPOINTS", 2 * n, "strip waypoints: two per line"),
+        _int("mission", "STRIP_CYCLE", 4 * n - 2, "waypoint index cycle: there and back"),
+        _real("mission", "STRIP_STEP", mis.strip_speed_mps * design.es.ts,
+              "strip reference move per ES step, m"),
+        _real("mission", "DIG_RADIUS", mis.dig_radius_m, "enter DIG at a confidence radius <= this, m"),
+        _real("mission", "DIG_RELEASE_RADIUS", mis.dig_release_radius_m,
+              "leave DIG at a confidence radius above this, m"),
+        _real("mission", "DIG_MAX_OFFSET2", mis.dig_max_offset_m ** 2,
+              "squared largest distance of a dig point from the ES reference, m^2"),
+        _real("mission", "DIG_OVER2", DIG_OVER_M ** 2,
+              "status DIG_OVER: shaped reference within sqrt(this) of the dig point, m^2"),
+    ]
+
+
 def design_constants(design) -> list[Constant]:
     """Every constant of arva_es_config.h, in the order it is printed.
 
@@ -151,6 +176,7 @@ def design_constants(design) -> list[Constant]:
         _real("shaper", "JERK_STEP", sh.jerk_step, "largest change of the shaper acceleration per tick, m/s^2"),
         _real("shaper", "TS_LLC", sh.ts, "low-level period, s"),
     ]
+    out += mission_constants(design)
     for i in range(3):
         for j in range(3):
             out.append(_real("plane", f"R_P_{i}_{j}", geo.plane_rotation[i, j],

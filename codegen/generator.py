@@ -62,6 +62,7 @@ GROUP_TITLES = {
     "rates": "rates",
     "es": "extremum seeking (bounded update rate, forward Euler at the ES rate)",
     "arva": "ARVA sample validity and low-pass filter (at the ARVA rate)",
+    "mission": "mission: strip search pattern and dig-point thresholds",
     "plane": "search plane: p_ned = R_P [x_p, y_p, 0] + O_P",
     "shaper": "reference shaper: speed, acceleration and jerk limits of the tracked reference",
     "llc": "low-level controller: protections",

@@ -47,6 +47,10 @@ INPUT_FIELDS = (
     Field("rates_body_rps", "f32", 3, "body rates p, q, r (FRD), rad/s"),
     Field("field_strength", "f32", 1, "ARVA receiver field magnitude |h_m| (receiver units)"),
     Field("arva_new", "i32", 1, "nonzero when field_strength is a new sample"),
+    Field("dig_valid", "i32", 1, "nonzero when dig_plane_m and dig_radius_m hold a published "
+          "localisation estimate (arva_es_locate_step)"),
+    Field("dig_plane_m", "f32", 2, "dig point of the latest localisation estimate (x_p, y_p), m"),
+    Field("dig_radius_m", "f32", 1, "95 % confidence radius of that dig point, m"),
 )
 
 OUTPUT_FIELDS = (
@@ -55,12 +59,14 @@ OUTPUT_FIELDS = (
     Field("ref_ned_m", "f32", 3, "position reference, inertial NED, m"),
     Field("ref_plane_m", "f32", 2, "position reference on the search plane (x_p, y_p), m"),
     Field("status", "u32", 1, "status bits ARVA_ES_STATUS_*, rebuilt every tick"),
+    Field("dig_plane_m", "f32", 2, "dig point the mission holds above in DIG (x_p, y_p), m; "
+          "the last one held outside DIG (0 before the first)"),
 )
 
 STATE_FIELDS = (
     Field("started", "i32", 1, "nonzero once the ES start point was taken from the position"),
     Field("tick", "i32", 1, "250 Hz tick counter modulo ARVA_ES_TICKS_PER_ES"),
-    Field("mode", "i32", 1, "ES mode: ARVA_ES_MODE_WAIT, _SEEK or _HOLD"),
+    Field("mode", "i32", 1, "mission phase: ARVA_ES_MODE_STRIP, _SEEK, _HOLD or _DIG"),
     Field("have_y", "i32", 1, "nonzero once a valid ARVA sample was taken"),
     Field("since_y", "i32", 1, "ES steps since the last valid sample, saturated at SINCE_MAX"),
     Field("shaping", "i32", 1, "nonzero while the reference shaper follows the ES target"),
@@ -73,6 +79,8 @@ STATE_FIELDS = (
     Field("speed", "real", 1, "reference speed sqrt(alpha omega), m/s"),
     Field("arg", "real", 1, "last ES argument phase + kappa y_f, rad"),
     Field("hold", "real", 2, "loiter centre estimate held on signal loss (x_p, y_p), m"),
+    Field("strip_wp", "i32", 1, "strip search: index into the back-and-forth waypoint cycle"),
+    Field("dig_target", "real", 2, "dig point the reference holds above in DIG (x_p, y_p), m"),
     Field("lp_e", "real", 1, "ARVA low-pass error state"),
     Field("lp_u_prev", "real", 1, "ARVA low-pass previous input"),
     Field("y_f", "real", 1, "filtered conditioned signal 1/cbrt(|h_m|)"),
@@ -116,10 +124,12 @@ STATUS_MODE_SHIFT = 8
 STATUS_GROUP_SHIFT = 10          # bits 10..13: position, velocity, angles, rates invalid
 STATUS_REF_INVALID = 1 << 14
 STATUS_ARVA_GATED = 1 << 15
+STATUS_DIG_OVER = 1 << 16        # DIG: the ES reference has reached the dig point
+STATUS_DIG_REFUSED = 1 << 17     # an offered dig estimate was not confident (or too far)
 #: Input groups (``arva_es_input_groups``; an invalid group is NaN in the input struct).
 GROUP_POSITION, GROUP_VELOCITY, GROUP_ANGLE, GROUP_RATE = 1, 2, 4, 8
 GROUP_NAV = GROUP_POSITION | GROUP_VELOCITY
 GROUP_ALL = 15
-#: ES modes (state field ``mode``, status bits 8..9).
-MODE_WAIT, MODE_SEEK, MODE_HOLD = 0, 1, 2
+#: Mission phases (state field ``mode``, status bits 8..9; firmware/CONTROLLER.md "Mission").
+MODE_STRIP, MODE_SEEK, MODE_HOLD, MODE_DIG = 0, 1, 2, 3
 assert STATUS_SAT_SHIFT + len(LOOPS) <= STATUS_MODE_SHIFT, "one saturation bit per loop"

@@ -127,6 +127,9 @@ def run_checks(d) -> list:
     v = cfg.vehicle
     out.append(Check("speed", d.es.speed_mps <= v.v_max_mps,
                      f"reference speed {d.es.speed_mps:.3f} m/s <= v_max {v.v_max_mps:g} m/s"))
+    out.append(Check("strip_speed", cfg.mission.strip_speed_mps <= v.v_max_mps,
+                     f"strip search speed {cfg.mission.strip_speed_mps:g} m/s <= v_max {v.v_max_mps:g} m/s"
+                     " (the shaper could not follow a faster strip target)"))
     out.append(Check("acceleration", d.max_ref_accel_mps2 <= v.a_max_mps2,
                      f"worst reference acceleration {d.max_ref_accel_mps2:.3f} m/s^2 "
                      f"(centripetal {d.es.centripetal_mps2:.3f}) <= a_max {v.a_max_mps2:g} m/s^2"))

@@ -18,6 +18,8 @@ import numpy as np
 
 from .checks import Check
 from .vehicle import allocator_torque_per_unit
+from .config import strip_lines
+from .firmware_spec import DIG_OVER_M
 
 #: Relative noise the design values are assumed to carry from the linear algebra (100 x the
 #: largest difference observed between mathematically equal gains).
@@ -71,6 +73,13 @@ def firmware_values(d) -> dict[str, float]:
     for i, v in enumerate(scale):
         out[f"px4.torque_per_unit[{i}]"] = v
     out.update(d.cascade.values())
+    mis = d.config.mission
+    _, dy = strip_lines(mis)
+    out.update({"mission.area_min_m[0]": mis.area_min_m[0], "mission.area_max_m[0]": mis.area_max_m[0],
+                "mission.area_min_m[1]": mis.area_min_m[1], "mission.strip_dy": dy,
+                "mission.strip_step": mis.strip_speed_mps * es.ts, "mission.dig_radius_m": mis.dig_radius_m,
+                "mission.dig_release_radius_m": mis.dig_release_radius_m,
+                "mission.dig_max_offset2": mis.dig_max_offset_m ** 2, "mission.dig_over2": DIG_OVER_M ** 2})
     arrays = {"geometry.plane_rotation": geo.plane_rotation,
               "geometry.plane_origin": geo.plane_origin}
     for name, loop in d.loops.items():

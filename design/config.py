@@ -154,6 +154,8 @@ class Sim:
     rk4_substeps: int = _f(1, 64, doc="RK4 steps per low-level tick")
     arva_noise_max: float = _f(0.0, 1e-3, doc="radius of the uniform per-sample EMI vector")
     arva_bias: tuple[float, float, float] = _f(-1e-3, 1e-3, length=3, doc="quasi-constant EMI vector (NED)")
+    arva_range_m: float = _f(1.0, 1e4, unit="m", doc="receiver range: no signal below the field of the "
+                             "transmitter this far away broadside (its weakest direction)")
     wind_ned_mps: tuple[float, float, float] = _f(-30.0, 30.0, unit="m/s", length=3, doc="constant wind")
     linear_drag_ns_per_m: float = _f(0.0, 10.0, unit="N s/m", doc="drag per m/s of air-relative speed")
     noise_position_m: float = _f(0.0, 10.0, unit="m", doc="position noise standard deviation")
@@ -181,6 +183,42 @@ class Locate:
 
 
 @dataclass(frozen=True)
+class Mission:
+    """The mission around the ES: strip search until the first signal, then the dig point.
+
+    The strip search flies parallel lines along x_p over the area of interest (a rectangle
+    on the search plane) at most ``strip_spacing_m`` apart, back and forth, until the first
+    valid ARVA sample; DIG is entered when the localisation's confidence radius is at most
+    ``dig_radius_m`` and left when it exceeds ``dig_release_radius_m`` (firmware/CONTROLLER.md,
+    "Mission").
+    """
+
+    area_min_m: tuple[float, float] = _f(-1e4, 1e4, unit="m", length=2,
+                                         doc="area of interest, smallest (x_p, y_p) on the search plane")
+    area_max_m: tuple[float, float] = _f(-1e4, 1e4, unit="m", length=2,
+                                         doc="area of interest, largest (x_p, y_p) on the search plane")
+    strip_spacing_m: float = _f(1.0, 200.0, unit="m", doc="largest distance between two strip lines")
+    strip_speed_mps: float = _f(0.1, 30.0, unit="m/s", doc="reference speed along the strips (<= vehicle.v_max_mps)")
+    dig_radius_m: float = _f(0.01, 100.0, unit="m",
+                             doc="fly to the dig point once its 95 % confidence radius is at most this")
+    dig_release_radius_m: float = _f(0.01, 100.0, unit="m",
+                                     doc="leave the dig point when the radius exceeds this (>= dig_radius_m)")
+    dig_max_offset_m: float = _f(0.1, 1000.0, unit="m",
+                                 doc="a dig point farther than this from the ES reference is refused")
+
+
+#: Most strip lines an area may need (the waypoint index stays small, the config sane).
+MAX_STRIP_LINES = 500
+
+
+def strip_lines(mission: Mission) -> tuple[int, float]:
+    """Number of strip lines over the area and their actual spacing (<= strip_spacing_m)."""
+    width = mission.area_max_m[1] - mission.area_min_m[1]
+    n = int(math.ceil(width / mission.strip_spacing_m)) + 1
+    return n, width / (n - 1)
+
+
+@dataclass(frozen=True)
 class Config:
     """The whole configuration; ``source`` and ``sha256`` identify the file it came from."""
 
@@ -192,6 +230,7 @@ class Config:
     llc: LLC
     sim: Sim
     locate: Locate
+    mission: Mission
     source: str = field(default="", compare=False, metadata={"internal": True})
     sha256: str = field(default="", metadata={"internal": True})
 
@@ -305,6 +344,7 @@ def _cross_checks(cfg: Config) -> None:
     if r.llc_hz % loc.work_hz:
         raise ConfigError(f"locate.work_hz: value {loc.work_hz} does not divide rates.llc_hz = {r.llc_hz}; "
                           f"allowed: a divisor of {r.llc_hz}")
+    _mission_checks(cfg)
     for loop in LOOPS:
         q = getattr(cfg.llc, loop.name).q
         if len(q) != loop.n_state:
@@ -314,6 +354,21 @@ def _cross_checks(cfg: Config) -> None:
             raise ConfigError(f"llc.{loop.name}.q[0]: value {q[0]!r} must be positive: the loop's "
                               "tracked quantity must carry weight, or the LQR has no stabilising "
                               "solution (e.g. an all-zero Q)")
+
+
+def _mission_checks(cfg: Config) -> None:
+    mis = cfg.mission
+    for i, axis in enumerate(("x_p", "y_p")):
+        if not mis.area_max_m[i] > mis.area_min_m[i]:
+            raise ConfigError(f"mission.area_max_m[{i}]: value {mis.area_max_m[i]!r} must be above "
+                              f"mission.area_min_m[{i}] = {mis.area_min_m[i]!r} (the area's {axis} extent)")
+    n, _ = strip_lines(mis)
+    if n > MAX_STRIP_LINES:
+        raise ConfigError(f"mission.strip_spacing_m: value {mis.strip_spacing_m!r} gives {n} strip lines "
+                          f"over the area; allowed at most {MAX_STRIP_LINES}")
+    if mis.dig_release_radius_m < mis.dig_radius_m:
+        raise ConfigError(f"mission.dig_release_radius_m: value {mis.dig_release_radius_m!r} must be at "
+                          f"least mission.dig_radius_m = {mis.dig_radius_m!r} (hysteresis)")
 
 
 def values_hash(obj: Any) -> str:

@@ -20,3 +20,6 @@ TRIG_RANGE = 1024.0
 #: Range over which the generated cube root is specified: outside it the binary32 Halley
 #: iteration under- or overflows (below ~1e-31, above ~1e27).
 CBRT_DOMAIN = (1e-30, 1e27)
+
+#: Status bit DIG_OVER: the shaped reference counts as over the dig point within this, m.
+DIG_OVER_M = 0.1

@@ -60,7 +60,7 @@ class PILController:
         return sym.address
 
     def reset(self) -> None:
-        """``arva_es_init`` on the emulated state (every word zero, mode WAIT)."""
+        """``arva_es_init`` on the emulated state (every word zero, mode STRIP)."""
         self._emu.call("arva_es_init", self._state)
 
     def tick(self, inp: np.ndarray) -> np.ndarray:

@@ -2,7 +2,9 @@
 
 Measurement (paper eq. ARVAmeas) ``h_m = h(p) + w`` with ``w = bias + n_k``: a quasi-constant
 bias (``config.sim.arva_bias``) and per-sample noise drawn uniformly in the ball of radius
-``config.sim.arva_noise_max``.  The receiver reports ``|h_m|`` once every
+``config.sim.arva_noise_max``.  The receiver has a range: a reading ``|h_m|`` below the
+field of the transmitter ``config.sim.arva_range_m`` away broadside is "no signal" and
+delivered as 0 (the controller and the localisation reject it as below their minimum).  The receiver reports ``|h_m|`` once every
 ``rates.ticks_per_arva`` controller ticks (tick 0 included) and the value is held in between.
 Dropouts (no sample at all) and corrupt samples (NaN) can be scheduled for tests of the
 controller's signal-loss handling.
@@ -32,6 +34,11 @@ def uniform_in_ball_from(normals: np.ndarray, uniforms: np.ndarray, radius: floa
     """
     d = normals / np.linalg.norm(normals, axis=1, keepdims=True)
     return d * (radius * uniforms ** (1.0 / 3.0))[:, None]
+
+
+def detection_field(range_m: float) -> float:
+    """The receiver's threshold: ``|h|`` of the unit dipole ``range_m`` away broadside."""
+    return 1.0 / (4.0 * np.pi * float(range_m) ** 3)
 
 
 @dataclass(frozen=True)
@@ -72,6 +79,7 @@ class ArvaSensor:
         self.bias = np.asarray(s.arva_bias if bias is None else bias, dtype=float)
         if self.noise_max < 0 or self.bias.shape != (3,):
             raise ValueError("ARVA noise radius must be >= 0 and the bias a 3-vector")
+        self.detect_field = detection_field(s.arva_range_m)
         self.rng = rng
         self.dropouts = tuple(Window(*w) for w in dropouts)
         self.nan_windows = tuple(Window(*w) for w in nan_windows)
@@ -82,9 +90,11 @@ class ArvaSensor:
         return dipole_field(np.asarray(pos_ned, dtype=float) - self.victim_ned, self.moment_dir)
 
     def measure(self, pos_ned) -> float:
-        """One fresh reading ``|h + bias + n|`` at ``pos_ned`` (draws one noise vector)."""
+        """One fresh reading ``|h + bias + n|`` at ``pos_ned`` (draws one noise vector); 0 when
+        it is below the receiver's detection threshold (out of range)."""
         w = self.bias + uniform_in_ball(self.rng, self.noise_max)
-        return float(np.linalg.norm(self.field(pos_ned) + w))
+        value = float(np.linalg.norm(self.field(pos_ned) + w))
+        return value if value >= self.detect_field else 0.0
 
     def tick(self, k: int, t: float, pos_ned) -> tuple[float, int]:
         """What the receiver hands the controller on tick ``k`` at time ``t``.

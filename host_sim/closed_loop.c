@@ -44,7 +44,8 @@ static double cl_arva_measure(const cl_run_t *r, const double pos[3], const doub
     const double den = r->four_pi * pow(r2, 2.5);
     for (int i = 0; i < 3; ++i)
         h[i] = ((3.0 * pm * p[i] - r2 * r->moment_dir[i]) / den) + w[i];
-    return sqrt((h[0] * h[0] + h[1] * h[1]) + h[2] * h[2]);
+    const double hm = sqrt((h[0] * h[0] + h[1] * h[1]) + h[2] * h[2]);
+    return (hm >= r->detect_field) ? hm : 0.0; /* out of range: no signal */
 }
 
 /* Steps 3-5 of host_sim/faults.py on the noisy measurement m (in place). */

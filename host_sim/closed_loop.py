@@ -110,7 +110,7 @@ def sensor_noise_sigma(design) -> np.ndarray:
 def simulate(design, controller: Controller, duration_s: float, seed: int = 1, on_tick=None,
              sensor: ArvaSensor | None = None, plant: Quadrotor | None = None,
              start_ned=None, faults: FaultScenario | None = None,
-             stop_when_flipped: bool = False) -> SimResult:
+             stop_when_flipped: bool = False, locate=None) -> SimResult:
     """Fly ``controller`` against the simulated vehicle and receiver.
 
     Parameters
@@ -138,6 +138,11 @@ def simulate(design, controller: Controller, duration_s: float, seed: int = 1, o
     stop_when_flipped : bool
         End the run (``aborted = "flipped"``) on the first tick whose true tilt exceeds
         90 deg (campaigns: the verdict is known, the rest is wasted time).
+    locate : host_sim.locate_run.LocateFeed, optional
+        The localisation unit run in the loop as the firmware's caller runs it: its latest
+        estimate goes into every input (the mission's DIG phase), the accepted samples into
+        it; its track is ``extra["locate"]``.  Without it the inputs offer no dig point and
+        the mission never leaves the ES.
 
     Returns
     -------
@@ -160,6 +165,8 @@ def simulate(design, controller: Controller, duration_s: float, seed: int = 1, o
     plant.reset(np.asarray(start, dtype=float) + np.asarray(fs.start_offset_ned_m, dtype=float),
                 vel_ned=np.asarray(fs.start_velocity_ned_mps, dtype=float))
     controller.reset()
+    if locate is not None:
+        locate.reset()
 
     true_state = np.empty((n, N_MEAS))
     inputs = np.zeros(n, INPUT_DTYPE)
@@ -194,9 +201,13 @@ def simulate(design, controller: Controller, duration_s: float, seed: int = 1, o
         f_in[:12] = m
         f_in[12] = h
         i_in[13] = new
+        if locate is not None:
+            locate.fill(inp)
         out = controller.tick(inp)
         inputs[k] = inp
         outputs[k] = out
+        if locate is not None:
+            locate.after_tick(k, inp, int(out["status"]))
         if on_tick is not None:
             on_tick(k, inp, out)
         u = out.reshape(1).view(np.float32)
@@ -209,7 +220,10 @@ def simulate(design, controller: Controller, duration_s: float, seed: int = 1, o
             aborted, n = str(exc), k + 1
             break
     wall = time.perf_counter() - wall0
-    return SimResult(design=design, controller=getattr(controller, "name", type(controller).__name__),
-                     seed=seed, dt=dt, time_s=np.arange(n) * dt, true_state=true_state[:n],
-                     inputs=inputs[:n], outputs=outputs[:n], wall_s=wall, faults=faults,
-                     aborted=aborted)
+    result = SimResult(design=design, controller=getattr(controller, "name", type(controller).__name__),
+                       seed=seed, dt=dt, time_s=np.arange(n) * dt, true_state=true_state[:n],
+                       inputs=inputs[:n], outputs=outputs[:n], wall_s=wall, faults=faults,
+                       aborted=aborted)
+    if locate is not None:
+        result.extra["locate"] = locate.track()
+    return result

@@ -173,8 +173,10 @@ def compare_sequences(inputs: np.ndarray, controllers) -> CompareResult:
     return CompareResult(comp.ticks, comp.pairs)
 
 
-def compare_closed_loop(design, controllers, duration_s: float, seed: int = 1) -> CompareResult:
-    """The first controller flies the closed loop; the others follow its input sequence.
+def compare_closed_loop(design, controllers, duration_s: float, seed: int = 1,
+                        start_ned=None) -> CompareResult:
+    """The first controller flies the mission in closed loop (the localisation's host build in
+    the loop, as in ``arva-es sim``); the others follow its input sequence.
 
     Parameters
     ----------
@@ -185,15 +187,19 @@ def compare_closed_loop(design, controllers, duration_s: float, seed: int = 1) -
         Simulated time, s.
     seed : int
         Seed of the simulator's noise.
+    start_ned : 3 floats, optional
+        Start position (default ``scenario.start_ned_m``).
 
     Returns
     -------
     CompareResult
     """
     from .closed_loop import simulate
+    from .locate_run import LocateFeed
 
     comp = _Comparator.of(controllers)
-    simulate(design, comp.driver, duration_s, seed=seed, on_tick=comp.step)
+    simulate(design, comp.driver, duration_s, seed=seed, on_tick=comp.step,
+             locate=LocateFeed(design), start_ned=start_ned)
     return CompareResult(comp.ticks, comp.pairs)
 
 
@@ -211,7 +217,9 @@ def synthetic_inputs(design, n_ticks: int, seed: int = 0) -> np.ndarray:
     position, 1 Hz ARVA samples (NaN, Inf, zero, negative, too small, too large and the
     exact window edges among them), a signal loss long enough for HOLD followed by recovery
     to SEEK, position offsets and rates that saturate every loop, yaw beyond +-pi (wrap),
-    and invalid inputs (NaN, Inf, beyond the plausibility limits) in every group.  The
+    invalid inputs (NaN, Inf, beyond the plausibility limits) in every group, and dig
+    estimates that enter, follow and leave DIG (NaN, Inf, negative, far, unconfident,
+    withdrawn) from SEEK and from HOLD.  The
     sequence is computed once; every implementation then receives the same records.
 
     Parameters
@@ -280,6 +288,8 @@ def synthetic_inputs(design, n_ticks: int, seed: int = 0) -> np.ndarray:
         at(k, name, i, v)
         at(k + 1, name, i, v)
 
+    dig = _dig_offers(t / t[-1])
+    anchors: dict[int, tuple] = {}
     follow = MILController(design)
     ref_hist = np.tile(np.asarray(design.config.scenario.start_ned_m, dtype=float), (n + 1, 1))
     for k in range(n):
@@ -288,9 +298,39 @@ def synthetic_inputs(design, n_ticks: int, seed: int = 0) -> np.ndarray:
         seq["vel_ned_mps"][k] = dvel[k] + (ref - ref_hist[k - 1]) * fs if k > 0 else dvel[k]
         for name, i, v in overrides.get(k, ()):
             seq[name][k, i] = v
+        if dig[k] is not None:                               # a dig estimate near the reference
+            group, valid, offset, radius = dig[k]
+            if group not in anchors:
+                anchors[group] = follow.ned_to_plane(tuple(np.float32(v) for v in ref))
+            xy = anchors[group]
+            seq["dig_valid"][k] = valid
+            seq["dig_plane_m"][k] = (float(xy[0]) + offset[0], float(xy[1]) + offset[1])
+            seq["dig_radius_m"][k] = radius
         out = follow.tick(seq[k:k + 1].reshape(()))
         ref_hist[k + 1] = out["ref_ned_m"] if out["ref_ned_m"].any() else ref
     return seq
+
+
+def _dig_offers(frac: np.ndarray) -> list:
+    """Per tick ``None`` or (group, dig_valid, offset on the plane from the reference at the
+    group's first tick, radius): DIG entered from SEEK, held through a less confident
+    estimate, refined, left on NaN, on a jump, on withdrawal; refused NaN; then, during the
+    signal loss, entered from HOLD and left on a far point and on a large radius, with Inf
+    and negative radii refused."""
+    nan, inf = float("nan"), float("inf")
+    windows = [(0.36, 0.39, (0, 1, (3.0, -2.0), 0.3)), (0.39, 0.40, (0, 1, (2.5, -2.0), 0.8)),
+               (0.40, 0.41, (0, 1, (2.8, -1.8), 0.2)), (0.41, 0.42, (0, 1, (2.8, -1.8), nan)),
+               (0.42, 0.43, (0, 1, (2.0, 1.0), 0.2)), (0.43, 0.435, (0, 1, (4.5, 1.0), 0.1)),
+               (0.435, 0.44, (0, 1, (2.0, 1.0), 0.2)), (0.44, 0.445, (0, 0, (2.0, 1.0), 0.2)),
+               (0.445, 0.45, (0, 1, (nan, 1.0), 0.1)),
+               (0.60, 0.65, (1, 1, (1.0, 1.0), 0.1)), (0.65, 0.66, (1, 1, (100.0, 0.0), 0.1)),
+               (0.66, 0.67, (1, 1, (1.0, 1.0), inf)), (0.67, 0.68, (1, 1, (1.0, 1.0), -0.1)),
+               (0.68, 0.70, (1, 1, (1.0, 1.0), 0.3)), (0.70, 0.72, (1, 1, (1.0, 1.0), 5.0))]
+    out = [None] * len(frac)
+    for lo, hi, offer in windows:
+        for k in np.flatnonzero((frac >= lo) & (frac < hi)):
+            out[k] = offer
+    return out
 
 
 # --------------------------------------------------------------------------- implementations
@@ -336,9 +376,10 @@ def parse_modes(text: str) -> list[str]:
     return modes
 
 
-def compare_modes(design, modes, duration_s: float, seed: int = 1) -> CompareResult:
+def compare_modes(design, modes, duration_s: float, seed: int = 1, start_ned=None) -> CompareResult:
     """:func:`compare_closed_loop` of the named implementations (the first drives the loop)."""
-    return compare_closed_loop(design, [_make(m, design) for m in modes], duration_s, seed=seed)
+    return compare_closed_loop(design, [_make(m, design) for m in modes], duration_s, seed=seed,
+                               start_ned=start_ned)
 
 
 def format_report(result: CompareResult, dt_s: float) -> str:

@@ -29,7 +29,7 @@ from arva_es.build_cache import cached_build, compile_cffi, digest, load_extensi
 from arva_es.codegen import toolchain
 from arva_es.codegen.generator import generate_sources
 
-from .arva_sensor import uniform_in_ball_from
+from .arva_sensor import detection_field, uniform_in_ball_from
 from .closed_loop import _NOISE_CHUNK, SimResult, sensor_noise_sigma
 from .controller import INPUT_DTYPE, OUTPUT_DTYPE
 from .faults import KINDS, MAX_TILT_RAD, OUTLIER_VARIANTS, FaultScenario
@@ -72,6 +72,7 @@ typedef struct {
     double wind_ned[3];
     double min_field;
     double max_field;
+    double detect_field;
     double x0[22];
     double meas0[12];
     const double *nav_noise;
@@ -223,6 +224,7 @@ def simulate_compiled(design, duration_s: float, seed: int = 1, faults: FaultSce
     r.arva_bias = list(fs.emi_scale * np.asarray(sim.arva_bias, dtype=float))
     r.wind_ned = list(np.asarray(sim.wind_ned_mps if fs.wind_ned_mps is None else fs.wind_ned_mps, dtype=float))
     r.min_field, r.max_field = float(design.arva.min_field), float(design.arva.max_field)
+    r.detect_field = detection_field(sim.arva_range_m)
     r.x0 = list(x0)
     r.meas0 = list(Quadrotor.measure(x0))
     r.nav_noise = ffi.from_buffer("double[]", nav) if nav is not None else ffi.NULL

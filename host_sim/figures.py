@@ -3,7 +3,9 @@
 Columns as in the paper: (a) 3-D trajectory over the search plane with iso-power lines,
 (b)/(e)/(h) reference versus actual x, y, z, (c)/(f) optimum seeking in x_p and y_p with the
 1x1 m and 5x5 m bands around p*, (d) the x_i y_i view, (g) the search-plane view with the
-loiter centre, p* and the victim's projection, (i) the conditioned ARVA signal.
+loiter centre, p* and the victim's projection, (i) the conditioned ARVA signal.  The mission
+is drawn over it: the strip search (and its area) and the DIG phase in their own colours in
+(g), the phases as bands on the time axes of (c) and (f), the dig point of the localisation.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ import numpy as np  # noqa: E402
 from arva_es.files import atomic_file  # noqa: E402
 
 from .metrics import loiter_centre  # noqa: E402
+from arva_es.codegen.layout import MODE_DIG, MODE_STRIP, STATUS_MODE_SHIFT  # noqa: E402
 
 _PLOT_HZ = 25.0
 
@@ -63,7 +66,11 @@ def save_paper_figure(result, path, title: str = "") -> Path:
     ref = result.ref_ned[::step]
     plane = geo.ned_to_plane(pos)[:, :2]
     ref_plane = result.ref_plane[::step]
-    tc, centre = loiter_centre(t, plane, d.es.period_s)
+    mode = (result.outputs["status"][::step].astype(np.int64) >> STATUS_MODE_SHIFT) & 3
+    es_part = mode != MODE_DIG
+    if not es_part.all():                 # the loiter centre of the ES part (before DIG)
+        es_part[int(np.argmin(es_part)):] = False
+    tc, centre = loiter_centre(t[es_part], plane[es_part], d.es.period_s)
     p_star, proj = np.asarray(geo.p_star_plane), np.asarray(geo.victim_projection_plane)
     gx, gy, ymap = _plane_grid(geo, np.vstack([plane, p_star[None], proj[None]]))
     levels = np.quantile(ymap, np.linspace(0.02, 0.9, 12))
@@ -113,6 +120,16 @@ def save_paper_figure(result, path, title: str = "") -> Path:
     g = ax["g"]
     g.contour(gx, gy, ymap, levels=levels, colors="0.7", linewidths=0.6)
     g.plot(plane[:, 0], plane[:, 1], color="C0", lw=0.4, alpha=0.7, label="drone")
+    for m_, colour, label in ((MODE_STRIP, "C4", "strip search"), (MODE_DIG, "C2", "DIG: to the dig point")):
+        sel = mode == m_
+        if sel.any():
+            g.plot(np.where(sel, plane[:, 0], np.nan), np.where(sel, plane[:, 1], np.nan), color=colour,
+                   lw=1.2, label=label)
+    if np.any(mode == MODE_STRIP):
+        mis = d.config.mission
+        (x0, y0), (x1, y1) = mis.area_min_m, mis.area_max_m
+        g.plot([x0, x1, x1, x0, x0], [y0, y0, y1, y1, y0], color="C4", lw=0.8, ls=":",
+               label="area of interest")
     if len(centre):
         g.plot(centre[:, 0], centre[:, 1], color="C1", lw=1.5, label="loiter centre (1 ES period)")
     g.plot(*p_star, "*", color="C3", ms=12, label="p* (optimum on the plane)")
@@ -145,6 +162,11 @@ def save_paper_figure(result, path, title: str = "") -> Path:
         if len(centre):
             p_.plot(tc, centre[:, i], color="k", lw=1.4, label="loiter centre")
         p_.axhline(p_star[i], color="C3", lw=0.8, label="p*")
+        for m_, colour, label in ((MODE_STRIP, "C4", "STRIP"), (MODE_DIG, "C2", "DIG")):
+            sel = mode == m_
+            if sel.any():
+                p_.fill_between(t, 0, 1, where=sel, color=colour, alpha=0.12, transform=p_.get_xaxis_transform(),
+                                label=label)
         p_.set_xlabel("time (s)")
         p_.set_ylabel(f"{name} (m)")
         p_.set_title(f"({key}) optimum seeking: {name}")

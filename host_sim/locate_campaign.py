@@ -1,12 +1,15 @@
-"""Dig-point accuracy over random scenarios: ``python3 -m arva_es.host_sim.locate_campaign``.
+"""Dig-point accuracy of the whole mission over random scenarios:
+``python3 -m arva_es.host_sim.locate_campaign``.
 
-Each run flies the SIL controller of one configuration (the paper's, with realistic estimator
-noise: 2 cm, 5 cm/s, 0.3 deg, 0.6 deg/s) against a transmitter at a random depth of 1-15 m
-below the plane, 15-40 m from the start in a random direction, with a random axis and an EMI
-radius drawn up to the authors' 2.397e-7 (plus a random bias up to 5e-8), then runs the
-localisation on the delivered samples.  The controller never knows the victim, so only the
-receiver changes between runs and one build serves them all.  Prints per-run lines and the
-median / p90 of the dig-point error, next to the distance of p* (where the ES settles).
+Each run flies the mission (SIL controller and, in the loop, the host build of the
+localisation, as the firmware's caller runs it) of one configuration (the paper's, with
+realistic estimator noise: 2 cm, 5 cm/s, 0.3 deg, 0.6 deg/s) against a transmitter at a
+random depth of 1-15 m below the plane, 15-40 m from the start in a random direction, with a
+random axis and an EMI radius drawn up to the authors' 2.397e-7 (plus a random bias up to
+5e-8).  The controller never knows the victim, so only the receiver changes between runs and
+one build serves them all.  Prints per-run lines and the median / p90 of the dig-point error,
+next to the distance of p* (where the ES settles), and the dig-point outcome of each run
+(:func:`dig_outcome`).
 """
 
 from __future__ import annotations
@@ -39,7 +42,8 @@ def one_run(args) -> dict:
     seed, duration = args
     from .arva_sensor import ArvaSensor
     from .closed_loop import simulate
-    from .locate_run import run_localisation
+    from .locate_run import LocateFeed
+    from .metrics import mission_metrics
     from .sil import SILController
     design = _DESIGN or noisy_design()
     geo = design.geometry
@@ -55,13 +59,18 @@ def one_run(args) -> dict:
     sensor = ArvaSensor(design, np.random.default_rng(seed), noise_max=rng.uniform(0, AUTHORS_EMI),
                         bias=bias)
     sensor.victim_ned, sensor.moment_dir = victim_ned, axis
-    run = simulate(design, SILController(design), duration, seed=seed, sensor=sensor)
-    track = run_localisation(design, run.inputs)
+    run = simulate(design, SILController(design), duration, seed=seed, sensor=sensor,
+                   locate=LocateFeed(design))
+    track = run.extra["locate"]
     partial = SearchGeometry(geo.plane_rotation, geo.plane_origin, axis, victim_ned,
                              np.r_[victim_xy, depth], geo.start_plane, np.zeros(2))
     p_star = _argmin_on_plane(partial, victim_xy)
     out = {"seed": seed, "depth_m": depth, "estimates": int(len(track.estimates)),
            "p_star_offset_m": float(np.linalg.norm(p_star - victim_xy))}
+    mm = mission_metrics(run)
+    out.update(t_signal_s=mm["t_signal_s"], t_dig_entry_s=mm["t_dig_entry_s"],
+               phase_final=mm["phase_final"], dig_hover_error_m=mm["dig_hover_error_m"],
+               **dig_outcome(run, victim_xy))
     if len(track.estimates):
         e = track.estimates[-1]
         err = np.linalg.norm(track.estimates["dig_plane_m"].astype(float) - victim_xy, axis=1)
@@ -71,6 +80,34 @@ def one_run(args) -> dict:
             outside = np.nonzero(err > 0.5)[0]
             out["t_dig_s"] = float(track.time_s[0 if len(outside) == 0 else outside[-1] + 1])
     return out
+
+
+#: A dig point held in DIG farther than this from the truth is a confident miss, m.
+WRONG_M = 1.0
+
+
+def dig_outcome(run, victim_xy) -> dict:
+    """The dig-point outcome of a flown mission.
+
+    ``found``: the run ends in DIG over a dig point within 0.5 m of the transmitter's
+    projection; ``off``: it ends in DIG over one farther away; ``withheld``: it does not end in
+    DIG (no confident dig point).  ``max_held_error_m``: the largest distance from the truth
+    of any dig point the firmware held in DIG (output ``dig_plane_m``); above :data:`WRONG_M`
+    the run is ``confidently_wrong`` whatever its end.
+    """
+    modes = (run.outputs["status"].astype(np.int64) >> 8) & 3
+    dig = modes == 3
+    if not dig.any():
+        return {"dig_outcome": "withheld", "max_held_error_m": None}
+    held = np.linalg.norm(run.outputs["dig_plane_m"][dig].astype(float) - victim_xy, axis=1)
+    worst = float(held.max())
+    if worst > WRONG_M:
+        outcome = "confidently_wrong"
+    elif not dig[-1]:
+        outcome = "withheld"
+    else:
+        outcome = "found" if held[-1] <= 0.5 else "off"
+    return {"dig_outcome": outcome, "max_held_error_m": worst}
 
 
 _DESIGN = None
@@ -105,7 +142,14 @@ def main(argv=None) -> int:
                "within_0p5_m_pct": round(100.0 * float(np.mean(err <= 0.5)), 1),
                "t_dig_median_s": round(float(np.median(tdig)), 1) if len(tdig) else None,
                "p_star_offset_median_m": round(float(np.median(pst)), 3),
-               "p_star_offset_p90_m": round(float(np.percentile(pst, 90)), 3)}
+               "p_star_offset_p90_m": round(float(np.percentile(pst, 90)), 3),
+               "dig_outcomes": {k: sum(r["dig_outcome"] == k for r in runs)
+                                for k in ("found", "off", "withheld", "confidently_wrong")},
+               "ends_in_dig_pct": round(100.0 * float(np.mean([r["phase_final"] == "dig" for r in runs])), 1)}
+    entry = np.array([r["t_dig_entry_s"] for r in runs if r["t_dig_entry_s"] is not None])
+    if len(entry):
+        summary.update(t_dig_entry_median_s=round(float(np.median(entry)), 1),
+                       t_dig_entry_p90_s=round(float(np.percentile(entry, 90)), 1))
     print(json.dumps(summary, sort_keys=True))
     if a.json:
         with open(a.json, "w") as f:

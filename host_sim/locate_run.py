@@ -1,10 +1,10 @@
-"""Localisation on a flown search: the samples the closed loop delivered, pushed into the
-localisation unit as the firmware would (on every ``arva_new`` tick, with the measured
-position), and the work step run at ``locate.work_hz``; then the dig-point figures of merit.
-
-The unit does not feed back into the flight (it only publishes an estimate), so running it
-on the recorded controller inputs after the flight gives the same calls, in the same order,
-as running it in the loop.
+"""Localisation on a flown search, as the firmware's caller runs it: every ARVA sample the
+controller accepted (status ``ARVA_ACCEPTED``) is pushed into the unit with the measured
+position of that tick, the work step runs at ``locate.work_hz``, and the latest published
+estimate is copied into the controller's next inputs (``dig_valid``, ``dig_plane_m``,
+``dig_radius_m``; firmware/CONTROLLER.md, "Mission").  :class:`LocateFeed` is that caller;
+the closed loop runs it in the loop, :func:`run_localisation` replays it over a recorded run
+(the same calls in the same order, so it gives the in-loop estimates again).
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from arva_es.codegen.layout import STATUS_ARVA_ACCEPTED
 from arva_es.codegen.locate import ESTIMATE_DTYPE, STEP_BITS
 
 #: A dig point within this distance of the transmitter's projection counts as found (m).
@@ -35,42 +36,80 @@ class LocateTrack:
         return self.estimates[-1] if len(self.estimates) else None
 
 
-def run_localisation(design, inputs: np.ndarray, unit=None) -> LocateTrack:
-    """Push the recorded samples and run the work step at its rate.
+class LocateFeed:
+    """The caller of the localisation unit, one controller tick at a time.
 
     Parameters
     ----------
     design : design.Design
-    inputs : ndarray of INPUT_DTYPE
-        The controller inputs of a closed-loop run, one per tick.
     unit : optional
         A localisation implementation (``init``, ``push``, ``step``); default the host build
         (:class:`host_sim.locate_sil.LocateSIL`).
     """
-    if unit is None:
-        from .locate_sil import LocateSIL
-        unit = LocateSIL(design)
-    unit.init()
-    every = design.rates.llc_hz // design.config.locate.work_hz
-    dt = design.rates.ts_llc
-    est = np.zeros((), ESTIMATE_DTYPE)
-    times, published = [], []
-    calls = 0
-    first = None
-    new = np.nonzero(inputs["arva_new"] != 0)[0]
-    sample_at = set(new.tolist())
-    pos, field = inputs["pos_ned_m"], inputs["field_strength"]
+
+    def __init__(self, design, unit=None):
+        if unit is None:
+            from .locate_sil import LocateSIL
+            unit = LocateSIL(design)
+        self.unit = unit
+        self.every = design.rates.llc_hz // design.config.locate.work_hz
+        self.dt = design.rates.ts_llc
+        self.reset()
+
+    def reset(self) -> None:
+        self.unit.init()
+        self.estimate = np.zeros((), ESTIMATE_DTYPE)
+        self.have = False
+        self.times, self.published = [], []
+        self.calls = 0
+        self.first = None
+
+    def after_tick(self, k: int, inp, status: int) -> None:
+        """Push the sample the controller accepted on tick ``k``, run the work step on its
+        ticks; ``inp`` is the tick's 0-d INPUT_DTYPE record."""
+        if status & STATUS_ARVA_ACCEPTED:
+            bits = self.unit.push(inp["pos_ned_m"], inp["field_strength"])
+            if self.first is None and bits & 1:
+                self.first = k * self.dt
+        if k % self.every == 0:
+            self.calls += 1
+            if self.unit.step(self.estimate) & _PUBLISHED:
+                self.have = True
+                self.times.append(k * self.dt)
+                self.published.append(self.estimate.copy())
+
+    def fill(self, inp) -> None:
+        """Write the latest published estimate into the next input record (in place)."""
+        if self.have:
+            inp["dig_valid"] = 1
+            inp["dig_plane_m"] = self.estimate["dig_plane_m"]
+            inp["dig_radius_m"] = self.estimate["radius_m"]
+        else:
+            inp["dig_valid"] = 0
+            inp["dig_plane_m"] = 0.0
+            inp["dig_radius_m"] = 0.0
+
+    def track(self) -> LocateTrack:
+        return LocateTrack(np.asarray(self.times), np.asarray(self.published, dtype=ESTIMATE_DTYPE),
+                           self.calls, self.first)
+
+
+def run_localisation(design, inputs: np.ndarray, outputs: np.ndarray, unit=None) -> LocateTrack:
+    """Replay the caller over a recorded run.
+
+    Parameters
+    ----------
+    design : design.Design
+    inputs, outputs : ndarray of INPUT_DTYPE / OUTPUT_DTYPE
+        The controller inputs and outputs of a closed-loop run, one per tick.
+    unit : optional
+        A localisation implementation (``init``, ``push``, ``step``); default the host build.
+    """
+    feed = LocateFeed(design, unit)
+    status = outputs["status"]
     for k in range(len(inputs)):
-        if k in sample_at:
-            bits = unit.push(pos[k], field[k])
-            if first is None and bits & 1:
-                first = k * dt
-        if k % every == 0:
-            calls += 1
-            if unit.step(est) & _PUBLISHED:
-                times.append(k * dt)
-                published.append(est.copy())
-    return LocateTrack(np.asarray(times), np.asarray(published, dtype=ESTIMATE_DTYPE), calls, first)
+        feed.after_tick(k, inputs[k], int(status[k]))
+    return feed.track()
 
 
 def _finite(x) -> float | None:

@@ -69,12 +69,60 @@ def _finite_or_none(x: float) -> float | None:
     return None if x is None or not math.isfinite(x) else float(x)
 
 
+#: Names of the mission phases (state word ``mode``, status bits 8..9).
+PHASE_NAMES = ("strip", "seek", "hold", "dig")
+#: The hover over the dig point is judged on the last this many seconds of a run.
+HOVER_WINDOW_S = 10.0
+
+
+def mission_phases(result) -> list[dict]:
+    """The phase segments of a run: ``[{"phase", "start_s", "end_s"}, ...]`` in time order."""
+    modes = (result.outputs["status"].astype(np.int64) >> 8) & 3
+    if not len(modes):
+        return []
+    cuts = np.flatnonzero(np.diff(modes)) + 1
+    starts = np.concatenate([[0], cuts])
+    ends = np.concatenate([cuts, [len(modes)]])
+    return [{"phase": PHASE_NAMES[int(modes[a])], "start_s": float(a * result.dt),
+             "end_s": float(b * result.dt)} for a, b in zip(starts, ends)]
+
+
+def mission_metrics(result) -> dict:
+    """Mission figures: the phases and their times, and the hover over the dig point.
+
+    ``t_signal_s``: end of the strip search (first valid sample); ``t_dig_entry_s``: first
+    tick in DIG; ``dig_hover_error_m``: distance from the vehicle's mean plane position over
+    the last :data:`HOVER_WINDOW_S` to the transmitter's projection, if the run ends in DIG.
+    """
+    phases = mission_phases(result)
+    time_in = {name: 0.0 for name in PHASE_NAMES}
+    for p in phases:
+        time_in[p["phase"]] += p["end_s"] - p["start_s"]
+    first = {name: next((p["start_s"] for p in phases if p["phase"] == name), None) for name in PHASE_NAMES}
+    t_signal = next((p["start_s"] for p in phases if p["phase"] != "strip"), None)
+    hover = None
+    if phases and phases[-1]["phase"] == "dig":
+        n = max(1, int(round(HOVER_WINDOW_S / result.dt)))
+        mean = result.pos_plane[-n:, :2].mean(axis=0)
+        hover = _finite_or_none(float(np.linalg.norm(mean - np.asarray(result.design.geometry.victim_projection_plane))))
+    return {"phases": phases, "phase_final": phases[-1]["phase"] if phases else None,
+            "t_signal_s": t_signal, "t_dig_entry_s": first["dig"],
+            "time_in_phase_s": time_in, "dig_hover_error_m": hover}
+
+
 def compute_metrics(result) -> dict:
-    """The metrics dictionary of a :class:`host_sim.closed_loop.SimResult` (JSON-ready)."""
+    """The metrics dictionary of a :class:`host_sim.closed_loop.SimResult` (JSON-ready).
+
+    The ES figures (box times, final loiter centre) are taken over the extremum-seeking part
+    of the mission, up to the first DIG tick (the whole run if there is none): after it the
+    vehicle leaves the loiter around p* for the dig point on purpose.
+    """
     d = result.design
     geo = d.geometry
-    t = result.time_s
-    plane = result.pos_plane[:, :2]
+    mission = mission_metrics(result)
+    es_end = result.steps if mission["t_dig_entry_s"] is None else int(round(mission["t_dig_entry_s"] / result.dt))
+    t = result.time_s[:es_end]
+    plane = result.pos_plane[:es_end, :2]
     tc, centre = loiter_centre(t, plane, d.es.period_s)
     p_star = np.asarray(geo.p_star_plane)
     proj = np.asarray(geo.victim_projection_plane)
@@ -99,6 +147,7 @@ def compute_metrics(result) -> dict:
         "steps": result.steps,
         "wall_s": result.wall_s,
         "realtime_factor": result.realtime_factor,
+        **mission,
     }
 
 

@@ -15,7 +15,9 @@ from __future__ import annotations
 import numpy as np
 
 from arva_es.codegen import mathlib
+from arva_es.design.config import strip_lines
 from arva_es.design.design import INPUT_LIMITS, STALE_TICKS, TRIG_RANGE
+from arva_es.design.firmware_spec import DIG_OVER_M
 
 from .controller import (
     GROUP_ALL,
@@ -26,13 +28,16 @@ from .controller import (
     STATUS_GROUP_SHIFT,
     STATUS_REF_INVALID,
     INPUT_DTYPE,
+    MODE_DIG,
     MODE_HOLD,
     MODE_SEEK,
-    MODE_WAIT,
+    MODE_STRIP,
     OUTPUT_DTYPE,
     STATE_DTYPE,
     STATUS_ARVA_ACCEPTED,
     STATUS_ARVA_REJECTED,
+    STATUS_DIG_OVER,
+    STATUS_DIG_REFUSED,
     STATUS_ES_RAN,
     STATUS_INPUT_INVALID,
     STATUS_MODE_SHIFT,
@@ -129,6 +134,8 @@ _REF = (_WORDS["ref_plane[0]"], _WORDS["ref_plane[1]"])
 _PHASE, _ALPHA_E, _ALPHA_U_PREV, _SPEED, _ARG = (
     _WORDS[n] for n in ("phase", "alpha_e", "alpha_u_prev", "speed", "arg"))
 _HOLD = (_WORDS["hold[0]"], _WORDS["hold[1]"])
+_STRIP_WP = _WORDS["strip_wp"]
+_DIG_TARGET = (_WORDS["dig_target[0]"], _WORDS["dig_target[1]"])
 _DELTA = (_WORDS["delta[0]"], _WORDS["delta[1]"])
 _LP_E, _LP_U_PREV, _Y_F, _Y_RAW = (_WORDS[n] for n in ("lp_e", "lp_u_prev", "y_f", "y_raw"))
 _XI = {name: tuple(_WORDS[f"xi_{name}[{r}]"] for r in range(3)) for name in IM_LOOPS}
@@ -195,6 +202,16 @@ class MILController:
         self.ts_es = f32(es.ts)
         self.omega_ts = f32(es.omega_ts)
         self.hold_step = f32(es.hold_step_m)
+        mis = design.config.mission
+        n_lines, dy = strip_lines(mis)
+        self.strip_waypoints, self.strip_cycle = 2 * n_lines, 4 * n_lines - 2
+        self.strip_x0, self.strip_x1 = f32(mis.area_min_m[0]), f32(mis.area_max_m[0])
+        self.strip_y0, self.strip_dy = f32(mis.area_min_m[1]), f32(dy)
+        self.strip_step = f32(mis.strip_speed_mps * es.ts)
+        self.dig_radius = f32(mis.dig_radius_m)
+        self.dig_release_radius = f32(mis.dig_release_radius_m)
+        self.dig_max_offset2 = f32(mis.dig_max_offset_m ** 2)
+        self.dig_over2 = f32(DIG_OVER_M ** 2)
         self.pi = f32(np.pi)
         self.two_pi = f32(2.0 * np.pi)
         self.lp_a = f32(arva.lowpass.a)
@@ -232,7 +249,7 @@ class MILController:
     # ------------------------------------------------------------------ Controller protocol
 
     def reset(self) -> None:
-        """Every state word zero (mode WAIT), as ``arva_es_reset``."""
+        """Every state word zero (mode STRIP), as ``arva_es_reset``."""
         self._buf[...] = np.zeros(1, STATE_DTYPE)
 
     def state(self) -> np.ndarray:
@@ -261,6 +278,7 @@ class MILController:
             if xi[_IN["arva_new"]]:
                 status |= self.arva_sample(x[_IN["field_strength"]])
             if si[_TICK] == 0:
+                status |= self.mission_update(x)
                 status |= self.es_step()
             frac = f32(int(si[_TICK])) * self.inv_ticks_per_es
             target = (s[_REF[0]] + frac * s[_DELTA[0]], s[_REF[1]] + frac * s[_DELTA[1]], _ZERO)
@@ -278,6 +296,12 @@ class MILController:
         status |= self._llc(x, ref_ned, self._rotate_to_ned(_SH_VEL), self._rotate_to_ned(_SH_ACC), of)
         of[_OUT["ref_ned_m[0]"]], of[_OUT["ref_ned_m[1]"]], of[_OUT["ref_ned_m[2]"]] = ref_ned
         of[_OUT["ref_plane_m[0]"]], of[_OUT["ref_plane_m[1]"]] = s[_SH_POS[0]], s[_SH_POS[1]]
+        of[_OUT["dig_plane_m[0]"]], of[_OUT["dig_plane_m[1]"]] = s[_DIG_TARGET[0]], s[_DIG_TARGET[1]]
+        if si[_MODE] == MODE_DIG:
+            dx = s[_SH_POS[0]] - s[_DIG_TARGET[0]]
+            dy = s[_SH_POS[1]] - s[_DIG_TARGET[1]]
+            if dx * dx + dy * dy <= self.dig_over2:
+                status |= STATUS_DIG_OVER
         status |= (int(si[_MODE]) << STATUS_MODE_SHIFT) & (3 << STATUS_MODE_SHIFT)
         out.view(np.uint32)[_OUT["status"]] = status
         return out.reshape(())
@@ -286,8 +310,10 @@ class MILController:
         s, si = self._f, self._i
         if si[_TICK] < 0 or si[_TICK] >= self.ticks_per_es:
             si[_TICK] = 0
-        if si[_MODE] < MODE_WAIT or si[_MODE] > MODE_HOLD:
-            si[_MODE] = MODE_WAIT
+        if si[_MODE] < MODE_STRIP or si[_MODE] > MODE_DIG:
+            si[_MODE] = MODE_STRIP
+        if si[_STRIP_WP] < 0 or si[_STRIP_WP] >= self.strip_cycle:
+            si[_STRIP_WP] = 0
         if si[_SINCE_Y] < 0 or si[_SINCE_Y] > self.since_max:
             si[_SINCE_Y] = self.since_max
         if not (s[_PHASE] >= -self.pi and s[_PHASE] < self.pi):
@@ -348,19 +374,87 @@ class MILController:
         si[_HAVE_Y] = 1
         si[_SINCE_Y] = 0
         s[_Y_RAW] = y
-        if si[_MODE] == MODE_WAIT:
+        if si[_MODE] == MODE_STRIP:
             si[_MODE] = MODE_SEEK
         return STATUS_ARVA_ACCEPTED
 
+    def _approach(self, tx, ty, step) -> bool:
+        """Next interval straight towards ``(tx, ty)``, at most ``step``; True if it gets there."""
+        s = self._f
+        dx = tx - s[_REF[0]]
+        dy = ty - s[_REF[1]]
+        d = np.sqrt(dx * dx + dy * dy)
+        if d <= step:
+            s[_DELTA[0]], s[_DELTA[1]] = dx, dy
+            return True
+        g = step / d
+        s[_DELTA[0]] = dx * g
+        s[_DELTA[1]] = dy * g
+        return False
+
+    def _strip_step(self) -> None:
+        si = self._i
+        j = int(si[_STRIP_WP])
+        k = j if j < self.strip_waypoints else self.strip_cycle - j
+        line = k // 2
+        x = self.strip_x0 if (line + k) % 2 == 0 else self.strip_x1
+        y = self.strip_y0 + f32(line) * self.strip_dy
+        if self._approach(x, y, self.strip_step):
+            si[_STRIP_WP] = j + 1 if j + 1 < self.strip_cycle else 0
+
+    def _dig_confident(self, x, limit) -> bool:
+        s = self._f
+        r = x[_IN["dig_radius_m"]]
+        dx = x[_IN["dig_plane_m[0]"]] - s[_REF[0]]
+        dy = x[_IN["dig_plane_m[1]"]] - s[_REF[1]]
+        with np.errstate(over="ignore"):                 # a huge offset overflows to Inf, as in C
+            return bool(r >= _ZERO and r <= limit and dx * dx + dy * dy <= self.dig_max_offset2)
+
+    def mission_update(self, x) -> int:
+        """The DIG transitions before each ES step (CONTROLLER.md, "Mission"); status bits."""
+        s, si = self._f, self._i
+        offered = x.view(np.int32)[_IN["dig_valid"]] != 0
+        if si[_MODE] == MODE_DIG:
+            if offered and self._dig_confident(x, self.dig_release_radius):
+                mx = x[_IN["dig_plane_m[0]"]] - s[_DIG_TARGET[0]]
+                my = x[_IN["dig_plane_m[1]"]] - s[_DIG_TARGET[1]]
+                if mx * mx + my * my <= self.dig_release_radius * self.dig_release_radius:
+                    if self._dig_confident(x, self.dig_radius):
+                        s[_DIG_TARGET[0]] = x[_IN["dig_plane_m[0]"]]
+                        s[_DIG_TARGET[1]] = x[_IN["dig_plane_m[1]"]]
+                    return 0
+            si[_MODE] = MODE_SEEK
+            s[_ALPHA_E] = _ZERO
+            s[_ALPHA_U_PREV] = _ZERO
+            s[_SPEED] = _ZERO
+            return STATUS_DIG_REFUSED
+        if not offered:
+            return 0
+        if si[_MODE] in (MODE_SEEK, MODE_HOLD) and self._dig_confident(x, self.dig_radius):
+            s[_DIG_TARGET[0]] = x[_IN["dig_plane_m[0]"]]
+            s[_DIG_TARGET[1]] = x[_IN["dig_plane_m[1]"]]
+            si[_MODE] = MODE_DIG
+            return 0
+        return STATUS_DIG_REFUSED
+
     def es_step(self) -> int:
-        """One ES step (``arva_es_es_step``); returns ``STATUS_ES_RAN`` (in WAIT too: the bit
-        says the 10 Hz step was executed, the mode bits say what it did)."""
+        """One ES step (``arva_es_es_step``); returns ``STATUS_ES_RAN`` (the bit says the 10 Hz
+        step was executed, the mode bits say what it did)."""
         s, si = self._f, self._i
         mode = si[_MODE]
-        if mode == MODE_WAIT:
-            return STATUS_ES_RAN
         s[_REF[0]] = s[_REF[0]] + s[_DELTA[0]]
         s[_REF[1]] = s[_REF[1]] + s[_DELTA[1]]
+        if mode == MODE_STRIP:
+            if si[_SINCE_Y] < self.timeout_steps:
+                s[_DELTA[0]], s[_DELTA[1]] = _ZERO, _ZERO
+                si[_SINCE_Y] = si[_SINCE_Y] + 1
+            else:
+                self._strip_step()
+            return STATUS_ES_RAN
+        if mode == MODE_DIG:
+            self._approach(s[_DIG_TARGET[0]], s[_DIG_TARGET[1]], self.hold_step)
+            si[_SINCE_Y] = min(si[_SINCE_Y] + 1, self.since_max)
+            return STATUS_ES_RAN
         if mode == MODE_SEEK and si[_SINCE_Y] >= self.timeout_steps:
             rad = s[_SPEED] / self.omega
             arg = self._trig_arg(s[_ARG])
@@ -373,16 +467,7 @@ class MILController:
             if si[_SINCE_Y] < self.timeout_steps:
                 si[_MODE] = MODE_SEEK
             else:
-                rx, ry = s[_REF[0]], s[_REF[1]]
-                dx = s[_HOLD[0]] - rx
-                dy = s[_HOLD[1]] - ry
-                d = np.sqrt(dx * dx + dy * dy)
-                if d <= self.hold_step:
-                    s[_DELTA[0]], s[_DELTA[1]] = dx, dy
-                else:
-                    g = self.hold_step / d
-                    s[_DELTA[0]] = dx * g
-                    s[_DELTA[1]] = dy * g
+                self._approach(s[_HOLD[0]], s[_HOLD[1]], self.hold_step)
                 si[_SINCE_Y] = min(si[_SINCE_Y] + 1, self.since_max)
                 return STATUS_ES_RAN
         alpha_e = self.alpha_a * s[_ALPHA_E] + self.alpha_c * (self.alpha_max - s[_ALPHA_U_PREV])
@@ -598,4 +683,4 @@ class MILController:
 
 
 __all__ = ["MILController", "cbrtf", "cosf", "from_u32", "isfinite32", "sinf", "u32",
-           "MODE_HOLD", "MODE_SEEK", "MODE_WAIT"]
+           "MODE_DIG", "MODE_HOLD", "MODE_SEEK", "MODE_STRIP"]

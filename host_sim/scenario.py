@@ -29,14 +29,25 @@ def make_controller(design, mode: str):
     raise ValueError(f"unknown controller mode {mode!r} (mil, sil or pil)")
 
 
+def start_from_victim(design, distance_m: float):
+    """A start point ``distance_m`` from the victim's projection on the search plane, along
+    -x_p, on the plane (NED): beyond the receiver range the mission begins with the strip
+    search."""
+    import numpy as np
+    geo = design.geometry
+    proj = np.asarray(geo.victim_projection_plane, dtype=float)
+    return geo.plane_to_ned(np.array([proj[0] - float(distance_m), proj[1]]))
+
+
 def run_scenario(design, mode: str, duration_s: float, seed: int, out_dir: Path | None,
-                 figures: bool = True) -> tuple[SimResult, dict]:
+                 figures: bool = True, start_ned=None) -> tuple[SimResult, dict]:
     """Simulate, compute the metrics and write them (and the figure) into ``out_dir``."""
-    result = simulate(design, make_controller(design, mode), duration_s, seed=seed)
+    from .locate_run import LocateFeed, locate_metrics
+    # the whole mission: the host build of the localisation unit runs in the loop
+    result = simulate(design, make_controller(design, mode), duration_s, seed=seed,
+                      locate=LocateFeed(design), start_ned=start_ned)
     metrics = compute_metrics(result)
     metrics["mode"] = mode
-    from .locate_run import locate_metrics, run_localisation
-    result.extra["locate"] = run_localisation(design, result.inputs)   # host build of the unit
     metrics.update(locate_metrics(design, result.extra["locate"]))
     if out_dir is not None:
         out_dir = Path(out_dir)
@@ -58,12 +69,16 @@ def format_report(metrics: dict) -> str:
              f"{metrics['steps']} ticks in {metrics['wall_s']:.2f} s wall "
              f"(real-time factor {metrics['realtime_factor']:.0f}), config {metrics['config_hash']}"]
     lines += paper_comparison(metrics)
-    lines += [f"final loiter centre to p*:            {num('final_centre_error_m', 'm')}",
+    lines += [f"ES loiter centre (before DIG) to p*:  {num('final_centre_error_m', 'm')}",
               f"final loiter centre to victim projection: {num('victim_projection_error_m', 'm')}"
               f" (p* is {metrics['p_star_offset_m']:.2f} m from it)",
               f"dig point (localisation) to victim projection: {num('dig_point_error_m', 'm')}, "
               f"found within 0.5 m at {num('t_dig_s', 's')}, depth error {num('depth_error_m', 'm')}, "
               f"95 % radius {num('dig_radius_m', 'm')}",
+              "mission: " + ", ".join(f"{p['phase']} {p['start_s']:.1f}-{p['end_s']:.1f} s"
+                                      for p in metrics.get("phases", [])),
+              f"first valid signal at {num('t_signal_s', 's')}, DIG entered at {num('t_dig_entry_s', 's')}, "
+              f"hover over the dig point {num('dig_hover_error_m', 'm')} from the victim projection",
               f"max speed {num('max_speed_mps', 'm/s')}, max acceleration {num('max_accel_mps2', 'm/s^2')}, "
               f"max tracking error {num('max_tracking_error_m', 'm')}"]
     return "\n".join(lines)

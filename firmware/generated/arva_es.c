@@ -101,6 +101,13 @@ void arva_es_reset(arva_es_state_t *state)
             state->hold[i] = ARVA_ES_R(0.0f);
         }
     }
+    state->strip_wp = 0;
+    {
+        int32_t i;
+        for (i = 0; i < 2; ++i) {
+            state->dig_target[i] = ARVA_ES_R(0.0f);
+        }
+    }
     state->lp_e = ARVA_ES_R(0.0f);
     state->lp_u_prev = ARVA_ES_R(0.0f);
     state->y_f = ARVA_ES_R(0.0f);
@@ -252,8 +259,8 @@ uint32_t arva_es_arva_sample(arva_es_state_t *state, float field_strength)
     state->have_y = 1;
     state->since_y = 0;
     state->y_raw = y;
-    if (state->mode == ARVA_ES_MODE_WAIT) {
-        state->mode = ARVA_ES_MODE_SEEK;
+    if (state->mode == ARVA_ES_MODE_STRIP) {
+        state->mode = ARVA_ES_MODE_SEEK; /* first valid signal: the strip search ends */
     }
     return ARVA_ES_STATUS_ARVA_ACCEPTED;
 }
@@ -263,16 +270,64 @@ static int32_t arva_es_since_next(int32_t since_y)
     return (since_y < ARVA_ES_SINCE_MAX) ? since_y + 1 : ARVA_ES_SINCE_MAX;
 }
 
+/* The next ES interval moves the reference straight towards (tx, ty), at most step; returns
+ * 1 if it gets there at the end of the interval. */
+static int32_t arva_es_approach(arva_es_state_t *state, arva_es_real_t tx, arva_es_real_t ty,
+                                arva_es_real_t step)
+{
+    const arva_es_real_t dx = tx - state->ref_plane[0];
+    const arva_es_real_t dy = ty - state->ref_plane[1];
+    const arva_es_real_t d = ARVA_ES_SQRT(dx * dx + dy * dy);
+    if (d <= step) {
+        state->delta[0] = dx;
+        state->delta[1] = dy;
+        return 1;
+    }
+    {
+        const arva_es_real_t g = step / d; /* d > 0 here, NaN fails above */
+        state->delta[0] = dx * g;
+        state->delta[1] = dy * g;
+    }
+    return 0;
+}
+
+/* Strip search: waypoint j of the there-and-back cycle; line l = k / 2 runs from X0 to X1 for
+ * even l and back for odd l, at y_p = Y0 + l DY. */
+static void arva_es_strip_step(arva_es_state_t *state)
+{
+    const int32_t j = state->strip_wp;
+    const int32_t k = (j < ARVA_ES_STRIP_WAYPOINTS) ? j : ARVA_ES_STRIP_CYCLE - j;
+    const int32_t line = k / 2;
+    const arva_es_real_t x = (((line + k) & 1) == 0) ? ARVA_ES_STRIP_X0 : ARVA_ES_STRIP_X1;
+    const arva_es_real_t y = ARVA_ES_STRIP_Y0 + (arva_es_real_t)line * ARVA_ES_STRIP_DY;
+    if (arva_es_approach(state, x, y, ARVA_ES_STRIP_STEP) != 0) {
+        state->strip_wp = (j + 1 < ARVA_ES_STRIP_CYCLE) ? j + 1 : 0;
+    }
+}
+
 uint32_t arva_es_es_step(arva_es_state_t *state)
 {
     arva_es_real_t alpha;
     arva_es_real_t step;
-    if (state->mode == ARVA_ES_MODE_WAIT) {
-        return ARVA_ES_STATUS_ES_RAN;
-    }
     /* end of the last ES interval: x_k = x_{k-1} + delta_{k-1} */
     state->ref_plane[0] = state->ref_plane[0] + state->delta[0];
     state->ref_plane[1] = state->ref_plane[1] + state->delta[1];
+    if (state->mode == ARVA_ES_MODE_STRIP) {
+        if (state->since_y < ARVA_ES_TIMEOUT_STEPS) {
+            /* the receiver's first reading may be on its way: wait as long as a signal loss */
+            state->delta[0] = ARVA_ES_R(0.0f);
+            state->delta[1] = ARVA_ES_R(0.0f);
+            state->since_y = state->since_y + 1;
+        } else {
+            arva_es_strip_step(state); /* no valid sample: search */
+        }
+        return ARVA_ES_STATUS_ES_RAN;
+    }
+    if (state->mode == ARVA_ES_MODE_DIG) {
+        (void)arva_es_approach(state, state->dig_target[0], state->dig_target[1], ARVA_ES_HOLD_STEP);
+        state->since_y = arva_es_since_next(state->since_y);
+        return ARVA_ES_STATUS_ES_RAN;
+    }
     if ((state->mode == ARVA_ES_MODE_SEEK) && (state->since_y >= ARVA_ES_TIMEOUT_STEPS)) {
         /* signal lost: hold the centre of the current orbit */
         const arva_es_real_t rad = state->speed / ARVA_ES_OMEGA;
@@ -287,17 +342,7 @@ uint32_t arva_es_es_step(arva_es_state_t *state)
         if (state->since_y < ARVA_ES_TIMEOUT_STEPS) {
             state->mode = ARVA_ES_MODE_SEEK; /* signal back: seek again (below) */
         } else {
-            const arva_es_real_t dx = state->hold[0] - state->ref_plane[0];
-            const arva_es_real_t dy = state->hold[1] - state->ref_plane[1];
-            const arva_es_real_t d = ARVA_ES_SQRT(dx * dx + dy * dy);
-            if (d <= ARVA_ES_HOLD_STEP) {
-                state->delta[0] = dx;
-                state->delta[1] = dy;
-            } else {
-                const arva_es_real_t g = ARVA_ES_HOLD_STEP / d; /* d > 0 here, NaN fails above */
-                state->delta[0] = dx * g;
-                state->delta[1] = dy * g;
-            }
+            (void)arva_es_approach(state, state->hold[0], state->hold[1], ARVA_ES_HOLD_STEP);
             state->since_y = arva_es_since_next(state->since_y);
             return ARVA_ES_STATUS_ES_RAN;
         }
@@ -691,6 +736,15 @@ static void arva_es_finish_output(const arva_es_state_t *state, const arva_es_re
     output->ref_ned_m[2] = (float)ref_ned[2];
     output->ref_plane_m[0] = (float)state->sh_pos[0];
     output->ref_plane_m[1] = (float)state->sh_pos[1];
+    output->dig_plane_m[0] = (float)state->dig_target[0];
+    output->dig_plane_m[1] = (float)state->dig_target[1];
+    if (state->mode == ARVA_ES_MODE_DIG) {
+        const arva_es_real_t dx = state->sh_pos[0] - state->dig_target[0];
+        const arva_es_real_t dy = state->sh_pos[1] - state->dig_target[1];
+        if ((dx * dx + dy * dy) <= ARVA_ES_DIG_OVER2) {
+            status |= ARVA_ES_STATUS_DIG_OVER;
+        }
+    }
     output->status = status
                      | (((uint32_t)state->mode << ARVA_ES_STATUS_MODE_SHIFT) & ARVA_ES_STATUS_MODE_MASK);
 }
@@ -702,8 +756,11 @@ static void arva_es_sanitise(arva_es_state_t *state)
     if ((state->tick < 0) || (state->tick >= ARVA_ES_TICKS_PER_ES)) {
         state->tick = 0;
     }
-    if ((state->mode < ARVA_ES_MODE_WAIT) || (state->mode > ARVA_ES_MODE_HOLD)) {
-        state->mode = ARVA_ES_MODE_WAIT;
+    if ((state->mode < ARVA_ES_MODE_STRIP) || (state->mode > ARVA_ES_MODE_DIG)) {
+        state->mode = ARVA_ES_MODE_STRIP;
+    }
+    if ((state->strip_wp < 0) || (state->strip_wp >= ARVA_ES_STRIP_CYCLE)) {
+        state->strip_wp = 0;
     }
     if ((state->since_y < 0) || (state->since_y > ARVA_ES_SINCE_MAX)) {
         state->since_y = ARVA_ES_SINCE_MAX;
@@ -711,6 +768,55 @@ static void arva_es_sanitise(arva_es_state_t *state)
     if (!((state->phase >= -ARVA_ES_PI) && (state->phase < ARVA_ES_PI))) {
         state->phase = ARVA_ES_R(0.0f);
     }
+}
+
+/* The caller's dig estimate is confident against limit: radius in [0, limit] and the dig
+ * point within DIG_MAX_OFFSET of the ES reference (false for NaN and Inf anywhere). */
+static int32_t arva_es_dig_confident(const arva_es_state_t *state, const arva_es_input_t *input,
+                                     arva_es_real_t limit)
+{
+    const arva_es_real_t r = (arva_es_real_t)input->dig_radius_m;
+    const arva_es_real_t dx = (arva_es_real_t)input->dig_plane_m[0] - state->ref_plane[0];
+    const arva_es_real_t dy = (arva_es_real_t)input->dig_plane_m[1] - state->ref_plane[1];
+    return (r >= ARVA_ES_R(0.0f)) && (r <= limit) && ((dx * dx + dy * dy) <= ARVA_ES_DIG_MAX_OFFSET2);
+}
+
+/* Mission transitions into and out of DIG, at each ES step before it runs (CONTROLLER.md,
+ * "Mission"): SEEK or HOLD -> DIG on a confident dig point; DIG moves to a confident refinement,
+ * holds through a less confident but consistent estimate (within the release radius, of the
+ * held point too) and goes back to SEEK, orbit from zero, on anything else. */
+static uint32_t arva_es_mission_update(arva_es_state_t *state, const arva_es_input_t *input)
+{
+    const int32_t offered = input->dig_valid != 0;
+    if (state->mode == ARVA_ES_MODE_DIG) {
+        if (offered && arva_es_dig_confident(state, input, ARVA_ES_DIG_RELEASE_RADIUS)) {
+            const arva_es_real_t mx = (arva_es_real_t)input->dig_plane_m[0] - state->dig_target[0];
+            const arva_es_real_t my = (arva_es_real_t)input->dig_plane_m[1] - state->dig_target[1];
+            if ((mx * mx + my * my) <= ARVA_ES_DIG_RELEASE_RADIUS * ARVA_ES_DIG_RELEASE_RADIUS) {
+                if (arva_es_dig_confident(state, input, ARVA_ES_DIG_RADIUS)) {
+                    state->dig_target[0] = (arva_es_real_t)input->dig_plane_m[0]; /* refined */
+                    state->dig_target[1] = (arva_es_real_t)input->dig_plane_m[1];
+                }
+                return 0u; /* less confident but consistent: hold the point */
+            }
+        }
+        state->mode = ARVA_ES_MODE_SEEK; /* withdrawn: extremum seeking from here */
+        state->alpha_e = ARVA_ES_R(0.0f);
+        state->alpha_u_prev = ARVA_ES_R(0.0f);
+        state->speed = ARVA_ES_R(0.0f);
+        return ARVA_ES_STATUS_DIG_REFUSED;
+    }
+    if (!offered) {
+        return 0u;
+    }
+    if (((state->mode == ARVA_ES_MODE_SEEK) || (state->mode == ARVA_ES_MODE_HOLD))
+        && arva_es_dig_confident(state, input, ARVA_ES_DIG_RADIUS)) {
+        state->dig_target[0] = (arva_es_real_t)input->dig_plane_m[0];
+        state->dig_target[1] = (arva_es_real_t)input->dig_plane_m[1];
+        state->mode = ARVA_ES_MODE_DIG;
+        return 0u;
+    }
+    return ARVA_ES_STATUS_DIG_REFUSED;
 }
 
 void arva_es_tick(arva_es_state_t *state, const arva_es_input_t *input, arva_es_output_t *output)
@@ -739,6 +845,7 @@ void arva_es_tick(arva_es_state_t *state, const arva_es_input_t *input, arva_es_
             status |= arva_es_arva_sample(state, input->field_strength);
         }
         if (state->tick == 0) {
+            status |= arva_es_mission_update(state, input);
             status |= arva_es_es_step(state);
         }
         /* ES target: x_k + (j / N) delta_k at the j-th tick of the interval, on the plane */

@@ -47,9 +47,21 @@
  *   one whose conditioned value y jumps from the last accepted one by more than flight and
  *   EMI allow (the gate ARVA_ES_GATE_STEP * steps + ARVA_ES_GATE_NOISE * y^4) is ignored too
  *   (ARVA_ES_STATUS_ARVA_GATED); after a signal loss the next valid sample is accepted.
- * - No valid sample yet: mode WAIT, the ES target stays at the start point.  No valid sample
- *   for ARVA_ES_TIMEOUT_STEPS ES steps: mode HOLD, the target moves at the orbit speed to
- *   the estimated loiter centre and stays there; the next valid sample resumes SEEK.
+ * - Mission (firmware/CONTROLLER.md, "Mission"): no valid sample yet: mode STRIP, the target
+ *   waits ARVA_ES_TIMEOUT_STEPS ES steps at the start, then flies parallel lines over the area
+ *   of interest (ARVA_ES_STRIP_*), there and back, until the first valid sample starts SEEK
+ *   where the target is.  No valid sample for
+ *   ARVA_ES_TIMEOUT_STEPS ES steps while seeking: mode HOLD, the target moves at the orbit
+ *   speed to the estimated loiter centre and stays there; the next valid sample resumes SEEK.
+ * - The dig point: the caller runs the localisation unit (arva_es_locate.h) at low priority
+ *   and copies its latest published estimate into the input (dig_valid, dig_plane_m,
+ *   dig_radius_m).  At each ES step, SEEK or HOLD enters DIG when dig_radius_m <=
+ *   ARVA_ES_DIG_RADIUS and the dig point is within sqrt(ARVA_ES_DIG_MAX_OFFSET2) of the ES
+ *   reference: the target flies there and holds (signal loss changes nothing in DIG).  DIG
+ *   moves to later estimates as confident as that, holds through ones within
+ *   ARVA_ES_DIG_RELEASE_RADIUS (radius, and distance from the held point); an estimate that is
+ *   withdrawn (dig_valid 0), NaN, too far, jumps or is less confident than that sends the
+ *   search back to SEEK from where it is (ARVA_ES_STATUS_DIG_REFUSED).
  * - The reference the loops track always comes out of the shaper: speed <= ARVA_ES_V_MAX,
  *   acceleration <= ARVA_ES_A_MAX, change of acceleration <= ARVA_ES_JERK_STEP per tick.
  * - Outputs are always finite, even from a corrupted state (a final NaN-safe clamp): thrust
@@ -70,10 +82,11 @@
 extern "C" {
 #endif
 
-/** ES modes (state field mode, status bits 8..9). */
-#define ARVA_ES_MODE_WAIT 0 /**< no valid ARVA sample yet: the reference does not move */
-#define ARVA_ES_MODE_SEEK 1 /**< extremum seeking */
-#define ARVA_ES_MODE_HOLD 2 /**< signal lost: the reference goes to the loiter centre */
+/** Mission phases (state field mode, status bits 8..9; firmware/CONTROLLER.md "Mission"). */
+#define ARVA_ES_MODE_STRIP 0 /**< no valid ARVA sample yet: strip search over the area of interest */
+#define ARVA_ES_MODE_SEEK 1  /**< extremum seeking */
+#define ARVA_ES_MODE_HOLD 2  /**< signal lost while seeking: the reference goes to the loiter centre */
+#define ARVA_ES_MODE_DIG 3   /**< confident dig point: the reference goes there and holds above it */
 
 /** Status bits of arva_es_output_t.status, rebuilt every tick. */
 #define ARVA_ES_STATUS_INPUT_INVALID (1u << 0) /**< an input group or the reference invalid: fallback sent */
@@ -86,6 +99,9 @@ extern "C" {
 #define ARVA_ES_STATUS_GROUP_SHIFT 10          /**< bits 10..13: position, velocity, angles, rates invalid */
 #define ARVA_ES_STATUS_REF_INVALID (1u << 14)  /**< the reference into the low-level step was invalid */
 #define ARVA_ES_STATUS_ARVA_GATED (1u << 15)   /**< a flagged sample was outside the gate */
+#define ARVA_ES_STATUS_DIG_OVER (1u << 16)     /**< DIG and the shaped reference is over the dig point */
+#define ARVA_ES_STATUS_DIG_REFUSED (1u << 17)  /**< an offered dig estimate was not confident: not
+                                                    entered, or DIG left */
 
 /** Input groups (arva_es_input_groups(), status bits 10..13 when invalid). */
 #define ARVA_ES_GROUP_POSITION (1u << 0)
@@ -103,6 +119,9 @@ typedef struct {
     float rates_body_rps[3]; /**< body rates p, q, r (FRD), rad/s */
     float field_strength; /**< ARVA receiver field magnitude |h_m| (receiver units) */
     int32_t arva_new; /**< nonzero when field_strength is a new sample */
+    int32_t dig_valid; /**< nonzero when dig_plane_m and dig_radius_m hold a published localisation estimate (arva_es_locate_step) */
+    float dig_plane_m[2]; /**< dig point of the latest localisation estimate (x_p, y_p), m */
+    float dig_radius_m; /**< 95 % confidence radius of that dig point, m */
 } arva_es_input_t;
 
 /** Commands and reference of one tick (layout of host_sim OUTPUT_DTYPE). */
@@ -112,13 +131,14 @@ typedef struct {
     float ref_ned_m[3]; /**< position reference, inertial NED, m */
     float ref_plane_m[2]; /**< position reference on the search plane (x_p, y_p), m */
     uint32_t status; /**< status bits ARVA_ES_STATUS_*, rebuilt every tick */
+    float dig_plane_m[2]; /**< dig point the mission holds above in DIG (x_p, y_p), m; the last one held outside DIG (0 before the first) */
 } arva_es_output_t;
 
 /** Caller-owned controller state (layout of host_sim STATE_DTYPE); initialise with arva_es_init(). */
 typedef struct {
     int32_t started; /**< nonzero once the ES start point was taken from the position */
     int32_t tick; /**< 250 Hz tick counter modulo ARVA_ES_TICKS_PER_ES */
-    int32_t mode; /**< ES mode: ARVA_ES_MODE_WAIT, _SEEK or _HOLD */
+    int32_t mode; /**< mission phase: ARVA_ES_MODE_STRIP, _SEEK, _HOLD or _DIG */
     int32_t have_y; /**< nonzero once a valid ARVA sample was taken */
     int32_t since_y; /**< ES steps since the last valid sample, saturated at SINCE_MAX */
     int32_t shaping; /**< nonzero while the reference shaper follows the ES target */
@@ -131,6 +151,8 @@ typedef struct {
     arva_es_real_t speed; /**< reference speed sqrt(alpha omega), m/s */
     arva_es_real_t arg; /**< last ES argument phase + kappa y_f, rad */
     arva_es_real_t hold[2]; /**< loiter centre estimate held on signal loss (x_p, y_p), m */
+    int32_t strip_wp; /**< strip search: index into the back-and-forth waypoint cycle */
+    arva_es_real_t dig_target[2]; /**< dig point the reference holds above in DIG (x_p, y_p), m */
     arva_es_real_t lp_e; /**< ARVA low-pass error state */
     arva_es_real_t lp_u_prev; /**< ARVA low-pass previous input */
     arva_es_real_t y_f; /**< filtered conditioned signal 1/cbrt(|h_m|) */
@@ -146,7 +168,7 @@ typedef struct {
 } arva_es_state_t;
 
 /**
- * Initialise a state before first use (every word zero, mode WAIT, not started).
+ * Initialise a state before first use (every word zero, mode STRIP, not started).
  * @param state caller-owned state
  */
 void arva_es_init(arva_es_state_t *state);
@@ -182,8 +204,10 @@ void arva_es_tick(arva_es_state_t *state, const arva_es_input_t *input, arva_es_
 uint32_t arva_es_arva_sample(arva_es_state_t *state, float field_strength);
 
 /**
- * One ES step (period ARVA_ES_TS_ES s): moves the plane reference along the bounded
- * update-rate law, or towards the loiter centre in HOLD.
+ * One ES step (period ARVA_ES_TS_ES s): moves the plane reference along the strip pattern
+ * in STRIP, along the bounded update-rate law in SEEK, towards the loiter centre in HOLD and
+ * towards the dig point in DIG (the DIG transitions are made by arva_es_tick(), which sees
+ * the caller's dig estimate).
  * @param state caller-owned state
  * @return ARVA_ES_STATUS_ES_RAN
  */

@@ -13,7 +13,7 @@ from arva_es.host_sim.controller import (
     INPUT_DTYPE,
     MODE_HOLD,
     MODE_SEEK,
-    MODE_WAIT,
+    MODE_STRIP,
     STATE_DTYPE,
     STATUS_ARVA_ACCEPTED,
     STATUS_ARVA_GATED,
@@ -107,7 +107,7 @@ def test_error_form_lowpass_reaches_a_constant_input_exactly(mil, paper_design):
 
 
 def test_first_sample_initialises_the_filter_at_steady_state(mil):
-    assert mil.state()["mode"] == MODE_WAIT
+    assert mil.state()["mode"] == MODE_STRIP
     mil.arva_sample(f32(1e-4))
     st = mil.state()
     y = f32(1.0) / cbrtf(f32(1e-4))
@@ -165,10 +165,23 @@ def test_window_edges_are_accepted(mil, paper_design):
 
 # --------------------------------------------------------------------------- ES step
 
-def test_es_waits_without_a_sample(mil):
+def test_without_a_sample_the_es_step_flies_the_strip_search(mil, paper_design):
+    """STRIP: the target waits TIMEOUT_STEPS for the receiver, then heads for the area's
+    first corner at the strip speed."""
+    mis = paper_design.config.mission
     before = mil.state()
+    for i in range(paper_design.es.timeout_steps):
+        assert mil.es_step() == STATUS_ES_RAN
+        st = mil.state()
+        assert st["since_y"] == i + 1 and st["delta"].tobytes() == before["delta"].tobytes()
+        assert st["ref_plane"].tobytes() == before["ref_plane"].tobytes()
     assert mil.es_step() == STATUS_ES_RAN
-    assert mil.state().tobytes() == before.tobytes()
+    st = mil.state()
+    assert st["mode"] == MODE_STRIP and st["alpha_e"] == 0.0 and st["speed"] == 0.0
+    step = f32(mis.strip_speed_mps * paper_design.es.ts)
+    dx, dy = f32(mis.area_min_m[0]), f32(mis.area_min_m[1])
+    g = step / np.sqrt(dx * dx + dy * dy)
+    assert st["delta"][0] == dx * g and st["delta"][1] == dy * g
 
 
 @pytest.mark.slow
@@ -470,7 +483,7 @@ def test_no_value_other_than_float32_reaches_the_state(paper_design):
     seq = synthetic_inputs(paper_design, 6000, seed=8)
     for k in range(seq.size):
         out = mil.tick(seq[k:k + 1].reshape(()))
-    assert mil.state()["mode"] != MODE_WAIT and out["thrust_n"] > 0
+    assert mil.state()["mode"] != MODE_STRIP and out["thrust_n"] > 0
     assert type(mil.plane_to_ned((f32(1), f32(2)))[0]) is np.float32
     assert type(mil.ned_to_plane((f32(1), f32(2), f32(3)))[0]) is np.float32
 
@@ -559,7 +572,7 @@ def test_corrupted_state_gives_bounded_outputs_and_words_back_in_range(mil, pape
         inp["rates_body_rps"][0] += f32(1e-3)
     st = mil.state()
     assert 0 <= st["tick"] < paper_design.rates.ticks_per_es
-    assert st["mode"] in (MODE_WAIT, MODE_SEEK, MODE_HOLD)
+    assert st["mode"] in (MODE_STRIP, MODE_SEEK, MODE_HOLD)
     assert 0 <= st["since_y"] <= paper_design.es.timeout_steps
     assert -np.pi <= st["phase"] < np.pi
     assert np.all(np.isfinite(st["xi_roll"])) and np.all(np.isfinite(st["sh_vel"]))

@@ -67,7 +67,8 @@ def test_synthetic_sequence_bit_exact(paper_design, sil, sequence):
 
 def test_synthetic_sequence_covers_every_path(paper_design, sequence):
     """The bit-exact comparison above only means something if the sequence hits every branch."""
-    from arva_es.host_sim.controller import (MODE_HOLD, MODE_SEEK, STATUS_ARVA_ACCEPTED,
+    from arva_es.host_sim.controller import (MODE_DIG, MODE_HOLD, MODE_SEEK, MODE_STRIP,
+                                     STATUS_ARVA_ACCEPTED, STATUS_DIG_REFUSED,
                                      STATUS_ARVA_REJECTED, STATUS_ES_RAN, STATUS_INPUT_INVALID,
                                      STATUS_MODE_SHIFT, STATUS_SAT_SHIFT)
     mil = MILController(paper_design)
@@ -83,14 +84,17 @@ def test_synthetic_sequence_covers_every_path(paper_design, sequence):
         frozen |= bool(st["sat"][0] != 0 and not moved and st["started"] and prev["started"])
         prev = st
     s = np.array(status)
-    for bit in (STATUS_INPUT_INVALID, STATUS_ARVA_REJECTED, STATUS_ARVA_ACCEPTED, STATUS_ES_RAN):
+    for bit in (STATUS_INPUT_INVALID, STATUS_ARVA_REJECTED, STATUS_ARVA_ACCEPTED, STATUS_ES_RAN,
+                STATUS_DIG_REFUSED):
         assert np.any(s & bit), bit
     for i in range(4):
         assert np.any(s & (1 << (STATUS_SAT_SHIFT + i))), f"loop {i} never saturates"
         assert np.count_nonzero(s & (1 << (STATUS_SAT_SHIFT + i))) < 0.5 * s.size
     assert np.count_nonzero(s & STATUS_ARVA_REJECTED) >= 8
     seen = [m for i, m in enumerate(modes) if i == 0 or m != modes[i - 1]]
-    assert seen[:4] == [0, MODE_SEEK, MODE_HOLD, MODE_SEEK]
+    # the mission: strip, seek, dig and back (three times), hold on the loss, dig from hold, ...
+    assert seen == [MODE_STRIP, MODE_SEEK, MODE_DIG, MODE_SEEK, MODE_DIG, MODE_SEEK, MODE_DIG,
+                    MODE_SEEK, MODE_HOLD, MODE_DIG, MODE_HOLD, MODE_DIG, MODE_HOLD, MODE_SEEK]
     assert np.all(((s >> STATUS_MODE_SHIFT) & 3) == np.array(modes))
     assert xi_moved and frozen
     yaw = sequence["euler_rad"][:, 2]

@@ -1,0 +1,43 @@
+"""MIL = SIL = PIL, every output and state word at every tick, over a 600 s mission that
+flies every phase: strip search from 100 m out of receiver range, extremum seeking (with
+signal losses at the range edge: HOLD), DIG over the localisation's dig point."""
+
+import numpy as np
+import pytest
+
+from tests.conftest import require_module, require_tool
+
+pytestmark = [pytest.mark.arm, pytest.mark.slow]
+
+
+def test_600s_mission_every_phase_bit_exact(paper_design):
+    require_tool("gcc")
+    require_tool("arm-none-eabi-gcc", "apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi")
+    require_module("unicorn")
+    from arva_es.firmware.pil import PILController
+    from arva_es.host_sim.compare import compare_closed_loop
+    from arva_es.host_sim.controller import MODE_DIG
+    from arva_es.host_sim.mil import MILController
+    from arva_es.host_sim.scenario import start_from_victim
+    from arva_es.host_sim.sil import SILController
+    sil = SILController(paper_design)
+    result = compare_closed_loop(paper_design, [sil, MILController(paper_design), PILController(paper_design)],
+                                 600.0, seed=2, start_ned=start_from_victim(paper_design, 100.0))
+    assert result.ticks == 600 * paper_design.rates.llc_hz
+    for pair in result.pairs:
+        assert pair.mismatched_words == 0, pair.as_dict()
+    assert int(sil.state()["mode"]) == MODE_DIG    # the phases: test_mission_phases_of_the_compared_flight
+
+
+def test_mission_phases_of_the_compared_flight(paper_design):
+    """The same flight as above (SIL only): it does go through STRIP, SEEK, HOLD and DIG."""
+    require_tool("gcc")
+    from arva_es.host_sim.closed_loop import simulate
+    from arva_es.host_sim.controller import MODE_DIG, MODE_HOLD, MODE_SEEK, MODE_STRIP, STATUS_MODE_SHIFT
+    from arva_es.host_sim.locate_run import LocateFeed
+    from arva_es.host_sim.scenario import start_from_victim
+    from arva_es.host_sim.sil import SILController
+    run = simulate(paper_design, SILController(paper_design), 600.0, seed=2,
+                   start_ned=start_from_victim(paper_design, 100.0), locate=LocateFeed(paper_design))
+    modes = set(((run.outputs["status"].astype(np.int64) >> STATUS_MODE_SHIFT) & 3).tolist())
+    assert modes == {MODE_STRIP, MODE_SEEK, MODE_HOLD, MODE_DIG}
