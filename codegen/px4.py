@@ -26,7 +26,7 @@ from arva_es.errors import InputError, require_passing
 from arva_es.files import check_output_dir, replace_folder
 
 from .generator import generate_sources, make_environment, version
-from .layout import MODE_HOLD, MODE_SEEK, MODE_WAIT
+from .layout import MODE_DIG, MODE_HOLD, MODE_SEEK, MODE_STRIP
 
 #: Module name used when ``--name`` is not given.
 DEFAULT_NAME = "arva_search"
@@ -102,12 +102,13 @@ DIG_POINT_HZ = 1
 LOCATE_QUEUE_LENGTH = 8
 
 #: arva_dig_point.phase: (name, value, meaning).  0 while the Search mode is not running,
-#: otherwise 1 + the library's phase (the ES mode of the status word, codegen/layout.py).
+#: otherwise 1 + the library's mission phase (status bits 8..9, codegen/layout.py).
 DIG_POINT_PHASES = (
     ("INACTIVE", 0, "the Search mode is not running"),
-    ("WAIT", 1 + MODE_WAIT, "no valid ARVA sample yet: the reference does not move"),
+    ("STRIP", 1 + MODE_STRIP, "no valid ARVA sample yet: strip search over the area of interest"),
     ("SEEK", 1 + MODE_SEEK, "extremum seeking"),
     ("HOLD", 1 + MODE_HOLD, "signal lost: holding the loiter centre"),
+    ("DIG", 1 + MODE_DIG, "over the dig point"),
 )
 
 #: Default of ARVA_MIN_HGT: lowest reference height over the take-off point, m.

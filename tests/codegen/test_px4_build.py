@@ -76,7 +76,7 @@ def test_topic_header_regenerated_from_the_module_message(build):
 def test_localisation_messages_through_px4_generator(build):
     """The sample hand-off and the dig point: PX4's generator accepts them, the structs have
     the fields the module fills, the phases are the library's modes + 1, the hand-off is queued."""
-    from arva_es.codegen.layout import MODE_HOLD, MODE_SEEK, MODE_WAIT
+    from arva_es.codegen.layout import MODE_DIG, MODE_HOLD, MODE_SEEK, MODE_STRIP
 
     sample = (build["topics"] / "arva_locate_sample.h").read_text()
     for field in ("uint64_t timestamp_sample;", "uint32_t sequence;", "uint16_t flight;",
@@ -89,7 +89,8 @@ def test_localisation_messages_through_px4_generator(build):
                   "uint16_t samples_missed;"):
         assert field in dig, field
     phases = {n: int(v) for n, v in re.findall(r"PHASE_(\w+) = (\d+);", dig)}
-    assert phases == {"INACTIVE": 0, "WAIT": 1 + MODE_WAIT, "SEEK": 1 + MODE_SEEK, "HOLD": 1 + MODE_HOLD}
+    assert phases == {"INACTIVE": 0, "STRIP": 1 + MODE_STRIP, "SEEK": 1 + MODE_SEEK, "HOLD": 1 + MODE_HOLD,
+                      "DIG": 1 + MODE_DIG}
     queue = {name: int(re.search(r"ORB_DEFINE\(\w+, struct \w+, \d+, \d+u, [^,]+, (\d+)\);",
                                  src.read_text()).group(1))
              for name, src in build["topic_sources"].items()}
