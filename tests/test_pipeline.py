@@ -14,7 +14,10 @@ def test_run_end_to_end(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "checks pass" in text and str(out / "metrics.json") in text
     metrics = json.loads((out / "metrics.json").read_text())
-    assert metrics["t_box5_s"] is not None and metrics["t_box1_s"] is not None
+    # the ES figures are those of the ES part of the mission: it reaches the 5x5 m box, and the
+    # 1x1 m box unless the mission has moved on to the dig point first
+    assert metrics["t_box5_s"] is not None
+    assert metrics["t_box1_s"] is not None or metrics["t_dig_entry_s"] is not None, metrics["phases"]
     assert (out / "paper_figure.png").stat().st_size > 50_000
     assert sorted(p.name for p in (out / "generated").iterdir()) == [
         "arva_es.c", "arva_es.h", "arva_es_config.h", "arva_es_locate.c", "arva_es_locate.h",
