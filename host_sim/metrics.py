@@ -87,13 +87,17 @@ def mission_phases(result) -> list[dict]:
              "end_s": float(b * result.dt)} for a, b in zip(starts, ends)]
 
 
-def mission_metrics(result) -> dict:
+def mission_metrics(result, victim_plane_xy=None) -> dict:
     """Mission figures: the phases and their times, and the hover over the dig point.
 
     ``t_signal_s``: end of the strip search (first valid sample); ``t_dig_entry_s``: first
     tick in DIG; ``dig_hover_error_m``: distance from the vehicle's mean plane position over
     the last :data:`HOVER_WINDOW_S` to the transmitter's projection, if the run ends in DIG.
+    ``victim_plane_xy`` is that projection when the flown receiver's victim is not the
+    design's (random scenarios); by default the design's.
     """
+    if victim_plane_xy is None:
+        victim_plane_xy = result.design.geometry.victim_projection_plane
     phases = mission_phases(result)
     time_in = {name: 0.0 for name in PHASE_NAMES}
     for p in phases:
@@ -104,7 +108,7 @@ def mission_metrics(result) -> dict:
     if phases and phases[-1]["phase"] == "dig":
         n = max(1, int(round(HOVER_WINDOW_S / result.dt)))
         mean = result.pos_plane[-n:, :2].mean(axis=0)
-        hover = _finite_or_none(float(np.linalg.norm(mean - np.asarray(result.design.geometry.victim_projection_plane))))
+        hover = _finite_or_none(float(np.linalg.norm(mean - np.asarray(victim_plane_xy, dtype=float))))
     return {"phases": phases, "phase_final": phases[-1]["phase"] if phases else None,
             "t_signal_s": t_signal, "t_dig_entry_s": first["dig"],
             "time_in_phase_s": time_in, "dig_hover_error_m": hover}

@@ -61,3 +61,22 @@ def test_plane_coordinates_do_not_depend_on_blas(paper_design):
     expect = (d[:, :1] * r[0] + d[:, 1:2] * r[1]) + d[:, 2:3] * r[2]
     assert np.array_equal(geo.ned_to_plane(p), expect)
     assert np.array_equal(geo.ned_to_plane(p[7]), expect[7])
+
+
+def test_dig_hover_error_is_measured_against_the_given_victim():
+    """Random scenarios fly another victim than the design's: the hover error is measured
+    against the projection the caller gives, the design's only by default."""
+    from types import SimpleNamespace
+    from arva_es.host_sim.metrics import HOVER_WINDOW_S, mission_metrics
+    dt, n = 0.5, 60
+    status = np.zeros(n, dtype=[("status", np.uint32)])
+    status["status"][n // 2:] = 3 << 8                        # DIG for the second half
+    pos = np.zeros((n, 3))
+    pos[:, :2] = (10.0, -4.0)
+    design = SimpleNamespace(geometry=SimpleNamespace(victim_projection_plane=np.array([0.0, 0.0])))
+    run = SimpleNamespace(outputs=status, dt=dt, pos_plane=pos, design=design)
+    assert HOVER_WINDOW_S < n * dt / 2
+    m = mission_metrics(run)
+    assert m["phase_final"] == "dig" and m["t_dig_entry_s"] == pytest.approx(n // 2 * dt)
+    assert m["dig_hover_error_m"] == pytest.approx(np.hypot(10.0, -4.0))
+    assert mission_metrics(run, (10.0, -1.0))["dig_hover_error_m"] == pytest.approx(3.0)
