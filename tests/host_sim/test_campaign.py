@@ -221,6 +221,18 @@ def test_resume_after_kill_loses_and_duplicates_nothing(local_campaign, tmp_path
     assert fresh == recs[-1]
 
 
+def _read_all(fd: int, quiet_s: float = 1.0) -> str:
+    """Everything written to a pty so far: one read may return only its first chunk."""
+    import select
+    chunks = []
+    while select.select([fd], [], [], quiet_s)[0]:
+        data = os.read(fd, 65536)
+        if not data:
+            break
+        chunks.append(data)
+    return b"".join(chunks).decode(errors="replace")
+
+
 def test_progress_bar_shows_on_an_unsized_terminal(monkeypatch):
     """A pty that reports 0 columns (``script`` without a terminal) still gets a drawn bar."""
     import pty
@@ -235,7 +247,7 @@ def test_progress_bar_shows_on_an_unsized_terminal(monkeypatch):
             bar.update(3)
             bar.close()
             tty.flush()
-        out = os.read(master, 65536).decode(errors="replace")
+        out = _read_all(master)
     finally:
         os.close(master)
         os.close(slave)
