@@ -3,6 +3,8 @@
 Targets: the compiled 600 s SIL closed loop (campaigns) in <= 0.25 s wall on one core, i.e.
 >= 240 runs per core-minute; the Python-driven SIL loop in <= 10 s wall.  The per-run figure
 includes what a campaign run pays besides the C loop: drawing the noise and the metrics.
+The compiled loop is measured without and with the onboard localisation in the loop (a
+campaign's default, ``campaign.localisation``): its price per run is printed.
 """
 
 from __future__ import annotations
@@ -44,28 +46,35 @@ def main(argv=None) -> int:
     print(f"plant only: {plant_cost_us(design):.2f} us per 4 ms tick "
           f"({design.config.sim.rk4_substeps} RK4 substeps)")
     simulate_compiled(design, 1.0)                       # build or load the extension
-    loop, run, cpu, noise, metrics = [], [], [], [], []
     n = int(round(a.duration / design.rates.ts_llc))
-    for seed in range(a.compiled_runs):
-        t0, c0 = time.perf_counter(), time.process_time()
-        res = simulate_compiled(design, a.duration, seed=seed)
-        t1 = time.perf_counter()
-        compute_metrics(res)
-        run.append(time.perf_counter() - t0)
-        cpu.append(time.process_time() - c0)
-        loop.append(res.wall_s)
-        metrics.append(time.perf_counter() - t1)
-        t2 = time.perf_counter()
-        draw_noise(design, n, seed, FaultScenario())     # the draw simulate_compiled made, again
-        noise.append(time.perf_counter() - t2)
-    w_loop, w_run, c_run = statistics.median(loop), statistics.median(run), statistics.median(cpu)
-    print(f"compiled SIL {a.duration:.0f} s closed loop: median {w_loop:.3f} s wall in C, {w_run:.3f} s wall "
-          f"({c_run:.3f} s CPU) per run with noise draw and metrics, of {a.compiled_runs} runs; "
-          f"{60.0 / w_run:.0f} runs per core-minute by wall time, {60.0 / c_run:.0f} by CPU time "
-          f"(target <= 0.25 s, >= 240 per core-minute; wall time counts what other processes take)")
-    w_noise, w_metrics = statistics.median(noise), statistics.median(metrics)
-    print(f"  per run: C loop {w_loop:.3f} s, noise draw {w_noise:.3f} s, metrics {w_metrics:.3f} s, "
-          f"the rest (buffers, run set-up) {max(0.0, w_run - w_loop - w_noise - w_metrics):.3f} s (wall medians)")
+    per_run = {}
+    for locate in (False, True):
+        loop, run, cpu, noise, metrics = [], [], [], [], []
+        for seed in range(a.compiled_runs):
+            t0, c0 = time.perf_counter(), time.process_time()
+            res = simulate_compiled(design, a.duration, seed=seed, locate=locate)
+            t1 = time.perf_counter()
+            compute_metrics(res)
+            run.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
+            loop.append(res.wall_s)
+            metrics.append(time.perf_counter() - t1)
+            t2 = time.perf_counter()
+            draw_noise(design, n, seed, FaultScenario())     # the draw simulate_compiled made, again
+            noise.append(time.perf_counter() - t2)
+        w_loop, w_run, c_run = statistics.median(loop), statistics.median(run), statistics.median(cpu)
+        per_run[locate] = w_run
+        what = "with the localisation in the loop" if locate else "without the localisation"
+        print(f"compiled SIL {a.duration:.0f} s closed loop {what}: median {w_loop:.3f} s wall in C, "
+              f"{w_run:.3f} s wall ({c_run:.3f} s CPU) per run with noise draw and metrics, of "
+              f"{a.compiled_runs} runs; {60.0 / w_run:.0f} runs per core-minute by wall time, "
+              f"{60.0 / c_run:.0f} by CPU time (target <= 0.25 s, >= 240 per core-minute; wall time "
+              "counts what other processes take)")
+        w_noise, w_metrics = statistics.median(noise), statistics.median(metrics)
+        print(f"  per run: C loop {w_loop:.3f} s, noise draw {w_noise:.3f} s, metrics {w_metrics:.3f} s, "
+              f"the rest (buffers, run set-up) {max(0.0, w_run - w_loop - w_noise - w_metrics):.3f} s (wall medians)")
+    print(f"localisation in the loop: +{per_run[True] - per_run[False]:.3f} s wall per run "
+          f"(x{per_run[True] / per_run[False]:.2f})")
     walls = [simulate(design, SILController(design), a.duration).wall_s for _ in range(a.sil_runs)]
     w = statistics.median(walls)
     print(f"SIL {a.duration:.0f} s closed loop: median {w:.2f} s wall of {a.sil_runs} "

@@ -246,7 +246,7 @@ def refly(args) -> int:
     records = read_records(out)
     if args.run not in records:
         raise CampaignFolderError(f"{out}: run {args.run} is not among the {len(records)} recorded runs")
-    from .campaign_run import fly, judge, record_digest
+    from .campaign_run import fly_and_judge
     from .campaign_spec import RunScenario, sample_run
     stored = records[args.run]
     design = design_of(manifest["config_text"])
@@ -257,23 +257,24 @@ def refly(args) -> int:
         return 1
     if stored["outcome"] == "design_refused":
         raise DesignRefused.of(design, "not flying it")
-    result, d = fly(design, spec, scenario)
-    verdict = judge(result, d)
-    same = record_digest(result) == stored["digest"] and verdict["metrics"] == stored["metrics"]
+    judged, result, _ = fly_and_judge(design, spec, scenario)
+    same = all(judged[k] == stored.get(k) for k in ("digest", "metrics", "mission", "outcome", "mission_outcome"))
     dest = Path(args.out)
-    summary = {"campaign": str(out), "run": args.run, **verdict, "digest": record_digest(result),
-               "same_bits_as_record": same}
+    summary = {"campaign": str(out), "run": args.run, **judged, "same_bits_as_record": same}
     if not args.no_figures:
         from .figures import save_paper_figure
         summary["figure"] = str(save_paper_figure(result, dest / "paper_figure.png",
-                                                  title=f"campaign {out.name}, run {args.run}: {verdict['outcome']}"))
+                                                  title=f"campaign {out.name}, run {args.run}: {judged['outcome']}, "
+                                                        f"mission {judged['mission_outcome']}"))
     write_json_atomic(dest / "metrics.json", summary)
     if args.json:
         print(json.dumps(summary, sort_keys=True))
     else:
-        m = verdict["metrics"]
-        print(f"run {args.run}: {verdict['outcome']} ({verdict['reason']}); t_box5 {m['t_box5_s']}, "
+        m, mi = judged["metrics"], judged["mission"]
+        print(f"run {args.run}: {judged['outcome']} ({judged['reason']}); t_box5 {m['t_box5_s']}, "
               f"t_box1 {m['t_box1_s']}, final error {m['final_centre_error_m']} m")
+        print(f"mission: {judged['mission_outcome']} ({judged['mission_reason']}); dig point error "
+              f"{mi.get('dig_point_error_m')} m, t_dig {mi.get('t_dig_s')} s, DIG entry {mi.get('t_dig_entry_s')} s")
         print(f"same bits as the campaign record: {'yes' if same else 'NO'}")
         print(f"metrics: {dest / 'metrics.json'}" + (f"\nfigure:  {summary['figure']}" if "figure" in summary else ""))
     return 0 if same else 1

@@ -2,8 +2,12 @@
 
 Written into the campaign folder as ``report.json`` (everything), ``report.txt`` (the short
 summary the command prints), ``histograms.png`` (t_box5, t_box1, final error),
-``victim_map.png`` (victims on the search plane coloured by outcome) and ``worst_run.png``
-(the nine-panel figure of the worst run, flown again).
+``victim_map.png`` (victims on the search plane coloured by outcome), ``dig_errors.png``
+(the dig-point errors: histogram, and against burial depth by mission outcome) and
+``worst_run.png`` (the nine-panel figure of the worst run, flown again).
+
+The ES outcome classes and the mission outcome classes (host_sim/campaign_run.py) are
+reported side by side; "success" is the ES class only.
 """
 
 from __future__ import annotations
@@ -16,11 +20,19 @@ import numpy as np
 
 from arva_es.files import atomic_file, write_text_atomic
 
-from .campaign_run import FAILURES, OUTCOMES
+from .campaign_run import FAILURES, MISSION_OUTCOMES, OUTCOMES
 
 #: Two-sided 95 % normal quantile.
 Z95 = 1.959963984540054
 METRICS = (("t_box5_s", "t_box5", "s"), ("t_box1_s", "t_box1", "s"), ("final_centre_error_m", "final error", "m"))
+#: Mission figures: record key, label, unit, and whether the distribution is of |value|.
+MISSION_METRICS = (("dig_point_error_m", "dig point error", "m", False), ("t_dig_s", "t_dig", "s", False),
+                   ("depth_error_m", "|depth error|", "m", True), ("t_dig_entry_s", "DIG entry", "s", False),
+                   ("dig_hover_error_m", "hover error", "m", False))
+#: Mission outcomes that are reported with their worst example.
+MISSION_PROBLEMS = ("confidently_wrong", "lost", "off", "withheld")
+MISSION_COLOURS = {"found": "tab:green", "off": "tab:orange", "withheld": "tab:gray", "lost": "tab:purple",
+                   "confidently_wrong": "tab:red", "not_flown": "black"}
 COLOURS = {"success": "tab:green", "flip": "tab:red", "divergence": "tab:purple",
            "never_converges": "tab:orange", "converges_off_p_star": "tab:blue", "design_refused": "black"}
 
@@ -52,20 +64,60 @@ def _severity(rec: dict):
     return (-(math.inf if err is None else err), m.get("flown_s") or 0.0, rec["run"])
 
 
+def worst_by_class(recs: list[dict], classes, outcome_key: str, reason_key: str, severity, out: Path) -> dict:
+    """Per class present: count, fraction of ``recs``, the worst run (``severity`` sorts worst
+    first) with its reason and reproduce command."""
+    found = {}
+    for cls in classes:
+        members = sorted((r for r in recs if r[outcome_key] == cls), key=severity)
+        if members:
+            w = members[0]
+            found[cls] = {"count": len(members), "fraction": len(members) / len(recs), "worst_run": w["run"],
+                          "worst_reason": w[reason_key],
+                          "reproduce": f"arva-es sim --campaign {out} --run {w['run']}"}
+    return found
+
+
+def _mission_severity(rec: dict):
+    """Sort key, worst first: largest held dig-point error, then final dig-point error (none = worst)."""
+    m = rec.get("mission") or {}
+    held, err = m.get("max_held_error_m"), m.get("dig_point_error_m")
+    return (-(held or 0.0), -(math.inf if err is None else err), rec["run"])
+
+
+def _mission_value(rec: dict, key: str, absolute: bool):
+    v = (rec.get("mission") or {}).get(key)
+    return None if v is None else abs(v) if absolute else v
+
+
+def summarize_mission(recs: list[dict], out: Path) -> dict:
+    """The mission part of the report: outcome counts, dig-point distributions, worst examples."""
+    flown = [r for r in recs if r.get("mission_outcome", "not_flown") != "not_flown"]
+    n = len(flown)
+    classes = worst_by_class(flown, MISSION_PROBLEMS, "mission_outcome", "mission_reason", _mission_severity, out)
+    with_point = sum((r["mission"].get("dig_estimates") or 0) > 0 for r in flown)
+    in_dig = sum(r["mission"].get("phase_final") == "dig" for r in flown)
+    wrong = sum(bool(r["mission"].get("confidently_wrong")) for r in flown)
+    return {"runs_with_localisation": n,
+            "mission_outcomes": {c: sum(r.get("mission_outcome", "not_flown") == c for r in recs)
+                                 for c in MISSION_OUTCOMES},
+            "dig_point_fraction": with_point / n if n else None,
+            "ends_in_dig_fraction": in_dig / n if n else None,
+            "found_fraction": sum(r["mission_outcome"] == "found" for r in flown) / n if n else None,
+            "confidently_wrong_count": wrong,
+            "mission_distributions": {key: distribution(_mission_value(r, key, ab) for r in flown)
+                                      for key, _, _, ab in MISSION_METRICS},
+            "mission_classes": classes,
+            "es_only_reflights": sum(r.get("es_flight") == "es_only" for r in recs)}
+
+
 def summarize(records: dict[int, dict], out: Path) -> dict:
     """The report dictionary of ``records`` (run id -> record) of the campaign in ``out``."""
     recs = [records[i] for i in sorted(records)]
     n = len(recs)
     ok = sum(r["outcome"] == "success" for r in recs)
     lo, hi = wilson_interval(ok, n)
-    classes = {}
-    for cls in FAILURES:
-        members = sorted((r for r in recs if r["outcome"] == cls), key=_severity)
-        if members:
-            w = members[0]
-            classes[cls] = {"count": len(members), "fraction": len(members) / n, "worst_run": w["run"],
-                            "worst_reason": w["reason"],
-                            "reproduce": f"arva-es sim --campaign {out} --run {w['run']}"}
+    classes = worst_by_class(recs, FAILURES, "outcome", "reason", _severity, out)
     return {"runs": n, "successes": ok, "success_rate": ok / n if n else None,
             "success_wilson95": [lo, hi],
             "outcomes": {c: sum(r["outcome"] == c for r in recs) for c in OUTCOMES},
@@ -75,6 +127,7 @@ def summarize(records: dict[int, dict], out: Path) -> dict:
                                                            for r in recs if r["outcome"] == "success")
                                          for key, _, _ in METRICS},
             "failure_classes": classes,
+            **summarize_mission(recs, out),
             "worst_run": (sorted((r for r in recs if r["outcome"] in FAILURES), key=_severity)
                           or sorted(recs, key=_severity) or [{"run": None}])[0]["run"]}
 
@@ -89,20 +142,40 @@ def summary_text(rep: dict) -> str:
              f"config {rep['config_hash']}",
              f"success {rep['successes']}/{rep['runs']} = {100 * (rep['success_rate'] or 0):.1f} % "
              f"(Wilson 95 %: {100 * lo:.1f}-{100 * hi:.1f} %)",
-             f"{'':22s}{'n':>6s}{'median':>11s}{'p90':>11s}{'max':>11s}"]
-    for key, label, unit in METRICS:
-        d = rep["distributions"][key]
-        lines.append(f"{label:22s}{d['n']:6d}{f(d['median'], unit):>11s}{f(d['p90'], unit):>11s}{f(d['max'], unit):>11s}")
-    for cls in FAILURES:
-        c = rep["failure_classes"].get(cls)
-        if c:
-            lines.append(f"{cls:22s}{c['count']:6d} ({100 * c['fraction']:.1f} %)  worst: run {c['worst_run']}, "
-                         f"{c['worst_reason']}")
-            lines.append(f"{'':22s}reproduce: {c['reproduce']}")
-    for name in ("report_json", "histograms", "victim_map", "worst_run_figure"):
+             *_table(rep["distributions"], METRICS, rep["failure_classes"], f)]
+    lines += _mission_text(rep, f)
+    for name in ("report_json", "histograms", "victim_map", "dig_errors", "worst_run_figure"):
         if rep.get(name):
             lines.append(f"{name.replace('_', ' ')}: {rep[name]}")
     return "\n".join(lines) + "\n"
+
+
+def _mission_text(rep: dict, f) -> list[str]:
+    n = rep["runs_with_localisation"]
+    if not n:
+        return ["mission: localisation off (campaign.localisation = false): no dig point, no DIG"]
+    pct = lambda x: f"{100 * x:.1f} %"   # noqa: E731
+    counts = ", ".join(f"{c} {k}" for c, k in rep["mission_outcomes"].items() if k)
+    lines = [f"mission (localisation in the loop, {n} runs): {counts}",
+             f"dig point published in {pct(rep['dig_point_fraction'])}, ends in DIG in "
+             f"{pct(rep['ends_in_dig_fraction'])}, found (DIG within 0.5 m) in {pct(rep['found_fraction'])}; "
+             f"confidently wrong: {rep['confidently_wrong_count']}; ES judged on an ES-only re-flight: "
+             f"{rep['es_only_reflights']}",
+             *_table(rep["mission_distributions"], MISSION_METRICS, rep["mission_classes"], f)]
+    return lines
+
+
+def _table(distributions: dict, metrics, classes: dict, f) -> list[str]:
+    """The distribution rows of ``metrics`` (key, label, unit, ...) and the class rows with their worst run."""
+    lines = [f"{'':22s}{'n':>6s}{'median':>11s}{'p90':>11s}{'max':>11s}"]
+    for key, label, unit, *_ in metrics:
+        d = distributions[key]
+        lines.append(f"{label:22s}{d['n']:6d}{f(d['median'], unit):>11s}{f(d['p90'], unit):>11s}{f(d['max'], unit):>11s}")
+    for cls, c in classes.items():
+        lines.append(f"{cls:22s}{c['count']:6d} ({100 * c['fraction']:.1f} %)  worst: run {c['worst_run']}, "
+                     f"{c['worst_reason']}")
+        lines.append(f"{'':22s}reproduce: {c['reproduce']}")
+    return lines
 
 
 def _save(fig, path: Path) -> str:
@@ -152,6 +225,38 @@ def plot_victim_map(records, path: Path, start_plane) -> str:
     return _save_close(plt, fig, path)
 
 
+def plot_dig_errors(records, path: Path) -> str:
+    """Histogram of the final dig-point errors (log scale) and the errors against burial depth."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    flown = [r for r in records.values() if r.get("mission_outcome", "not_flown") != "not_flown"]
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(13, 4.5), constrained_layout=True)
+    err = np.array([r["mission"]["dig_point_error_m"] for r in flown
+                    if r["mission"].get("dig_point_error_m") is not None], dtype=float)
+    if len(err):
+        lo = max(1e-3, float(err.min()))
+        ax.hist(err, bins=np.geomspace(lo, max(lo * 10, float(err.max())), 40), color="tab:blue")
+        ax.set_xscale("log")
+    for x, style in ((0.25, "--"), (0.5, ":")):
+        ax.axvline(x, color="k", ls=style, lw=1, label=f"{x} m")
+    ax.set_xlabel("final dig point to the transmitter's projection (m)")
+    ax.set_ylabel("runs")
+    ax.set_title(f"dig point error: {len(err)} of {len(flown)} runs with a dig point")
+    ax.legend(fontsize=8)
+    for cls in MISSION_OUTCOMES:
+        pts = np.array([(r["scenario"]["victim_plane_m"][2], r["mission"]["dig_point_error_m"]) for r in flown
+                        if r["mission_outcome"] == cls and r["mission"].get("dig_point_error_m") is not None])
+        if len(pts):
+            bx.scatter(pts[:, 0], pts[:, 1], s=12, c=MISSION_COLOURS[cls], label=f"{cls} ({len(pts)})")
+    bx.set_yscale("log")
+    bx.set_xlabel("victim depth below the search plane (m)")
+    bx.set_ylabel("dig point error (m)")
+    bx.set_title("dig point error by depth and mission outcome")
+    bx.legend(fontsize=8)
+    return _save_close(plt, fig, path)
+
+
 def write_report(out: Path, records: dict[int, dict], design, config_text: str, spec_text: str,
                  wall_s: float, jobs: int, scheduler: str, figures: bool = True) -> dict:
     """Compute the report, draw the plots, write ``report.json`` and ``report.txt``; returns the dict."""
@@ -162,6 +267,8 @@ def write_report(out: Path, records: dict[int, dict], design, config_text: str, 
     if figures and records:
         rep["histograms"] = plot_histograms(records, out / "histograms.png")
         rep["victim_map"] = plot_victim_map(records, out / "victim_map.png", design.geometry.start_plane)
+        if rep["runs_with_localisation"]:
+            rep["dig_errors"] = plot_dig_errors(records, out / "dig_errors.png")
         worst = records.get(rep["worst_run"])
         if worst is not None and worst["outcome"] != "design_refused":
             from .campaign_run import fly

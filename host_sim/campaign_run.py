@@ -22,6 +22,31 @@ Outcome classes, judged in this order:
     the loiter centre is still wandering at the end, outside the 1x1 m box.
 ``success``
     inside the 1x1 m box around p* at the end, and stays there from ``t_box1``.
+
+These ES classes qualify the extremum seeking against p*, on the ES part of the mission: up
+to the first DIG tick when the localisation (flown in the loop unless the spec says
+``campaign.localisation = false``) takes the vehicle to the dig point, the whole run if it
+never does.  A mission that enters DIG before its ES part reached the 1x1 m box cannot
+qualify the ES: such a run is flown a second time with the localisation off and judged on
+that flight (``es_flight = "es_only"``; see :func:`fly_and_judge`).
+
+The mission outcome (``mission_outcome``) is judged separately, from the dig point, in this
+order:
+
+``not_flown``
+    design refused, or the spec turned the localisation off.
+``confidently_wrong``
+    the firmware held, in DIG, a dig point farther than
+    :data:`~arva_es.host_sim.locate_campaign.WRONG_M` from the transmitter's projection at
+    some tick (whatever the end).
+``lost``
+    the vehicle was lost (ES class ``flip``, or ``divergence`` by loss).
+``found``
+    the run ends in DIG over a dig point within 0.5 m of the projection.
+``off``
+    the run ends in DIG over a dig point farther away (but never held one beyond WRONG_M).
+``withheld``
+    the run does not end in DIG (no confident dig point, or it was withdrawn).
 """
 
 from __future__ import annotations
@@ -40,6 +65,7 @@ from .metrics import compute_metrics, loiter_centre, max_tilt_rad, vehicle_lost
 
 OUTCOMES = ("success", "flip", "divergence", "never_converges", "converges_off_p_star", "design_refused")
 FAILURES = OUTCOMES[1:]
+MISSION_OUTCOMES = ("found", "off", "withheld", "lost", "confidently_wrong", "not_flown")
 #: "Settled": the loiter centre moved less than SETTLED_M over the last SETTLED_S of the run.
 SETTLED_M, SETTLED_S = 1.0, 60.0
 
@@ -61,13 +87,17 @@ def run_design(design, scenario: RunScenario):
     return dataclasses.replace(design, geometry=search_geometry(scen))
 
 
-def fly(design, spec: CampaignSpec, scenario: RunScenario):
-    """Fly one run in the compiled loop; returns ``(SimResult, per-run design)``."""
+def fly(design, spec: CampaignSpec, scenario: RunScenario, localisation: bool | None = None):
+    """Fly one run in the compiled loop; returns ``(SimResult, per-run design)``.
+
+    ``localisation`` overrides ``spec.localisation`` (the ES-only flight of :func:`fly_and_judge`).
+    """
     from .compiled_loop import simulate_compiled
     d = run_design(design, scenario)
     res = simulate_compiled(d, spec.duration_s, seed=scenario.sim_seed, faults=scenario.faults,
                             stop_when_flipped=True, victim_ned=d.geometry.victim_ned,
-                            moment_dir_ned=d.geometry.moment_dir_ned, noise_sigma=scenario.noise_sigma)
+                            moment_dir_ned=d.geometry.moment_dir_ned, noise_sigma=scenario.noise_sigma,
+                            locate=spec.localisation if localisation is None else localisation)
     return res, d
 
 
@@ -83,8 +113,10 @@ def judge(result, design) -> dict:
     geo = design.geometry
     start_err = float(np.linalg.norm(np.asarray(geo.start_plane[:2]) - geo.p_star_plane))
     final = m.get("final_centre_error_m")
+    es_end = result.steps if m.get("t_dig_entry_s") is None else int(round(m["t_dig_entry_s"] / result.dt))
     tail = max(2, int(round((SETTLED_S + design.es.period_s) / result.dt)) + 1)   # what "moved" needs
-    tc, centre = loiter_centre(result.time_s[-tail:], geo.ned_to_plane(result.pos_ned[-tail:])[:, :2],
+    first = max(0, es_end - tail)
+    tc, centre = loiter_centre(result.time_s[first:es_end], geo.ned_to_plane(result.pos_ned[first:es_end])[:, :2],
                                design.es.period_s)
     recent = centre[tc >= tc[-1] - SETTLED_S] if len(tc) else np.empty((0, 2))
     moved = float(np.max(np.linalg.norm(recent - recent[-1], axis=1))) if len(recent) else math.inf
@@ -102,7 +134,8 @@ def judge(result, design) -> dict:
     else:
         outcome = "never_converges"
         reason = f"still moving ({moved:.2f} m in the last {SETTLED_S:g} s), {final:.2f} m from p*"
-    return {"outcome": outcome, "reason": reason,
+    # "lost" is for judge_mission; fly_and_judge takes it out of the record
+    return {"outcome": outcome, "reason": reason, "lost": bool(lost),
             "metrics": {"t_box5_s": m.get("t_box5_s"), "t_box1_s": m.get("t_box1_s"),
                         "final_centre_error_m": final, "start_error_m": start_err,
                         "p_star_plane_m": [float(x) for x in geo.p_star_plane],
@@ -113,12 +146,90 @@ def judge(result, design) -> dict:
                         "flown_s": result.steps * result.dt}}
 
 
-def record_digest(result) -> str:
-    """BLAKE2b of every controller output word and the last plant state: the run's bits."""
+def judge_mission(result, design, es_outcome: str, lost: bool) -> dict:
+    """Mission outcome and dig-point metrics of a flown run (see the module docstring).
+
+    ``dig_point_error_m``, ``t_dig_s``, ``depth_error_m`` as
+    :func:`~arva_es.host_sim.locate_run.locate_metrics` (from the published estimates);
+    ``confidently_wrong`` and ``max_held_error_m`` from the dig points the firmware held in
+    DIG, ``held_dig_error_m`` the one it holds at the end (if the run ends in DIG); ``t_signal_s``, ``t_dig_entry_s``, ``dig_hover_error_m``, ``phase_final`` as
+    :func:`~arva_es.host_sim.metrics.mission_metrics`.
+    """
+    from .locate_campaign import WRONG_M, dig_outcome
+    from .locate_run import locate_metrics
+    from .metrics import mission_metrics
+    track = result.extra.get("locate")
+    if track is None:
+        return {"mission_outcome": "not_flown", "mission_reason": "localisation off in the campaign spec",
+                "mission": {}}
+    truth = np.asarray(design.geometry.victim_projection_plane, dtype=float)
+    loc = locate_metrics(design, track)
+    mm = mission_metrics(result, truth)
+    held = dig_outcome(result, truth)
+    wrong = held["dig_outcome"] == "confidently_wrong"
+    mission = {key: loc[key] for key in ("dig_point_error_m", "t_dig_s", "t_dig_after_first_sample_s",
+                                        "depth_error_m", "dig_radius_m", "dig_point_plane_m", "dig_estimates")}
+    mission.update({key: _num(mm[key]) for key in ("t_signal_s", "t_dig_entry_s", "dig_hover_error_m")})
+    in_dig = mm["phase_final"] == "dig"
+    held_end = _num(float(np.linalg.norm(result.outputs["dig_plane_m"][-1].astype(float) - truth))) if in_dig else None
+    mission.update(phase_final=mm["phase_final"], confidently_wrong=wrong,
+                   max_held_error_m=held["max_held_error_m"], held_dig_error_m=held_end)
+    err = mission["dig_point_error_m"]
+    if wrong:
+        outcome, reason = "confidently_wrong", (f"held a dig point {held['max_held_error_m']:.2f} m from the "
+                                                f"transmitter's projection in DIG (limit {WRONG_M:g} m)")
+    elif lost or es_outcome == "flip":
+        outcome, reason = "lost", f"vehicle lost ({es_outcome})"
+    elif held["dig_outcome"] in ("found", "off"):
+        outcome = held["dig_outcome"]
+        hover = mission["dig_hover_error_m"]
+        reason = (f"ends in DIG over a dig point {held_end:.2f} m from the projection, hover "
+                  + ("undefined" if hover is None else f"{hover:.2f} m from it"))
+    else:
+        outcome = "withheld"
+        radius = mission["dig_radius_m"]
+        reason = ("no dig point published" if err is None else
+                  f"does not end in DIG; last dig point {err:.2f} m off, 95 % radius "
+                  + ("undefined" if radius is None else f"{radius:.2f} m"))
+    return {"mission_outcome": outcome, "mission_reason": reason, "mission": mission}
+
+
+def record_digest(result, es_only=None) -> str:
+    """BLAKE2b of every controller output word, the last plant state and every published
+    localisation estimate (of the ES-only flight too, if there was one): the run's bits."""
     h = hashlib.blake2b(digest_size=16)
-    h.update(result.outputs.tobytes())
-    h.update(result.true_state[-1:].tobytes())
+    for res in (result, es_only):
+        if res is None:
+            continue
+        h.update(res.outputs.tobytes())
+        h.update(res.true_state[-1:].tobytes())
+        track = res.extra.get("locate")
+        if track is not None:
+            h.update(track.estimates.tobytes())
+            h.update(np.asarray(track.time_s, dtype=float).tobytes())
     return h.hexdigest()
+
+
+def fly_and_judge(design, spec: CampaignSpec, scenario: RunScenario):
+    """Fly a run and judge it: ``(verdict, mission SimResult, ES-only SimResult or None)``.
+
+    The verdict holds the ES outcome and metrics, the mission outcome and metrics and the
+    digest.  When the mission entered DIG before its ES part reached the 1x1 m box around p*
+    (and the vehicle was not lost), that part cannot qualify the ES: the run is flown again
+    with the localisation off and the ES class comes from that flight (``es_flight``:
+    ``"es_only"``, else ``"mission"``), so a quick dig point never reads as an ES failure.
+    """
+    result, d = fly(design, spec, scenario)
+    es = judge(result, d)
+    lost = es.pop("lost")
+    mission = judge_mission(result, d, es["outcome"], lost)
+    es_only, es_flight = None, "mission"
+    if not lost and es["metrics"]["t_box1_s"] is None and mission["mission"].get("t_dig_entry_s") is not None:
+        es_only, _ = fly(design, spec, scenario, localisation=False)
+        es = judge(es_only, d)
+        es.pop("lost")
+        es_flight = "es_only"
+    return {**es, "es_flight": es_flight, **mission, "digest": record_digest(result, es_only)}, result, es_only
 
 
 def run_record(run: int, config_text: str, spec_text: str) -> dict:
@@ -130,9 +241,10 @@ def run_record(run: int, config_text: str, spec_text: str) -> dict:
     if not design.ok:
         names = ", ".join(c.name for c in design.failed)
         return {**record, "outcome": "design_refused", "reason": f"design checks fail: {names}",
-                "metrics": {}, "digest": None}
-    result, d = fly(design, spec, scenario)
-    return {**record, **judge(result, d), "digest": record_digest(result)}
+                "metrics": {}, "es_flight": None, "mission_outcome": "not_flown", "mission_reason": "design refused",
+                "mission": {}, "digest": None}
+    return {**record, **fly_and_judge(design, spec, scenario)[0]}
 
 
-__all__ = ["OUTCOMES", "FAILURES", "design_of", "fly", "judge", "record_digest", "run_record", "run_design"]
+__all__ = ["OUTCOMES", "FAILURES", "MISSION_OUTCOMES", "design_of", "fly", "judge", "judge_mission", "fly_and_judge",
+           "record_digest", "run_record", "run_design"]

@@ -98,6 +98,7 @@ class CampaignSpec:
     estimator_scale: Dist
     emi_scale: Dist
     faults: tuple[FaultSpec, ...] = ()
+    localisation: bool = True
     source: str = field(default="", compare=False)
     text: str = field(default="", compare=False)
 
@@ -235,6 +236,9 @@ def parse_spec(text: str, source: str = "<string>") -> CampaignSpec:
     dur = _dist(c.get("duration_s"), "campaign.duration_s", 1.0, 3600.0)
     if dur.kind != "const":
         raise CampaignSpecError("campaign.duration_s: expected a number (every run flies as long)")
+    localisation = c.get("localisation", True, required=False)
+    if not isinstance(localisation, bool):
+        raise CampaignSpecError(f"campaign.localisation: expected true or false, got {localisation!r}")
     c.finish()
     v = _Table(top.get("victim"), "victim")
     victim = (v.dist("distance_m", 0.5, 500.0), v.dist("bearing_rad", -10.0, 10.0), v.dist("depth_m", -50.0, 100.0))
@@ -297,7 +301,8 @@ def parse_spec(text: str, source: str = "<string>") -> CampaignSpec:
                         transmitter_sin_elevation=tx[1], start_offset_ned_m=start[0],
                         start_velocity_ned_mps=start[1], wind_speed_mps=wind[0], wind_direction_rad=wind[1],
                         wind_vertical_mps=wind[2], estimator_sigma=sigma, estimator_scale=est_scale,
-                        emi_scale=emi, faults=tuple(faults), source=source, text=text)
+                        emi_scale=emi, faults=tuple(faults), localisation=localisation, source=source,
+                        text=text)
 
 
 def load_spec(path: str | Path | None = None) -> CampaignSpec:

@@ -8,6 +8,12 @@
  * file.  Every operation follows the Python loop in the same order and in double precision
  * (numpy's order of summation for 3-vectors is sequential: (a + b) + c), so that the
  * controller sees the same bits; random numbers are drawn by numpy before the call.
+ *
+ * With r->locate_every > 0 the loop is also the caller of the localisation unit, as
+ * host_sim/locate_run.py LocateFeed is (firmware/CONTROLLER.md, "Where the dig point comes
+ * from"): the latest published estimate goes into each input before the tick, the sample the
+ * tick accepted is pushed with that tick's position after it, and the work step runs on every
+ * locate_every-th tick (tick 0 included).
  */
 
 #include <math.h>
@@ -77,6 +83,37 @@ static void cl_fault_measurement(const cl_run_t *r, double t, double m[CL_N_MEAS
     }
 }
 
+/* LocateFeed.fill: the latest published estimate into the next input (zeros before one). */
+static void cl_locate_fill(arva_es_input_t *in, const arva_es_locate_estimate_t *est, int have)
+{
+    in->dig_valid = have ? 1 : 0;
+    for (int i = 0; i < 2; ++i)
+        in->dig_plane_m[i] = have ? est->dig_plane_m[i] : 0.0f;
+    in->dig_radius_m = have ? est->radius_m : 0.0f;
+}
+
+/* LocateFeed.after_tick: push the accepted sample of tick k, step on the work ticks and
+ * record what was published. */
+static void cl_locate_after_tick(cl_run_t *r, arva_es_locate_state_t *loc,
+                                 arva_es_locate_estimate_t *est, int *have, int32_t k,
+                                 const arva_es_input_t *in, uint32_t status)
+{
+    if (status & ARVA_ES_STATUS_ARVA_ACCEPTED) {
+        const uint32_t bits = arva_es_locate_push(loc, in->pos_ned_m, in->field_strength);
+        if (r->first_sample_tick < 0 && (bits & ARVA_ES_LOCATE_PUSH_ACCEPTED))
+            r->first_sample_tick = k;
+    }
+    if (k % r->locate_every == 0) {
+        ++r->locate_calls;
+        if (arva_es_locate_step(loc, est) & ARVA_ES_LOCATE_STEP_PUBLISHED) {
+            *have = 1;
+            r->estimate_tick[r->n_estimates] = k;
+            r->estimates[r->n_estimates] = *est;
+            ++r->n_estimates;
+        }
+    }
+}
+
 int32_t cl_run(cl_run_t *r)
 {
     double x[CL_N_STATE], x_next[CL_N_STATE], meas[CL_N_MEAS], m[CL_N_MEAS], last[CL_N_MEAS];
@@ -90,8 +127,17 @@ int32_t cl_run(cl_run_t *r)
     double *res[2];
     casadi_int iw[CL_PLANT_IW + 1];
     casadi_real wk[CL_PLANT_W + 1];
+    static arva_es_locate_state_t loc;          /* ~6 kB: off the stack */
+    arva_es_locate_estimate_t est;
+    int have_est = 0;
 
     r->aborted = CL_ABORT_NONE;
+    r->n_estimates = 0;
+    r->locate_calls = 0;
+    r->first_sample_tick = -1;
+    memset(&est, 0, sizeof est);
+    if (r->locate_every > 0)
+        arva_es_locate_init(&loc);
     memcpy(x, r->x0, sizeof x);
     memcpy(meas, r->meas0, sizeof meas);
     arva_es_init(&state);
@@ -138,9 +184,13 @@ int32_t cl_run(cl_run_t *r)
         }
         in.field_strength = (float)h;
         in.arva_new = is_new;
+        if (r->locate_every > 0)
+            cl_locate_fill(&in, &est, have_est);
         arva_es_output_t *out = &r->outputs[k];
         arva_es_tick(&state, &in, out);
         r->inputs[k] = in;
+        if (r->locate_every > 0)
+            cl_locate_after_tick(r, &loc, &est, &have_est, k, &in, out->status);
         if (r->stop_when_flipped && !(cos(meas[6]) * cos(meas[7]) > r->cos_flip)) {
             r->aborted = CL_ABORT_FLIPPED;
             return k + 1;

@@ -34,7 +34,8 @@ from .closed_loop import _NOISE_CHUNK, SimResult, sensor_noise_sigma
 from .controller import INPUT_DTYPE, OUTPUT_DTYPE
 from .faults import KINDS, MAX_TILT_RAD, OUTLIER_VARIANTS, FaultScenario
 from .quadrotor import N_MEAS, PLANT_CFLAGS, PlantParameters, Quadrotor, initial_state, plant_c_source
-from .sil import cdef, compile_library_objects
+from .locate_run import ESTIMATE_DTYPE, LocateTrack
+from .sil import cdef, compile_library_objects, locate_cdef
 
 #: Fault kinds and outlier variants as C enumerators, in the order of faults.py.
 _KIND_CODES = {kind: i for i, kind in enumerate(KINDS)}
@@ -82,6 +83,12 @@ typedef struct {
     arva_es_input_t *inputs;
     arva_es_output_t *outputs;
     int32_t aborted;
+    int32_t locate_every;
+    arva_es_locate_estimate_t *estimates;
+    int32_t *estimate_tick;
+    int32_t n_estimates;
+    int32_t locate_calls;
+    int32_t first_sample_tick;
 } cl_run_t;
 
 int32_t cl_run(cl_run_t *r);
@@ -100,7 +107,7 @@ def _defines(n_iw: int, n_w: int) -> str:
 
 def _build_key(design, par: PlantParameters, sources: dict[str, str]) -> str:
     parts = [design.config_hash, par.key(), toolchain.HOST_CC, " ".join(toolchain.HOST_CFLAGS),
-             " ".join(PLANT_CFLAGS), cdef(sources), RUN_CDEF, _loop_source(), repr(KINDS),
+             " ".join(PLANT_CFLAGS), cdef(sources), locate_cdef(sources), RUN_CDEF, _loop_source(), repr(KINDS),
              repr(OUTLIER_VARIANTS), sys.version, sysconfig.get_config_var("EXT_SUFFIX") or ""]
     return digest(*parts, *(f"{name}\0{text}" for name, text in sorted(sources.items())), length=20)
 
@@ -108,9 +115,9 @@ def _build_key(design, par: PlantParameters, sources: dict[str, str]) -> str:
 def _compile(design, par: PlantParameters, sources: dict[str, str], build_dir: Path, name: str) -> None:
     src, objects = compile_library_objects(sources, build_dir)
     plant, n_iw, n_w = plant_c_source(par)
-    source = ('#include <stdint.h>\n#include "arva_es.h"\n' + plant + _defines(n_iw, n_w)
-              + RUN_CDEF + _loop_source())
-    compile_cffi(build_dir, name, cdef(sources) + RUN_CDEF, source, include_dirs=[str(src)],
+    source = ('#include <stdint.h>\n#include "arva_es.h"\n#include "arva_es_locate.h"\n' + plant
+              + _defines(n_iw, n_w) + RUN_CDEF + _loop_source())
+    compile_cffi(build_dir, name, cdef(sources) + locate_cdef(sources) + RUN_CDEF, source, include_dirs=[str(src)],
                  extra_objects=objects, extra_compile_args=PLANT_CFLAGS)
 
 
@@ -177,7 +184,7 @@ def _noise_buffer(rows: int) -> np.ndarray:
 
 def simulate_compiled(design, duration_s: float, seed: int = 1, faults: FaultScenario | None = None,
                       stop_when_flipped: bool = False, victim_ned=None, moment_dir_ned=None,
-                      start_ned=None, noise_sigma=None) -> SimResult:
+                      start_ned=None, noise_sigma=None, locate: bool = False) -> SimResult:
     """Fly the generated controller (SIL) in closed loop, entirely in C.
 
     Same parameters and result as :func:`arva_es.host_sim.closed_loop.simulate` with a
@@ -233,6 +240,13 @@ def simulate_compiled(design, duration_s: float, seed: int = 1, faults: FaultSce
     r.true_state = ffi.from_buffer("double[]", true_state, require_writable=True)
     r.inputs = ffi.from_buffer("arva_es_input_t[]", inputs, require_writable=True)
     r.outputs = ffi.from_buffer("arva_es_output_t[]", outputs, require_writable=True)
+    every = design.rates.llc_hz // design.config.locate.work_hz if locate else 0
+    calls = -(-n // every) if every else 1         # a step can publish at most once per call
+    estimates = np.zeros(calls, ESTIMATE_DTYPE)
+    estimate_tick = np.zeros(calls, np.int32)
+    r.locate_every = every
+    r.estimates = ffi.from_buffer("arva_es_locate_estimate_t[]", estimates, require_writable=True)
+    r.estimate_tick = ffi.from_buffer("int32_t[]", estimate_tick, require_writable=True)
     wall0 = time.perf_counter()
     flown = int(lib.cl_run(r))
     wall = time.perf_counter() - wall0
@@ -240,9 +254,15 @@ def simulate_compiled(design, duration_s: float, seed: int = 1, faults: FaultSce
     if int(r.aborted) == 2:
         u = outputs[flown - 1]
         aborted = f"non-finite actuator command {np.r_[float(u['thrust_n']), u['torque_nm'].astype(float)]}"
-    return SimResult(design=design, controller="sil", seed=seed, dt=dt, time_s=np.arange(flown) * dt,
-                     true_state=true_state[:flown], inputs=inputs[:flown], outputs=outputs[:flown],
-                     wall_s=wall, faults=faults, aborted=aborted)
+    result = SimResult(design=design, controller="sil", seed=seed, dt=dt, time_s=np.arange(flown) * dt,
+                       true_state=true_state[:flown], inputs=inputs[:flown], outputs=outputs[:flown],
+                       wall_s=wall, faults=faults, aborted=aborted)
+    if every:
+        published = int(r.n_estimates)
+        first = int(r.first_sample_tick)
+        result.extra["locate"] = LocateTrack(estimate_tick[:published] * dt, estimates[:published].copy(),
+                                             int(r.locate_calls), first * dt if first >= 0 else None)
+    return result
 
 
 __all__ = ["simulate_compiled", "draw_noise", "load_module", "RUN_CDEF"]

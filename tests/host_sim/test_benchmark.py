@@ -13,7 +13,9 @@ def test_benchmark_prints_per_run_wall_time_and_runs_per_core_minute(capsys):
     from arva_es.host_sim.benchmark import main
     assert main(["--duration", "2", "--sil-runs", "1", "--compiled-runs", "2"]) == 0
     out = capsys.readouterr().out
-    assert re.search(r"compiled SIL 2 s closed loop: median [0-9.]+ s wall in C, [0-9.]+ s wall "
-                     r"\([0-9.]+ s CPU\) per run .* [0-9]+ runs per core-minute by wall time", out), out
-    assert re.search(r"per run: C loop [0-9.]+ s, noise draw [0-9.]+ s, metrics [0-9.]+ s", out), out
+    for what in ("without the localisation", "with the localisation in the loop"):
+        assert re.search(rf"compiled SIL 2 s closed loop {what}: median [0-9.]+ s wall in C, [0-9.]+ s wall "
+                         r"\([0-9.]+ s CPU\) per run .* [0-9]+ runs per core-minute by wall time", out), out
+    assert len(re.findall(r"per run: C loop [0-9.]+ s, noise draw [0-9.]+ s, metrics [0-9.]+ s", out)) == 2, out
+    assert re.search(r"localisation in the loop: \+-?[0-9.]+ s wall per run \(x[0-9.]+\)", out), out
     assert "SIL 2 s closed loop" in out and "MIL 2 s closed loop" in out

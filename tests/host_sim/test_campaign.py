@@ -104,6 +104,7 @@ def test_default_spec_is_valid_and_runs_are_reproducible(paper_design):
     (("sin_elevation = { uniform = [-1.0, 1.0] }", "sin_elevation = { uniform = [-2.0, 1.0] }"),
      r"transmitter\.sin_elevation: values from -2 to 1 are out of range"),
     (("[arva]", "[arva\n"), r"not valid TOML"),
+    (("seed = 7", "seed = 7\nlocalisation = 1"), r"campaign\.localisation: expected true or false, got 1"),
 ])
 def test_bad_spec_is_a_named_error_and_exit_2(tmp_path, capsys, edit, message):
     import re
@@ -153,9 +154,65 @@ def test_local_campaign_writes_records_and_report(local_campaign):
     assert lo <= rep["success_rate"] <= hi
     kinds = {f["kind"] for r in recs for f in r["scenario"]["faults"]}
     assert kinds == {"position_glitch", "arva_outlier"}
-    for png in ("histograms.png", "victim_map.png", "worst_run.png"):
+    for png in ("histograms.png", "victim_map.png", "dig_errors.png", "worst_run.png"):
         assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "success" in (out / "report.txt").read_text()
+    # the localisation flew in every run (the spec's default): dig-point figures and mission outcome
+    from arva_es.host_sim.campaign_run import MISSION_OUTCOMES
+    assert {r["mission_outcome"] for r in recs} <= set(MISSION_OUTCOMES) - {"not_flown"}
+    for r in recs:
+        m = r["mission"]
+        assert m["dig_estimates"] > 0 and m["dig_point_error_m"] >= 0.0 and r["es_flight"] == "mission"
+        assert m["confidently_wrong"] == (r["mission_outcome"] == "confidently_wrong")
+    assert rep["runs_with_localisation"] == 8 and sum(rep["mission_outcomes"].values()) == 8
+    assert rep["dig_point_fraction"] == 1.0
+    assert rep["mission_distributions"]["dig_point_error_m"]["n"] == 8
+    assert rep["mission_distributions"]["dig_point_error_m"]["max"] == max(r["mission"]["dig_point_error_m"]
+                                                                            for r in recs)
+    assert "mission (localisation in the loop, 8 runs)" in (out / "report.txt").read_text()
+
+
+@pytest.mark.slow
+def test_localisation_off_flies_the_es_alone(tmp_path):
+    """campaign.localisation = false: the run is flown without a dig point and says so."""
+    require_tool("gcc", "the compiled loop is C")
+    from arva_es.design.config import DEFAULT_CONFIG_PATH
+    from arva_es.host_sim.campaign_report import summarize, summary_text
+    from arva_es.host_sim.campaign_run import run_record
+    spec = SPEC.format(duration=30.0).replace("seed = 7", "seed = 7\nlocalisation = false")
+    rec = run_record(3, DEFAULT_CONFIG_PATH.read_text(), spec)
+    assert rec["mission_outcome"] == "not_flown" and rec["mission"] == {}
+    on = run_record(3, DEFAULT_CONFIG_PATH.read_text(), SPEC.format(duration=30.0))
+    assert on["mission"]["dig_estimates"] > 0 and on["digest"] != rec["digest"]
+    rep = {**summarize({3: rec}, tmp_path), "out": str(tmp_path), "wall_s": 1.0, "jobs": 1,
+           "scheduler": "local processes", "config_hash": "x"}
+    assert rep["runs_with_localisation"] == 0 and "localisation off" in summary_text(rep)
+
+
+@pytest.mark.slow
+def test_dig_before_the_box_is_judged_on_an_es_only_flight():
+    """Run 0 of the default campaign with the tuned configuration enters DIG (53 s) before its
+    ES part reaches the 1x1 m box: its ES class is that of the same run flown without the
+    localisation, and the record says so; its mission verdict is still the mission flight's."""
+    require_tool("gcc", "the compiled loop is C")
+    from arva_es.configs import __file__ as configs_init
+    from arva_es.host_sim.campaign_run import design_of, fly, fly_and_judge, judge, judge_mission
+    from arva_es.host_sim.campaign_spec import load_spec, sample_run
+    design = design_of((Path(configs_init).parent / "tuned.toml").read_text())
+    spec = load_spec()
+    scenario = sample_run(spec, design, 0)
+    verdict, mission_flight, es_flight = fly_and_judge(design, spec, scenario)
+    assert verdict["es_flight"] == "es_only" and es_flight is not None
+    assert "locate" not in es_flight.extra and not es_flight.inputs["dig_valid"].any()
+    on_mission = judge(mission_flight, es_flight.design)
+    assert on_mission["metrics"]["t_box1_s"] is None and not on_mission.pop("lost")
+    assert verdict["mission"]["t_dig_entry_s"] is not None
+    alone, d = fly(design, spec, scenario, localisation=False)
+    es = judge(alone, d)
+    es.pop("lost")
+    assert {k: verdict[k] for k in es} == es and es["outcome"] == "success"
+    assert {k: verdict[k] for k in ("mission_outcome", "mission_reason", "mission")} == \
+        judge_mission(mission_flight, d, on_mission["outcome"], False)
 
 
 @pytest.mark.slow

@@ -93,3 +93,37 @@ def test_refuses_bad_duration(paper_design):
     from arva_es.host_sim.compiled_loop import simulate_compiled
     with pytest.raises(ValueError, match="duration"):
         simulate_compiled(paper_design, float("nan"))
+
+
+@pytest.mark.slow
+def test_localisation_in_the_loop_same_bits_as_the_python_loop(noisy_design):
+    """The compiled loop as the localisation's caller (push, work step, dig point into the next
+    input) against the Python loop with LocateFeed, under every fault kind: the same inputs and
+    outputs word for word, the same published estimates on the same ticks, the mission enters
+    DIG, and the campaign's mission verdict of both runs is the same."""
+    require_tool("gcc", "the compiled loop is C")
+    require_module("cffi")
+    from arva_es.host_sim.campaign_run import judge_mission
+    from arva_es.host_sim.closed_loop import simulate
+    from arva_es.host_sim.compiled_loop import simulate_compiled
+    from arva_es.host_sim.locate_run import LocateFeed
+    from arva_es.host_sim.sil import SILController
+    faults = _every_fault()
+    ref = simulate(noisy_design, SILController(noisy_design), 130.0, seed=6, faults=faults,
+                   locate=LocateFeed(noisy_design))
+    got = simulate_compiled(noisy_design, 130.0, seed=6, faults=faults, locate=True)
+    np.testing.assert_array_equal(_words(got.inputs), _words(ref.inputs))
+    np.testing.assert_array_equal(_words(got.outputs), _words(ref.outputs))
+    np.testing.assert_array_equal(got.true_state, ref.true_state)
+    a, b = got.extra["locate"], ref.extra["locate"]
+    assert (a.calls, a.first_sample_s) == (b.calls, b.first_sample_s) == (6500, 0.0)
+    np.testing.assert_array_equal(a.time_s, b.time_s)
+    assert len(a.estimates) >= 5 and a.estimates.tobytes() == b.estimates.tobytes()
+    assert (got.inputs["dig_valid"] == 1).any(), "the dig point reached the controller"
+    assert ((got.outputs["status"].astype(np.int64) >> 8) & 3 == 3).any(), "the mission entered DIG"
+    verdict = judge_mission(got, noisy_design, "success", False)
+    assert verdict == judge_mission(ref, noisy_design, "success", False)
+    assert verdict["mission"]["t_dig_entry_s"] is not None and verdict["mission"]["dig_estimates"] == len(a.estimates)
+    # without the switch the loop offers no dig point (the ES alone, as before)
+    alone = simulate_compiled(noisy_design, 20.0, seed=5, faults=faults)
+    assert "locate" not in alone.extra and not alone.inputs["dig_valid"].any()
