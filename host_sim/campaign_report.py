@@ -4,7 +4,8 @@ Written into the campaign folder as ``report.json`` (everything), ``report.txt``
 summary the command prints), ``histograms.png`` (t_box5, t_box1, final error),
 ``victim_map.png`` (victims on the search plane coloured by outcome), ``dig_errors.png``
 (the dig-point errors: histogram, and against burial depth by mission outcome) and
-``worst_run.png`` (the nine-panel figure of the worst run, flown again).
+``worst_run.png`` / ``worst_mission_run.png`` (the nine-panel figures of the worst run by
+ES class and by mission outcome, flown again).
 
 The ES outcome classes and the mission outcome classes (host_sim/campaign_run.py) are
 reported side by side; "success" is the ES class only.
@@ -144,7 +145,8 @@ def summary_text(rep: dict) -> str:
              f"(Wilson 95 %: {100 * lo:.1f}-{100 * hi:.1f} %)",
              *_table(rep["distributions"], METRICS, rep["failure_classes"], f)]
     lines += _mission_text(rep, f)
-    for name in ("report_json", "histograms", "victim_map", "dig_errors", "worst_run_figure"):
+    for name in ("report_json", "histograms", "victim_map", "dig_errors", "worst_run_figure",
+                 "worst_mission_run_figure"):
         if rep.get(name):
             lines.append(f"{name.replace('_', ' ')}: {rep[name]}")
     return "\n".join(lines) + "\n"
@@ -257,6 +259,32 @@ def plot_dig_errors(records, path: Path) -> str:
     return _save_close(plt, fig, path)
 
 
+def _worst_figures(records, rep: dict, design, spec_text: str, out: Path) -> dict:
+    """The nine-panel figures of the worst ES run (flown as it was judged: the ES-only flight
+    if it had one) and of the worst mission run (the first class of MISSION_PROBLEMS present)."""
+    from .campaign_run import fly
+    from .campaign_spec import RunScenario, parse_spec
+    from .figures import save_paper_figure
+    spec = parse_spec(spec_text)
+    figures = {}
+    worst = records.get(rep["worst_run"])
+    if worst is not None and worst["outcome"] != "design_refused":
+        es_only = False if worst.get("es_flight") == "es_only" else None
+        result, _ = fly(design, spec, RunScenario.from_json(worst["scenario"]), localisation=es_only)
+        flight = ", ES-only flight" if es_only is False else ""
+        figures["worst_run_figure"] = str(save_paper_figure(
+            result, out / "worst_run.png",
+            title=f"worst run {worst['run']}{flight}: {worst['outcome']} ({worst['reason']})"))
+    cls = next((c for c in MISSION_PROBLEMS if c in rep["mission_classes"]), None)
+    if cls is not None:
+        worst = records[rep["mission_classes"][cls]["worst_run"]]
+        result, _ = fly(design, spec, RunScenario.from_json(worst["scenario"]))
+        figures["worst_mission_run_figure"] = str(save_paper_figure(
+            result, out / "worst_mission_run.png",
+            title=f"worst mission run {worst['run']}: {cls} ({worst['mission_reason']})"))
+    return figures
+
+
 def write_report(out: Path, records: dict[int, dict], design, config_text: str, spec_text: str,
                  wall_s: float, jobs: int, scheduler: str, figures: bool = True) -> dict:
     """Compute the report, draw the plots, write ``report.json`` and ``report.txt``; returns the dict."""
@@ -269,15 +297,7 @@ def write_report(out: Path, records: dict[int, dict], design, config_text: str, 
         rep["victim_map"] = plot_victim_map(records, out / "victim_map.png", design.geometry.start_plane)
         if rep["runs_with_localisation"]:
             rep["dig_errors"] = plot_dig_errors(records, out / "dig_errors.png")
-        worst = records.get(rep["worst_run"])
-        if worst is not None and worst["outcome"] != "design_refused":
-            from .campaign_run import fly
-            from .campaign_spec import RunScenario, parse_spec
-            from .figures import save_paper_figure
-            result, _ = fly(design, parse_spec(spec_text), RunScenario.from_json(worst["scenario"]))
-            rep["worst_run_figure"] = str(save_paper_figure(
-                result, out / "worst_run.png",
-                title=f"worst run {worst['run']}: {worst['outcome']} ({worst['reason']})"))
+        rep.update(_worst_figures(records, rep, design, spec_text, out))
     write_text_atomic(out / "report.json", json.dumps(rep, indent=2, sort_keys=True, allow_nan=False) + "\n")
     write_text_atomic(out / "report.txt", summary_text(rep))
     return rep

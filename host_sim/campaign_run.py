@@ -172,8 +172,10 @@ def judge_mission(result, design, es_outcome: str, lost: bool) -> dict:
     mission.update({key: _num(mm[key]) for key in ("t_signal_s", "t_dig_entry_s", "dig_hover_error_m")})
     in_dig = mm["phase_final"] == "dig"
     held_end = _num(float(np.linalg.norm(result.outputs["dig_plane_m"][-1].astype(float) - truth))) if in_dig else None
+    if mission["dig_point_plane_m"] is not None:          # records are strict JSON: no NaN
+        mission["dig_point_plane_m"] = [_num(v) for v in mission["dig_point_plane_m"]]
     mission.update(phase_final=mm["phase_final"], confidently_wrong=wrong,
-                   max_held_error_m=held["max_held_error_m"], held_dig_error_m=held_end)
+                   max_held_error_m=_num(held["max_held_error_m"]), held_dig_error_m=held_end)
     err = mission["dig_point_error_m"]
     if wrong:
         outcome, reason = "confidently_wrong", (f"held a dig point {held['max_held_error_m']:.2f} m from the "

@@ -154,7 +154,7 @@ def test_local_campaign_writes_records_and_report(local_campaign):
     assert lo <= rep["success_rate"] <= hi
     kinds = {f["kind"] for r in recs for f in r["scenario"]["faults"]}
     assert kinds == {"position_glitch", "arva_outlier"}
-    for png in ("histograms.png", "victim_map.png", "dig_errors.png", "worst_run.png"):
+    for png in ("histograms.png", "victim_map.png", "dig_errors.png", "worst_run.png", "worst_mission_run.png"):
         assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "success" in (out / "report.txt").read_text()
     # the localisation flew in every run (the spec's default): dig-point figures and mission outcome
