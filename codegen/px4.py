@@ -5,7 +5,7 @@ The folder holds the generated C99 controller library (``lib/``, from
 uORB messages and the controller (``arva_px4_convert.[ch]``, plain C so the host tests call
 them directly), a thin ``ModuleBase`` + ``ScheduledWorkItem`` C++ class, ``CMakeLists.txt``,
 ``Kconfig``, ``module.yaml``, the uORB messages (the ARVA measurement in, the localisation's
-sample hand-off, the dig point out) and a README.  The localisation unit of ``lib/`` runs on
+sample hand-off, the dig point and the search status out) and a README.  The localisation unit of ``lib/`` runs on
 its own low-priority work item (``<name>_locate.cpp``).  Everything is
 rendered from ``codegen/templates/px4/``; every number comes from the design.
 
@@ -92,9 +92,25 @@ PX4_MESSAGES = {
 LIB_COMPILE_OPTIONS = ("-std=c99", "-ffp-contract=off", "-fno-math-errno", "-fsigned-zeros",
                        "-ftrapping-math", "-fno-reciprocal-math")
 
-#: Rate of the arva_dig_point topic, Hz: a dig point moves by centimetres between fits, and
-#: the ground crew and the log need it, not a control loop.
+#: Least rate of the arva_dig_point topic, Hz (it is also published on every new fit): a dig
+#: point moves by centimetres between fits; this is the heartbeat that tells the controller
+#: the localisation is still running.
 DIG_POINT_HZ = 1
+
+#: Age of the latest arva_dig_point, s, beyond which the controller treats the dig point as
+#: withdrawn (dig_valid 0: DIG is left for SEEK): three missed heartbeats, so the
+#: localisation's work item has stopped or lp_default is starved.  The fit itself may be
+#: older (no new sample, e.g. the receiver is silent over the dig point): that does not
+#: withdraw it, the library's DIG rules hold through a signal loss.
+DIG_POINT_MAX_AGE_S = 3
+
+#: arva_search_status.dig_input: (name, value, meaning), what the controller put in its
+#: dig-point input on a tick.
+DIG_INPUTS = (
+    ("NONE", 0, "no fit of this flight yet: dig_valid 0"),
+    ("FIT", 1, "the latest fit of this flight: dig_valid 1"),
+    ("STALE", 2, f"withdrawn, no arva_dig_point for more than {DIG_POINT_MAX_AGE_S} s: dig_valid 0"),
+)
 
 #: Depth of the arva_locate_sample queue (the hand-off from the controller's work queue to the
 #: localisation's): at the design's ARVA rate, the seconds the lp_default queue may be starved
@@ -108,7 +124,7 @@ DIG_POINT_PHASES = (
     ("STRIP", 1 + MODE_STRIP, "no valid ARVA sample yet: strip search over the area of interest"),
     ("SEEK", 1 + MODE_SEEK, "extremum seeking"),
     ("HOLD", 1 + MODE_HOLD, "signal lost: holding the loiter centre"),
-    ("DIG", 1 + MODE_DIG, "over the dig point"),
+    ("DIG", 1 + MODE_DIG, "confident dig point: flying there and hovering above it"),
 )
 
 #: Default of ARVA_MIN_HGT: lowest reference height over the take-off point, m.
@@ -216,8 +232,11 @@ class ModuleSpec:
     locate_period_us: int
     dig_point_hz: int
     dig_point_interval_us: int
+    dig_point_max_age_s: int
+    dig_point_max_age_us: int
     locate_queue_length: int
     dig_point_phases: tuple
+    dig_inputs: tuple
 
 
 def module_spec(design, name: str = DEFAULT_NAME) -> ModuleSpec:
@@ -256,8 +275,9 @@ def module_spec(design, name: str = DEFAULT_NAME) -> ModuleSpec:
         min_height_default_m=MIN_HEIGHT_DEFAULT_M, es_omega=design.es.omega, supported_px4=SUPPORTED_PX4,
         px4_commit=PX4_COMMIT, messages=dict(PX4_MESSAGES), locate_work_hz=work_hz,
         locate_period_us=1_000_000 // work_hz, dig_point_hz=DIG_POINT_HZ,
-        dig_point_interval_us=1_000_000 // DIG_POINT_HZ, locate_queue_length=LOCATE_QUEUE_LENGTH,
-        dig_point_phases=DIG_POINT_PHASES)
+        dig_point_interval_us=1_000_000 // DIG_POINT_HZ, dig_point_max_age_s=DIG_POINT_MAX_AGE_S,
+        dig_point_max_age_us=1_000_000 * DIG_POINT_MAX_AGE_S, locate_queue_length=LOCATE_QUEUE_LENGTH,
+        dig_point_phases=DIG_POINT_PHASES, dig_inputs=DIG_INPUTS)
 
 
 #: Template -> output path (``{name}`` is the module name).
@@ -269,6 +289,7 @@ TEMPLATES = {
     "ArvaMeasurement.msg.j2": "msg/ArvaMeasurement.msg",
     "ArvaLocateSample.msg.j2": "msg/ArvaLocateSample.msg",
     "ArvaDigPoint.msg.j2": "msg/ArvaDigPoint.msg",
+    "ArvaSearchStatus.msg.j2": "msg/ArvaSearchStatus.msg",
     "arva_px4_design.h.j2": "arva_px4_design.h",
     "arva_px4_convert.h.j2": "arva_px4_convert.h",
     "arva_px4_convert.c.j2": "arva_px4_convert.c",

@@ -8,10 +8,13 @@ content changed (PX4 regenerates every uORB header when a .msg file is touched).
 (``sihsim_quadx``, headless, lockstep, ``PX4_SIM_SPEED_FACTOR``), the SIH airframe set to the
 design's vehicle (mass, inertia, rotor thrust and geometry, so that full control's
 normalisation holds), take-off to the configured start height, the Search mode (``ext1``),
-a flight of ``--duration`` simulated seconds, then the ULog read with pyulog: the loiter
-centre (host_sim.metrics, one ES period moving average of the plane position) and its
-t_box5 / t_box1 / final distance to p*.  Actions wait on simulated time, read from the
-running instance, never on wall-clock sleeps.
+a flight of ``--duration`` simulated seconds, then the ULog read with pyulog: the mission as
+the module reported it (``arva_search_status``: the time DIG was entered, the reference and
+the true vehicle position against the dig point it holds over the last HOVER_CHECK_S), the
+dig point against the simulated victim's projection, and over the extremum-seeking part
+(up to DIG, as host_sim.metrics) the loiter centre and its t_box5 / t_box1 / final distance
+to p*.  Actions wait on simulated time, read from the running instance, never on wall-clock
+sleeps.
 """
 
 from __future__ import annotations
@@ -173,7 +176,7 @@ class Sitl:
 
 #: Topics logged besides PX4's default set ("name interval_ms instance").
 LOGGED_TOPICS = ("vehicle_local_position_groundtruth 0 0", "arva_measurement 0 0",
-                 "arva_locate_sample 0 0", "arva_dig_point 0 0",
+                 "arva_locate_sample 0 0", "arva_dig_point 0 0", "arva_search_status 0 0",
                  "trajectory_setpoint 0 0", "vehicle_thrust_setpoint 0 0", "vehicle_torque_setpoint 0 0",
                  "vehicle_control_mode 0 0", "setpoint_config_reply 0 0")
 
@@ -232,9 +235,66 @@ def _try_takeoff(sitl: Sitl) -> bool:
     return sitl.field("vehicle_status", "arming_state") == 2
 
 
+#: The hover over the dig point is judged over the flight's last HOVER_CHECK_S: every logged
+#: arva_search_status in DIG with DIG_OVER (the reference within design.firmware_spec.DIG_OVER_M
+#: of the dig point held), the true vehicle position within HOVER_TOLERANCE_M of that point.
+HOVER_CHECK_S = 30.0
+HOVER_TOLERANCE_M = 0.5
+
+
+def mission_figures(design, data: dict, t_entry_s: float, truth_t, truth_ned,
+                    duration_s: float | None = None) -> dict:
+    """The mission as the module reported it (``arva_search_status``, times from the entry
+    into Search): when DIG was entered and the reference first over the dig point, how often
+    DIG was left, and over the last :data:`HOVER_CHECK_S` the reference's and the true
+    vehicle's distance to the dig point held (the vehicle's in 3-D, from the point on the
+    plane) and that point's distance to the simulated victim's projection; plus host_sim's
+    ``dig_hover_error_m`` (mean plane position over its HOVER_WINDOW_S to the projection)."""
+    from arva_es.codegen.layout import STATUS_DIG_OVER
+    from arva_es.codegen.px4 import DIG_POINT_PHASES
+    from arva_es.host_sim.metrics import HOVER_WINDOW_S
+
+    st = data.get("arva_search_status")
+    if st is None:
+        raise RuntimeError("the ULog has no arva_search_status (is it in LOGGED_TOPICS?)")
+    phase_dig = next(v for name, v, _ in DIG_POINT_PHASES if name == "DIG")
+    t = st["timestamp"] * 1e-6 - t_entry_s
+    keep = (t >= 0.0) & (t <= (np.inf if duration_s is None else duration_s))
+    t, phase, status = t[keep], st["phase"][keep], st["status"][keep].astype(np.int64)
+    target = np.column_stack([st[f"dig_target_plane[{i}]"][keep] for i in range(2)]).astype(float)
+    ref = np.column_stack([st[f"reference_plane[{i}]"][keep] for i in range(2)]).astype(float)
+    dig, over = phase == phase_dig, (status & STATUS_DIG_OVER) != 0
+    out = {"t_dig_entry_s": float(t[dig][0]) if dig.any() else None,
+           "t_dig_over_s": float(t[over][0]) if over.any() else None,
+           "dig_exits": int(np.count_nonzero(dig[:-1] & ~dig[1:])),
+           "phases_reported": sorted({int(v) for v in phase}),
+           "hover_in_dig": False, "hover_reference_error_m": None, "hover_vehicle_error_m": None,
+           "dig_target_error_m": None, "dig_hover_error_m": None}
+    if not len(t):
+        return out
+    geo = design.geometry
+    window = t >= t[-1] - HOVER_CHECK_S
+    plane = np.asarray([geo.ned_to_plane([np.interp(tw, truth_t, truth_ned[:, i]) for i in range(3)])
+                        for tw in t[window]])
+    held = np.column_stack([target[window], np.zeros(np.count_nonzero(window))])
+    proj = np.asarray(geo.victim_projection_plane, dtype=float)
+    out.update(hover_in_dig=bool(np.all(dig[window] & over[window])),
+               hover_reference_error_m=float(np.max(np.linalg.norm(ref[window] - target[window], axis=1))),
+               hover_vehicle_error_m=float(np.max(np.linalg.norm(plane - held, axis=1))),
+               dig_target_error_m=float(np.linalg.norm(target[-1] - proj)))
+    if dig[-1]:
+        last = truth_t >= truth_t[-1] - HOVER_WINDOW_S
+        mean = np.mean([geo.ned_to_plane(q)[:2] for q in truth_ned[last]], axis=0)
+        out["dig_hover_error_m"] = float(np.linalg.norm(mean - proj))
+    return out
+
+
 def analyse(design, ulog_path: Path, duration_s: float | None = None) -> dict:
-    """Figures of one flight: from the entry into Search, the loiter centre of the true
-    position on the plane (one ES period moving average) and its box times and error."""
+    """Figures of one flight from the entry into Search: the mission (:func:`mission_figures`),
+    the dig point (:func:`dig_point_figures`), and over the extremum-seeking part (up to the
+    first DIG, after which the vehicle leaves the loiter around p* on purpose) the loiter
+    centre of the true position on the plane (one ES period moving average), its box times
+    and error."""
     from pyulog import ULog
     from arva_es.host_sim.metrics import loiter_centre, time_inside_box
 
@@ -252,22 +312,26 @@ def analyse(design, ulog_path: Path, duration_s: float | None = None) -> dict:
     if duration_s is not None:
         keep &= t <= duration_s
     t, p = t[keep], p[keep]
+    mission = mission_figures(design, data, t_entry, t, p, duration_s)
+    geo = design.geometry
+    p_star = np.asarray(geo.p_star_plane)
+    whole = {"flown_s": float(t[-1]), "min_height_over_entry_m": float(np.min(p[0, 2] - p[:, 2])),
+             "max_distance_to_p_star_m": float(np.max(np.linalg.norm(
+                 np.asarray([geo.ned_to_plane(q)[:2] for q in p[::10]]) - p_star, axis=1)))}
+    if mission["t_dig_entry_s"] is not None:
+        es = t <= mission["t_dig_entry_s"]
+        t, p = t[es], p[es]
     # resample at 50 Hz (the centre is a moving average over uniformly spaced samples)
     tu = np.arange(0.0, t[-1], 0.02)
     pu = np.column_stack([np.interp(tu, t, p[:, i]) for i in range(3)])
-    geo = design.geometry
     plane = np.asarray([geo.ned_to_plane(q) for q in pu])[:, :2]
     tc, centre = loiter_centre(tu, plane, design.es.period_s)
-    p_star = np.asarray(geo.p_star_plane)
     err = np.linalg.norm(centre - p_star, axis=1) if len(centre) else np.array([np.nan])
     box = {side: time_inside_box(tc, centre, p_star, side) for side in (5.0, 1.0)}
-    height = -(pu[:, 2] - pu[0, 2])
-    return {"ulog": str(ulog_path), "flown_s": float(tu[-1]), "t_box5_s": box[5.0],
+    return {"ulog": str(ulog_path), **whole, "t_box5_s": box[5.0],
             "t_box1_s": box[1.0], "final_centre_error_m": float(err[-1]),
-            "min_centre_error_m": float(np.nanmin(err)), "max_distance_to_p_star_m":
-            float(np.max(np.linalg.norm(plane - p_star, axis=1))),
-            "min_height_over_entry_m": float(np.min(height)),
-            **dig_point_figures(design, data, t_entry, duration_s)}
+            "min_centre_error_m": float(np.nanmin(err)),
+            **mission, **dig_point_figures(design, data, t_entry, duration_s)}
 
 
 def dig_point_track(design, data: dict, t_entry_s: float, duration_s: float | None = None):
@@ -286,13 +350,12 @@ def dig_point_track(design, data: dict, t_entry_s: float, duration_s: float | No
     cycles, first = np.unique(dig["cycle"][valid], return_index=True)
     rows = np.nonzero(valid)[0][first]
     est = np.zeros(len(rows), ESTIMATE_DTYPE)
-    geo = design.geometry
     for k, i in enumerate(rows):
         ned = np.array([dig[f"dig_point[{j}]"][i] for j in range(3)], dtype=float)
         est[k]["cycle"] = dig["cycle"][i]
         est[k]["samples"] = dig["samples"][i]
         est[k]["dig_ned_m"] = ned
-        est[k]["dig_plane_m"] = geo.ned_to_plane(ned)[:2]
+        est[k]["dig_plane_m"] = [dig[f"dig_plane[{j}]"][i] for j in range(2)]
         est[k]["transmitter_ned_m"] = [dig[f"transmitter[{j}]"][i] for j in range(3)]
         est[k]["depth_m"] = dig["depth"][i]
         est[k]["radius_m"] = dig["confidence_radius"][i]
@@ -324,14 +387,21 @@ def _fmt(v) -> str:
     return "never" if v is None else f"{v:.1f} s"
 
 
+def _m(v) -> str:
+    return "-" if v is None else f"{v:.2f} m"
+
+
 def _num(v) -> str:
     return "-" if v is None else f"{v:+.2f}"
 
 
 def cmd_fly(args) -> int:
-    """Fly each mode; it passes if the loiter centre reaches the 1 x 1 m box within 300 s and
-    the last dig point is within DIG_TOLERANCE_M (0.5 m, host_sim's "dig point found") of the
-    simulated victim's projection, with no sample lost between the two work items."""
+    """Fly each mode; it passes if the search ends over the dig point: DIG entered, over the
+    flight's last HOVER_CHECK_S every arva_search_status in DIG with its reference over the dig
+    point (DIG_OVER) and the true vehicle within HOVER_TOLERANCE_M of it, that point and the
+    last fit within DIG_TOLERANCE_M (0.5 m, host_sim's "dig point found") of the simulated
+    victim's projection, and no sample lost between the two work items.  The loiter-centre
+    figures (up to DIG) are printed, not required: DIG ends the extremum seeking."""
     from arva_es.design import compute_design, load_config
     from arva_es.host_sim.locate_run import DIG_TOLERANCE_M
 
@@ -350,18 +420,29 @@ def cmd_fly(args) -> int:
             continue
         r["wall_s"] = round(time.monotonic() - t_wall, 1)
         results[mode] = r
-        converged = r["t_box1_s"] is not None and r["t_box1_s"] <= 300.0
-        dug = r["dig_point_error_m"] is not None and r["dig_point_error_m"] <= DIG_TOLERANCE_M
-        ok = converged and dug and r["dig_samples_missed"] == 0
+        checks = {
+            "entered DIG": r["t_dig_entry_s"] is not None,
+            f"in DIG over the dig point for the last {HOVER_CHECK_S:g} s": r["hover_in_dig"],
+            f"vehicle within {HOVER_TOLERANCE_M:g} m": (r["hover_vehicle_error_m"] is not None
+                                                        and r["hover_vehicle_error_m"] <= HOVER_TOLERANCE_M),
+            f"dig point held within {DIG_TOLERANCE_M:g} m of the projection": (
+                r["dig_target_error_m"] is not None and r["dig_target_error_m"] <= DIG_TOLERANCE_M),
+            f"last fit within {DIG_TOLERANCE_M:g} m": (r["dig_point_error_m"] is not None
+                                                      and r["dig_point_error_m"] <= DIG_TOLERANCE_M),
+            "no sample missed": r["dig_samples_missed"] == 0}
+        ok = all(checks.values())
         passed, failed = passed + ok, failed + (not ok)
-        dig = "none" if r["dig_point_error_m"] is None else f"{r['dig_point_error_m']:.2f} m"
-        print(f"{mode:9s}  t_box5 {_fmt(r['t_box5_s']):>8s}  t_box1 {_fmt(r['t_box1_s']):>8s}  "
-              f"final centre error {r['final_centre_error_m']:.2f} m  dig point error {dig} "
+        print(f"{mode:9s}  DIG at {_fmt(r['t_dig_entry_s'])} (over it at {_fmt(r['t_dig_over_s'])}, "
+              f"left {r['dig_exits']} times); last {HOVER_CHECK_S:g} s: reference "
+              f"{_m(r['hover_reference_error_m'])} and vehicle {_m(r['hover_vehicle_error_m'])} from the "
+              f"dig point, which is {_m(r['dig_target_error_m'])} from the victim's projection "
+              f"(mean hover {_m(r['dig_hover_error_m'])} from it); last fit {_m(r['dig_point_error_m'])} "
               f"(t_dig {_fmt(r['t_dig_s'])}, depth error {_num(r['depth_error_m'])} m, radius "
               f"{_num(r['dig_radius_m']).lstrip('+')} m, {r['dig_fits']} fits, {r['dig_samples_received']} samples, "
-              f"{r['dig_samples_missed']} missed)  ({r['flown_s']:.0f} s flown, {r['wall_s']:.0f} s wall)  "
-              f"{'converged' if converged else 'NOT CONVERGED'}, "
-              f"{'dig point found' if dug else 'NO DIG POINT within %.1f m' % DIG_TOLERANCE_M}")
+              f"{r['dig_samples_missed']} missed); before DIG: t_box5 {_fmt(r['t_box5_s'])}, t_box1 "
+              f"{_fmt(r['t_box1_s'])}, centre error {r['final_centre_error_m']:.2f} m  "
+              f"({r['flown_s']:.0f} s flown, {r['wall_s']:.0f} s wall)  "
+              + ("passed" if ok else "FAILED: not " + ", not ".join(k for k, v in checks.items() if not v)))
     (runs / "results.json").parent.mkdir(parents=True, exist_ok=True)
     (runs / "results.json").write_text(json.dumps(results, indent=1) + "\n")
     print(f"px4_sitl_check: {passed} passed, {failed} failed")

@@ -86,19 +86,28 @@ def test_localisation_messages_through_px4_generator(build):
     for field in ("uint64_t timestamp;", "uint64_t timestamp_fit;", "bool valid;", "uint32_t cycle;",
                   "float transmitter[3];", "float dig_point[3];", "float depth;",
                   "float confidence_radius;", "float residual;", "uint8_t phase;",
-                  "uint16_t samples_missed;"):
+                  "uint16_t samples_missed;", "uint16_t flight;", "float dig_plane[2];"):
         assert field in dig, field
-    phases = {n: int(v) for n, v in re.findall(r"PHASE_(\w+) = (\d+);", dig)}
-    assert phases == {"INACTIVE": 0, "STRIP": 1 + MODE_STRIP, "SEEK": 1 + MODE_SEEK, "HOLD": 1 + MODE_HOLD,
-                      "DIG": 1 + MODE_DIG}
+    status = (build["topics"] / "arva_search_status.h").read_text()
+    for field in ("uint64_t timestamp;", "uint8_t phase;", "uint32_t status;", "float reference[3];",
+                  "float reference_plane[2];", "float dig_target_plane[2];", "uint8_t dig_input;",
+                  "uint32_t dig_input_cycle;", "uint8_t output_mode;"):
+        assert field in status, field
+    for header in (dig, status):
+        phases = {n: int(v) for n, v in re.findall(r"PHASE_(\w+) = (\d+);", header)}
+        assert phases == {"INACTIVE": 0, "STRIP": 1 + MODE_STRIP, "SEEK": 1 + MODE_SEEK,
+                          "HOLD": 1 + MODE_HOLD, "DIG": 1 + MODE_DIG}
+    inputs = {n: int(v) for n, v in re.findall(r"DIG_INPUT_(\w+) = (\d+);", status)}
+    assert inputs == {name: value for name, value, _ in px4.DIG_INPUTS}
+    assert inputs == {"NONE": 0, "FIT": 1, "STALE": 2}
     queue = {name: int(re.search(r"ORB_DEFINE\(\w+, struct \w+, \d+, \d+u, [^,]+, (\d+)\);",
                                  src.read_text()).group(1))
              for name, src in build["topic_sources"].items()}
     assert queue == {"arva_measurement": 1, "arva_locate_sample": px4.LOCATE_QUEUE_LENGTH,
-                     "arva_dig_point": 1}
+                     "arva_dig_point": 1, "arva_search_status": 1}
     # every field the module writes exists in the generated struct
     cpp = build["files"][MODULE][MODULE + "_locate.cpp"] + build["files"][MODULE][MODULE + ".cpp"]
-    for var, header in (("msg", dig), ("sample", sample)):
+    for var, header in (("msg", dig), ("sample", sample), ("status", status)):
         for field in set(re.findall(rf"\b{var}\.(\w+)(?:\[i\])? =", cpp)):
             assert re.search(rf"\b{field}(\[\d+\])?;", header), (var, field)
 
@@ -156,7 +165,8 @@ def test_module_links_with_its_library(build):
     assert not [s for s in undefined if cls in s]
     # the only ARVA symbols left are the topics' metadata, defined by PX4's uorb_msgs library
     assert sorted(s for s in undefined if "arva" in s) == [
-        "__orb_arva_dig_point", "__orb_arva_locate_sample", "__orb_arva_measurement"]
+        "__orb_arva_dig_point", "__orb_arva_locate_sample", "__orb_arva_measurement",
+        "__orb_arva_search_status"]
 
 
 def test_missing_extern_c_guards_are_caught_by_the_link(build, tmp_path):

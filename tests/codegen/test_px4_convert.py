@@ -1,7 +1,8 @@
 """The PX4 glue conversions (arva_px4_convert.c), compiled on the host and called through cffi.
 
 Hand-computed cases: quaternion <-> ZYX angles, NaN/stale handling of the estimate, thrust and
-torque normalisation with saturation, the trajectory setpoint and the mode supervisor.
+torque normalisation with saturation, the trajectory setpoint, the mode supervisor and the
+dig-point input (latest fit of this flight, withdrawn when the localisation stops publishing).
 """
 
 from __future__ import annotations
@@ -45,6 +46,11 @@ int arva_px4_params_match(const float plane_rpy_rad[3], const float plane_origin
                           const float compiled_rpy_rad[3], const float compiled_origin_m[3],
                           float compiled_alpha_max, float tol_rad, float tol_m, float tol_alpha);
 arva_px4_action_t arva_px4_supervise(arva_px4_supervisor_t *sup, int mode_selected, int armed);
+typedef struct { uint64_t timestamp_us; int valid; unsigned flight; uint32_t cycle; float dig_plane[2];
+  float confidence_radius; } arva_px4_dig_point_t;
+typedef struct { int32_t dig_valid; float dig_plane_m[2]; float dig_radius_m; uint32_t cycle; } arva_px4_dig_input_t;
+uint32_t arva_px4_dig_input(const arva_px4_dig_point_t *dp, unsigned flight, uint64_t now_us,
+                            uint64_t max_age_us, arva_px4_dig_input_t *out);
 """
 
 BAD_POSITION, BAD_VELOCITY, BAD_ATTITUDE, BAD_RATES = 1, 2, 4, 8
@@ -212,6 +218,47 @@ def test_freshness_limits(conv):
     assert lib.arva_px4_is_fresh(1000, 0, 10**12) == 0         # never received
     assert lib.arva_px4_is_fresh(1000, 1050, 100) == 1         # stamped slightly ahead
     assert lib.arva_px4_is_fresh(1000, 1200, 100) == 0
+
+
+DIG_INPUT = {name: value for name, value, _ in px4.DIG_INPUTS}
+
+
+def dig_input(conv, now, flight=3, **fields):
+    """arva_px4_dig_input of one arva_dig_point (a fit of flight 3, 1 s old by default)."""
+    ffi, lib = conv
+    dp = ffi.new("arva_px4_dig_point_t *", {"timestamp_us": 9_000_000, "valid": 1, "flight": 3, "cycle": 17,
+                                            "dig_plane": [12.5, -3.25], "confidence_radius": 0.21, **fields})
+    out = ffi.new("arva_px4_dig_input_t *", {"dig_valid": 7, "dig_plane_m": [1.0, 2.0], "dig_radius_m": 3.0})
+    source = lib.arva_px4_dig_input(dp, flight, now, px4.DIG_POINT_MAX_AGE_S * 1_000_000, out)
+    return source, out
+
+
+def test_dig_input_is_the_latest_fit_of_this_flight(conv):
+    source, out = dig_input(conv, 10_000_000)
+    assert source == DIG_INPUT["FIT"]
+    assert (out.dig_valid, list(out.dig_plane_m), out.dig_radius_m, out.cycle) == (
+        1, [12.5, -3.25], np.float32(0.21), 17)
+    # copied as it is: the controller refuses a non-finite or unconfident fit itself
+    source, out = dig_input(conv, 10_000_000, dig_plane=[float("nan"), 1.0], confidence_radius=1e30)
+    assert source == DIG_INPUT["FIT"] and out.dig_valid == 1 and math.isnan(out.dig_plane_m[0])
+    assert out.dig_radius_m == np.float32(1e30)
+
+
+@pytest.mark.parametrize("now, fields, flight, expected", [
+    (10_000_000, {"valid": 0}, 3, "NONE"),                   # the localisation has no fit yet
+    (10_000_000, {}, 4, "NONE"),                             # a fit of the last flight
+    (10_000_000, {"timestamp_us": 0}, 3, "NONE"),            # nothing received
+    (9_000_000 + 3_000_000, {}, 3, "FIT"),                   # exactly the age limit
+    (9_000_000 + 3_000_001, {}, 3, "STALE"),                 # the localisation stopped publishing
+    (9_000_000 + 3_000_001, {}, 4, "STALE"),                 # stale is stale, whichever flight
+    (60_000_000, {"valid": 0}, 3, "STALE"),
+])
+def test_dig_input_withdrawn(conv, now, fields, flight, expected):
+    source, out = dig_input(conv, now, flight, **fields)
+    assert source == DIG_INPUT[expected]
+    if expected != "FIT":
+        assert out.dig_valid == 0 and out.cycle == 0
+        assert all(math.isnan(v) for v in (out.dig_plane_m[0], out.dig_plane_m[1], out.dig_radius_m))
 
 
 def test_thrust_normalisation(conv, paper_design):

@@ -33,7 +33,7 @@ def files(paper_design):
 
 def test_folder_contents(files):
     expected = {"CMakeLists.txt", "Kconfig", "module.yaml", "README.md", "msg/ArvaMeasurement.msg",
-                "msg/ArvaLocateSample.msg", "msg/ArvaDigPoint.msg",
+                "msg/ArvaLocateSample.msg", "msg/ArvaDigPoint.msg", "msg/ArvaSearchStatus.msg",
                 "arva_px4_design.h", "arva_px4_convert.h", "arva_px4_convert.c",
                 "arva_search.hpp", "arva_search.cpp", "arva_search_locate.hpp", "arva_search_locate.cpp", "lib/arva_es.h", "lib/arva_es.c",
                 "lib/arva_es_config.h", "lib/arva_es_math.h", "lib/arva_es_math.c",
@@ -73,7 +73,7 @@ def test_reproducible_byte_for_byte(paper_design, tmp_path):
     px4.write_module(paper_design, b)
     fa = sorted(p.relative_to(a) for p in a.rglob("*") if p.is_file())
     fb = sorted(p.relative_to(b) for p in b.rglob("*") if p.is_file())
-    assert fa == fb and len(fa) == 21
+    assert fa == fb and len(fa) == 22
     for rel in fa:
         assert (a / rel).read_bytes() == (b / rel).read_bytes(), rel
 
@@ -179,7 +179,7 @@ def test_cli_writes_folder(tmp_path, capsys):
     out = tmp_path / "px4" / "arva_search"
     assert cli.main(["px4", "--out", str(out)]) == 0
     assert (out / "arva_search.cpp").is_file() and (out / "lib" / "arva_es.c").is_file()
-    assert "wrote 21 files" in capsys.readouterr().out
+    assert "wrote 22 files" in capsys.readouterr().out
     assert sorted(p.name for p in out.parent.iterdir()) == ["arva_search"]
 
 

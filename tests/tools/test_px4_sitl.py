@@ -76,6 +76,7 @@ def test_dig_point_figures_from_the_logged_topic(tool, paper_design):
         "samples_missed": np.zeros(n, int), "phase": np.array([1, 2, 2, 2, 2, 2, 2, 2]),
         "depth": np.full(n, float(geo.victim_plane[2]) + 0.1), "confidence_radius": np.full(n, 0.4),
         **{f"dig_point[{j}]": dig_ned[:, j] for j in range(3)},
+        **{f"dig_plane[{j}]": (truth + off)[:, j] for j in range(2)},
         **{f"transmitter[{j}]": dig_ned[:, j] for j in range(3)}},
         "arva_locate_sample": {"timestamp": np.array([t_entry - 5.0]) * 1e6}}
     r = tool.dig_point_figures(paper_design, data, t_entry)
@@ -87,3 +88,50 @@ def test_dig_point_figures_from_the_logged_topic(tool, paper_design):
     assert r["dig_phases"] == [1, 2]
     with pytest.raises(RuntimeError, match="arva_dig_point"):
         tool.dig_point_figures(paper_design, {}, t_entry)
+
+
+def _status_log(paper_design, t_entry, target, vehicle_offset, dig_from=50.0, dig_until=None):
+    """arva_search_status at 10 Hz over 120 s (SEEK, then DIG from ``dig_from``, the reference
+    over the target 5 s later) and a ground truth that hovers ``vehicle_offset`` from it."""
+    import numpy as np
+    from arva_es.codegen.layout import MODE_DIG, MODE_SEEK, STATUS_DIG_OVER, STATUS_ES_RAN
+    geo = paper_design.geometry
+    t = np.arange(0.0, 120.0, 0.1)
+    dig = (t >= dig_from) & (t < (np.inf if dig_until is None else dig_until))
+    over = dig & (t >= dig_from + 5.0)
+    start = np.asarray(geo.p_star_plane, float)
+    ref = np.where(over[:, None], target + [0.03, -0.04], start)
+    status = STATUS_ES_RAN | np.where(dig, MODE_DIG << 8, MODE_SEEK << 8) | np.where(over, STATUS_DIG_OVER, 0)
+    truth_ned = geo.plane_to_ned(ref + np.where(over[:, None], vehicle_offset, 0.0))
+    data = {"arva_search_status": {
+        "timestamp": (t_entry + t) * 1e6, "phase": np.where(dig, 1 + MODE_DIG, 1 + MODE_SEEK),
+        "status": status.astype(np.uint32),
+        **{f"reference_plane[{i}]": ref[:, i] for i in range(2)},
+        **{f"dig_target_plane[{i}]": np.where(dig, target[i], 0.0) for i in range(2)}}}
+    return data, t, truth_ned
+
+
+def test_mission_figures_from_the_logged_status(tool, paper_design):
+    """DIG entry, the reference and the vehicle over the dig point held and that point's
+    distance to the victim's projection, from arva_search_status and the ground truth."""
+    import numpy as np
+    proj = np.asarray(paper_design.geometry.victim_projection_plane, float)
+    target = proj + [0.12, 0.05]
+    data, t, truth = _status_log(paper_design, 100.0, target, [0.2, 0.1])
+    r = tool.mission_figures(paper_design, data, 100.0, t, truth)
+    assert r["t_dig_entry_s"] == pytest.approx(50.0) and r["t_dig_over_s"] == pytest.approx(55.0)
+    assert r["dig_exits"] == 0 and r["hover_in_dig"]
+    assert r["hover_reference_error_m"] == pytest.approx(0.05, abs=1e-9)
+    assert r["hover_vehicle_error_m"] == pytest.approx(np.hypot(0.23, 0.06), abs=1e-6)
+    assert r["dig_target_error_m"] == pytest.approx(0.13, abs=1e-9)
+    assert r["dig_hover_error_m"] == pytest.approx(np.hypot(0.35, 0.11), abs=1e-6)
+    # DIG left inside the checked window: no hover, counted as an exit
+    data, t, truth = _status_log(paper_design, 100.0, target, [0.2, 0.1], dig_until=110.0)
+    r = tool.mission_figures(paper_design, data, 100.0, t, truth)
+    assert r["dig_exits"] == 1 and not r["hover_in_dig"] and r["dig_hover_error_m"] is None
+    # never in DIG
+    data, t, truth = _status_log(paper_design, 100.0, target, [0.0, 0.0], dig_from=1e9)
+    r = tool.mission_figures(paper_design, data, 100.0, t, truth)
+    assert r["t_dig_entry_s"] is None and not r["hover_in_dig"]
+    with pytest.raises(RuntimeError, match="arva_search_status"):
+        tool.mission_figures(paper_design, {}, 100.0, t, truth)
