@@ -147,7 +147,8 @@ def cmd_compare(args) -> int:
 
 
 def cmd_firmware_metrics(args) -> int:
-    """``arva-es firmware-metrics``: 0, or 1 if the ARM outputs differ from the host's."""
+    """``arva-es firmware-metrics``: 0, or 1 if the ARM outputs differ from the host's or a
+    budget (``firmware.metrics.TARGETS``) is exceeded at -O2 or -Os."""
     from arva_es.firmware import metrics as fm
     from arva_es.host_sim.closed_loop import simulate
     from arva_es.host_sim.sil import SILController
@@ -159,7 +160,8 @@ def cmd_firmware_metrics(args) -> int:
     m["locate"] = locate_metrics.measure_locate(design, run.inputs)   # the same samples
     print(json.dumps(m, indent=2) if args.json
           else fm.format_report(m) + "\n" + locate_metrics.format_locate(m["locate"]))
-    return 0 if all(m[o].get("mismatched_words", 0) == 0 for o in fm.OPT_LEVELS) else 1
+    same = all(m[o].get("mismatched_words", 0) == 0 for o in fm.OPT_LEVELS)
+    return 0 if same and fm.within_budget(m) else 1
 
 
 def cmd_px4(args) -> int:

@@ -28,10 +28,12 @@ from .stack_usage import read_call_graph, worst_stack
 CPU_HZ = 168e6
 #: Tick classes, by the status bits the tick reported (firmware/CONTROLLER.md).
 TICK_CLASSES = ("llc_tick", "es_tick", "arva_sample")
-#: Budgets of the flightworthy-control issue (#10; reported, not asserted): low-level tick <=
-#: 1000 instructions, ES tick <= 1500, flash <= 8 KiB, stack <= 256 B; static RAM <= 512 B.
-TARGETS = {"llc_tick": 1000, "es_tick": 1500, "flash_bytes": 8 * 1024, "ram_bytes": 512,
-           "stack_bytes": 256}
+#: Budgets of the flightworthy-control issue (#10), checked at every level of OPT_LEVELS (PX4's
+#: NuttX flight builds use -Os): low-level tick <= 1000 instructions, ES tick <= 1500 (with or
+#: without an ARVA sample: a sample tick is an ES tick), flash <= 8 KiB, stack <= 256 B; static
+#: RAM <= 512 B.  Instruction budgets hold for the worst tick of the class, not its mean.
+TARGETS = {"llc_tick": 1000, "es_tick": 1500, "arva_sample": 1500, "flash_bytes": 8 * 1024,
+           "ram_bytes": 512, "stack_bytes": 256}
 ENTRY_POINT = "arva_es_tick"
 
 
@@ -116,6 +118,25 @@ def budget_share_pct(worst_instructions: int, tick_s: float) -> float:
     return round(100.0 * worst_instructions / (CPU_HZ * tick_s), 3)
 
 
+def budget_check(entry: dict) -> dict[str, dict]:
+    """Every :data:`TARGETS` budget against one optimisation level's figures (``measure``'s
+    entry): ``{name: {"value", "target", "ok"}}``; the worst tick of each class is what
+    counts, a class that never occurred is not judged (``ok`` None)."""
+    out = {}
+    for name, target in TARGETS.items():
+        value = entry["instructions"][name]["max"] if name in TICK_CLASSES else entry[name]
+        out[name] = {"value": value, "target": target,
+                     "ok": None if value is None else bool(value <= target)}
+    if not entry.get("stack_bounded", True):
+        out["stack_bytes"]["ok"] = False     # a recursive or indirect path has no bound
+    return out
+
+
+def within_budget(m: dict) -> bool:
+    """True if every judged budget holds at every optimisation level of ``measure``'s result."""
+    return all(c["ok"] is not False for opt in OPT_LEVELS for c in m[opt]["budget"].values())
+
+
 def measure(design, inputs: np.ndarray, reference_outputs: np.ndarray | None = None) -> dict:
     """All metrics for recorded inputs (``INPUT_DTYPE`` records of a closed-loop run).
 
@@ -145,6 +166,7 @@ def measure(design, inputs: np.ndarray, reference_outputs: np.ndarray | None = N
                  "stack_bounded": stack.bounded and not stack.unknown,
                  "budget_share_pct": budget_share_pct(int(counts.instructions.max()),
                                                       design.rates.ts_llc)}
+        entry["budget"] = budget_check(entry)
         if reference_outputs is not None:
             a = counts.outputs.view(np.uint32).reshape(len(inputs), -1)
             b = np.ascontiguousarray(reference_outputs).view(np.uint32).reshape(len(inputs), -1)
@@ -172,16 +194,18 @@ def format_report(m: dict) -> str:
     lines = [f"Cortex-M4F cost over {m['ticks']} ticks (instructions per arva_es_tick call)"]
     for opt in OPT_LEVELS:
         e = m[opt]
+        b = e["budget"]
         lines.append(f"-{opt}:")
         for name in TICK_CLASSES:
             s = e["instructions"][name]
-            tgt = TARGETS.get(name)
             lines.append(f"  {name:12s} mean {s['mean']!s:>8}  max {s['max']!s:>6}  "
-                         f"({s['ticks']} ticks)" + (f"  target <= {tgt}" if tgt else ""))
-        lines.append(f"  flash {e['flash_bytes']} B (target <= {TARGETS['flash_bytes']}), "
-                     f"static RAM {e['ram_bytes']} B (target <= {TARGETS['ram_bytes']}), "
-                     f"stack {e['stack_bytes']} B (target <= {TARGETS['stack_bytes']}; "
-                     f"{' > '.join(e['stack_path'])})")
+                         f"({s['ticks']} ticks)  target max <= {TARGETS[name]} "
+                         f"{_verdict(b[name])}")
+        lines.append(f"  flash {e['flash_bytes']} B (<= {TARGETS['flash_bytes']} "
+                     f"{_verdict(b['flash_bytes'])}), static RAM {e['ram_bytes']} B "
+                     f"(<= {TARGETS['ram_bytes']} {_verdict(b['ram_bytes'])}), stack "
+                     f"{e['stack_bytes']} B (<= {TARGETS['stack_bytes']} "
+                     f"{_verdict(b['stack_bytes'])}; {' > '.join(e['stack_path'])})")
         if e["input_invalid_ticks"]:
             lines.append(f"  WARNING: {e['input_invalid_ticks']} ticks had rejected inputs (the "
                          "closed loop left the valid range); they are excluded above")
@@ -191,4 +215,12 @@ def format_report(m: dict) -> str:
     d = m["double_over_float"]
     lines.append(f"double / float instructions (-{d['opt']}): "
                  + ", ".join(f"{k} {d[k]}" for k in TICK_CLASSES))
+    over = [f"-{opt} {name}" for opt in OPT_LEVELS for name, c in m[opt]["budget"].items()
+            if c["ok"] is False]
+    lines.append("budget: " + ("OVER at " + ", ".join(over) if over else
+                               "every target met at " + ", ".join(f"-{o}" for o in OPT_LEVELS)))
     return "\n".join(lines)
+
+
+def _verdict(check: dict) -> str:
+    return {True: "ok", False: "OVER", None: "-"}[check["ok"]]

@@ -18,6 +18,15 @@
 
 #define ARVA_ES_R(x) ((arva_es_real_t)(x))
 
+/* The helpers of the 250 Hz path are inlined at every optimisation level: at -Os (the level
+ * of PX4's NuttX builds) gcc otherwise calls each of them, and the calls, their argument
+ * moves and the reloads through memory they force were a fifth of the low-level tick. */
+#if defined(__GNUC__)
+#define ARVA_ES_HOT static inline __attribute__((always_inline))
+#else
+#define ARVA_ES_HOT static inline
+#endif
+
 /* |x|: one exact instruction (VABS.F32, ANDPS); NaN stays NaN, so |x| <= L is false for it. */
 #if ARVA_ES_REAL_IS_DOUBLE
 #define ARVA_ES_FABS(x) __builtin_fabs(x)
@@ -196,7 +205,7 @@ void arva_es_ned_to_plane3(const arva_es_real_t ned[3], arva_es_real_t plane[3])
 
 /* A plane vector in NED axes, R_P v (the shaper's velocity and acceleration); written out
  * with the constants, no table walk (three calls every tick). */
-static void arva_es_rotate_to_ned(const arva_es_real_t v[3], arva_es_real_t ned[3])
+ARVA_ES_HOT void arva_es_rotate_to_ned(const arva_es_real_t v[3], arva_es_real_t ned[3])
 {
     const arva_es_real_t v0 = v[0];
     const arva_es_real_t v1 = v[1];
@@ -206,19 +215,24 @@ static void arva_es_rotate_to_ned(const arva_es_real_t v[3], arva_es_real_t ned[
     ned[2] = (ARVA_ES_R_P_2_0 * v0 + ARVA_ES_R_P_2_1 * v1) + ARVA_ES_R_P_2_2 * v2;
 }
 
+/* R_P p + O_P: a plane point (the shaper's position) in NED. */
+ARVA_ES_HOT void arva_es_point_to_ned(const arva_es_real_t plane[3], arva_es_real_t ned[3])
+{
+    arva_es_rotate_to_ned(plane, ned);
+    ned[0] = ned[0] + ARVA_ES_O_P_0;
+    ned[1] = ned[1] + ARVA_ES_O_P_1;
+    ned[2] = ned[2] + ARVA_ES_O_P_2;
+}
+
 void arva_es_plane3_to_ned(const arva_es_real_t plane[3], arva_es_real_t ned[3])
 {
-    int32_t i;
-    arva_es_rotate_to_ned(plane, ned);
-    for (i = 0; i < 3; ++i) {
-        ned[i] = ned[i] + arva_es_o_p[i];
-    }
+    arva_es_point_to_ned(plane, ned);
 }
 
 
 /* Finite and |x| <= limit: false for NaN and for +-Inf (the limit is finite), so this is
  * the finiteness test too, with no call. */
-static int32_t arva_es_plausible(arva_es_real_t v, arva_es_real_t limit)
+ARVA_ES_HOT int32_t arva_es_plausible(arva_es_real_t v, arva_es_real_t limit)
 {
     return ARVA_ES_FABS(v) <= limit;
 }
@@ -366,13 +380,14 @@ uint32_t arva_es_es_step(arva_es_state_t *state)
 }
 
 /* Validity bit of each input group: all three values finite and within the group's limit. */
-static uint32_t arva_es_group_valid(const float v[3], arva_es_real_t limit, uint32_t bit)
+ARVA_ES_HOT uint32_t arva_es_group_valid(const float v[3], arva_es_real_t limit, uint32_t bit)
 {
     return (arva_es_plausible((arva_es_real_t)v[0], limit) && arva_es_plausible((arva_es_real_t)v[1], limit)
             && arva_es_plausible((arva_es_real_t)v[2], limit)) ? bit : 0u;
 }
 
-uint32_t arva_es_input_groups(const arva_es_input_t *input)
+/* The four validity bits (the tick's copy, inlined). */
+ARVA_ES_HOT uint32_t arva_es_groups_of(const arva_es_input_t *input)
 {
     return arva_es_group_valid(input->pos_ned_m, ARVA_ES_INPUT_LIMIT_POSITION, ARVA_ES_GROUP_POSITION)
            | arva_es_group_valid(input->vel_ned_mps, ARVA_ES_INPUT_LIMIT_VELOCITY, ARVA_ES_GROUP_VELOCITY)
@@ -380,8 +395,13 @@ uint32_t arva_es_input_groups(const arva_es_input_t *input)
            | arva_es_group_valid(input->rates_body_rps, ARVA_ES_INPUT_LIMIT_RATE, ARVA_ES_GROUP_RATE);
 }
 
+uint32_t arva_es_input_groups(const arva_es_input_t *input)
+{
+    return arva_es_groups_of(input);
+}
+
 /* Clip *u to [-lim, lim]; returns 1 if it clipped. */
-static int32_t arva_es_clip(arva_es_real_t *u, arva_es_real_t lim)
+ARVA_ES_HOT int32_t arva_es_clip(arva_es_real_t *u, arva_es_real_t lim)
 {
     if (*u > lim) {
         *u = lim;
@@ -395,8 +415,8 @@ static int32_t arva_es_clip(arva_es_real_t *u, arva_es_real_t lim)
 }
 
 /* The last word on an actuator: finite and inside [lo, hi] whatever came in (NaN -> fb). */
-static arva_es_real_t arva_es_safe_clamp(arva_es_real_t u, arva_es_real_t lo, arva_es_real_t hi,
-                                         arva_es_real_t fb)
+ARVA_ES_HOT arva_es_real_t arva_es_safe_clamp(arva_es_real_t u, arva_es_real_t lo, arva_es_real_t hi,
+                                              arva_es_real_t fb)
 {
     if (u > hi) {
         return hi;
@@ -409,7 +429,7 @@ static arva_es_real_t arva_es_safe_clamp(arva_es_real_t u, arva_es_real_t lo, ar
 }
 
 /* (k[0] * xi[0] + k[1] * xi[1]) + k[2] * xi[2]: the internal model's part of a command. */
-static arva_es_real_t arva_es_im_part(const arva_es_real_t k[3], const arva_es_real_t xi[3])
+ARVA_ES_HOT arva_es_real_t arva_es_im_part(const arva_es_real_t k[3], const arva_es_real_t xi[3])
 {
     return (k[0] * xi[0] + k[1] * xi[1]) + k[2] * xi[2];
 }
@@ -417,7 +437,7 @@ static arva_es_real_t arva_es_im_part(const arva_es_real_t k[3], const arva_es_r
 /* xi = xi + (DPHI xi + GD e), all rows from the old xi: the internal model of
  * roll, pitch, vertical (the same binary32 constants).  Column 0 of DPHI is exactly
  * zero (the integrator state feeds no other state) and is not multiplied. */
-static void arva_es_roll_internal_model(arva_es_real_t xi[3], arva_es_real_t e)
+ARVA_ES_HOT void arva_es_roll_internal_model(arva_es_real_t xi[3], arva_es_real_t e)
 {
     const arva_es_real_t x0 = xi[0];
     const arva_es_real_t x1 = xi[1];
@@ -433,8 +453,8 @@ static void arva_es_roll_internal_model(arva_es_real_t xi[3], arva_es_real_t e)
 /* The attitude and rate stages of a roll or pitch loop: tilt command tc (already limited)
  * to a tilt-rate command (clipped to MAX_TILT_RATE, sat bit 1) to the torque (clipped to
  * u_max, sat bit 2).  Returns the sat bits. */
-static int32_t arva_es_attitude(arva_es_real_t tc, arva_es_real_t ang, arva_es_real_t rate, arva_es_real_t gr,
-                                arva_es_real_t kr, arva_es_real_t u_max, arva_es_real_t *u)
+ARVA_ES_HOT int32_t arva_es_attitude(arva_es_real_t tc, arva_es_real_t ang, arva_es_real_t rate, arva_es_real_t gr,
+                                     arva_es_real_t kr, arva_es_real_t u_max, arva_es_real_t *u)
 {
     arva_es_real_t rc = (tc - ang) * gr;
     int32_t sat = arva_es_clip(&rc, ARVA_ES_MAX_TILT_RATE) << 1;
@@ -442,7 +462,7 @@ static int32_t arva_es_attitude(arva_es_real_t tc, arva_es_real_t ang, arva_es_r
     return sat | (arva_es_clip(u, u_max) << 2);
 }
 
-static arva_es_real_t arva_es_wrap_angle(arva_es_real_t a)
+ARVA_ES_HOT arva_es_real_t arva_es_wrap_angle(arva_es_real_t a)
 {
     if (a >= ARVA_ES_PI) {
         return a - ARVA_ES_TWO_PI;
@@ -453,7 +473,7 @@ static arva_es_real_t arva_es_wrap_angle(arva_es_real_t a)
     return a;
 }
 
-static arva_es_real_t arva_es_clamp_error(arva_es_real_t e)
+ARVA_ES_HOT arva_es_real_t arva_es_clamp_error(arva_es_real_t e)
 {
     if (e > ARVA_ES_MAX_POS_ERR) {
         return ARVA_ES_MAX_POS_ERR;
@@ -464,25 +484,37 @@ static arva_es_real_t arva_es_clamp_error(arva_es_real_t e)
     return e;
 }
 
-static uint32_t arva_es_sat_bit(int32_t sat, int32_t loop_index)
+ARVA_ES_HOT uint32_t arva_es_sat_bit(int32_t sat, int32_t loop_index)
 {
     return (sat != 0) ? (1u << (ARVA_ES_STATUS_SAT_SHIFT + loop_index)) : 0u;
 }
 
-/* x = x * (lim / |x|) if |x| > lim (n components, the sum of squares left to right);
- * returns 1 if it limited (never for NaN: n2 > lim2 is false). */
-static int32_t arva_es_limit_norm(arva_es_real_t *x, int32_t n, arva_es_real_t lim)
+/* x = x * (lim / |x|) if |x| > lim (2 components, the sum of squares left to right);
+ * returns 1 if it limited (never for NaN: n2 > lim2 is false).  One function per size,
+ * written out: -Os does not unroll a loop over n. */
+ARVA_ES_HOT int32_t arva_es_limit2(arva_es_real_t x[2], arva_es_real_t lim)
 {
-    arva_es_real_t n2 = x[0] * x[0];
-    int32_t i;
-    for (i = 1; i < n; ++i) {
-        n2 = n2 + x[i] * x[i];
-    }
+    const arva_es_real_t n2 = x[0] * x[0] + x[1] * x[1];
     if (n2 > lim * lim) {
         const arva_es_real_t g = lim / ARVA_ES_SQRT(n2);
-        for (i = 0; i < n; ++i) {
-            x[i] = x[i] * g;
-        }
+        x[0] = x[0] * g;
+        x[1] = x[1] * g;
+        return 1;
+    }
+    return 0;
+}
+
+/* x = x * (lim / |x|) if |x| > lim (3 components, the sum of squares left to right);
+ * returns 1 if it limited (never for NaN: n2 > lim2 is false).  One function per size,
+ * written out: -Os does not unroll a loop over n. */
+ARVA_ES_HOT int32_t arva_es_limit3(arva_es_real_t x[3], arva_es_real_t lim)
+{
+    const arva_es_real_t n2 = (x[0] * x[0] + x[1] * x[1]) + x[2] * x[2];
+    if (n2 > lim * lim) {
+        const arva_es_real_t g = lim / ARVA_ES_SQRT(n2);
+        x[0] = x[0] * g;
+        x[1] = x[1] * g;
+        x[2] = x[2] * g;
         return 1;
     }
     return 0;
@@ -490,8 +522,8 @@ static int32_t arva_es_limit_norm(arva_es_real_t *x, int32_t n, arva_es_real_t l
 
 /* A gyro never repeats a nonzero triple exactly: after STALE_TICKS repeats the estimator
  * output is taken as frozen and every group as invalid.  Returns the groups to use. */
-static uint32_t arva_es_fresh_groups(arva_es_state_t *state, const arva_es_input_t *input,
-                                     uint32_t groups)
+ARVA_ES_HOT uint32_t arva_es_fresh_groups(arva_es_state_t *state, const arva_es_input_t *input,
+                                          uint32_t groups)
 {
     const arva_es_real_t r0 = (arva_es_real_t)input->rates_body_rps[0];
     const arva_es_real_t r1 = (arva_es_real_t)input->rates_body_rps[1];
@@ -518,29 +550,35 @@ static uint32_t arva_es_fresh_groups(arva_es_state_t *state, const arva_es_input
     return (state->stale >= ARVA_ES_STALE_TICKS) ? 0u : groups;
 }
 
-static void arva_es_zero_im(arva_es_real_t x[3])
+ARVA_ES_HOT void arva_es_zero_im(arva_es_real_t x[3])
 {
     x[0] = ARVA_ES_R(0.0f);
     x[1] = ARVA_ES_R(0.0f);
     x[2] = ARVA_ES_R(0.0f);
 }
 
-/* The low-level step with the input groups already known (arva_es_input_groups()). */
+/* The low-level step with the input groups already known (arva_es_input_groups()); the
+ * velocity and acceleration references are the shaper's, in NED axes. */
 static uint32_t arva_es_llc(arva_es_state_t *state, const arva_es_input_t *input, uint32_t valid,
-                            const arva_es_real_t ref_ned[3], const arva_es_real_t ref_vel[3],
-                            const arva_es_real_t ref_acc[3], arva_es_output_t *output)
+                            const arva_es_real_t ref_ned[3], arva_es_output_t *output)
 {
-    const uint32_t groups = arva_es_fresh_groups(state, input, valid);
-    const int32_t ref_ok = arva_es_plausible(ref_ned[0], ARVA_ES_INPUT_LIMIT_POSITION)
-                           && arva_es_plausible(ref_ned[1], ARVA_ES_INPUT_LIMIT_POSITION)
-                           && arva_es_plausible(ref_ned[2], ARVA_ES_INPUT_LIMIT_POSITION)
-                           && arva_es_plausible(ref_vel[0], ARVA_ES_INPUT_LIMIT_VELOCITY)
-                           && arva_es_plausible(ref_vel[1], ARVA_ES_INPUT_LIMIT_VELOCITY)
-                           && arva_es_plausible(ref_vel[2], ARVA_ES_INPUT_LIMIT_VELOCITY);
+    arva_es_real_t ref_vel[3];
+    arva_es_real_t ref_acc[3];
+    uint32_t groups;
+    int32_t ref_ok;
     arva_es_real_t u[4];
     int32_t sat[4];
-    int32_t i;
     uint32_t bits = 0u;
+
+    arva_es_rotate_to_ned(state->sh_vel, ref_vel);
+    arva_es_rotate_to_ned(state->sh_acc, ref_acc);
+    groups = arva_es_fresh_groups(state, input, valid);
+    ref_ok = arva_es_plausible(ref_ned[0], ARVA_ES_INPUT_LIMIT_POSITION)
+             && arva_es_plausible(ref_ned[1], ARVA_ES_INPUT_LIMIT_POSITION)
+             && arva_es_plausible(ref_ned[2], ARVA_ES_INPUT_LIMIT_POSITION)
+             && arva_es_plausible(ref_vel[0], ARVA_ES_INPUT_LIMIT_VELOCITY)
+             && arva_es_plausible(ref_vel[1], ARVA_ES_INPUT_LIMIT_VELOCITY)
+             && arva_es_plausible(ref_vel[2], ARVA_ES_INPUT_LIMIT_VELOCITY);
 
     sat[0] = 0; /* one by one: an initialiser list becomes a call to memset at -Os */
     sat[1] = 0;
@@ -560,7 +598,7 @@ static uint32_t arva_es_llc(arva_es_state_t *state, const arva_es_input_t *input
         vc[0] = ref_vel[0] - e[0] * ARVA_ES_PITCH_KPV;
         vc[1] = ref_vel[1] - e[1] * ARVA_ES_ROLL_KPV;
         vc[2] = ref_vel[2] - e[2] * ARVA_ES_VERTICAL_KPV;
-        lim = arva_es_limit_norm(vc, 3, ARVA_ES_V_MAX);
+        lim = arva_es_limit3(vc, ARVA_ES_V_MAX);
         sat[0] = lim;
         sat[1] = lim;
         sat[3] = lim;
@@ -572,7 +610,7 @@ static uint32_t arva_es_llc(arva_es_state_t *state, const arva_es_input_t *input
         tc[1] = (ref_acc[0] * ARVA_ES_PITCH_AFF
                  + (vc[0] - (arva_es_real_t)input->vel_ned_mps[0]) * ARVA_ES_PITCH_GT)
                 + arva_es_im_part(arva_es_pitch_ki, state->xi_pitch);
-        lim = arva_es_limit_norm(tc, 2, ARVA_ES_MAX_TILT) << 1;
+        lim = arva_es_limit2(tc, ARVA_ES_MAX_TILT) << 1;
         sat[0] = sat[0] | lim
                  | arva_es_attitude(tc[0], (arva_es_real_t)input->euler_rad[0],
                                     (arva_es_real_t)input->rates_body_rps[0], ARVA_ES_ROLL_GR,
@@ -653,21 +691,21 @@ static uint32_t arva_es_llc(arva_es_state_t *state, const arva_es_input_t *input
     if (!(u[3] >= u[3])) { /* NaN */
         arva_es_zero_im(state->xi_vertical);
     }
-    for (i = 0; i < 4; ++i) {
-        state->sat[i] = sat[i];
-        bits |= arva_es_sat_bit(sat[i], i);
-    }
+    state->sat[0] = sat[0];
+    bits |= arva_es_sat_bit(sat[0], 0);
+    state->sat[1] = sat[1];
+    bits |= arva_es_sat_bit(sat[1], 1);
+    state->sat[2] = sat[2];
+    bits |= arva_es_sat_bit(sat[2], 2);
+    state->sat[3] = sat[3];
+    bits |= arva_es_sat_bit(sat[3], 3);
     return bits;
 }
 
 uint32_t arva_es_llc_step(arva_es_state_t *state, const arva_es_input_t *input,
                           const arva_es_real_t ref_ned[3], arva_es_output_t *output)
 {
-    arva_es_real_t ref_vel[3];
-    arva_es_real_t ref_acc[3];
-    arva_es_rotate_to_ned(state->sh_vel, ref_vel);
-    arva_es_rotate_to_ned(state->sh_acc, ref_acc);
-    return arva_es_llc(state, input, arva_es_input_groups(input), ref_ned, ref_vel, ref_acc, output);
+    return arva_es_llc(state, input, arva_es_input_groups(input), ref_ned, output);
 }
 
 /* The shaper starts at the vehicle: its plane position, its velocity (speed-limited), a = 0. */
@@ -685,14 +723,14 @@ static void arva_es_shaper_start(arva_es_state_t *state, const arva_es_input_t *
                            + arva_es_r_p[2][i] * (arva_es_real_t)input->vel_ned_mps[2];
         state->sh_acc[i] = ARVA_ES_R(0.0f);
     }
-    (void)arva_es_limit_norm(state->sh_vel, 3, ARVA_ES_V_MAX);
+    (void)arva_es_limit3(state->sh_vel, ARVA_ES_V_MAX);
     state->shaping = 1;
 }
 
 /* Shaper position finite and plausible (else it restarts at the vehicle).  A non-finite
  * velocity or acceleration reaches the position within the same step, so checking the
  * position before each step catches any corruption one tick later. */
-static int32_t arva_es_shaper_ok(const arva_es_state_t *state)
+ARVA_ES_HOT int32_t arva_es_shaper_ok(const arva_es_state_t *state)
 {
     return arva_es_plausible(state->sh_pos[0], ARVA_ES_INPUT_LIMIT_POSITION)
            && arva_es_plausible(state->sh_pos[1], ARVA_ES_INPUT_LIMIT_POSITION)
@@ -700,36 +738,44 @@ static int32_t arva_es_shaper_ok(const arva_es_state_t *state)
 }
 
 /* One shaper step towards target[3] (plane) with velocity feed-forward vff[3]. */
-static void arva_es_shaper_step(arva_es_state_t *state, const arva_es_real_t target[3],
-                                const arva_es_real_t vff[3])
+ARVA_ES_HOT void arva_es_shaper_step(arva_es_state_t *state, const arva_es_real_t target[3],
+                                     const arva_es_real_t vff[3])
 {
     arva_es_real_t c[3];
-    int32_t i;
-    for (i = 0; i < 3; ++i) {
-        c[i] = vff[i] + ARVA_ES_SH_KP * (target[i] - state->sh_pos[i]);
-    }
-    (void)arva_es_limit_norm(c, 3, ARVA_ES_V_MAX);
-    for (i = 0; i < 3; ++i) {
-        c[i] = ARVA_ES_SH_KV * (c[i] - state->sh_vel[i]);
-    }
-    (void)arva_es_limit_norm(c, 3, ARVA_ES_A_MAX);
-    for (i = 0; i < 3; ++i) {
-        c[i] = c[i] - state->sh_acc[i];
-    }
-    (void)arva_es_limit_norm(c, 3, ARVA_ES_JERK_STEP);
-    for (i = 0; i < 3; ++i) {
-        state->sh_acc[i] = state->sh_acc[i] + c[i];
-        state->sh_vel[i] = state->sh_vel[i] + ARVA_ES_TS_LLC * state->sh_acc[i];
-    }
-    (void)arva_es_limit_norm(state->sh_vel, 3, ARVA_ES_V_MAX);
-    for (i = 0; i < 3; ++i) {
-        state->sh_pos[i] = state->sh_pos[i] + ARVA_ES_TS_LLC * state->sh_vel[i];
-    }
+    arva_es_real_t v[3];
+    c[0] = vff[0] + ARVA_ES_SH_KP * (target[0] - state->sh_pos[0]);
+    c[1] = vff[1] + ARVA_ES_SH_KP * (target[1] - state->sh_pos[1]);
+    c[2] = vff[2] + ARVA_ES_SH_KP * (target[2] - state->sh_pos[2]);
+    (void)arva_es_limit3(c, ARVA_ES_V_MAX);
+    c[0] = ARVA_ES_SH_KV * (c[0] - state->sh_vel[0]);
+    c[1] = ARVA_ES_SH_KV * (c[1] - state->sh_vel[1]);
+    c[2] = ARVA_ES_SH_KV * (c[2] - state->sh_vel[2]);
+    (void)arva_es_limit3(c, ARVA_ES_A_MAX);
+    c[0] = c[0] - state->sh_acc[0];
+    c[1] = c[1] - state->sh_acc[1];
+    c[2] = c[2] - state->sh_acc[2];
+    (void)arva_es_limit3(c, ARVA_ES_JERK_STEP);
+    c[0] = state->sh_acc[0] + c[0];
+    state->sh_acc[0] = c[0];
+    v[0] = state->sh_vel[0] + ARVA_ES_TS_LLC * c[0];
+    c[1] = state->sh_acc[1] + c[1];
+    state->sh_acc[1] = c[1];
+    v[1] = state->sh_vel[1] + ARVA_ES_TS_LLC * c[1];
+    c[2] = state->sh_acc[2] + c[2];
+    state->sh_acc[2] = c[2];
+    v[2] = state->sh_vel[2] + ARVA_ES_TS_LLC * c[2];
+    (void)arva_es_limit3(v, ARVA_ES_V_MAX);
+    state->sh_vel[0] = v[0];
+    state->sh_pos[0] = state->sh_pos[0] + ARVA_ES_TS_LLC * v[0];
+    state->sh_vel[1] = v[1];
+    state->sh_pos[1] = state->sh_pos[1] + ARVA_ES_TS_LLC * v[1];
+    state->sh_vel[2] = v[2];
+    state->sh_pos[2] = state->sh_pos[2] + ARVA_ES_TS_LLC * v[2];
 }
 
 /* The reference fields of the output and the mode bits, from the state. */
-static void arva_es_finish_output(const arva_es_state_t *state, const arva_es_real_t ref_ned[3],
-                                  uint32_t status, arva_es_output_t *output)
+ARVA_ES_HOT void arva_es_finish_output(const arva_es_state_t *state, const arva_es_real_t ref_ned[3],
+                                       uint32_t status, arva_es_output_t *output)
 {
     output->ref_ned_m[0] = (float)ref_ned[0];
     output->ref_ned_m[1] = (float)ref_ned[1];
@@ -751,7 +797,7 @@ static void arva_es_finish_output(const arva_es_state_t *state, const arva_es_re
 
 /* Integer and phase words brought back into range (a corrupted state never reaches an
  * overflowing conversion or addition). */
-static void arva_es_sanitise(arva_es_state_t *state)
+ARVA_ES_HOT void arva_es_sanitise(arva_es_state_t *state)
 {
     if ((state->tick < 0) || (state->tick >= ARVA_ES_TICKS_PER_ES)) {
         state->tick = 0;
@@ -822,11 +868,9 @@ static uint32_t arva_es_mission_update(arva_es_state_t *state, const arva_es_inp
 void arva_es_tick(arva_es_state_t *state, const arva_es_input_t *input, arva_es_output_t *output)
 {
     uint32_t status = 0u;
-    const uint32_t groups = arva_es_input_groups(input);
+    const uint32_t groups = arva_es_groups_of(input);
     const int32_t nav_ok = (groups & ARVA_ES_GROUP_NAV) == ARVA_ES_GROUP_NAV;
     arva_es_real_t ref_ned[3];
-    arva_es_real_t ref_vel[3];
-    arva_es_real_t ref_acc[3];
 
     arva_es_sanitise(state);
     if ((state->started == 0) && nav_ok) {
@@ -869,9 +913,7 @@ void arva_es_tick(arva_es_state_t *state, const arva_es_input_t *input, arva_es_
             state->shaping = 0; /* rejoin from wherever the vehicle is when navigation returns */
         }
     }
-    arva_es_plane3_to_ned(state->sh_pos, ref_ned);
-    arva_es_rotate_to_ned(state->sh_vel, ref_vel);
-    arva_es_rotate_to_ned(state->sh_acc, ref_acc);
-    status |= arva_es_llc(state, input, groups, ref_ned, ref_vel, ref_acc, output);
+    arva_es_point_to_ned(state->sh_pos, ref_ned);
+    status |= arva_es_llc(state, input, groups, ref_ned, output);
     arva_es_finish_output(state, ref_ned, status, output);
 }

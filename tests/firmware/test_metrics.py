@@ -5,6 +5,7 @@ import pytest
 import json
 
 from arva_es import cli
+from arva_es.firmware import metrics as fm
 
 from tests.conftest import require_module, require_tool
 
@@ -29,6 +30,10 @@ def test_firmware_metrics_json(capsys):
         assert e["stack_bytes"] > 0 and e["stack_path"][0] == "arva_es_tick"
         assert e["stack_bounded"]
         assert 0 < e["budget_share_pct"] < 100
+        # issue 10's budgets hold at both levels (-Os is what PX4's NuttX builds fly)
+        assert set(e["budget"]) == set(fm.TARGETS)
+        assert all(c["ok"] for c in e["budget"].values()), (opt, e["budget"])
+        assert e["budget"]["llc_tick"]["value"] == e["instructions"]["llc_tick"]["max"]
     # software double on a single-precision FPU costs several times the float build
     assert m["double_over_float"]["llc_tick"] > 2
     assert m["double_over_float"]["es_tick"] > 2
@@ -55,3 +60,26 @@ def test_failing_design_is_refused_before_any_build(tmp_path, capsys):
     assert cli.main(["firmware-metrics", "--config", str(cfg), "--duration", "1"]) == 1
     err = capsys.readouterr().err
     assert "DesignRefused" in err and "speed" in err
+
+
+def _entry(llc_max=900, stack=200, bounded=True):
+    """A ``measure`` entry with the figures the budget reads."""
+    ins = {n: {"mean": 1.0, "max": 1000, "ticks": 1} for n in fm.TICK_CLASSES}
+    ins["llc_tick"]["max"] = llc_max
+    ins["es_tick"] = {"mean": None, "max": None, "ticks": 0}
+    return {"instructions": ins, "flash_bytes": 6000, "ram_bytes": 0, "stack_bytes": stack,
+            "stack_bounded": bounded}
+
+
+def test_budget_check_judges_the_worst_tick_at_each_level():
+    ok = fm.budget_check(_entry())
+    assert ok["llc_tick"] == {"value": 900, "target": 1000, "ok": True}
+    assert ok["es_tick"]["ok"] is None          # never occurred: not judged
+    over = fm.budget_check(_entry(llc_max=1001))
+    assert over["llc_tick"]["ok"] is False
+    assert fm.budget_check(_entry(stack=257))["stack_bytes"]["ok"] is False
+    assert fm.budget_check(_entry(bounded=False))["stack_bytes"]["ok"] is False
+    m = {"O2": {"budget": ok}, "Os": {"budget": over}}
+    assert not fm.within_budget(m)              # one level over is over
+    m["Os"]["budget"] = ok
+    assert fm.within_budget(m)
