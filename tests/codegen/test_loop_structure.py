@@ -43,7 +43,7 @@ def test_templates_carry_no_loop_sizes():
     text = (generator.TEMPLATE_DIR / "arva_es.c.j2").read_text()
     start = text.index("/* Gain tables")
     end = text.index("static const arva_es_real_t arva_es_r_p")
-    llc = text[text.index("static arva_es_real_t arva_es_im_part"):text.index("uint32_t arva_es_llc_step")]
+    llc = text[text.index("ARVA_ES_HOT arva_es_real_t arva_es_im_part"):text.index("uint32_t arva_es_llc_step")]
     for part in (text[start:end], llc):
         code = re.sub(r"/\*.*?\*/|\{\{.*?\}\}|\{%.*?%\}", "", part, flags=re.S)
         literal = re.findall(r"(?:_kn|\bu|\bsat|\bxi|dphi|\bgd|\bt)\[\d|\b[ir] < \d|_part\([^,]*, \d", code)
