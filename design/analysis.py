@@ -12,6 +12,7 @@ from .firmware_spec import CBRT_DOMAIN, TRIG_RANGE
 from .loop_structure import LOOP_BY_NAME, POSITION_LOOPS
 from .loops import LoopDesign, reference_to_position
 from .noise_response import noise_response
+from .recovery import ENVELOPE_DISTANCE_M, RECOVERY_RADIUS_M, TILT_OVERSHOOT_RAD, simulate_recovery
 
 
 def frequency_response(sys, z: np.ndarray) -> np.ndarray:
@@ -98,6 +99,31 @@ def noise_checks(d) -> list:
     return out
 
 
+def recovery_check(d) -> Check:
+    """``recovery``: the saturated loop (firmware cascade, rotor lag and clipping, rigid body)
+    brings every corner of the flight envelope back to the reference without tilting beyond
+    the limit (design/recovery.py); the detail names the first case that fails."""
+    r = simulate_recovery(d)
+    n = len(r.labels)
+    limit = math.degrees(d.config.vehicle.max_tilt_rad + TILT_OVERSHOOT_RAD)
+    envelope = (f"{n} envelope cases (errors to {ENVELOPE_DISTANCE_M:g} m, v_max, max_tilt, "
+                "max_tilt_rate; the cascade with rotor lag and clipping)")
+    if r.ok.all():
+        return Check("recovery", True,
+                     f"{envelope}: all back within {RECOVERY_RADIUS_M:g} m of the reference by "
+                     f"{r.recovery_time_s.max():.1f} s (allowed {r.horizon_s:.1f} s), tilt <= "
+                     f"{math.degrees(r.max_tilt_rad.max()):.1f} deg (limit {limit:.1f})")
+    i = int(np.nonzero(~r.ok)[0][0])
+    if r.flipped[i]:
+        why = "flipped"
+    elif not r.recovered[i]:
+        why = f"not back within {RECOVERY_RADIUS_M:g} m of the reference in {r.horizon_s:.1f} s"
+    else:
+        why = f"tilt {math.degrees(r.max_tilt_rad[i]):.1f} deg > {limit:.1f}"
+    return Check("recovery", False, f"{int((~r.ok).sum())} of {envelope} fail: e.g. "
+                                    f"'{r.labels[i]}': {why}")
+
+
 def run_checks(d) -> list:
     """All pass/fail checks of a :class:`design.design.Design`, each with its numbers.
 
@@ -134,6 +160,7 @@ def run_checks(d) -> list:
                      f"worst reference acceleration {d.max_ref_accel_mps2:.3f} m/s^2 "
                      f"(centripetal {d.es.centripetal_mps2:.3f}) <= a_max {v.a_max_mps2:g} m/s^2"))
     out += noise_checks(d)
+    out.append(recovery_check(d))
     sh = d.shaper
     out.append(Check("shaper_jerk", sh.kv * sh.a_max <= sh.jerk_max * (1.0 + 1e-12),
                      f"shaper kv * a_max = {sh.kv * sh.a_max:.3g} m/s^3 <= jerk_max {sh.jerk_max:g} "

@@ -18,7 +18,7 @@ def test_default_design_passes_every_check(paper_design):
     assert paper_design.ok, [c.detail for c in paper_design.failed]
     names = {c.name for c in paper_design.checks}
     for required in ("stable:roll", "stable:yaw", "time_scale:pitch", "tracking:vertical",
-                     "speed", "acceleration", "hover_thrust", "hover_torque"):
+                     "speed", "acceleration", "hover_thrust", "hover_torque", "recovery"):
         assert required in names
 
 
