@@ -309,3 +309,41 @@ def test_progress_bar_shows_on_an_unsized_terminal(monkeypatch):
         os.close(master)
         os.close(slave)
     assert "campaign: 100%" in out and "3/3" in out, out
+
+
+def test_mission_report_from_records(tmp_path):
+    """The mission part of the report: counts and fractions over the runs that flew the
+    localisation, distributions of |depth error|, the worst confidently wrong run (largest held
+    error) with its reproduce command; the ES success rate is untouched by the mission."""
+    from arva_es.host_sim.campaign_report import summarize, summary_text
+
+    def rec(run, outcome, mission_outcome, err, held=None, depth=0.1, phase="seek", estimates=3):
+        mission = {"dig_point_error_m": err, "t_dig_s": 50.0 + run if err is not None and err <= 0.5 else None,
+                   "depth_error_m": depth, "t_dig_entry_s": 40.0 if phase == "dig" else None,
+                   "dig_hover_error_m": 0.1 if phase == "dig" else None, "dig_estimates": estimates,
+                   "phase_final": phase, "confidently_wrong": mission_outcome == "confidently_wrong",
+                   "max_held_error_m": held}
+        return {"run": run, "outcome": outcome, "reason": "r", "metrics": {"final_centre_error_m": 0.1},
+                "es_flight": "mission", "mission_outcome": mission_outcome, "mission_reason": f"m{run}",
+                "mission": mission}
+    records = {0: rec(0, "success", "found", 0.1, held=0.2, phase="dig"),
+               1: rec(1, "success", "confidently_wrong", 0.3, held=2.0, depth=-1.5),
+               2: rec(2, "success", "confidently_wrong", 0.2, held=4.0, phase="dig"),
+               3: rec(3, "never_converges", "withheld", None, estimates=0, depth=None),
+               4: {"run": 4, "outcome": "design_refused", "reason": "d", "metrics": {}, "es_flight": None,
+                   "mission_outcome": "not_flown", "mission_reason": "design refused", "mission": {}}}
+    rep = summarize(records, tmp_path)
+    assert rep["successes"] == 3 and rep["runs"] == 5
+    assert rep["runs_with_localisation"] == 4 and rep["confidently_wrong_count"] == 2
+    assert rep["mission_outcomes"] == {"found": 1, "off": 0, "withheld": 1, "lost": 0, "confidently_wrong": 2,
+                                       "not_flown": 1}
+    assert (rep["dig_point_fraction"], rep["ends_in_dig_fraction"], rep["found_fraction"]) == (0.75, 0.5, 0.25)
+    cw = rep["mission_classes"]["confidently_wrong"]
+    assert (cw["count"], cw["worst_run"], cw["worst_reason"]) == (2, 2, "m2")
+    assert cw["reproduce"] == f"arva-es sim --campaign {tmp_path} --run 2"
+    depth = rep["mission_distributions"]["depth_error_m"]
+    assert (depth["n"], depth["max"]) == (3, 1.5)
+    assert rep["mission_distributions"]["dig_point_error_m"]["median"] == pytest.approx(0.2)
+    text = summary_text({**rep, "out": str(tmp_path), "wall_s": 1.0, "jobs": 1, "scheduler": "local processes",
+                         "config_hash": "x"})
+    assert "confidently wrong: 2" in text and "--run 2" in text
