@@ -181,8 +181,18 @@ LOGGED_TOPICS = ("vehicle_local_position_groundtruth 0 0", "arva_measurement 0 0
                  "vehicle_control_mode 0 0", "setpoint_config_reply 0 0")
 
 
-def fly(design, build: Path, work: Path, mode: str, duration_s: float, speed: float) -> Path:
-    """One flight in Search mode; returns its ULog."""
+#: The localisation's work item is stopped at LOCATE_FAULT[0] s after the entry into Search for
+#: LOCATE_FAULT[1] s (``arva_search locate stop`` / ``start``): longer than the module's
+#: dig-point age limit (the dig point is withdrawn, DIG left), shorter than the 8-deep sample
+#: queue lasts (no sample lost), and early enough for the hover check of the last
+#: HOVER_CHECK_S to see the search back over the dig point.
+LOCATE_FAULT = (200.0, 5.0)
+
+
+def fly(design, build: Path, work: Path, mode: str, duration_s: float, speed: float,
+        locate_fault: tuple[float, float] | None = None) -> Path:
+    """One flight in Search mode, with the localisation stopped for ``locate_fault`` =
+    (start, length) s after the entry if given; returns its ULog."""
     if work.exists():
         shutil.rmtree(work)
     work.mkdir(parents=True)
@@ -218,6 +228,11 @@ def fly(design, build: Path, work: Path, mode: str, duration_s: float, speed: fl
         sitl.wait_for("the Search mode", lambda: sitl.field("vehicle_status", "nav_state") == NAV_EXTERNAL1, 30)
         t0 = sitl.sim_time_s()
         wall = duration_s / max(speed, 0.1) * 4.0 + 120.0
+        if locate_fault is not None:
+            start, length = locate_fault
+            for at, action in ((start, "stop"), (start + length, "start")):
+                sitl.wait_for(f"{at:g} s in Search", lambda: sitl.sim_time_s() >= t0 + at, wall, 0.2)
+                sitl.cmd("arva_search", "locate", action)
         sitl.wait_for(f"{duration_s:g} s in Search", lambda: sitl.sim_time_s() >= t0 + duration_s + 2.0,
                       wall, 2.0)
         (work / "arva_search_status.txt").write_text(sitl.cmd("arva_search", "status", check=False))
@@ -289,6 +304,46 @@ def mission_figures(design, data: dict, t_entry_s: float, truth_t, truth_ned,
     return out
 
 
+def locate_fault_figures(data: dict, t_entry_s: float, dig_radius_m: float) -> dict:
+    """The injected localisation stop as the module saw it: the gap in ``arva_dig_point``
+    (longer than two heartbeats), and from ``arva_search_status`` how long after the last
+    message before it the dig input went STALE and DIG was left, how long after the first
+    message after it with a fit confident enough to enter DIG (radius at most
+    ``dig_radius_m``, the library's entry rule: the release hysteresis was lost with DIG)
+    DIG was entered again, and whether the input was STALE anywhere else."""
+    from arva_es.codegen.px4 import DIG_INPUTS, DIG_POINT_HZ, DIG_POINT_PHASES
+
+    dp, st = data.get("arva_dig_point"), data.get("arva_search_status")
+    if dp is None or st is None:
+        raise RuntimeError("the ULog has no arva_dig_point or arva_search_status")
+    stale_code = next(v for name, v, _ in DIG_INPUTS if name == "STALE")
+    phase_dig = next(v for name, v, _ in DIG_POINT_PHASES if name == "DIG")
+    t_dp = dp["timestamp"] * 1e-6 - t_entry_s
+    gaps = np.nonzero(np.diff(t_dp) > 2.0 / DIG_POINT_HZ)[0]
+    out = {"locate_gaps": int(len(gaps)), "locate_gap_s": None, "stale_after_s": None,
+           "dig_left_after_s": None, "confident_after_s": None, "dig_back_after_s": None,
+           "stale_elsewhere": None}
+    if len(gaps) != 1:
+        return out
+    last, resumed = t_dp[gaps[0]], t_dp[gaps[0] + 1]
+    t = st["timestamp"] * 1e-6 - t_entry_s
+    stale, dig = st["dig_input"] == stale_code, st["phase"] == phase_dig
+    after = t > last
+    first = lambda mask: float(t[mask][0]) if mask.any() else None  # noqa: E731
+    t_stale = first(after & stale)
+    t_left = first(after & ~dig)
+    confident = (t_dp >= resumed) & (np.asarray(dp["confidence_radius"], np.float32) <= np.float32(dig_radius_m))
+    t_confident = float(t_dp[confident][0]) if confident.any() else None
+    t_back = None if t_confident is None else first((t >= t_confident) & dig)
+    out.update(locate_gap_s=float(resumed - last),
+               confident_after_s=None if t_confident is None else t_confident - resumed,
+               stale_after_s=None if t_stale is None else t_stale - last,
+               dig_left_after_s=None if t_left is None else t_left - last,
+               dig_back_after_s=None if t_back is None else t_back - t_confident,
+               stale_elsewhere=bool(np.any(stale & ((t <= last) | (t > resumed + 0.5)))))
+    return out
+
+
 def analyse(design, ulog_path: Path, duration_s: float | None = None) -> dict:
     """Figures of one flight from the entry into Search: the mission (:func:`mission_figures`),
     the dig point (:func:`dig_point_figures`), and over the extremum-seeking part (up to the
@@ -331,7 +386,8 @@ def analyse(design, ulog_path: Path, duration_s: float | None = None) -> dict:
     return {"ulog": str(ulog_path), **whole, "t_box5_s": box[5.0],
             "t_box1_s": box[1.0], "final_centre_error_m": float(err[-1]),
             "min_centre_error_m": float(np.nanmin(err)),
-            **mission, **dig_point_figures(design, data, t_entry, duration_s)}
+            **mission, **dig_point_figures(design, data, t_entry, duration_s),
+            **locate_fault_figures(data, t_entry, design.config.mission.dig_radius_m)}
 
 
 def dig_point_track(design, data: dict, t_entry_s: float, duration_s: float | None = None):
@@ -387,6 +443,10 @@ def _fmt(v) -> str:
     return "never" if v is None else f"{v:.1f} s"
 
 
+def _s2(v) -> str:
+    return "never" if v is None else f"{v:.2f} s"
+
+
 def _m(v) -> str:
     return "-" if v is None else f"{v:.2f} m"
 
@@ -405,14 +465,21 @@ def cmd_fly(args) -> int:
     from arva_es.design import compute_design, load_config
     from arva_es.host_sim.locate_run import DIG_TOLERANCE_M
 
+    from arva_es.codegen.px4 import DIG_POINT_MAX_AGE_S
+
     design = compute_design(load_config(args.config))
     build, runs = Path(args.build), Path(args.runs)
+    fault = LOCATE_FAULT if args.duration >= sum(LOCATE_FAULT) + HOVER_CHECK_S + 30.0 else None
+    if fault is None:
+        print(f"px4_sitl_check: {args.duration:g} s is too short for the localisation stop at "
+              f"{LOCATE_FAULT[0]:g} s: not injected", file=sys.stderr)
+    step = 1.0 / design.rates.es_hz
     passed = failed = 0
     results = {}
     for mode in args.modes:
         t_wall = time.monotonic()
         try:
-            ulog = fly(design, build, runs / mode, mode, args.duration, args.speed)
+            ulog = fly(design, build, runs / mode, mode, args.duration, args.speed, fault)
             r = analyse(design, ulog, args.duration)
         except (RuntimeError, TimeoutError) as exc:
             print(f"px4_sitl_check: {mode}: FAILED to fly: {exc}", file=sys.stderr)
@@ -430,6 +497,16 @@ def cmd_fly(args) -> int:
             f"last fit within {DIG_TOLERANCE_M:g} m": (r["dig_point_error_m"] is not None
                                                       and r["dig_point_error_m"] <= DIG_TOLERANCE_M),
             "no sample missed": r["dig_samples_missed"] == 0}
+        if fault is not None:
+            stale, left, back = r["stale_after_s"], r["dig_left_after_s"], r["dig_back_after_s"]
+            checks.update({
+                "one gap in arva_dig_point (the stop)": r["locate_gaps"] == 1,
+                f"dig point withdrawn {DIG_POINT_MAX_AGE_S} s after the last message": (
+                    stale is not None and DIG_POINT_MAX_AGE_S <= stale <= DIG_POINT_MAX_AGE_S + 2 * step),
+                "DIG left with it": left is not None and stale is not None and left <= stale + step + 1e-6,
+                "DIG entered again on the first confident fit after the restart": (
+                    back is not None and back <= 5 * step),
+                "never withdrawn otherwise": r["stale_elsewhere"] is False})
         ok = all(checks.values())
         passed, failed = passed + ok, failed + (not ok)
         print(f"{mode:9s}  DIG at {_fmt(r['t_dig_entry_s'])} (over it at {_fmt(r['t_dig_over_s'])}, "
@@ -440,8 +517,13 @@ def cmd_fly(args) -> int:
               f"(t_dig {_fmt(r['t_dig_s'])}, depth error {_num(r['depth_error_m'])} m, radius "
               f"{_num(r['dig_radius_m']).lstrip('+')} m, {r['dig_fits']} fits, {r['dig_samples_received']} samples, "
               f"{r['dig_samples_missed']} missed); before DIG: t_box5 {_fmt(r['t_box5_s'])}, t_box1 "
-              f"{_fmt(r['t_box1_s'])}, centre error {r['final_centre_error_m']:.2f} m  "
-              f"({r['flown_s']:.0f} s flown, {r['wall_s']:.0f} s wall)  "
+              f"{_fmt(r['t_box1_s'])}, centre error {r['final_centre_error_m']:.2f} m; "
+              + ("" if fault is None else
+                 f"localisation stopped: {_s2(r['locate_gap_s'])} between messages, withdrawn after "
+                 f"{_s2(r['stale_after_s'])}, DIG left after {_s2(r['dig_left_after_s'])}, a confident "
+                 f"fit {_s2(r['confident_after_s'])} after the restart, DIG {_s2(r['dig_back_after_s'])} "
+                 "after it  ")
+              + f"({r['flown_s']:.0f} s flown, {r['wall_s']:.0f} s wall)  "
               + ("passed" if ok else "FAILED: not " + ", not ".join(k for k, v in checks.items() if not v)))
     (runs / "results.json").parent.mkdir(parents=True, exist_ok=True)
     (runs / "results.json").write_text(json.dumps(results, indent=1) + "\n")

@@ -135,3 +135,33 @@ def test_mission_figures_from_the_logged_status(tool, paper_design):
     assert r["t_dig_entry_s"] is None and not r["hover_in_dig"]
     with pytest.raises(RuntimeError, match="arva_search_status"):
         tool.mission_figures(paper_design, {}, 100.0, t, truth)
+
+
+def test_locate_fault_figures(tool):
+    """The injected stop: the gap in arva_dig_point, then STALE and DIG left 3 s after its last
+    message, DIG back after its first; STALE anywhere else is reported."""
+    import numpy as np
+    from arva_es.codegen.px4 import DIG_POINT_PHASES
+    dig = next(v for name, v, _ in DIG_POINT_PHASES if name == "DIG")
+    t_entry = 50.0
+    t_dp = np.concatenate([np.arange(100.0, 200.5, 1.0), np.arange(206.25, 300.0, 1.0)])
+    t = np.arange(100.0, 300.0, 0.1)
+    stale = (t > 203.05) & (t < 206.35)
+    phase = np.where((t > 203.05) & (t < 208.45), dig - 2, dig)
+    radius = np.where(t_dp < 210.0, 0.3, 0.2)       # not confident enough to enter DIG until 210 s
+    radius[t_dp < 206.0] = 0.36                       # (held in DIG by the hysteresis before the stop)
+    radius[(t_dp > 206.0) & (t_dp < 208.0)] = 0.36
+    data = {"arva_dig_point": {"timestamp": (t_entry + t_dp) * 1e6, "confidence_radius": radius},
+            "arva_search_status": {"timestamp": (t_entry + t) * 1e6, "dig_input": np.where(stale, 2, 1),
+                                   "phase": phase}}
+    r = tool.locate_fault_figures(data, t_entry, 0.35)
+    assert r["locate_gaps"] == 1 and r["locate_gap_s"] == pytest.approx(6.25)
+    assert r["confident_after_s"] == pytest.approx(2.0)              # the message at 208.25 s
+    assert r["stale_after_s"] == pytest.approx(3.1) and r["dig_left_after_s"] == pytest.approx(3.1)
+    assert r["dig_back_after_s"] == pytest.approx(0.25) and r["stale_elsewhere"] is False
+    assert tool.locate_fault_figures(data, t_entry, 0.1)["dig_back_after_s"] is None  # never confident
+    data["arva_search_status"]["dig_input"] = np.where(stale | (t > 250.0) & (t < 251.0), 2, 1)
+    assert tool.locate_fault_figures(data, t_entry, 0.35)["stale_elsewhere"] is True
+    data["arva_dig_point"] = {"timestamp": (t_entry + np.arange(100.0, 300.0, 1.0)) * 1e6,
+                              "confidence_radius": np.full(200, 0.2)}
+    assert tool.locate_fault_figures(data, t_entry, 0.35)["locate_gaps"] == 0
