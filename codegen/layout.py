@@ -77,7 +77,9 @@ STATE_FIELDS = (
     Field("alpha_e", "real", 1, "alpha filter error state (alpha_max - alpha), m^2/s"),
     Field("alpha_u_prev", "real", 1, "alpha filter previous input, m^2/s"),
     Field("speed", "real", 1, "reference speed sqrt(alpha omega), m/s"),
-    Field("arg", "real", 1, "last ES argument phase + kappa y_f, rad"),
+    Field("arg", "real", 1, "last ES argument phase + theta, rad"),
+    Field("theta", "real", 1, "ES heading offset, the sum of gain(y) * (change of y_f) over the "
+          "samples, wrapped to [-pi, pi), rad"),
     Field("hold", "real", 2, "loiter centre estimate held on signal loss (x_p, y_p), m"),
     Field("strip_wp", "i32", 1, "strip search: index into the back-and-forth waypoint cycle"),
     Field("dig_target", "real", 2, "dig point the reference holds above in DIG (x_p, y_p), m"),

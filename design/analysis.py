@@ -11,6 +11,7 @@ from .checks import Check
 from .firmware_spec import CBRT_DOMAIN, TRIG_RANGE
 from .loop_structure import LOOP_BY_NAME, POSITION_LOOPS
 from .loops import LoopDesign, reference_to_position
+from .es_noise import es_noise_check
 from .noise_response import noise_response
 from .recovery import ENVELOPE_DISTANCE_M, RECOVERY_RADIUS_M, TILT_OVERSHOOT_RAD, simulate_recovery
 
@@ -178,9 +179,11 @@ def run_checks(d) -> list:
     for label, filt in (("alpha_filter", d.es.alpha_filter), ("arva_filter", d.arva.lowpass)):
         out.append(Check(f"dc_gain:{label}", abs(filt.dc_gain - 1.0) < 1e-12 and 0.0 < filt.a < 1.0,
                          f"DC gain 1{filt.dc_gain - 1.0:+.1e}, pole {filt.a:.9f} in (0, 1)"))
-    arg_max = math.pi + d.es.kappa * d.arva.y_max
+    arg_max = d.es.kappa * d.arva.y_max
     out.append(Check("trig_range", arg_max <= TRIG_RANGE,
-                     f"largest ES argument pi + kappa/cbrt(min_field) = {arg_max:.1f} <= {TRIG_RANGE:g}"))
+                     f"largest first heading kappa/cbrt(min_field) = {arg_max:.1f} <= {TRIG_RANGE:g} "
+                     f"(the ES argument phase + theta is inside [-2 pi, 2 pi))"))
+    out.append(es_noise_check(d))
     lo, hi = CBRT_DOMAIN
     out.append(Check("cbrt_domain", lo <= d.arva.min_field and d.arva.max_field <= hi,
                      f"accepted field window [{d.arva.min_field:g}, {d.arva.max_field:g}] inside the "

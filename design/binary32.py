@@ -55,6 +55,7 @@ def firmware_values(d) -> dict[str, float]:
            "es.kappa": es.kappa, "es.omega": es.omega, "es.ts": es.ts,
            "es.omega_ts": es.omega_ts, "es.alpha_filter.a": es.alpha_filter.a,
            "es.alpha_filter.c": es.alpha_filter.c, "es.hold_step_m": es.hold_step_m,
+           "es.y4_knee": es.y4_knee, "es.kappa_y4": es.kappa_y4, "1/(2 pi)": 1.0 / (2.0 * math.pi),
            "arva.min_field": arva.min_field, "arva.max_field": arva.max_field,
            "arva.lowpass.a": arva.lowpass.a, "arva.lowpass.c": arva.lowpass.c,
            "limits.hover_thrust_n": lim.hover_thrust_n,

@@ -90,6 +90,12 @@ class Arva:
                                   doc="cutoff of the first-order low-pass on y (at most Nyquist of 1 Hz)")
     min_field: float = _f(1e-20, 1.0, lo_open=False, doc="smallest field magnitude accepted as a valid sample")
     max_field: float = _f(1e-12, 1e6, doc="largest field magnitude accepted as a valid sample")
+    qualified_noise_max: float = _f(0.0, 1e-3,
+                                    doc="radius of the uniform per-sample EMI ball the receiver is qualified "
+                                        "for (worst case flown; at least sim.arva_noise_max)")
+    heading_noise_max_rad: float = _f(1e-3, 1e3, unit="rad",
+                                      doc="bound on the ES heading noise std under the qualified EMI: "
+                                          "beyond it the heading gain falls as 1/y^4 (1e3: beyond any receiver range)")
 
 
 @dataclass(frozen=True)
@@ -329,6 +335,10 @@ def _cross_checks(cfg: Config) -> None:
     if cfg.arva.min_field >= cfg.arva.max_field:
         raise ConfigError(f"arva.min_field: value {cfg.arva.min_field!r} must be below "
                           f"arva.max_field = {cfg.arva.max_field!r}")
+    if cfg.arva.qualified_noise_max < cfg.sim.arva_noise_max:
+        raise ConfigError(f"arva.qualified_noise_max: value {cfg.arva.qualified_noise_max!r} is below "
+                          f"sim.arva_noise_max = {cfg.sim.arva_noise_max!r}; the receiver must be "
+                          f"qualified for at least the EMI it is flown with")
     for name, spin in enumerate(cfg.vehicle.rotor_spin):
         if spin not in (-1, 1):
             raise ConfigError(f"vehicle.rotor_spin[{name}]: value {spin!r} is out of range; allowed -1 or 1")

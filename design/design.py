@@ -6,6 +6,7 @@ Everything the generated C, the host simulator and the PX4 module use is an attr
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -20,6 +21,7 @@ from .geometry import SearchGeometry, search_geometry
 from .loop_structure import LOOP_BY_NAME, LOOPS, POSITION_LOOPS
 from .loops import LoopDesign, design_loop
 from .rigid_body import decoupled_subsystems, hover_jacobians, newton_euler
+from .es_noise import Y4_KNEE_MAX, heading_knee
 from .firmware_spec import CBRT_DOMAIN, INPUT_LIMITS, TRIG_RANGE
 from .vehicle import ActuatorLimits, actuator_limits, mixer_matrix
 
@@ -72,10 +74,17 @@ class ESDesign:
     alpha_filter: FirstOrderTustin
     timeout_steps: int
     hold_step_m: float
+    #: y^4 beyond which the heading gain falls as KAPPA * y4_knee / y^4 (design/es_noise.py)
+    y4_knee: float = Y4_KNEE_MAX
 
     @property
     def omega_ts(self) -> float:
         return self.omega * self.ts
+
+    @property
+    def kappa_y4(self) -> float:
+        """Heading gain beyond the knee times y^4, ``kappa * y4_knee``."""
+        return self.kappa * self.y4_knee
 
     @property
     def speed_mps(self) -> float:
@@ -255,6 +264,8 @@ def compute_design(cfg: Config) -> Design:
                       min_field=cfg.arva.min_field, max_field=cfg.arva.max_field,
                       gate_step=GATE_MARGIN_FLIGHT * grad * v.v_max_mps * rates.ts_es,
                       gate_noise=GATE_MARGIN_NOISE * 2.0 * cfg.sim.arva_noise_max / 3.0)
+    es = dataclasses.replace(es, y4_knee=heading_knee(es.kappa, arva.lowpass, cfg.arva.qualified_noise_max,
+                                                      cfg.arva.heading_noise_max_rad))
     shaper = ShaperDesign(kp=cfg.llc.shaper_kp_per_s, kv=cfg.llc.shaper_kv_per_s, v_max=v.v_max_mps,
                           a_max=v.a_max_mps2, jerk_max=v.jerk_max_mps3, ts=rates.ts_llc)
     cascade = cascade_design(loops, v.v_max_mps, v.max_tilt_rad, v.max_tilt_rate_rad_s)

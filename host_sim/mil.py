@@ -133,6 +133,7 @@ _STARTED, _TICK, _MODE, _HAVE_Y, _SINCE_Y = (_WORDS[n] for n in
 _REF = (_WORDS["ref_plane[0]"], _WORDS["ref_plane[1]"])
 _PHASE, _ALPHA_E, _ALPHA_U_PREV, _SPEED, _ARG = (
     _WORDS[n] for n in ("phase", "alpha_e", "alpha_u_prev", "speed", "arg"))
+_THETA = _WORDS["theta"]
 _HOLD = (_WORDS["hold[0]"], _WORDS["hold[1]"])
 _STRIP_WP = _WORDS["strip_wp"]
 _DIG_TARGET = (_WORDS["dig_target[0]"], _WORDS["dig_target[1]"])
@@ -199,6 +200,9 @@ class MILController:
         self.alpha_c = f32(es.alpha_filter.c)
         self.omega = f32(es.omega)
         self.kappa = f32(es.kappa)
+        self.y4_knee = f32(es.y4_knee)
+        self.kappa_y4 = f32(es.kappa_y4)
+        self.inv_two_pi = f32(1.0 / (2.0 * np.pi))
         self.ts_es = f32(es.ts)
         self.omega_ts = f32(es.omega_ts)
         self.hold_step = f32(es.hold_step_m)
@@ -318,6 +322,8 @@ class MILController:
             si[_SINCE_Y] = self.since_max
         if not (s[_PHASE] >= -self.pi and s[_PHASE] < self.pi):
             s[_PHASE] = _ZERO
+        if not (s[_THETA] >= -self.pi and s[_THETA] < self.pi):
+            s[_THETA] = _ZERO
 
     # ------------------------------------------------------------------ the pieces
 
@@ -350,6 +356,33 @@ class MILController:
     def _trig_arg(self, v):
         return v if (v >= -self.trig_range and v <= self.trig_range) else _ZERO
 
+    def _heading_gain(self, yo):
+        y4 = (yo * yo) * (yo * yo)
+        return self.kappa if y4 <= self.y4_knee else self.kappa_y4 / y4
+
+    def _heading_wrap(self, t):
+        if t >= self.pi:
+            t = t - self.two_pi
+        if t < -self.pi:
+            t = t + self.two_pi
+        return t if (t >= -self.pi and t < self.pi) else _ZERO
+
+    def _heading_start(self, y):
+        x = self._trig_arg(self.kappa * y)
+        n = int(x * self.inv_two_pi + (_HALF if x >= _ZERO else -_HALF))   # C: truncation
+        return self._heading_wrap(x - f32(n) * self.two_pi)
+
+    def _heading_update(self, yo) -> None:
+        s = self._f
+        inc = self._heading_gain(yo) * (s[_Y_F] - yo)
+        if inc > self.pi:
+            inc = self.pi
+        elif inc < -self.pi:
+            inc = -self.pi
+        elif not (inc == inc):
+            inc = _ZERO
+        s[_THETA] = self._heading_wrap(s[_THETA] + inc)
+
     def arva_sample(self, h) -> int:
         """One ARVA sample (``arva_es_arva_sample``); returns the status bits it set."""
         h = f32(h)
@@ -361,16 +394,20 @@ class MILController:
             s[_LP_E] = _ZERO
             s[_LP_U_PREV] = y
             s[_Y_F] = y
+            if not si[_HAVE_Y]:
+                s[_THETA] = self._heading_start(y)
         else:
             yp = s[_LP_U_PREV]
             gate = self.gate_step * f32(int(si[_SINCE_Y])) + self.gate_noise * ((yp * yp) * (yp * yp))
             d = y - yp
             if not (d <= gate and d >= -gate):
                 return STATUS_ARVA_GATED
+            yo = s[_Y_F]
             e = self.lp_a * s[_LP_E] + self.lp_c * (y - s[_LP_U_PREV])
             s[_LP_E] = e
             s[_LP_U_PREV] = y
             s[_Y_F] = y - e
+            self._heading_update(yo)
         si[_HAVE_Y] = 1
         si[_SINCE_Y] = 0
         s[_Y_RAW] = y
@@ -475,7 +512,7 @@ class MILController:
         s[_ALPHA_U_PREV] = self.alpha_max
         alpha = self.alpha_max - alpha_e
         speed = np.sqrt(alpha * self.omega)
-        arg = self._trig_arg(s[_PHASE] + self.kappa * s[_Y_F])
+        arg = self._trig_arg(s[_PHASE] + s[_THETA])
         step = speed * self.ts_es
         s[_SPEED] = speed
         s[_ARG] = arg

@@ -104,6 +104,7 @@ void arva_es_reset(arva_es_state_t *state)
     state->alpha_u_prev = ARVA_ES_R(0.0f);
     state->speed = ARVA_ES_R(0.0f);
     state->arg = ARVA_ES_R(0.0f);
+    state->theta = ARVA_ES_R(0.0f);
     {
         int32_t i;
         for (i = 0; i < 2; ++i) {
@@ -243,6 +244,48 @@ static arva_es_real_t arva_es_trig_arg(arva_es_real_t x)
     return arva_es_plausible(x, ARVA_ES_TRIG_RANGE) ? x : ARVA_ES_R(0.0f);
 }
 
+/* Heading gain at the conditioned signal yo: KAPPA while the EMI it carries keeps the heading
+ * noise below the design bound (y^4 <= Y4_KNEE), KAPPA * Y4_KNEE / y^4 beyond. */
+static arva_es_real_t arva_es_heading_gain(arva_es_real_t yo)
+{
+    const arva_es_real_t y4 = (yo * yo) * (yo * yo);
+    return (y4 <= ARVA_ES_Y4_KNEE) ? ARVA_ES_KAPPA : ARVA_ES_KAPPA_Y4 / y4;
+}
+
+/* t brought into [-pi, pi) by one turn either way; 0 if still outside (NaN, corrupted). */
+static arva_es_real_t arva_es_heading_wrap(arva_es_real_t t)
+{
+    if (t >= ARVA_ES_PI) {
+        t = t - ARVA_ES_TWO_PI;
+    }
+    if (t < -ARVA_ES_PI) {
+        t = t + ARVA_ES_TWO_PI;
+    }
+    return ((t >= -ARVA_ES_PI) && (t < ARVA_ES_PI)) ? t : ARVA_ES_R(0.0f);
+}
+
+/* First heading offset KAPPA * y reduced by whole turns (the heading of phase + KAPPA y). */
+static arva_es_real_t arva_es_heading_start(arva_es_real_t y)
+{
+    const arva_es_real_t x = arva_es_trig_arg(ARVA_ES_KAPPA * y);
+    const int32_t n = (int32_t)(x * ARVA_ES_INV_TWO_PI + ((x >= ARVA_ES_R(0.0f)) ? ARVA_ES_R(0.5f) : ARVA_ES_R(-0.5f)));
+    return arva_es_heading_wrap(x - (arva_es_real_t)n * ARVA_ES_TWO_PI);
+}
+
+/* theta += gain(yo) * (y_f - yo), the increment clipped to [-pi, pi] (NaN: no change). */
+static void arva_es_heading_update(arva_es_state_t *state, arva_es_real_t yo)
+{
+    arva_es_real_t inc = arva_es_heading_gain(yo) * (state->y_f - yo);
+    if (inc > ARVA_ES_PI) {
+        inc = ARVA_ES_PI;
+    } else if (inc < -ARVA_ES_PI) {
+        inc = -ARVA_ES_PI;
+    } else if (!(inc == inc)) {
+        inc = ARVA_ES_R(0.0f);
+    }
+    state->theta = arva_es_heading_wrap(state->theta + inc);
+}
+
 uint32_t arva_es_arva_sample(arva_es_state_t *state, float field_strength)
 {
     const arva_es_real_t h = (arva_es_real_t)field_strength;
@@ -257,6 +300,9 @@ uint32_t arva_es_arva_sample(arva_es_state_t *state, float field_strength)
         state->lp_e = ARVA_ES_R(0.0f);
         state->lp_u_prev = y;
         state->y_f = y;
+        if (state->have_y == 0) {
+            state->theta = arva_es_heading_start(y); /* after a loss the heading carries on */
+        }
     } else {
         /* gate: y moves at most GATE_STEP per ES step of flight plus the EMI it can carry */
         const arva_es_real_t yp = state->lp_u_prev;
@@ -266,9 +312,11 @@ uint32_t arva_es_arva_sample(arva_es_state_t *state, float field_strength)
         if (!((d <= gate) && (d >= -gate))) {
             return ARVA_ES_STATUS_ARVA_GATED;
         }
+        const arva_es_real_t yo = state->y_f;
         state->lp_e = ARVA_ES_LP_A * state->lp_e + ARVA_ES_LP_C * (y - state->lp_u_prev);
         state->lp_u_prev = y;
         state->y_f = y - state->lp_e;
+        arva_es_heading_update(state, yo);
     }
     state->have_y = 1;
     state->since_y = 0;
@@ -367,7 +415,7 @@ uint32_t arva_es_es_step(arva_es_state_t *state)
     state->alpha_u_prev = ARVA_ES_ALPHA_MAX;
     alpha = ARVA_ES_ALPHA_MAX - state->alpha_e;
     state->speed = ARVA_ES_SQRT(alpha * ARVA_ES_OMEGA);
-    state->arg = arva_es_trig_arg(state->phase + ARVA_ES_KAPPA * state->y_f);
+    state->arg = arva_es_trig_arg(state->phase + state->theta);
     step = state->speed * ARVA_ES_TS_ES;
     state->delta[0] = step * arva_es_cosf(state->arg);
     state->delta[1] = step * arva_es_sinf(state->arg);
@@ -813,6 +861,9 @@ ARVA_ES_HOT void arva_es_sanitise(arva_es_state_t *state)
     }
     if (!((state->phase >= -ARVA_ES_PI) && (state->phase < ARVA_ES_PI))) {
         state->phase = ARVA_ES_R(0.0f);
+    }
+    if (!((state->theta >= -ARVA_ES_PI) && (state->theta < ARVA_ES_PI))) {
+        state->theta = ARVA_ES_R(0.0f);
     }
 }
 

@@ -149,7 +149,8 @@ typedef struct {
     arva_es_real_t alpha_e; /**< alpha filter error state (alpha_max - alpha), m^2/s */
     arva_es_real_t alpha_u_prev; /**< alpha filter previous input, m^2/s */
     arva_es_real_t speed; /**< reference speed sqrt(alpha omega), m/s */
-    arva_es_real_t arg; /**< last ES argument phase + kappa y_f, rad */
+    arva_es_real_t arg; /**< last ES argument phase + theta, rad */
+    arva_es_real_t theta; /**< ES heading offset, the sum of gain(y) * (change of y_f) over the samples, wrapped to [-pi, pi), rad */
     arva_es_real_t hold[2]; /**< loiter centre estimate held on signal loss (x_p, y_p), m */
     int32_t strip_wp; /**< strip search: index into the back-and-forth waypoint cycle */
     arva_es_real_t dig_target[2]; /**< dig point the reference holds above in DIG (x_p, y_p), m */

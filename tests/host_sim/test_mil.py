@@ -127,6 +127,65 @@ def test_lowpass_step_matches_hand_computation(mil, paper_design):
     assert st["lp_e"] == e and st["y_f"] == y1 - e
 
 
+def test_first_heading_is_kappa_y_reduced_by_turns(mil, paper_design):
+    mil.arva_sample(f32(1e-4))
+    x = f32(paper_design.es.kappa) * (f32(1.0) / cbrtf(f32(1e-4)))
+    assert mil.state()["theta"] == x              # 1.5 rad: no turn to take off
+    big = MILController(paper_design)
+    big.arva_sample(f32(1e-9))                    # y = 1000, kappa y = 70 rad
+    x = f32(paper_design.es.kappa) * (f32(1.0) / cbrtf(f32(1e-9)))
+    n = int(x * f32(1 / (2 * np.pi)) + f32(0.5))
+    assert n == 11 and big.state()["theta"] == x - f32(n) * f32(2 * np.pi)
+    assert -np.pi <= big.state()["theta"] < np.pi
+
+
+def test_heading_integrates_the_gain_times_the_change_of_y_f(mil, paper_design):
+    """Below the knee theta moves by KAPPA * dy_f; beyond it by KAPPA * Y4_KNEE / y^4 * dy_f."""
+    es = paper_design.es
+    kappa, kappa_y4 = f32(es.kappa), f32(es.kappa_y4)
+    for h0, h1, beyond in ((f32(1e-4), f32(1.2e-4), False), (f32(2e-7), f32(2.4e-7), True)):
+        m = MILController(paper_design)
+        m.arva_sample(h0)
+        _open_gate(m, es.timeout_steps - 1)
+        st0 = m.state()
+        assert m.arva_sample(h1) == STATUS_ARVA_ACCEPTED
+        st = m.state()
+        yo = st0["y_f"]
+        y4 = (yo * yo) * (yo * yo)
+        assert (y4 > f32(es.y4_knee)) == beyond
+        gain = kappa_y4 / y4 if beyond else kappa
+        t = st0["theta"] + gain * (st["y_f"] - yo)
+        t = t - f32(2 * np.pi) if t >= f32(np.pi) else t
+        t = t + f32(2 * np.pi) if t < -f32(np.pi) else t
+        assert st["theta"] == t
+        m.es_step()
+        assert m.state()["arg"] == st["phase"] + st["theta"]     # the ES argument
+
+
+def test_heading_carries_on_through_a_signal_loss(mil, paper_design):
+    mil.arva_sample(f32(1e-4))
+    theta = mil.state()["theta"]
+    _open_gate(mil, paper_design.es.timeout_steps)            # lost: the filter restarts
+    assert mil.arva_sample(f32(3e-6)) == STATUS_ARVA_ACCEPTED
+    st = mil.state()
+    assert st["y_f"] == f32(1.0) / cbrtf(f32(3e-6)) and st["theta"] == theta
+
+
+@pytest.mark.parametrize("theta, y_f", [(np.nan, 21.0), (1e30, 21.0), (3.0, np.nan), (3.0, np.inf)])
+def test_corrupted_heading_words_give_a_heading_in_range(mil, paper_design, theta, y_f):
+    mil.arva_sample(f32(1e-4))
+    st = mil.state()
+    st["theta"], st["y_f"] = theta, y_f
+    mil.set_state(st)
+    _open_gate(mil, paper_design.es.timeout_steps - 1)
+    mil.arva_sample(f32(1e-4))
+    assert -np.pi <= mil.state()["theta"] < np.pi
+    if theta == 3.0:
+        assert mil.state()["theta"] == f32(theta)             # a NaN increment changes nothing
+    else:
+        assert mil.state()["theta"] == 0.0                    # a corrupted heading restarts at 0
+
+
 @pytest.mark.parametrize("h", [np.nan, np.inf, -np.inf, 0.0, -0.0, -1e-4, 1e-44, 1e-10, 1.5,
                                np.float32(1e-9) * np.float32(0.999)])
 def test_invalid_field_strength_is_rejected_and_changes_nothing(mil, h):
@@ -558,7 +617,7 @@ def test_corrupted_state_gives_bounded_outputs_and_words_back_in_range(mil, pape
     st["xi_roll"] = [np.nan, 1.0, 2.0]
     st["xi_vertical"] = [np.inf, 0.0, 0.0]
     st["tick"], st["mode"], st["since_y"] = 2**31 - 1, -7, -2**31
-    st["phase"], st["arg"], st["y_f"] = np.nan, 1e30, np.inf
+    st["phase"], st["arg"], st["y_f"], st["theta"] = np.nan, 1e30, np.inf, -1e30
     st["sh_vel"] = [np.nan, 0.0, 0.0]
     mil.set_state(st)
     lo = [f32(paper_design.loops[n].u_min) for n in ("roll", "pitch", "yaw")]
@@ -574,7 +633,7 @@ def test_corrupted_state_gives_bounded_outputs_and_words_back_in_range(mil, pape
     assert 0 <= st["tick"] < paper_design.rates.ticks_per_es
     assert st["mode"] in (MODE_STRIP, MODE_SEEK, MODE_HOLD)
     assert 0 <= st["since_y"] <= paper_design.es.timeout_steps
-    assert -np.pi <= st["phase"] < np.pi
+    assert -np.pi <= st["phase"] < np.pi and -np.pi <= st["theta"] < np.pi
     assert np.all(np.isfinite(st["xi_roll"])) and np.all(np.isfinite(st["sh_vel"]))
 
 

@@ -7,7 +7,7 @@ import pytest
 
 from tests.conftest import require_module, require_tool
 from arva_es.host_sim.compare import compare_sequences, synthetic_inputs
-from arva_es.host_sim.controller import STATE_DTYPE
+from arva_es.host_sim.controller import STATE_DTYPE, STATUS_ARVA_ACCEPTED
 from arva_es.host_sim.mil import MILController
 
 f32 = np.float32
@@ -121,6 +121,39 @@ def test_single_steps_bit_exact_from_random_states(paper_design, sil, sequence):
         (sc, oc), (sm, om) = sil.llc_step(inp, ref), mil.llc_step(inp, ref)
         assert sc == sm and oc.tobytes() == om.tobytes()
         assert sil.state().tobytes() == mil.state().tobytes(), k
+
+
+def test_heading_update_bit_exact_beyond_the_knee_and_at_the_wrap(paper_design, sil):
+    """theta += gain(y_f) * dy_f: below and beyond the knee, clipped increments, the wrap at
+    +-pi, corrupted theta and y_f words - MIL and SIL give the same state."""
+    mil = MILController(paper_design)
+    rng = np.random.default_rng(11)
+    knee_y = paper_design.es.y4_knee ** 0.25
+    pi = f32(np.pi)
+    thetas = [np.nextafter(pi, f32(0)), -pi, f32(np.nan), f32(1e30), f32(-4.0)]
+    beyond = wrapped = accepted = 0
+    for k in range(3000):
+        for impl in (mil, sil):
+            impl.reset()
+            impl.arva_sample(f32(1e-4))
+        st = mil.state()
+        y_f = f32(10.0 ** rng.uniform(0.0, 3.2)) if k % 50 else f32(np.nan)
+        st["y_f"] = y_f
+        st["lp_u_prev"] = y_f * f32(rng.uniform(0.9, 1.1)) if k % 50 else f32(100.0)
+        st["since_y"] = paper_design.es.timeout_steps - 1            # a wide gate
+        st["theta"] = thetas[k % 5] if k % 7 == 0 else f32(rng.uniform(-np.pi, np.pi))
+        for impl in (mil, sil):
+            impl.set_state(st)
+        h = f32((float(st["lp_u_prev"]) * rng.uniform(0.8, 1.25)) ** -3)
+        status = mil.arva_sample(h)
+        assert sil.arva_sample(h) == status
+        after = mil.state()
+        assert sil.state().tobytes() == after.tobytes(), k
+        accepted += status == STATUS_ARVA_ACCEPTED
+        assert status != STATUS_ARVA_ACCEPTED or -np.pi <= after["theta"] < np.pi
+        beyond += bool(y_f > knee_y)
+        wrapped += bool(abs(float(after["theta"]) - float(st["theta"])) > np.pi)
+    assert beyond > 300 and wrapped > 30 and accepted > 2000
 
 
 @pytest.mark.slow

@@ -1,0 +1,89 @@
+"""The noise-aware ES heading gain and design check 5c (es_noise, design/es_noise.py)."""
+
+import math
+import re
+from importlib import resources
+
+import pytest
+
+from arva_es.design import compute_design, parse_config
+from arva_es.design.es_noise import (Y4_KNEE_MAX, emi_sigma, es_noise_prediction, heading_knee,
+                                     lowpass_noise_gain)
+from arva_es.errors import ConfigError
+
+
+def _text(name: str) -> str:
+    return (resources.files("arva_es.configs") / name).read_text(encoding="utf-8")
+
+
+def _with(text: str, key: str, value: str) -> str:
+    new, n = re.subn(rf"^{key} = .*$", f"{key} = {value}", text, flags=re.M)
+    assert n == 1, key
+    return new
+
+
+@pytest.fixture(scope="module")
+def tuned():
+    return compute_design(parse_config(_text("tuned.toml")))
+
+
+def _check(d):
+    return next(c for c in d.checks if c.name == "es_noise")
+
+
+def test_knee_puts_the_qualified_heading_noise_at_the_bound(tuned):
+    es, arva, cfg = tuned.es, tuned.arva, tuned.config.arva
+    y4 = es.y4_knee
+    noise = es.kappa * lowpass_noise_gain(arva.lowpass) * y4 * emi_sigma(cfg.qualified_noise_max) / 3.0
+    assert noise == pytest.approx(cfg.heading_noise_max_rad, rel=1e-12)
+    # beyond the knee (here y = 2 y_knee) the gain falls as 1/y^4: the noise stays at the bound
+    far = 16.0 * y4
+    gain = es.kappa_y4 / far
+    assert gain == pytest.approx(es.kappa / 16.0)
+    assert gain * lowpass_noise_gain(arva.lowpass) * far * emi_sigma(cfg.qualified_noise_max) / 3.0 \
+        == pytest.approx(cfg.heading_noise_max_rad, rel=1e-12)
+    assert 40.0 < y4 ** 0.25 < 120.0           # the knee is tens of metres away, not at the victim
+
+
+def test_white_noise_gain_of_the_lowpass_matches_its_impulse_response(tuned):
+    lp = tuned.arva.lowpass
+    h = [lp.b] + [lp.b * (1.0 + lp.a) * lp.a ** (k - 1) for k in range(1, 400)]
+    assert lowpass_noise_gain(lp) == pytest.approx(math.sqrt(sum(v * v for v in h)), rel=1e-9)
+
+
+def test_no_qualified_emi_means_no_knee(tuned):
+    assert heading_knee(0.4, tuned.arva.lowpass, 0.0, 0.5) == Y4_KNEE_MAX
+    # 1e3 rad: the knee lies beyond the receiver range (y of the broadside field there)
+    y_range = (4.0 * math.pi) ** (1 / 3) * tuned.config.sim.arva_range_m
+    assert heading_knee(0.4, tuned.arva.lowpass, 7e-7, 1e3) ** 0.25 > 3.0 * y_range
+
+
+@pytest.mark.parametrize("name", ["paper.toml", "tuned.toml"])
+def test_shipped_configurations_pass_es_noise(name):
+    d = compute_design(parse_config(_text(name)))
+    c = _check(d)
+    assert c.ok, c.detail
+
+
+def test_es_noise_fails_the_tuned_gain_without_its_limit():
+    """kappa 0.4 with the gain limit disabled, at the qualified 3x EMI: the random walk that
+    diverged 18 % of the far, noisy campaign runs (CONTROLLER.md, "ES under EMI")."""
+    d = compute_design(parse_config(_with(_text("tuned.toml"), "heading_noise_max_rad", "1000.0")))
+    c = _check(d)
+    assert not c.ok, c.detail
+    assert not d.ok and [f.name for f in d.failed] == ["es_noise"]
+
+
+def test_prediction_random_walks_without_the_limit_and_closes_in_with_it(tuned):
+    q = tuned.config.arva.qualified_noise_max
+    with_limit = es_noise_prediction(tuned, noise_max=q, start_m=40.0)
+    without = es_noise_prediction(tuned, noise_max=q, start_m=40.0, y4_knee=Y4_KNEE_MAX)
+    assert with_limit.heading_noise_start_rad <= tuned.config.arva.heading_noise_max_rad + 1e-9
+    assert without.heading_noise_start_rad > 1.5
+    assert with_limit.closed_in >= 0.95 and with_limit.lost <= 0.05
+    assert without.lost > 0.15 and without.closed_in < 0.85
+
+
+def test_qualified_emi_below_the_flown_emi_is_refused():
+    with pytest.raises(ConfigError, match="arva.qualified_noise_max"):
+        parse_config(_with(_text("paper.toml"), "qualified_noise_max", "1e-7"))
