@@ -374,12 +374,13 @@ class MILController:
 
     def _heading_update(self, yo) -> None:
         s = self._f
-        inc = self._heading_gain(yo) * (s[_Y_F] - yo)
+        with np.errstate(invalid="ignore", over="ignore"):   # corrupted words: NaN, as in C
+            inc = self._heading_gain(yo) * (s[_Y_F] - yo)
         if inc > self.pi:
             inc = self.pi
         elif inc < -self.pi:
             inc = -self.pi
-        elif not (inc == inc):
+        elif not (inc <= self.pi):          # NaN
             inc = _ZERO
         s[_THETA] = self._heading_wrap(s[_THETA] + inc)
 

@@ -280,8 +280,8 @@ static void arva_es_heading_update(arva_es_state_t *state, arva_es_real_t yo)
         inc = ARVA_ES_PI;
     } else if (inc < -ARVA_ES_PI) {
         inc = -ARVA_ES_PI;
-    } else if (!(inc == inc)) {
-        inc = ARVA_ES_R(0.0f);
+    } else if (!(inc <= ARVA_ES_PI)) {
+        inc = ARVA_ES_R(0.0f); /* NaN */
     }
     state->theta = arva_es_heading_wrap(state->theta + inc);
 }

@@ -109,14 +109,16 @@ def test_localisation_in_the_loop_same_bits_as_the_python_loop(noisy_design):
     from arva_es.host_sim.locate_run import LocateFeed
     from arva_es.host_sim.sil import SILController
     faults = _every_fault()
-    ref = simulate(noisy_design, SILController(noisy_design), 130.0, seed=6, faults=faults,
+    # 160 s: the DIG entry of this noisy, faulted flight moves by tens of seconds with any
+    # change of the flight (124 s before the noise-aware ES heading, 148 s with it)
+    ref = simulate(noisy_design, SILController(noisy_design), 160.0, seed=6, faults=faults,
                    locate=LocateFeed(noisy_design))
-    got = simulate_compiled(noisy_design, 130.0, seed=6, faults=faults, locate=True)
+    got = simulate_compiled(noisy_design, 160.0, seed=6, faults=faults, locate=True)
     np.testing.assert_array_equal(_words(got.inputs), _words(ref.inputs))
     np.testing.assert_array_equal(_words(got.outputs), _words(ref.outputs))
     np.testing.assert_array_equal(got.true_state, ref.true_state)
     a, b = got.extra["locate"], ref.extra["locate"]
-    assert (a.calls, a.first_sample_s) == (b.calls, b.first_sample_s) == (6500, 0.0)
+    assert (a.calls, a.first_sample_s) == (b.calls, b.first_sample_s) == (8000, 0.0)
     np.testing.assert_array_equal(a.time_s, b.time_s)
     assert len(a.estimates) >= 5 and a.estimates.tobytes() == b.estimates.tobytes()
     assert (got.inputs["dig_valid"] == 1).any(), "the dig point reached the controller"
