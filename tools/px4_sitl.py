@@ -228,11 +228,13 @@ def fly(design, build: Path, work: Path, mode: str, duration_s: float, speed: fl
         sitl.wait_for("the Search mode", lambda: sitl.field("vehicle_status", "nav_state") == NAV_EXTERNAL1, 30)
         t0 = sitl.sim_time_s()
         wall = duration_s / max(speed, 0.1) * 4.0 + 120.0
-        if locate_fault is not None:
+        if locate_fault is not None:   # stopped for at least `length` simulated seconds
             start, length = locate_fault
-            for at, action in ((start, "stop"), (start + length, "start")):
-                sitl.wait_for(f"{at:g} s in Search", lambda: sitl.sim_time_s() >= t0 + at, wall, 0.2)
-                sitl.cmd("arva_search", "locate", action)
+            sitl.wait_for(f"{start:g} s in Search", lambda: sitl.sim_time_s() >= t0 + start, wall, 0.2)
+            sitl.cmd("arva_search", "locate", "stop")
+            t_stop = sitl.sim_time_s()
+            sitl.wait_for(f"{length:g} s stopped", lambda: sitl.sim_time_s() >= t_stop + length, wall, 0.2)
+            sitl.cmd("arva_search", "locate", "start")
         sitl.wait_for(f"{duration_s:g} s in Search", lambda: sitl.sim_time_s() >= t0 + duration_s + 2.0,
                       wall, 2.0)
         (work / "arva_search_status.txt").write_text(sitl.cmd("arva_search", "status", check=False))
@@ -251,19 +253,23 @@ def _try_takeoff(sitl: Sitl) -> bool:
 
 
 #: The hover over the dig point is judged over the flight's last HOVER_CHECK_S: every logged
-#: arva_search_status in DIG with DIG_OVER (the reference within design.firmware_spec.DIG_OVER_M
-#: of the dig point held), the true vehicle position within HOVER_TOLERANCE_M of that point.
+#: arva_search_status in DIG, with DIG_OVER (the reference within design.firmware_spec.DIG_OVER_M
+#: of the dig point held) except in the REFINE_SETTLE_S after a refined fit moved that point
+#: (measured: refinements of 0.09-0.26 m while hovering; the reference then moves there at the
+#: hold speed), the true vehicle position always within HOVER_TOLERANCE_M of it.
 HOVER_CHECK_S = 30.0
 HOVER_TOLERANCE_M = 0.5
+REFINE_SETTLE_S = 2.0
 
 
 def mission_figures(design, data: dict, t_entry_s: float, truth_t, truth_ned,
                     duration_s: float | None = None) -> dict:
     """The mission as the module reported it (``arva_search_status``, times from the entry
     into Search): when DIG was entered and the reference first over the dig point, how often
-    DIG was left, and over the last :data:`HOVER_CHECK_S` the reference's and the true
-    vehicle's distance to the dig point held (the vehicle's in 3-D, from the point on the
-    plane) and that point's distance to the simulated victim's projection; plus host_sim's
+    DIG was left, and over the last :data:`HOVER_CHECK_S` the reference's distance to the dig
+    point held (outside :data:`REFINE_SETTLE_S` after a move of that point), the true
+    vehicle's (in 3-D, from the point on the plane), how often a refined fit moved it, and
+    that point's distance to the simulated victim's projection; plus host_sim's
     ``dig_hover_error_m`` (mean plane position over its HOVER_WINDOW_S to the projection)."""
     from arva_es.codegen.layout import STATUS_DIG_OVER
     from arva_es.codegen.px4 import DIG_POINT_PHASES
@@ -284,17 +290,22 @@ def mission_figures(design, data: dict, t_entry_s: float, truth_t, truth_ned,
            "dig_exits": int(np.count_nonzero(dig[:-1] & ~dig[1:])),
            "phases_reported": sorted({int(v) for v in phase}),
            "hover_in_dig": False, "hover_reference_error_m": None, "hover_vehicle_error_m": None,
+           "hover_refinements": None,
            "dig_target_error_m": None, "dig_hover_error_m": None}
     if not len(t):
         return out
     geo = design.geometry
     window = t >= t[-1] - HOVER_CHECK_S
+    moved = np.concatenate([[False], np.any(np.diff(target, axis=0) != 0.0, axis=1)])
+    settled = t - np.maximum.accumulate(np.where(moved, t, -np.inf)) >= REFINE_SETTLE_S
+    steady = window & settled
     plane = np.asarray([geo.ned_to_plane([np.interp(tw, truth_t, truth_ned[:, i]) for i in range(3)])
                         for tw in t[window]])
     held = np.column_stack([target[window], np.zeros(np.count_nonzero(window))])
     proj = np.asarray(geo.victim_projection_plane, dtype=float)
-    out.update(hover_in_dig=bool(np.all(dig[window] & over[window])),
-               hover_reference_error_m=float(np.max(np.linalg.norm(ref[window] - target[window], axis=1))),
+    out.update(hover_in_dig=bool(np.all(dig[window]) and np.all(over[steady]) and steady.any()),
+               hover_reference_error_m=float(np.max(np.linalg.norm(ref[steady] - target[steady], axis=1)))
+               if steady.any() else None, hover_refinements=int(np.count_nonzero(moved & window)),
                hover_vehicle_error_m=float(np.max(np.linalg.norm(plane - held, axis=1))),
                dig_target_error_m=float(np.linalg.norm(target[-1] - proj)))
     if dig[-1]:
@@ -510,7 +521,8 @@ def cmd_fly(args) -> int:
         ok = all(checks.values())
         passed, failed = passed + ok, failed + (not ok)
         print(f"{mode:9s}  DIG at {_fmt(r['t_dig_entry_s'])} (over it at {_fmt(r['t_dig_over_s'])}, "
-              f"left {r['dig_exits']} times); last {HOVER_CHECK_S:g} s: reference "
+              f"left {r['dig_exits']} times); last {HOVER_CHECK_S:g} s ({r['hover_refinements']} "
+              f"refinements): reference "
               f"{_m(r['hover_reference_error_m'])} and vehicle {_m(r['hover_vehicle_error_m'])} from the "
               f"dig point, which is {_m(r['dig_target_error_m'])} from the victim's projection "
               f"(mean hover {_m(r['dig_hover_error_m'])} from it); last fit {_m(r['dig_point_error_m'])} "

@@ -214,8 +214,16 @@ def test_localisation_runs_on_its_own_low_priority_work_item(files, paper_design
     assert "ScheduleOnInterval(ARVA_PX4_LOCATE_PERIOD_US)" in loc
     period = 1_000_000 // paper_design.config.locate.work_hz
     assert f"#define ARVA_PX4_LOCATE_PERIOD_US {period}u" in files["arva_px4_design.h"]
-    # every accepted sample of an armed flight, with the position of this tick
-    assert "if (armed && arva_new) {\n\t\tpublish_locate_sample(now, converted.pos_ned_m, field_strength);" in cpp
+    # in Search the samples the controller accepted, with the position of this tick; outside
+    # it (controller idle, or stopping on this tick) every valid sample of an armed flight
+    run = cpp[cpp.index("case ARVA_PX4_RUN:"):cpp.index("int ArvaSearch::task_spawn")]
+    assert ("if (output.status & ARVA_ES_STATUS_ARVA_ACCEPTED) {\n\t\t\t\tpublish_locate_sample(now, "
+            "input.pos_ned_m, input.field_strength);") in run
+    assert "arva_es_tick(&_state, &input, &output);" in run
+    assert "input.pos_ned_m[i] = converted.pos_ned_m[i];" in run
+    idle = cpp[cpp.index("case ARVA_PX4_IDLE:"):cpp.index("case ARVA_PX4_START:")]
+    assert idle.count("if (armed && arva_new) {") == 2 and idle.count("publish_locate_sample(") == 2
+    assert cpp.count("publish_locate_sample(") == 4   # the definition and the three calls
     # the work item is the last member: destroyed (and its run waited out) before the rest
     assert hpp.rstrip().endswith("ArvaSearchLocate _locate{};\n};")
     assert f"ORB_QUEUE_LENGTH = {px4.LOCATE_QUEUE_LENGTH}" in files["msg/ArvaLocateSample.msg"]

@@ -90,9 +90,11 @@ def test_dig_point_figures_from_the_logged_topic(tool, paper_design):
         tool.dig_point_figures(paper_design, {}, t_entry)
 
 
-def _status_log(paper_design, t_entry, target, vehicle_offset, dig_from=50.0, dig_until=None):
+def _status_log(paper_design, t_entry, target, vehicle_offset, dig_from=50.0, dig_until=None,
+                refine_at=None):
     """arva_search_status at 10 Hz over 120 s (SEEK, then DIG from ``dig_from``, the reference
-    over the target 5 s later) and a ground truth that hovers ``vehicle_offset`` from it."""
+    over the target 5 s later) and a ground truth that hovers ``vehicle_offset`` from it; at
+    ``refine_at`` the target moves by 0.3 m and DIG_OVER is off for 1 s."""
     import numpy as np
     from arva_es.codegen.layout import MODE_DIG, MODE_SEEK, STATUS_DIG_OVER, STATUS_ES_RAN
     geo = paper_design.geometry
@@ -101,13 +103,18 @@ def _status_log(paper_design, t_entry, target, vehicle_offset, dig_from=50.0, di
     over = dig & (t >= dig_from + 5.0)
     start = np.asarray(geo.p_star_plane, float)
     ref = np.where(over[:, None], target + [0.03, -0.04], start)
+    held = np.tile(target, (len(t), 1))
+    if refine_at is not None:
+        held[t >= refine_at] += [0.3, 0.0]
+        ref[t >= refine_at + 1.0] += [0.3, 0.0]
+        over &= (t < refine_at) | (t >= refine_at + 1.0)
     status = STATUS_ES_RAN | np.where(dig, MODE_DIG << 8, MODE_SEEK << 8) | np.where(over, STATUS_DIG_OVER, 0)
     truth_ned = geo.plane_to_ned(ref + np.where(over[:, None], vehicle_offset, 0.0))
     data = {"arva_search_status": {
         "timestamp": (t_entry + t) * 1e6, "phase": np.where(dig, 1 + MODE_DIG, 1 + MODE_SEEK),
         "status": status.astype(np.uint32),
         **{f"reference_plane[{i}]": ref[:, i] for i in range(2)},
-        **{f"dig_target_plane[{i}]": np.where(dig, target[i], 0.0) for i in range(2)}}}
+        **{f"dig_target_plane[{i}]": np.where(dig, held[:, i], 0.0) for i in range(2)}}}
     return data, t, truth_ned
 
 
@@ -133,6 +140,14 @@ def test_mission_figures_from_the_logged_status(tool, paper_design):
     data, t, truth = _status_log(paper_design, 100.0, target, [0.0, 0.0], dig_from=1e9)
     r = tool.mission_figures(paper_design, data, 100.0, t, truth)
     assert r["t_dig_entry_s"] is None and not r["hover_in_dig"]
+    # a refined fit moves the point inside the window: the reference is judged once settled
+    data, t, truth = _status_log(paper_design, 100.0, target, [0.0, 0.0], refine_at=105.0)
+    r = tool.mission_figures(paper_design, data, 100.0, t, truth)
+    assert r["hover_in_dig"] and r["hover_refinements"] == 1
+    assert r["hover_reference_error_m"] == pytest.approx(0.05, abs=1e-9)
+    # ... but not when DIG_OVER stays off after it
+    data["arva_search_status"]["status"][t >= 110.0] &= ~np.uint32(1 << 16)
+    assert not tool.mission_figures(paper_design, data, 100.0, t, truth)["hover_in_dig"]
     with pytest.raises(RuntimeError, match="arva_search_status"):
         tool.mission_figures(paper_design, {}, 100.0, t, truth)
 
