@@ -24,6 +24,12 @@ N_PARAMS = 6
 #: Start axes (azimuth, elevation) tried at every start depth: x_p, y_p and the plane normal.
 START_AXES = ((0.0, 0.0), (math.pi / 2.0, 0.0), (0.0, math.pi / 2.0))
 
+#: Largest |grad y| of the conditioned sample y = 1/cbrt(|h|) with respect to the receiver
+#: position, for the model's unit dipole: c g^(-1/6) sqrt(1 + (cos sin / g)^2) (angle between
+#: d and the axis) lies in [0.79 c, c], c = (4 pi)^(1/3), at any range; so the position noise
+#: enters the weights as an error of POSITION_GAIN * position_noise_m on y (firmware/LOCATE.md).
+POSITION_GAIN = (4.0 * math.pi) ** (1.0 / 3.0)
+
 #: Fixed choices of the Levenberg-Marquardt iteration (not tuning a user needs to touch).
 LM = {
     "LAMBDA_START": (1e-2, "initial damping (relative to the column norms of the weighted Jacobian)"),
@@ -36,6 +42,8 @@ LM = {
     "MAX_STEP_M": (5.0, "largest change of a position parameter per iteration, m"),
     "MAX_STEP_RAD": (1.0, "largest change of an axis angle per iteration, rad"),
     "MAX_STEP_SCALE": (0.5, "largest relative change of the scale c per iteration"),
+    "CHI2_95_2DOF": (-2.0 * math.log(0.05),
+                     "95 % quantile of chi-square with 2 dof (likelihood region of the dig point)"),
     "CHI2_95_2DOF_SQRT": (math.sqrt(-2.0 * math.log(0.05)),
                           "sqrt of the 95 % quantile of chi-square with 2 dof (confidence radius)"),
     "RADIUS_UNKNOWN": (1e30, "confidence radius published when the covariance is not finite, m"),
@@ -101,6 +109,9 @@ def state_fields(config) -> tuple[Field, ...]:
         Field("best_cost", "real", 1, "cost of best"),
         Field("best_rmat", "real", n * n, "R at best"),
         Field("warm", "real", n, "parameters of the last published fit"),
+        Field("start_ok", "i32", s["starts"], "this cycle: nonzero if the start ended on a valid fit"),
+        Field("start_xy", "real", 2 * s["starts"], "this cycle: dig point of each start's fit, m"),
+        Field("start_cost", "real", s["starts"], "this cycle: cost of each start's fit"),
     )
 
 
@@ -154,6 +165,8 @@ def constants(design) -> list[Constant]:
         _real("SPACING2", loc.archive_spacing_m ** 2, "squared archive spacing, m^2"),
         _real("FIELD_NOISE", loc.field_noise, "EMI standard deviation on |h|"),
         _real("REL2", loc.relative_noise ** 2, "squared relative model-error floor"),
+        _real("POS_VAR9", 9.0 * (POSITION_GAIN * loc.position_noise_m) ** 2,
+              "9 x variance of y from the receiver position noise"),
         _real("MIN_FIELD", arva.min_field, "smallest accepted field (as arva.min_field)"),
         _real("MAX_FIELD", arva.max_field, "largest accepted field (as arva.max_field)"),
         _real("POS_LIMIT", INPUT_LIMITS["position"], "largest accepted |position component|, m"),

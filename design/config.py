@@ -185,6 +185,8 @@ class Locate:
                                            doc="1 to 8 start depths below the strongest sample (x 3 axes each)")
     field_noise: float = _f(0.0, 1e-3, doc="standard deviation of the EMI on the field magnitude (receiver units)")
     relative_noise: float = _f(1e-6, 0.5, doc="model-error floor, relative standard deviation of the field magnitude")
+    position_noise_m: float = _f(0.0, 10.0, unit="m",
+                                 doc="standard deviation of the receiver position error per axis and sample (weights the fit)")
     work_hz: int = _f(1, 1000, unit="Hz", doc="rate at which the caller runs the work step (divides rates.llc_hz)")
 
 

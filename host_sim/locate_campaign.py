@@ -4,12 +4,12 @@
 Each run flies the mission (SIL controller and, in the loop, the host build of the
 localisation, as the firmware's caller runs it) of one configuration (the paper's, with
 realistic estimator noise: 2 cm, 5 cm/s, 0.3 deg, 0.6 deg/s) against a transmitter at a
-random depth of 1-15 m below the plane, 15-40 m from the start in a random direction, with a
+random depth of 1-15 m below the plane (``--depths``), 15-40 m from the start in a random direction, with a
 random axis and an EMI radius drawn up to the authors' 2.397e-7 (plus a random bias up to
 5e-8).  The controller never knows the victim, so only the receiver changes between runs and
 one build serves them all.  Prints per-run lines and the median / p90 of the dig-point error,
 next to the distance of p* (where the ES settles), and the dig-point outcome of each run
-(:func:`dig_outcome`).
+(:func:`dig_outcome`), and of the fits themselves (:func:`confident_fit`).
 """
 
 from __future__ import annotations
@@ -38,17 +38,21 @@ def noisy_design():
     return compute_design(parse_config(text, source="paper.toml+estimator-noise"))
 
 
-def one_run(args) -> dict:
-    seed, duration = args
+#: Burial depths drawn by default, m (issue 13's range).
+DEPTHS_M = (1.0, 15.0)
+
+
+def scenario(design, seed: int, depths_m=DEPTHS_M):
+    """The receiver of run ``seed`` (victim, axis, EMI drawn from ``seed``), its victim's
+    projection on the plane and its burial depth: ``(sensor, victim_xy, depth_m)``.  The
+    depth is the same uniform draw mapped onto ``depths_m``, so a narrower range keeps the
+    rest of each scenario."""
     from .arva_sensor import ArvaSensor
-    from .closed_loop import simulate
-    from .locate_run import LocateFeed
-    from .metrics import mission_metrics
-    from .sil import SILController
-    design = _DESIGN or noisy_design()
     geo = design.geometry
     rng = np.random.default_rng(1000 + seed)
-    depth = rng.uniform(1.0, 15.0)
+    u = rng.uniform(*DEPTHS_M)
+    lo, hi = depths_m
+    depth = u if (lo, hi) == DEPTHS_M else lo + (u - DEPTHS_M[0]) / (DEPTHS_M[1] - DEPTHS_M[0]) * (hi - lo)
     ang = rng.uniform(0, 2 * np.pi)
     victim_xy = geo.start_plane[:2] + rng.uniform(15.0, 40.0) * np.array([np.cos(ang), np.sin(ang)])
     victim_ned = geo.plane_to_ned(victim_xy) + geo.plane_rotation[:, 2] * depth
@@ -59,6 +63,20 @@ def one_run(args) -> dict:
     sensor = ArvaSensor(design, np.random.default_rng(seed), noise_max=rng.uniform(0, AUTHORS_EMI),
                         bias=bias)
     sensor.victim_ned, sensor.moment_dir = victim_ned, axis
+    return sensor, victim_xy, depth
+
+
+def one_run(args) -> dict:
+    """Fly run ``seed`` for ``duration`` s (``args = (seed, duration[, depths_m])``)."""
+    seed, duration, *rest = args
+    from .closed_loop import simulate
+    from .locate_run import LocateFeed
+    from .metrics import mission_metrics
+    from .sil import SILController
+    design = _DESIGN or noisy_design()
+    geo = design.geometry
+    sensor, victim_xy, depth = scenario(design, seed, *rest)
+    axis, victim_ned = sensor.moment_dir, sensor.victim_ned
     run = simulate(design, SILController(design), duration, seed=seed, sensor=sensor,
                    locate=LocateFeed(design))
     track = run.extra["locate"]
@@ -71,6 +89,7 @@ def one_run(args) -> dict:
     out.update(t_signal_s=mm["t_signal_s"], t_dig_entry_s=mm["t_dig_entry_s"],
                phase_final=mm["phase_final"], dig_hover_error_m=mm["dig_hover_error_m"],
                **dig_outcome(run, victim_xy))
+    out.update(confident_fit(track, victim_xy, design.config.mission.dig_radius_m))
     if len(track.estimates):
         e = track.estimates[-1]
         err = np.linalg.norm(track.estimates["dig_plane_m"].astype(float) - victim_xy, axis=1)
@@ -110,6 +129,22 @@ def dig_outcome(run, victim_xy) -> dict:
     return {"dig_outcome": outcome, "max_held_error_m": worst}
 
 
+def confident_fit(track, victim_xy, dig_radius_m: float) -> dict:
+    """The published fits confident enough for DIG (95 % radius at most ``dig_radius_m``):
+    how many, how many of them miss the projection by more than their own radius
+    (``confident_outside``, expected ~5 % of them if the radius is honest), and the largest
+    miss among them (``confident_max_error_m``; above :data:`WRONG_M` the fit itself was
+    confidently wrong, whether or not the controller acted on it)."""
+    est = track.estimates
+    if not len(est):
+        return {"confident_fits": 0, "confident_outside": 0, "confident_max_error_m": None}
+    err = np.linalg.norm(est["dig_plane_m"].astype(float) - victim_xy, axis=1)
+    rad = est["radius_m"].astype(float)
+    conf = rad <= dig_radius_m
+    return {"confident_fits": int(conf.sum()), "confident_outside": int(np.sum(err[conf] > rad[conf])),
+            "confident_max_error_m": float(err[conf].max()) if conf.any() else None}
+
+
 _DESIGN = None
 
 
@@ -124,18 +159,27 @@ def main(argv=None) -> int:
     ap.add_argument("--duration", type=float, default=300.0)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--json", metavar="PATH", default=None)
+    ap.add_argument("--depths", type=float, nargs=2, default=DEPTHS_M, metavar=("MIN", "MAX"),
+                    help="burial depth range, m (default %(default)s; e.g. 1 5 for shallow burials)")
     a = ap.parse_args(argv)
+    if not 0.0 < a.depths[0] <= a.depths[1]:
+        ap.error("--depths needs 0 < MIN <= MAX")
     from .sil import build_library
     build_library(noisy_design())                  # build once before the workers start
     with ProcessPoolExecutor(a.jobs, initializer=_init) as pool:
-        runs = list(pool.map(one_run, [(s, a.duration) for s in range(a.runs)]))
+        runs = list(pool.map(one_run, [(s, a.duration, tuple(a.depths)) for s in range(a.runs)]))
     for r in runs:
         print(json.dumps(r, sort_keys=True))
     err = np.array([r.get("dig_point_error_m", np.inf) for r in runs])
     ok = np.isfinite(err)
     pst = np.array([r["p_star_offset_m"] for r in runs])
     tdig = np.array([r["t_dig_s"] for r in runs if "t_dig_s" in r])
-    summary = {"runs": len(runs), "duration_s": a.duration,
+    cmax = [r["confident_max_error_m"] for r in runs]
+    summary = {"runs": len(runs), "duration_s": a.duration, "depths_m": list(a.depths),
+               "confident_fit_wrong_runs": sum(c is not None and c > WRONG_M for c in cmax),
+               "confident_fit_outside_radius_pct": round(
+                   100.0 * sum(r["confident_outside"] for r in runs)
+                   / max(1, sum(r["confident_fits"] for r in runs)), 1),
                "with_dig_point_pct": round(100.0 * ok.mean(), 1),
                "dig_point_error_median_m": round(float(np.median(err)), 3),
                "dig_point_error_p90_m": round(float(np.percentile(err, 90)), 3),

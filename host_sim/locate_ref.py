@@ -117,7 +117,8 @@ class LocateReference:
         p = pp - s["anchor"]
         y = ONE / cbrtf(h)
         qn = k["FIELD_NOISE"] / h
-        w = THREE / (y * np.sqrt(qn * qn + k["REL2"]))
+        e = y * np.sqrt(qn * qn + k["REL2"])
+        w = THREE / np.sqrt(e * e + k["POS_VAR9"])
         bits = PUSH["ACCEPTED"]
         nr = k["RECENT"]
         if s["ring_count"] < nr:
@@ -231,6 +232,7 @@ class LocateReference:
         best = int(np.argmin(s["fit_y"][:n]))          # first minimum, as the strict < in C
         s["seed"][:3] = s["fit_p"][3 * best:3 * best + 3]
         s["seed"][3] = s["fit_y"][best]
+        s["start_ok"][:] = 0
         s["have_best"] = 0
         s["best_cost"] = ZERO
         s["phase"] = PASS
@@ -320,8 +322,12 @@ class LocateReference:
     def _end_start(self, estimate) -> int:
         s, k = self.s, self.k
         bits = STEP["START_DONE"]
-        if (s["have_acc"] != 0 and s["anchor"][2] + s["theta"][2] > ZERO
-                and (s["have_best"] == 0 or s["cost"] < s["best_cost"])):
+        ok = s["have_acc"] != 0 and s["anchor"][2] + s["theta"][2] > ZERO
+        st = int(s["start"])
+        s["start_ok"][st] = 1 if ok else 0
+        s["start_xy"][2 * st:2 * st + 2] = s["theta"][:2]
+        s["start_cost"][st] = s["cost"]
+        if ok and (s["have_best"] == 0 or s["cost"] < s["best_cost"]):
             s["best"][:] = s["theta"]
             s["best_rmat"][:] = s["rmat"]
             s["best_cost"] = s["cost"]
@@ -377,7 +383,16 @@ class LocateReference:
             sxx, sxy, syy, szz = vf * sxx, vf * sxy, vf * syy, vf * szz
             hd = HALF * (sxx - syy)
             lmax = HALF * (sxx + syy) + np.sqrt(hd * hd + sxy * sxy)
-            radius = k["CHI2_95_2DOF_SQRT"] * np.sqrt(lmax)
+            lim = s["best_cost"] + k["CHI2_95_2DOF"] * vf
+            amb = ZERO
+            for j in range(k["N_STARTS"]):
+                if s["start_ok"][j] != 0 and s["start_cost"][j] <= lim:
+                    dx = s["start_xy"][2 * j] - best[0]
+                    dy = s["start_xy"][2 * j + 1] - best[1]
+                    d = np.sqrt(dx * dx + dy * dy)
+                    if d > amb:
+                        amb = d
+            radius = k["CHI2_95_2DOF_SQRT"] * np.sqrt(lmax) + amb
             dsig = np.sqrt(szz)
         if isfinite32(radius) and isfinite32(dsig):
             e["radius_m"], e["depth_sigma_m"] = radius, dsig
