@@ -109,6 +109,7 @@ def state_fields(config) -> tuple[Field, ...]:
         Field("best_cost", "real", 1, "cost of best"),
         Field("best_rmat", "real", n * n, "R at best"),
         Field("warm", "real", n, "parameters of the last published fit"),
+        Field("mirrored", "i32", 1, "nonzero once this start was mirrored below the plane"),
         Field("start_ok", "i32", s["starts"], "this cycle: nonzero if the start ended on a valid fit"),
         Field("start_xy", "real", 2 * s["starts"], "this cycle: dig point of each start's fit, m"),
         Field("start_cost", "real", s["starts"], "this cycle: cost of each start's fit"),

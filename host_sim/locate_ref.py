@@ -212,6 +212,11 @@ class LocateReference:
             g = ONE + THREE * (mz * mz)
             f = depth * (ONE / cbrtf(np.sqrt(g)))
             s["cand"][:] = [seed[0], seed[1], seed[2] + depth, az, el, seed[3] / f]
+        s["mirrored"] = 0
+        self._restart_iteration()
+
+    def _restart_iteration(self) -> None:
+        s = self.s
         s["iter"] = 0
         s["have_acc"] = 0
         s["lam"] = self.k["LAMBDA_START"]
@@ -321,6 +326,14 @@ class LocateReference:
 
     def _end_start(self, estimate) -> int:
         s, k = self.s, self.k
+        if s["have_acc"] != 0 and not (s["anchor"][2] + s["theta"][2] > ZERO) and s["mirrored"] == 0:
+            tz = s["anchor"][2] + s["theta"][2]
+            s["cand"][:] = s["theta"]
+            s["cand"][2] = -tz - s["anchor"][2]
+            s["cand"][4] = -s["theta"][4]
+            s["mirrored"] = 1
+            self._restart_iteration()
+            return 0
         bits = STEP["START_DONE"]
         ok = s["have_acc"] != 0 and s["anchor"][2] + s["theta"][2] > ZERO
         st = int(s["start"])

@@ -207,6 +207,16 @@ static void clear_candidate(arva_es_locate_state_t *s)
 }
 
 /* Set the candidate to start number st (1 + axis + 3 * depth; 0 is the warm start). */
+/* The LM iteration of the running start begins again from cand. */
+static void restart_iteration(arva_es_locate_state_t *s)
+{
+    s->iter = 0;
+    s->have_acc = 0;
+    s->lam = ARVA_ES_LOCATE_LAMBDA_START;
+    s->cost = ZERO;
+    clear_candidate(s);
+}
+
 static void begin_start(arva_es_locate_state_t *s, int32_t st)
 {
     s->start = st;
@@ -250,11 +260,8 @@ static void begin_start(arva_es_locate_state_t *s, int32_t st)
         f = depth * (ONE / arva_es_cbrtf(ARVA_ES_SQRT(g)));
         s->cand[5] = s->seed[3] / f;
     }
-    s->iter = 0;
-    s->have_acc = 0;
-    s->lam = ARVA_ES_LOCATE_LAMBDA_START;
-    s->cost = ZERO;
-    clear_candidate(s);
+    s->mirrored = 0;
+    restart_iteration(s);
 }
 
 static uint32_t begin_cycle(arva_es_locate_state_t *s)
@@ -473,7 +480,22 @@ static void publish(arva_es_locate_state_t *s, arva_es_locate_estimate_t *e)
 static uint32_t end_start(arva_es_locate_state_t *s, arva_es_locate_estimate_t *e)
 {
     uint32_t bits = ARVA_ES_LOCATE_STEP_START_DONE;
-    const int32_t ok = (s->have_acc != 0 && s->anchor[2] + s->theta[2] > ZERO) ? 1 : 0;
+    int32_t ok;
+    if (s->have_acc != 0 && !(s->anchor[2] + s->theta[2] > ZERO) && s->mirrored == 0) {
+        /* above the plane: |h| of the mirror image through the plane of the samples is
+           (nearly) the same; iterate once more from there, below the plane */
+        const arva_es_real_t tz = s->anchor[2] + s->theta[2];
+        int32_t i;
+        for (i = 0; i < NP; ++i) {
+            s->cand[i] = s->theta[i];
+        }
+        s->cand[2] = -tz - s->anchor[2];
+        s->cand[4] = -s->theta[4];
+        s->mirrored = 1;
+        restart_iteration(s);
+        return 0u;
+    }
+    ok = (s->have_acc != 0 && s->anchor[2] + s->theta[2] > ZERO) ? 1 : 0;
     s->start_ok[s->start] = ok;
     s->start_xy[2 * s->start] = s->theta[0];
     s->start_xy[2 * s->start + 1] = s->theta[1];

@@ -156,6 +156,7 @@ typedef struct {
     arva_es_real_t best_cost; /**< cost of best */
     arva_es_real_t best_rmat[36]; /**< R at best */
     arva_es_real_t warm[6]; /**< parameters of the last published fit */
+    int32_t mirrored; /**< nonzero once this start was mirrored below the plane */
     int32_t start_ok[10]; /**< this cycle: nonzero if the start ended on a valid fit */
     arva_es_real_t start_xy[20]; /**< this cycle: dig point of each start's fit, m */
     arva_es_real_t start_cost[10]; /**< this cycle: cost of each start's fit */

@@ -9,17 +9,25 @@ import pytest
 from tests.conftest import require_tool
 
 
+#: Formerly confidently wrong runs: (seed, depth range, flight s, depth m).  Run 70 of the
+#: default campaign (4.1 m): before the position noise entered the weights and other minima
+#: the radius (firmware/LOCATE.md, "Noise model"), its fit published a dig point 1.71 m off
+#: with a 95 % radius of 0.34 m at 27 s and the drone flew there (DIG).  Run 6 of the 1-5 m
+#: campaign (2.35 m): its best start converged above the plane and was discarded, and a fit
+#: 0.98 m off was published with a 0.30 m radius at 44 s (fixed by the mirror, "end_start").
+FORMERLY_WRONG = {"run70": (70, (1.0, 15.0), 60.0, 4.13), "shallow_run6": (6, (1.0, 5.0), 50.0, 2.35)}
+
+
 @pytest.mark.slow
-def test_formerly_confidently_wrong_shallow_burial_is_not_confident_and_wrong():
-    """Run 70 of the campaign (transmitter 4.1 m below the plane): before the position noise
-    entered the weights and other minima the radius (firmware/LOCATE.md, "Noise model"), its
-    fit published a dig point 1.71 m off with a 95 % radius of 0.34 m at 27 s and the drone
-    flew there (DIG).  Flown 60 s again: no published fit confident enough for DIG is farther
-    from the projection than the DIG radius, and the mission never holds a wrong dig point."""
+@pytest.mark.parametrize("case", sorted(FORMERLY_WRONG))
+def test_formerly_confidently_wrong_shallow_burial_is_not_confident_and_wrong(case):
+    """Flown again: no published fit confident enough for DIG is farther from the projection
+    than the DIG radius, and the mission never holds a wrong dig point."""
     require_tool("gcc", "SIL compiles the generated C")
     from arva_es.host_sim import locate_campaign as lc
-    out = lc.one_run((70, 60.0))
-    assert 4.0 < out["depth_m"] < 4.2
+    seed, depths, duration, depth = FORMERLY_WRONG[case]
+    out = lc.one_run((seed, duration, depths))
+    assert abs(out["depth_m"] - depth) < 0.01
     design = lc.noisy_design()
     assert out["dig_outcome"] != "confidently_wrong", out
     assert out["confident_fits"] >= 1, out        # the fit becomes confident, and is right
