@@ -211,6 +211,7 @@ def simulate_recovery(d, cases=None) -> RecoveryResult:
             cmd[:, 1:3], a2 = _clip((w[:, 1::-1] - rc) * krate, -tmax, tmax)
             cmd[:, 0], a3 = _clip((vel[:, 2] - vc[:, 2]) * kn["vertical"][1] + im[:, 2] + ver.u_offset,
                                   ver.u_min, ver.u_max)
+            # yaw starts at 0 and stays far from the firmware's +-pi wrap
             cmd[:, 3] = _clip(kn["yaw"][0] * eul[:, 2] + kn["yaw"][1] * w[:, 2], -yaw.u_max, yaw.u_max)[0]
             speed_free = g_v == 1.0
             free[:, :2] = (speed_free & (g_t == 1.0)) & ~(a1 | a2)
@@ -248,3 +249,4 @@ def simulate_recovery(d, cases=None) -> RecoveryResult:
                           recovery_time_s=t_rec, max_tilt_rad=max_tilt,
                           tilt_ok=max_tilt <= v.max_tilt_rad + TILT_OVERSHOOT_RAD,
                           flipped=flipped, flown_s=(k + 1) * ts)
+

@@ -100,3 +100,10 @@ def test_the_refused_vehicle_really_flips_in_the_compiled_loop(paper_design):
     assert lost and "tilt above 90 deg" in why, why
     lost, why = vehicle_lost(simulate_compiled(paper_design, 25.0, seed=1, faults=scen))
     assert not lost, why
+
+
+def test_benchmark_prints_every_case(capsys):
+    from arva_es.design.recovery_benchmark import main
+    assert main([]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert len(out) == 105 and out[-1].startswith("104 of 104 cases recover")
