@@ -64,8 +64,30 @@ class SearchGeometry:
         return conditioned(self.field_on_plane(xy))
 
 
+def conditioned_at_point(geo: SearchGeometry):
+    """``xy -> float(geo.conditioned_on_plane(xy))`` for one plane point, the objective of p*.
+
+    The same numpy operations on the same operands in the same order as
+    :meth:`SearchGeometry.conditioned_on_plane` (so the same bits), without its per-call
+    wrappers (asarray, np.sum, the column views): Nelder-Mead evaluates it up to 80 000 times
+    per geometry, and a campaign builds one geometry per run.
+    """
+    r0, r1 = geo.plane_rotation[:, 0].copy(), geo.plane_rotation[:, 1].copy()
+    origin, victim, m = geo.plane_origin, geo.victim_ned, geo.moment_dir_ned
+    four_pi = 4.0 * np.pi
+    add = np.add.reduce
+
+    def fun(xy) -> float:
+        xy = np.asarray(xy, dtype=float)
+        p = xy[..., :1] * r0 + xy[..., 1:2] * r1 + origin - victim          # plane_to_ned - victim
+        r2 = add(p * p, axis=-1)
+        h = np.sqrt(1.0 + 3.0 * (p @ m) ** 2 / r2) / (four_pi * r2 ** 1.5)  # field_magnitude
+        return float(1.0 / np.cbrt(h))                                      # conditioned
+    return fun
+
+
 def _argmin_on_plane(geo_partial: SearchGeometry, start) -> np.ndarray:
-    fun = lambda xy: float(geo_partial.conditioned_on_plane(np.asarray(xy))[()])  # noqa: E731
+    fun = conditioned_at_point(geo_partial)
     res = minimize(fun, np.asarray(start, dtype=float), method="Nelder-Mead",
                    options={"xatol": 1e-10, "fatol": 1e-14, "maxiter": 20000})
     res = minimize(fun, res.x, method="BFGS", options={"gtol": 1e-12})

@@ -61,7 +61,7 @@ from arva_es.design import compute_design, parse_config
 from arva_es.design.geometry import search_geometry
 
 from .campaign_spec import CampaignSpec, RunScenario, parse_spec, sample_run
-from .metrics import compute_metrics, loiter_centre, max_tilt_rad, vehicle_lost
+from .metrics import es_metrics, loiter_centre, vehicle_lost
 
 OUTCOMES = ("success", "flip", "divergence", "never_converges", "converges_off_p_star", "design_refused")
 FAILURES = OUTCOMES[1:]
@@ -92,13 +92,16 @@ def fly(design, spec: CampaignSpec, scenario: RunScenario, localisation: bool | 
 
     ``localisation`` overrides ``spec.localisation`` (the ES-only flight of :func:`fly_and_judge`).
     """
-    from .compiled_loop import simulate_compiled
     d = run_design(design, scenario)
-    res = simulate_compiled(d, spec.duration_s, seed=scenario.sim_seed, faults=scenario.faults,
-                            stop_when_flipped=True, victim_ned=d.geometry.victim_ned,
-                            moment_dir_ned=d.geometry.moment_dir_ned, noise_sigma=scenario.noise_sigma,
-                            locate=spec.localisation if localisation is None else localisation)
-    return res, d
+    return _fly(d, spec, scenario, spec.localisation if localisation is None else localisation), d
+
+
+def _fly(run_design_, spec: CampaignSpec, scenario: RunScenario, locate: bool, es_only_checkpoint: bool = False):
+    from .compiled_loop import simulate_compiled
+    geo = run_design_.geometry
+    return simulate_compiled(run_design_, spec.duration_s, seed=scenario.sim_seed, faults=scenario.faults,
+                             stop_when_flipped=True, victim_ned=geo.victim_ned, moment_dir_ned=geo.moment_dir_ned,
+                             noise_sigma=scenario.noise_sigma, locate=locate, es_only_checkpoint=es_only_checkpoint)
 
 
 def _num(x):
@@ -108,8 +111,8 @@ def _num(x):
 def judge(result, design) -> dict:
     """Metrics and outcome class of a flown run (see the module docstring)."""
     lost, reason = vehicle_lost(result)
-    m = compute_metrics(result) if result.steps > 1 else {}
-    max_tilt = max_tilt_rad(result.true_state)
+    m = es_metrics(result) if result.steps > 1 else {}
+    max_tilt = result.max_tilt_rad
     geo = design.geometry
     start_err = float(np.linalg.norm(np.asarray(geo.start_plane[:2]) - geo.p_star_plane))
     final = m.get("final_centre_error_m")
@@ -220,17 +223,28 @@ def fly_and_judge(design, spec: CampaignSpec, scenario: RunScenario):
     (and the vehicle was not lost), that part cannot qualify the ES: the run is flown again
     with the localisation off and the ES class comes from that flight (``es_flight``:
     ``"es_only"``, else ``"mission"``), so a quick dig point never reads as an ES failure.
+
+    The ES-only flight is the mission's run without the localisation, and the two are one
+    flight up to the first tick where the dig estimate changes the controller: it is flown on
+    from there (:func:`~arva_es.host_sim.compiled_loop.fly_es_only`), the same bits as
+    ``fly(design, spec, scenario, localisation=False)`` (tests/host_sim/test_campaign.py pins
+    the records to that straightforward path).
     """
-    result, d = fly(design, spec, scenario)
-    es = judge(result, d)
-    lost = es.pop("lost")
-    mission = judge_mission(result, d, es["outcome"], lost)
-    es_only, es_flight = None, "mission"
-    if not lost and es["metrics"]["t_box1_s"] is None and mission["mission"].get("t_dig_entry_s") is not None:
-        es_only, _ = fly(design, spec, scenario, localisation=False)
-        es = judge(es_only, d)
-        es.pop("lost")
-        es_flight = "es_only"
+    from .compiled_loop import fly_es_only
+    d = run_design(design, scenario)                    # p* is found numerically: once per run
+    result = _fly(d, spec, scenario, spec.localisation, es_only_checkpoint=spec.localisation)
+    try:
+        es = judge(result, d)
+        lost = es.pop("lost")
+        mission = judge_mission(result, d, es["outcome"], lost)
+        es_only, es_flight = None, "mission"
+        if not lost and es["metrics"]["t_box1_s"] is None and mission["mission"].get("t_dig_entry_s") is not None:
+            es_only = fly_es_only(result)
+            es = judge(es_only, d)
+            es.pop("lost")
+            es_flight = "es_only"
+    finally:
+        result.extra.pop("es_only_checkpoint", None)    # the C run and its buffers go with it
     return {**es, "es_flight": es_flight, **mission, "digest": record_digest(result, es_only)}, result, es_only
 
 

@@ -14,6 +14,16 @@
  * from"): the latest published estimate goes into each input before the tick, the sample the
  * tick accepted is pushed with that tick's position after it, and the work step runs on every
  * locate_every-th tick (tick 0 included).
+ *
+ * The ES-only flight of a mission (host_sim/campaign_run.py fly_and_judge) is the same run
+ * with the localisation off: the controller's inputs differ only in the dig fields (zero),
+ * and only once the localisation has published.  With checkpoint_mode RECORD the mission
+ * also ticks a copy of the controller with the ES-only input on those ticks; while the copy's
+ * state and output are the mission's, byte for byte, the two flights are one (same plant,
+ * receiver and fault state, same noise).  At the first tick where they differ the ES-only
+ * world (plant, measurement, receiver, fault memory, controller state, that tick's input and
+ * output) is saved in r->checkpoint; checkpoint_mode RESUME flies the ES-only flight on from
+ * there: the same bits as flying it from tick 0, without the shared prefix.
  */
 
 #include <math.h>
@@ -114,22 +124,48 @@ static void cl_locate_after_tick(cl_run_t *r, arva_es_locate_state_t *loc,
     }
 }
 
-int32_t cl_run(cl_run_t *r)
+/* The end of tick k after the controller: the flip check, the command, the plant step.
+ * Returns CL_ABORT_NONE to go on. */
+static int32_t cl_plant_step(const cl_run_t *r, cl_world_t *w, const arva_es_output_t *out)
 {
-    double x[CL_N_STATE], x_next[CL_N_STATE], meas[CL_N_MEAS], m[CL_N_MEAS], last[CL_N_MEAS];
-    double u[4];
-    int have_last = 0;
-    double sensor_held = NAN, delivered_held = NAN;
-    int32_t sample = 0;
-    arva_es_state_t state;
-    arva_es_input_t in;
+    double u[4], x_next[CL_N_STATE];
     const double *arg[3];
     double *res[2];
     casadi_int iw[CL_PLANT_IW + 1];
     casadi_real wk[CL_PLANT_W + 1];
+
+    if (r->stop_when_flipped && !(cos(w->meas[6]) * cos(w->meas[7]) > r->cos_flip))
+        return CL_ABORT_FLIPPED;
+    u[0] = out->thrust_n;
+    for (int i = 0; i < 3; ++i)
+        u[1 + i] = out->torque_nm[i];
+    if (!(isfinite(u[0]) && isfinite(u[1]) && isfinite(u[2]) && isfinite(u[3])))
+        return CL_ABORT_COMMAND;
+    arg[0] = w->x; arg[1] = u; arg[2] = r->wind_ned;
+    res[0] = x_next; res[1] = w->meas;
+    arva_plant_tick(arg, res, iw, wk, 0);
+    memcpy(w->x, x_next, sizeof x_next);
+    return CL_ABORT_NONE;
+}
+
+/* The ES-only input of a mission input: the same words, no dig estimate (as cl_locate_fill
+ * before the first estimate, and as a flight without the localisation that never fills them). */
+static void cl_es_only_input(arva_es_input_t *es_in, const arva_es_input_t *in)
+{
+    memcpy(es_in, in, sizeof *es_in);
+    cl_locate_fill(es_in, NULL, 0);
+}
+
+int32_t cl_run(cl_run_t *r)
+{
+    double m[CL_N_MEAS];
+    cl_world_t w;
+    arva_es_input_t in;
     static arva_es_locate_state_t loc;          /* ~6 kB: off the stack */
     arva_es_locate_estimate_t est;
     int have_est = 0;
+    int shadow = r->checkpoint_mode == CL_CHECKPOINT_RECORD && r->locate_every > 0;
+    int32_t k0 = 0;
 
     r->aborted = CL_ABORT_NONE;
     r->n_estimates = 0;
@@ -138,28 +174,46 @@ int32_t cl_run(cl_run_t *r)
     memset(&est, 0, sizeof est);
     if (r->locate_every > 0)
         arva_es_locate_init(&loc);
-    memcpy(x, r->x0, sizeof x);
-    memcpy(meas, r->meas0, sizeof meas);
-    arva_es_init(&state);
-    memset(&in, 0, sizeof in);
-    arg[0] = x; arg[1] = u; arg[2] = r->wind_ned;
-    res[0] = x_next; res[1] = meas;
+    if (shadow)
+        r->checkpoint->tick = -1;
+    if (r->checkpoint_mode == CL_CHECKPOINT_RESUME) {
+        const cl_checkpoint_t *c = r->checkpoint;
+        memcpy(&w, &c->world, sizeof w);
+        memcpy(&in, &c->in, sizeof in);
+        k0 = c->tick;
+        memcpy(&r->true_state[(size_t)k0 * CL_N_MEAS], w.meas, sizeof w.meas);
+        r->outputs[k0] = c->out;
+        r->inputs[k0] = in;
+        r->aborted = cl_plant_step(r, &w, &r->outputs[k0]);
+        if (r->aborted != CL_ABORT_NONE)
+            return k0 + 1;
+        ++k0;
+    } else {
+        memcpy(w.x, r->x0, sizeof w.x);
+        memcpy(w.meas, r->meas0, sizeof w.meas);
+        w.have_last = 0;
+        w.sample = 0;
+        w.sensor_held = NAN;
+        w.delivered_held = NAN;
+        arva_es_init(&w.state);
+        memset(&in, 0, sizeof in);
+    }
 
-    for (int32_t k = 0; k < r->n_ticks; ++k) {
+    for (int32_t k = k0; k < r->n_ticks; ++k) {
         const double t = (double)k * r->dt;
-        memcpy(&r->true_state[(size_t)k * CL_N_MEAS], meas, sizeof meas);
+        memcpy(&r->true_state[(size_t)k * CL_N_MEAS], w.meas, sizeof w.meas);
         int32_t is_new = 0;
         if (k % r->ticks_per_arva == 0) {
-            sensor_held = cl_arva_measure(r, x, &r->arva_ball[(size_t)sample * 3]);
-            ++sample;
+            w.sensor_held = cl_arva_measure(r, w.x, &r->arva_ball[(size_t)w.sample * 3]);
+            ++w.sample;
             is_new = 1;
         }
-        double h = sensor_held;
+        double h = w.sensor_held;
         for (int i = 0; i < CL_N_MEAS; ++i)
-            m[i] = r->nav_noise ? meas[i] + r->nav_noise[(size_t)k * CL_N_MEAS + i] : meas[i];
-        cl_fault_measurement(r, t, m, last, &have_last);
+            m[i] = r->nav_noise ? w.meas[i] + r->nav_noise[(size_t)k * CL_N_MEAS + i] : w.meas[i];
+        cl_fault_measurement(r, t, m, w.last, &w.have_last);
         if (cl_any_active(r, CL_ARVA_SILENCE, t)) {
-            h = delivered_held;
+            h = w.delivered_held;
             is_new = 0;
         } else {
             if (is_new) {
@@ -172,9 +226,9 @@ int32_t cl_run(cl_run_t *r)
                     else if (f->variant == CL_OUTLIER_MAX_FIELD) h = r->max_field;
                     else h = NAN;
                 }
-                delivered_held = h;
+                w.delivered_held = h;
             }
-            h = delivered_held;
+            h = w.delivered_held;
         }
         for (int i = 0; i < 3; ++i) {
             in.pos_ned_m[i] = (float)m[i];
@@ -187,23 +241,26 @@ int32_t cl_run(cl_run_t *r)
         if (r->locate_every > 0)
             cl_locate_fill(&in, &est, have_est);
         arva_es_output_t *out = &r->outputs[k];
-        arva_es_tick(&state, &in, out);
+        if (shadow && have_est) {                /* the inputs differ: tick the ES-only copy too */
+            cl_checkpoint_t *c = r->checkpoint;
+            memcpy(&c->world, &w, sizeof w);
+            cl_es_only_input(&c->in, &in);
+            arva_es_tick(&c->world.state, &c->in, &c->out);
+            arva_es_tick(&w.state, &in, out);
+            if (memcmp(&c->world.state, &w.state, sizeof w.state) != 0
+                    || memcmp(&c->out, out, sizeof *out) != 0) {
+                c->tick = k;                     /* the flights part here */
+                shadow = 0;
+            }
+        } else {
+            arva_es_tick(&w.state, &in, out);
+        }
         r->inputs[k] = in;
         if (r->locate_every > 0)
             cl_locate_after_tick(r, &loc, &est, &have_est, k, &in, out->status);
-        if (r->stop_when_flipped && !(cos(meas[6]) * cos(meas[7]) > r->cos_flip)) {
-            r->aborted = CL_ABORT_FLIPPED;
+        r->aborted = cl_plant_step(r, &w, out);
+        if (r->aborted != CL_ABORT_NONE)
             return k + 1;
-        }
-        u[0] = out->thrust_n;
-        for (int i = 0; i < 3; ++i)
-            u[1 + i] = out->torque_nm[i];
-        if (!(isfinite(u[0]) && isfinite(u[1]) && isfinite(u[2]) && isfinite(u[3]))) {
-            r->aborted = CL_ABORT_COMMAND;
-            return k + 1;
-        }
-        arva_plant_tick(arg, res, iw, wk, 0);
-        memcpy(x, x_next, sizeof x);
     }
     r->aborted = CL_ABORT_NONE;
     return r->n_ticks;

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -74,10 +75,19 @@ class SimResult:
     def ref_plane(self) -> np.ndarray:
         return self.outputs["ref_plane_m"].astype(float)
 
-    @property
+    # A result is not changed once recorded, so what several judges read of a whole run is
+    # computed once (a 600 s run has 150 000 ticks); dataclasses.replace starts afresh.
+
+    @cached_property
     def pos_plane(self) -> np.ndarray:
-        """Drone position in search-plane coordinates ``[x_p, y_p, z_p]``."""
+        """Drone position in search-plane coordinates ``[x_p, y_p, z_p]`` (computed once)."""
         return self.design.geometry.ned_to_plane(self.pos_ned)
+
+    @cached_property
+    def max_tilt_rad(self) -> float:
+        """:func:`~arva_es.host_sim.metrics.max_tilt_rad` of the run (computed once)."""
+        from .metrics import max_tilt_rad
+        return max_tilt_rad(self.true_state)
 
     @property
     def arva_mask(self) -> np.ndarray:

@@ -16,6 +16,7 @@ The extension (plant + controller library + loop) is built once per design and p
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 import sysconfig
@@ -42,6 +43,8 @@ _KIND_CODES = {kind: i for i, kind in enumerate(KINDS)}
 _VARIANT_CODES = {v: i for i, v in enumerate(OUTLIER_VARIANTS)}
 #: C abort codes of a run (``cl_run_t.aborted``) and the Python loop's ``SimResult.aborted``.
 _ABORTS = (("NONE", None), ("FLIPPED", "flipped"), ("COMMAND", "non-finite actuator command"))
+#: ``cl_run_t.checkpoint_mode``: none, record the ES-only checkpoint of a mission, resume from it.
+_CHECKPOINT_MODES = ("none", "record", "resume")
 
 
 def _enum(prefix: str, names) -> str:
@@ -58,6 +61,24 @@ typedef struct {
     double magnitude;
     double offset_ned[3];
 } cl_fault_t;
+
+typedef struct {
+    double x[22];
+    double meas[12];
+    double last[12];
+    int32_t have_last;
+    int32_t sample;
+    double sensor_held;
+    double delivered_held;
+    arva_es_state_t state;
+} cl_world_t;
+
+typedef struct {
+    int32_t tick;
+    cl_world_t world;
+    arva_es_input_t in;
+    arva_es_output_t out;
+} cl_checkpoint_t;
 
 typedef struct {
     int32_t n_ticks;
@@ -89,6 +110,8 @@ typedef struct {
     int32_t n_estimates;
     int32_t locate_calls;
     int32_t first_sample_tick;
+    int32_t checkpoint_mode;
+    cl_checkpoint_t *checkpoint;
 } cl_run_t;
 
 int32_t cl_run(cl_run_t *r);
@@ -102,6 +125,7 @@ def _loop_source() -> str:
 def _defines(n_iw: int, n_w: int) -> str:
     return (_enum("", KINDS) + _enum("OUTLIER_", OUTLIER_VARIANTS)
             + "".join(f"#define CL_ABORT_{c} {i}\n" for i, (c, _) in enumerate(_ABORTS))
+            + _enum("CHECKPOINT_", _CHECKPOINT_MODES)
             + f"#define CL_PLANT_IW {n_iw}\n#define CL_PLANT_W {n_w}\n")
 
 
@@ -172,11 +196,14 @@ def draw_noise(design, n: int, seed: int, faults: FaultScenario, noise_sigma=Non
 
 
 _NOISE = np.empty((0, N_MEAS))
+#: Draws into ``_NOISE`` so far: a run flown on from a checkpoint needs its own draw still there.
+_NOISE_DRAWS = 0
 
 
 def _noise_buffer(rows: int) -> np.ndarray:
     """A reused (rows x 12) buffer: a fresh 14 MB array per run costs its page faults again."""
-    global _NOISE
+    global _NOISE, _NOISE_DRAWS
+    _NOISE_DRAWS += 1
     if len(_NOISE) < rows:
         _NOISE = np.empty((rows, N_MEAS))
     return _NOISE[:rows]
@@ -184,14 +211,17 @@ def _noise_buffer(rows: int) -> np.ndarray:
 
 def simulate_compiled(design, duration_s: float, seed: int = 1, faults: FaultScenario | None = None,
                       stop_when_flipped: bool = False, victim_ned=None, moment_dir_ned=None,
-                      start_ned=None, noise_sigma=None, locate: bool = False) -> SimResult:
+                      start_ned=None, noise_sigma=None, locate: bool = False,
+                      es_only_checkpoint: bool = False) -> SimResult:
     """Fly the generated controller (SIL) in closed loop, entirely in C.
 
     Same parameters and result as :func:`arva_es.host_sim.closed_loop.simulate` with a
     :class:`~arva_es.host_sim.sil.SILController`, plus the transmitter overrides a campaign
     needs.  ``victim_ned`` / ``moment_dir_ned`` replace the design's transmitter position and
     dipole direction (the controller does not know them, so one compiled design flies every
-    victim); by default they are the design's.
+    victim); by default they are the design's.  ``es_only_checkpoint`` (with ``locate``) also
+    keeps where the same run flown without the localisation parts from this one, so that
+    :func:`fly_es_only` can fly that run without its shared prefix.
 
     Returns
     -------
@@ -202,7 +232,7 @@ def simulate_compiled(design, duration_s: float, seed: int = 1, faults: FaultSce
         raise ValueError(f"duration must be a positive number of seconds, got {duration_s}")
     fs = faults if faults is not None else FaultScenario()
     mod = load_module(design)
-    ffi, lib = mod.ffi, mod.lib
+    ffi = mod.ffi
     dt = design.rates.ts_llc
     n = int(round(duration_s / dt))
     sim = design.config.sim
@@ -220,9 +250,6 @@ def simulate_compiled(design, duration_s: float, seed: int = 1, faults: FaultSce
         row.duration_s = f.duration_s
         row.magnitude = f.magnitude
         row.offset_ned = list(f.offset_ned)
-    true_state = np.empty((n, N_MEAS))
-    inputs = np.zeros(n, INPUT_DTYPE)
-    outputs = np.zeros(n, OUTPUT_DTYPE)
     r = ffi.new("cl_run_t *")
     r.n_ticks, r.ticks_per_arva, r.dt = n, design.rates.ticks_per_arva, dt
     r.stop_when_flipped, r.cos_flip, r.four_pi = int(stop_when_flipped), math.cos(MAX_TILT_RAD), 4.0 * np.pi
@@ -237,9 +264,6 @@ def simulate_compiled(design, duration_s: float, seed: int = 1, faults: FaultSce
     r.nav_noise = ffi.from_buffer("double[]", nav) if nav is not None else ffi.NULL
     r.arva_ball = ffi.from_buffer("double[]", ball)
     r.faults, r.n_faults = fault_rows, len(fs.faults)
-    r.true_state = ffi.from_buffer("double[]", true_state, require_writable=True)
-    r.inputs = ffi.from_buffer("arva_es_input_t[]", inputs, require_writable=True)
-    r.outputs = ffi.from_buffer("arva_es_output_t[]", outputs, require_writable=True)
     every = design.rates.llc_hz // design.config.locate.work_hz if locate else 0
     calls = -(-n // every) if every else 1         # a step can publish at most once per call
     estimates = np.zeros(calls, ESTIMATE_DTYPE)
@@ -247,22 +271,89 @@ def simulate_compiled(design, duration_s: float, seed: int = 1, faults: FaultSce
     r.locate_every = every
     r.estimates = ffi.from_buffer("arva_es_locate_estimate_t[]", estimates, require_writable=True)
     r.estimate_tick = ffi.from_buffer("int32_t[]", estimate_tick, require_writable=True)
-    wall0 = time.perf_counter()
-    flown = int(lib.cl_run(r))
-    wall = time.perf_counter() - wall0
-    aborted = _ABORTS[int(r.aborted)][1]
-    if int(r.aborted) == 2:
-        u = outputs[flown - 1]
-        aborted = f"non-finite actuator command {np.r_[float(u['thrust_n']), u['torque_nm'].astype(float)]}"
-    result = SimResult(design=design, controller="sil", seed=seed, dt=dt, time_s=np.arange(flown) * dt,
-                       true_state=true_state[:flown], inputs=inputs[:flown], outputs=outputs[:flown],
-                       wall_s=wall, faults=faults, aborted=aborted)
+    run = _Run(mod, r, n, design, seed, faults, (nav, ball, fault_rows))
+    if es_only_checkpoint and every:
+        run.checkpoint = ffi.new("cl_checkpoint_t *")
+        r.checkpoint_mode, r.checkpoint = _CHECKPOINT_MODES.index("record"), run.checkpoint
+    result = run.fly(np.empty((n, N_MEAS)), np.zeros(n, INPUT_DTYPE), np.zeros(n, OUTPUT_DTYPE))
     if every:
         published = int(r.n_estimates)
         first = int(r.first_sample_tick)
         result.extra["locate"] = LocateTrack(estimate_tick[:published] * dt, estimates[:published].copy(),
                                              int(r.locate_calls), first * dt if first >= 0 else None)
+    if run.checkpoint is not None:
+        result.extra["es_only_checkpoint"] = run
     return result
 
 
-__all__ = ["simulate_compiled", "draw_noise", "load_module", "RUN_CDEF"]
+class _Run:
+    """One run's ``cl_run_t`` and everything its pointers reach (kept alive with it)."""
+
+    def __init__(self, mod, r, n: int, design, seed: int, faults, keep: tuple):
+        self.mod, self.r, self.n, self.design, self.seed, self.faults = mod, r, n, design, seed, faults
+        self._keep = keep
+        self.noise_draw = _NOISE_DRAWS
+        self.checkpoint = None
+
+    def fly(self, true_state: np.ndarray, inputs: np.ndarray, outputs: np.ndarray) -> SimResult:
+        """Call ``cl_run`` writing into these arrays (n rows each; resumed: the prefix holds the run)."""
+        ffi, r = self.mod.ffi, self.r
+        if self._keep[0] is not None and self.noise_draw != _NOISE_DRAWS:
+            raise RuntimeError("the run's estimator noise buffer was reused by a later draw")
+        r.true_state = ffi.from_buffer("double[]", true_state, require_writable=True)
+        r.inputs = ffi.from_buffer("arva_es_input_t[]", inputs, require_writable=True)
+        r.outputs = ffi.from_buffer("arva_es_output_t[]", outputs, require_writable=True)
+        wall0 = time.perf_counter()
+        flown = int(self.mod.lib.cl_run(r))
+        wall = time.perf_counter() - wall0
+        aborted = _ABORTS[int(r.aborted)][1]
+        if int(r.aborted) == 2:
+            u = outputs[flown - 1]
+            aborted = f"non-finite actuator command {np.r_[float(u['thrust_n']), u['torque_nm'].astype(float)]}"
+        dt = self.design.rates.ts_llc
+        return SimResult(design=self.design, controller="sil", seed=self.seed, dt=dt,
+                         time_s=np.arange(flown) * dt, true_state=true_state[:flown], inputs=inputs[:flown],
+                         outputs=outputs[:flown], wall_s=wall, faults=self.faults, aborted=aborted)
+
+
+#: The ES-only input of a mission input has these fields zero (closed_loop.c cl_es_only_input).
+_DIG_INPUTS = ("dig_valid", "dig_plane_m", "dig_radius_m")
+
+
+def fly_es_only(mission: SimResult) -> SimResult:
+    """The run of ``mission`` flown without the localisation: the same bits as
+    ``simulate_compiled(..., locate=False)`` with the mission's other arguments.
+
+    ``mission`` comes from ``simulate_compiled(..., locate=True, es_only_checkpoint=True)``,
+    with no other compiled run drawn in between (they share the estimator-noise buffer).
+    The two flights are one up to the checkpoint tick (closed_loop.c): that prefix is copied
+    (the inputs without their dig estimate), and only the rest is flown.
+    """
+    run = mission.extra.get("es_only_checkpoint")
+    if run is None:
+        raise ValueError("this run was flown without es_only_checkpoint=True")
+    n = run.n
+    k0 = int(run.checkpoint.tick)
+    shared = mission.steps if k0 < 0 else k0    # k0 < 0: never parted, the ES-only run is the mission
+    true_state = np.empty((n, N_MEAS))
+    inputs = np.zeros(n, INPUT_DTYPE)
+    outputs = np.zeros(n, OUTPUT_DTYPE)
+    true_state[:shared] = mission.true_state[:shared]
+    inputs[:shared] = mission.inputs[:shared]
+    outputs[:shared] = mission.outputs[:shared]
+    for name in _DIG_INPUTS:
+        inputs[name][:shared] = 0
+    if k0 < 0:
+        return dataclasses.replace(mission, time_s=mission.time_s.copy(), true_state=true_state[:shared],
+                                   inputs=inputs[:shared], outputs=outputs[:shared], wall_s=0.0, extra={})
+    r = run.r
+    saved = r.locate_every, r.checkpoint_mode
+    r.locate_every, r.checkpoint_mode = 0, _CHECKPOINT_MODES.index("resume")
+    try:
+        result = run.fly(true_state, inputs, outputs)
+    finally:
+        r.locate_every, r.checkpoint_mode = saved
+    return result
+
+
+__all__ = ["simulate_compiled", "fly_es_only", "draw_noise", "load_module", "RUN_CDEF"]

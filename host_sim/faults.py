@@ -148,11 +148,11 @@ class Fault:
         """When the fault is over for the recovery criterion (onset for a step)."""
         return self.onset_s if self.kind == "position_step" else self.onset_s + self.duration_s
 
-    def active(self, t: float) -> bool:
-        """Whether the fault acts on a tick at time ``t``."""
+    def active(self, t):
+        """Whether the fault acts on a tick at time ``t`` (a float, or an array of times: a mask)."""
         if self.kind == "position_step":
             return t >= self.onset_s
-        return self.onset_s <= t < self.onset_s + self.duration_s
+        return (self.onset_s <= t) & (t < self.onset_s + self.duration_s)
 
     @property
     def offset_ned(self) -> np.ndarray:
@@ -195,6 +195,16 @@ class FaultScenario:
         for f in self.faults:
             if f.kind in ("position_step", "position_glitch") and f.active(t):
                 out += f.offset_ned
+        return out
+
+    def position_offsets(self, t: np.ndarray) -> np.ndarray:
+        """:meth:`position_offset` at each time of ``t`` ((n,) -> (n, 3)): the same sums in the
+        same order, one array operation per fault instead of a loop over ticks."""
+        t = np.asarray(t, dtype=float)
+        out = np.zeros((len(t), 3))
+        for f in self.faults:
+            if f.kind in ("position_step", "position_glitch"):
+                out[f.active(t)] += f.offset_ned
         return out
 
     def recovery_windows(self, run_end_s: float) -> list[tuple[float, float]]:

@@ -114,6 +114,35 @@ def mission_metrics(result, victim_plane_xy=None) -> dict:
             "time_in_phase_s": time_in, "dig_hover_error_m": hover}
 
 
+def es_metrics(result, mission: dict | None = None) -> dict:
+    """The ES figures of :func:`compute_metrics` (box times, final loiter centre, speed,
+    tracking) and the mission figures, without the rest: what a campaign judges a run on.
+
+    ``mission``: :func:`mission_metrics` of the run, if already known.
+    """
+    d = result.design
+    geo = d.geometry
+    mission = mission_metrics(result) if mission is None else mission
+    es_end = result.steps if mission["t_dig_entry_s"] is None else int(round(mission["t_dig_entry_s"] / result.dt))
+    t = result.time_s[:es_end]
+    plane = result.pos_plane[:es_end, :2]
+    tc, centre = loiter_centre(t, plane, d.es.period_s)
+    p_star = np.asarray(geo.p_star_plane)
+    proj = np.asarray(geo.victim_projection_plane)
+    final = centre[-1] if len(centre) else np.full(2, np.nan)
+    return {
+        "t_box5_s": time_inside_box(tc, centre, p_star, 5.0),
+        "t_box1_s": time_inside_box(tc, centre, p_star, 1.0),
+        "final_centre_plane_m": [_finite_or_none(v) for v in final],
+        "final_centre_error_m": _finite_or_none(float(np.linalg.norm(final - p_star))),
+        "victim_projection_error_m": _finite_or_none(float(np.linalg.norm(final - proj))),
+        "p_star_offset_m": geo.p_star_offset_m,
+        "max_speed_mps": max_norm(result.vel_ned),
+        "max_tracking_error_m": max_norm(result.pos_ned - result.ref_ned),
+        **mission,
+    }
+
+
 def compute_metrics(result) -> dict:
     """The metrics dictionary of a :class:`host_sim.closed_loop.SimResult` (JSON-ready).
 
@@ -122,36 +151,23 @@ def compute_metrics(result) -> dict:
     vehicle leaves the loiter around p* for the dig point on purpose.
     """
     d = result.design
-    geo = d.geometry
-    mission = mission_metrics(result)
-    es_end = result.steps if mission["t_dig_entry_s"] is None else int(round(mission["t_dig_entry_s"] / result.dt))
-    t = result.time_s[:es_end]
-    plane = result.pos_plane[:es_end, :2]
-    tc, centre = loiter_centre(t, plane, d.es.period_s)
-    p_star = np.asarray(geo.p_star_plane)
-    proj = np.asarray(geo.victim_projection_plane)
+    es = es_metrics(result)
     vel = result.vel_ned
     max_acc = max_norm(np.diff(vel, axis=0)) / result.dt if len(vel) > 1 else 0.0
-    final = centre[-1] if len(centre) else np.full(2, np.nan)
+    head = {"mode": result.controller, "seed": result.seed, "duration_s": result.duration_s,
+            "config_hash": d.config_hash}
+    figures = ("t_box5_s", "t_box1_s", "final_centre_plane_m", "final_centre_error_m", "victim_projection_error_m",
+               "p_star_offset_m", "max_speed_mps")
     return {
-        "mode": result.controller,
-        "seed": result.seed,
-        "duration_s": result.duration_s,
-        "config_hash": d.config_hash,
-        "t_box5_s": time_inside_box(tc, centre, p_star, 5.0),
-        "t_box1_s": time_inside_box(tc, centre, p_star, 1.0),
-        "final_centre_plane_m": [_finite_or_none(v) for v in final],
-        "final_centre_error_m": _finite_or_none(float(np.linalg.norm(final - p_star))),
-        "victim_projection_error_m": _finite_or_none(float(np.linalg.norm(final - proj))),
-        "p_star_offset_m": geo.p_star_offset_m,
-        "max_speed_mps": max_norm(vel),
+        **head,
+        **{key: es.pop(key) for key in figures},
         "max_accel_mps2": max_acc,
-        "max_tracking_error_m": max_norm(result.pos_ned - result.ref_ned),
-        "max_tilt_deg": math.degrees(max_tilt_rad(result.true_state)),
+        "max_tracking_error_m": es.pop("max_tracking_error_m"),
+        "max_tilt_deg": math.degrees(result.max_tilt_rad),
         "steps": result.steps,
         "wall_s": result.wall_s,
         "realtime_factor": result.realtime_factor,
-        **mission,
+        **es,                                           # the mission figures
     }
 
 
@@ -209,7 +225,7 @@ def vehicle_lost(result) -> tuple[bool, str]:
     if not np.all(np.isfinite(st)):
         k = int(np.nonzero(~np.all(np.isfinite(st), axis=1))[0][0])
         return True, f"state not finite at t = {k * result.dt:.2f} s"
-    if len(st) and max_tilt_rad(st) > MAX_TILT_RAD:
+    if len(st) and result.max_tilt_rad > MAX_TILT_RAD:
         k = int(np.argmax(tilt_rad(st) > MAX_TILT_RAD))
         return True, f"tilt above 90 deg at t = {k * result.dt:.2f} s"
     if result.aborted is not None:
@@ -221,7 +237,7 @@ def vehicle_lost(result) -> tuple[bool, str]:
         if start > end - result.dt:
             raise ValueError(f"run of {end:.1f} s ends before the recovery window at {start:.1f} s")
         sel = (t >= start) & (t < stop)
-        believed = result.pos_ned[sel] + np.array([scen.position_offset(x) for x in t[sel]]) \
+        believed = result.pos_ned[sel] + scen.position_offsets(t[sel]) \
             if any(f.kind.startswith("position_") for f in scen.faults) else result.pos_ned[sel]
         dist = np.linalg.norm(believed - result.ref_ned[sel], axis=1)
         if len(dist) and dist.max() > RECOVERY_RADIUS_M:

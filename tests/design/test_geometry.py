@@ -27,3 +27,18 @@ def test_p_star_matches_brute_force_grid(paper_design):
 def test_p_star_offset_is_the_papers_worst_case(paper_design):
     """reference-facts section 2: for d_t = 15 m the offset can reach about 3.7 m."""
     assert 3.0 < paper_design.geometry.p_star_offset_m < 3.8
+
+
+def test_p_star_objective_is_the_conditioned_map_bit_for_bit(paper_design):
+    """The fused objective Nelder-Mead evaluates gives the same double as
+    conditioned_on_plane at every point: p* does not depend on which one is minimised."""
+    import dataclasses
+
+    from arva_es.design.geometry import conditioned_at_point, search_geometry
+    rng = np.random.default_rng(5)
+    scen = paper_design.config.scenario
+    for rpy in ([0.3, -1.1, 2.0], [0.0, 0.0, 0.0]):
+        geo = search_geometry(dataclasses.replace(scen, transmitter_rpy_rad=tuple(rpy)))
+        fun = conditioned_at_point(geo)
+        for xy in np.vstack([rng.normal(0.0, 25.0, (300, 2)), geo.p_star_plane, geo.victim_plane[:2]]):
+            assert fun(xy) == float(geo.conditioned_on_plane(xy)), xy

@@ -215,6 +215,54 @@ def test_dig_before_the_box_is_judged_on_an_es_only_flight():
         judge_mission(mission_flight, d, on_mission["outcome"], False)
 
 
+def _straightforward_record(run: int, design, spec) -> dict:
+    """A run's record the plain way: the mission flown, judged, and if it needs one its
+    ES-only flight flown from tick 0 (no checkpoint), with what the record was before."""
+    from arva_es.host_sim.campaign_run import fly, judge, judge_mission, record_digest
+    from arva_es.host_sim.campaign_spec import sample_run
+    scenario = sample_run(spec, design, run)
+    mission, d = fly(design, spec, scenario)
+    es = judge(mission, d)
+    lost = es.pop("lost")
+    verdict = judge_mission(mission, d, es["outcome"], lost)
+    es_only, flight = None, "mission"
+    if not lost and es["metrics"]["t_box1_s"] is None and verdict["mission"].get("t_dig_entry_s") is not None:
+        es_only, _ = fly(design, spec, scenario, localisation=False)
+        es = judge(es_only, d)
+        es.pop("lost")
+        flight = "es_only"
+    return {"run": run, "scenario": scenario.to_json(), **es, "es_flight": flight, **verdict,
+            "digest": record_digest(mission, es_only)}
+
+
+@pytest.mark.slow
+def test_records_equal_the_straightforward_path(paper_design):
+    """The campaign's records (one geometry per run, the ES-only flight flown on from the
+    mission's checkpoint, cached whole-run figures) are those of the plain per-run path, on
+    runs of the default spec that need an ES-only flight and runs that do not, with faults."""
+    require_tool("gcc", "the compiled loop is C")
+    import dataclasses
+
+    from arva_es.design.config import DEFAULT_CONFIG_PATH
+    from arva_es.host_sim.campaign_run import run_record
+    from arva_es.host_sim.campaign_spec import DEFAULT_SPEC_PATH, parse_spec
+    # 150 s runs, every fault likely and inside them
+    spec_text = (DEFAULT_SPEC_PATH.read_text().replace("duration_s = 600.0", "duration_s = 150.0")
+                 .replace("onset_s = { uniform = [20.0, 400.0] }", "onset_s = { uniform = [20.0, 120.0] }")
+                 .replace("probability = 0.1\n", "probability = 0.4\n"))
+    spec = parse_spec(spec_text)
+    assert spec.duration_s == 150.0
+    records = [run_record(i, DEFAULT_CONFIG_PATH.read_text(), spec_text) for i in range(6)]
+    assert records == [_straightforward_record(i, paper_design, spec) for i in range(6)]
+    flights = {r["es_flight"] for r in records}
+    assert flights == {"es_only", "mission"}, flights
+    assert any(r["scenario"]["faults"] for r in records)
+    # the localisation off: no checkpoint, the same records as the plain path too
+    off = dataclasses.replace(spec, localisation=False)
+    text_off = spec_text.replace("localisation = true", "localisation = false")
+    assert run_record(1, DEFAULT_CONFIG_PATH.read_text(), text_off) == _straightforward_record(1, paper_design, off)
+
+
 @pytest.mark.slow
 def test_dask_local_cluster_gives_identical_records(local_campaign, tmp_path):
     require_module("distributed")

@@ -129,3 +129,52 @@ def test_localisation_in_the_loop_same_bits_as_the_python_loop(noisy_design):
     # without the switch the loop offers no dig point (the ES alone, as before)
     alone = simulate_compiled(noisy_design, 20.0, seed=5, faults=faults)
     assert "locate" not in alone.extra and not alone.inputs["dig_valid"].any()
+
+
+def _same_flight(a, b) -> None:
+    assert (a.steps, a.aborted) == (b.steps, b.aborted)
+    np.testing.assert_array_equal(a.time_s, b.time_s)
+    np.testing.assert_array_equal(_words(a.inputs), _words(b.inputs))
+    np.testing.assert_array_equal(_words(a.outputs), _words(b.outputs))
+    np.testing.assert_array_equal(a.true_state, b.true_state)
+
+
+@pytest.mark.slow
+def test_es_only_flight_from_the_checkpoint_same_bits(noisy_design):
+    """The ES-only flight flown on from the mission's checkpoint (the first tick where the dig
+    estimate changes the controller's state or output) is, word for word, the run flown from
+    tick 0 without the localisation, under noise and every fault kind; recording the
+    checkpoint leaves the mission's own flight unchanged."""
+    require_tool("gcc", "the compiled loop is C")
+    from arva_es.host_sim.compiled_loop import fly_es_only, simulate_compiled
+    faults = _every_fault()
+    plain = simulate_compiled(noisy_design, 160.0, seed=6, faults=faults, locate=True)
+    mission = simulate_compiled(noisy_design, 160.0, seed=6, faults=faults, locate=True, es_only_checkpoint=True)
+    _same_flight(mission, plain)
+    assert mission.extra["locate"].estimates.tobytes() == plain.extra["locate"].estimates.tobytes()
+    tick = int(mission.extra["es_only_checkpoint"].checkpoint.tick)
+    first_dig_input = int(np.argmax(mission.inputs["dig_valid"] != 0))
+    assert 0 < first_dig_input <= tick < mission.steps, "the flights part after the first estimate"
+    es_only = fly_es_only(mission)
+    _same_flight(es_only, simulate_compiled(noisy_design, 160.0, seed=6, faults=faults, stop_when_flipped=False))
+    assert "locate" not in es_only.extra and not es_only.inputs["dig_valid"].any()
+    # the mission's arrays are not touched by the ES-only flight
+    _same_flight(mission, plain)
+
+
+@pytest.mark.slow
+def test_es_only_flight_that_never_parted_and_a_stale_noise_buffer(noisy_design):
+    """A mission that never received an estimate is its own ES-only flight (the dig words
+    aside); a checkpoint whose estimator noise was overwritten by a later draw is refused."""
+    require_tool("gcc", "the compiled loop is C")
+    from arva_es.host_sim.compiled_loop import fly_es_only, simulate_compiled
+    faults = _every_fault()
+    mission = simulate_compiled(noisy_design, 8.0, seed=4, faults=faults, locate=True, es_only_checkpoint=True)
+    assert not mission.inputs["dig_valid"].any() and int(mission.extra["es_only_checkpoint"].checkpoint.tick) == -1
+    _same_flight(fly_es_only(mission), simulate_compiled(noisy_design, 8.0, seed=4, faults=faults))
+    with pytest.raises(ValueError, match="es_only_checkpoint"):
+        fly_es_only(simulate_compiled(noisy_design, 8.0, seed=4, faults=faults, locate=True))
+    later = simulate_compiled(noisy_design, 60.0, seed=4, faults=faults, locate=True, es_only_checkpoint=True)
+    simulate_compiled(noisy_design, 1.0, seed=5, faults=faults)          # draws into the shared buffer
+    with pytest.raises(RuntimeError, match="noise buffer"):
+        fly_es_only(later)

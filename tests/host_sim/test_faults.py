@@ -105,6 +105,11 @@ class _Result:
         self.duration_s = self.steps * dt
         self.pos_ned = true_state[:, :3]
 
+    @property
+    def max_tilt_rad(self) -> float:
+        from arva_es.host_sim.metrics import max_tilt_rad
+        return max_tilt_rad(self.true_state)
+
 
 def test_vehicle_lost_on_tilt_and_on_missed_recovery():
     from arva_es.host_sim.metrics import vehicle_lost
@@ -155,3 +160,16 @@ def test_closed_loop_applies_the_faults(paper_design):
     g = (t >= 0.5) & (t < 0.6)
     np.testing.assert_allclose(res.inputs["pos_ned_m"][g, 0] - res.true_state[g, 0], 0.3, atol=1e-5)
     assert res.true_state[0, 3] == 0.5
+
+
+def test_position_offsets_are_the_per_tick_offsets():
+    """The whole-run offsets vehicle_lost adds are position_offset tick by tick, bit for bit."""
+    fs = FaultScenario(faults=(Fault("position_glitch", 1.0, 0.5, magnitude=0.7, vector=(1.0, 2.0, -0.5)),
+                               Fault("position_step", 1.2, magnitude=0.3, vector=(0.0, 1.0, 1.0)),
+                               Fault("position_glitch", 1.3, 0.004, magnitude=2.0, vector=(-1.0, 0.0, 0.0)),
+                               Fault("posvel_invalid", 0.5, 1.0)))
+    t = np.arange(800) * 0.004
+    got = fs.position_offsets(t)
+    want = np.array([fs.position_offset(x) for x in t])
+    assert got.tobytes() == want.tobytes()
+    assert (np.count_nonzero(got.any(axis=1)), got[-1].tolist()) == (800 - 250, fs.position_offset(t[-1]).tolist())
