@@ -30,6 +30,30 @@ START_AXES = ((0.0, 0.0), (math.pi / 2.0, 0.0), (0.0, math.pi / 2.0))
 #: enters the weights as an error of POSITION_GAIN * position_noise_m on y (firmware/LOCATE.md).
 POSITION_GAIN = (4.0 * math.pi) ** (1.0 / 3.0)
 
+def chi2_quantile_even_dof(p: float, dof: int) -> float:
+    """The ``p`` quantile of chi-square with an even ``dof`` (closed-form CDF, bisection).
+
+    ``P(X <= x) = 1 - exp(-x/2) sum_{k < dof/2} (x/2)^k / k!``; no scipy in the generator.
+    """
+    if dof < 2 or dof % 2 or not 0.0 < p < 1.0:
+        raise ValueError("chi2_quantile_even_dof: even dof >= 2 and 0 < p < 1")
+
+    def cdf(x: float) -> float:
+        h, term, acc = x / 2.0, 1.0, 1.0
+        for k in range(1, dof // 2):
+            term *= h / k
+            acc += term
+        return 1.0 - math.exp(-h) * acc
+
+    lo, hi = 0.0, 1.0
+    while cdf(hi) < p:
+        hi *= 2.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if cdf(mid) < p else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
 #: Fixed choices of the Levenberg-Marquardt iteration (not tuning a user needs to touch).
 LM = {
     "LAMBDA_START": (1e-2, "initial damping (relative to the column norms of the weighted Jacobian)"),
@@ -42,16 +66,16 @@ LM = {
     "MAX_STEP_M": (5.0, "largest change of a position parameter per iteration, m"),
     "MAX_STEP_RAD": (1.0, "largest change of an axis angle per iteration, rad"),
     "MAX_STEP_SCALE": (0.5, "largest relative change of the scale c per iteration"),
-    "CHI2_95_2DOF": (-2.0 * math.log(0.05),
-                     "95 % quantile of chi-square with 2 dof (likelihood region of the dig point)"),
     "CHI2_95_2DOF_SQRT": (math.sqrt(-2.0 * math.log(0.05)),
                           "sqrt of the 95 % quantile of chi-square with 2 dof (confidence radius)"),
+    "CHI2_95_6DOF": (chi2_quantile_even_dof(0.95, N_PARAMS),
+                     "95 % quantile of chi-square with 6 dof (joint likelihood region of all parameters)"),
     "RADIUS_UNKNOWN": (1e30, "confidence radius published when the covariance is not finite, m"),
     "FOUR_PI": (4.0 * math.pi, "dipole strength s = 4 pi / c^3"),
 }
 
 #: Return bits of arva_es_locate_push.
-PUSH_BITS = {"ACCEPTED": 0, "REJECTED_FIELD": 1, "REJECTED_POSITION": 2, "ARCHIVED": 3}
+PUSH_BITS = {"ACCEPTED": 0, "REJECTED_FIELD": 1, "REJECTED_POSITION": 2, "ARCHIVED": 3, "THINNED": 4}
 #: Return bits of arva_es_locate_step.
 STEP_BITS = {"WAITING": 0, "CYCLE_STARTED": 1, "ROWS": 2, "ITERATION": 3, "START_DONE": 4,
              "PUBLISHED": 5, "FIT_FAILED": 6}
@@ -79,6 +103,8 @@ def state_fields(config) -> tuple[Field, ...]:
         Field("ring_p", "real", 3 * nr, "ring: receiver position, plane frame minus anchor, m"),
         Field("ring_y", "real", nr, "ring: conditioned sample 1/cbrt(|h|)"),
         Field("ring_w", "real", nr, "ring: residual weight 1/sigma_y"),
+        Field("ring_last", "real", 3, "position of the last sample stored in the ring, m"),
+        Field("ring_thinned", "i32", 1, "accepted samples not stored since the last stored one"),
         Field("arch_count", "i32", 1, "samples in the archive"),
         Field("arch_p", "real", 3 * na, "archive: receiver position, m"),
         Field("arch_y", "real", na, "archive: conditioned sample"),
@@ -164,6 +190,10 @@ def constants(design) -> list[Constant]:
         _int("N_STARTS", s["starts"], "starts per cycle: warm start + 3 axes per depth"),
         _int("WORK_HZ", loc.work_hz, "rate the caller runs arva_es_locate_step at, Hz"),
         _real("SPACING2", loc.archive_spacing_m ** 2, "squared archive spacing, m^2"),
+        _real("RING_SPACING2", loc.ring_spacing_m ** 2,
+              "squared distance to the last stored sample below which a sample is not stored, m^2"),
+        _int("RING_HOLD", loc.ring_hold_samples, "at least one sample in this many is stored"),
+        _real("MAX_VF", loc.max_variance_factor, "largest variance factor of a fit published with a radius"),
         _real("FIELD_NOISE", loc.field_noise, "EMI standard deviation on |h|"),
         _real("REL2", loc.relative_noise ** 2, "squared relative model-error floor"),
         _real("POS_VAR9", 9.0 * (POSITION_GAIN * loc.position_noise_m) ** 2,

@@ -187,6 +187,15 @@ class Locate:
     relative_noise: float = _f(1e-6, 0.5, doc="model-error floor, relative standard deviation of the field magnitude")
     position_noise_m: float = _f(0.0, 10.0, unit="m",
                                  doc="standard deviation of the receiver position error per axis and sample (weights the fit)")
+    ring_spacing_m: float = _f(0.0, 100.0, unit="m",
+                               doc="a sample closer than this to the last one the ring stored is not stored "
+                                   "(a hover does not push the informative samples out of the ring)")
+    ring_hold_samples: int = _f(1, 10000,
+                                doc="... unless this many samples in a row were not stored (one per that many "
+                                    "samples is kept while hovering)")
+    max_variance_factor: float = _f(1.0, 1e6,
+                                    doc="a fit whose reduced chi-square exceeds this is inconsistent with the "
+                                        "noise the receiver is qualified for: published without a radius")
     work_hz: int = _f(1, 1000, unit="Hz", doc="rate at which the caller runs the work step (divides rates.llc_hz)")
 
 

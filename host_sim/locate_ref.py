@@ -120,6 +120,13 @@ class LocateReference:
         e = y * np.sqrt(qn * qn + k["REL2"])
         w = THREE / np.sqrt(e * e + k["POS_VAR9"])
         bits = PUSH["ACCEPTED"]
+        if s["ring_count"] > 0:
+            dx, dy, dz = p - s["ring_last"]
+            if (dx * dx + dy * dy) + dz * dz < k["RING_SPACING2"] and s["ring_thinned"] + 1 < k["RING_HOLD"]:
+                s["ring_thinned"] += 1
+                return bits | PUSH["THINNED"]
+        s["ring_thinned"] = 0
+        s["ring_last"][:] = p
         nr = k["RECENT"]
         if s["ring_count"] < nr:
             i = int(s["ring_count"])
@@ -396,7 +403,7 @@ class LocateReference:
             sxx, sxy, syy, szz = vf * sxx, vf * sxy, vf * syy, vf * szz
             hd = HALF * (sxx - syy)
             lmax = HALF * (sxx + syy) + np.sqrt(hd * hd + sxy * sxy)
-            lim = s["best_cost"] + k["CHI2_95_2DOF"] * vf
+            lim = s["best_cost"] + k["CHI2_95_6DOF"] * vf
             amb = ZERO
             for j in range(k["N_STARTS"]):
                 if s["start_ok"][j] != 0 and s["start_cost"][j] <= lim:
@@ -407,7 +414,7 @@ class LocateReference:
                         amb = d
             radius = k["CHI2_95_2DOF_SQRT"] * np.sqrt(lmax) + amb
             dsig = np.sqrt(szz)
-        if isfinite32(radius) and isfinite32(dsig):
+        if isfinite32(radius) and isfinite32(dsig) and vf <= k["MAX_VF"]:
             e["radius_m"], e["depth_sigma_m"] = radius, dsig
         else:
             e["radius_m"] = e["depth_sigma_m"] = k["RADIUS_UNKNOWN"]

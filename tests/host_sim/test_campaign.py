@@ -10,6 +10,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from tests.conftest import require_module, require_tool
@@ -395,3 +396,32 @@ def test_mission_report_from_records(tmp_path):
     text = summary_text({**rep, "out": str(tmp_path), "wall_s": 1.0, "jobs": 1, "scheduler": "local processes",
                          "config_hash": "x"})
     assert "confidently wrong: 2" in text and "--run 2" in text
+
+
+#: Default-campaign runs that held a dig point more than 1 m off in DIG before the honest
+#: radius (firmware/LOCATE.md, "Publish"): tuned run 112 (no fault; its fit alternated
+#: between minima 3.6 m apart and published the wrong one 3.68 m off with a 0.26 m radius)
+#: and paper run 275 (an EKF position step and a wild sample: 3.89 m off at a 0.26 m radius,
+#: reduced chi-square 46).
+FORMERLY_CONFIDENTLY_WRONG = (("tuned.toml", 112), ("paper.toml", 275))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("config,run", FORMERLY_CONFIDENTLY_WRONG)
+def test_formerly_confidently_wrong_runs_hold_no_wrong_dig_point(config, run):
+    """Flown again in the compiled loop: no fit confident enough for DIG lies farther than
+    the confident-miss limit from the projection, and the mission is not confidently wrong."""
+    require_tool("gcc", "the compiled loop is C")
+    from arva_es.configs import __file__ as configs_init
+    from arva_es.host_sim.campaign_run import design_of, fly, judge_mission
+    from arva_es.host_sim.campaign_spec import load_spec, sample_run
+    from arva_es.host_sim.locate_campaign import WRONG_M
+    design = design_of((Path(configs_init).parent / config).read_text())
+    spec = load_spec()
+    result, d = fly(design, spec, sample_run(spec, design, run))
+    est = result.extra["locate"].estimates
+    err = np.linalg.norm(est["dig_plane_m"].astype(float) - d.geometry.victim_projection_plane, axis=1)
+    confident = est["radius_m"] <= design.config.mission.dig_radius_m
+    assert len(est) and not np.any(err[confident] > WRONG_M), (err[confident], est["radius_m"][confident])
+    verdict = judge_mission(result, d, "success", False)
+    assert verdict["mission_outcome"] != "confidently_wrong", verdict

@@ -16,6 +16,8 @@ from .locate_helpers import random_axis, samples, search_path
 PUBLISHED = 1 << STEP_BITS["PUBLISHED"]
 REJECTED_FIELD = 1 << PUSH_BITS["REJECTED_FIELD"]
 REJECTED_POSITION = 1 << PUSH_BITS["REJECTED_POSITION"]
+ACCEPTED = 1 << PUSH_BITS["ACCEPTED"]
+THINNED = 1 << PUSH_BITS["THINNED"]
 
 
 @pytest.fixture(scope="module")
@@ -31,10 +33,12 @@ def pil(paper_design):
     return LocatePIL(paper_design)
 
 
-def _paper_sequence(design, n_approach=30, n_orbit=50, seed=3):
+def _paper_sequence(design, n_approach=30, n_orbit=50, seed=3, n_hover=0):
+    """Approach, orbits, then ``n_hover`` samples hovering (2 cm jitter) over the projection."""
     geo = design.geometry
     path = search_path(geo.victim_plane[:2], geo.start_plane[:2], n_approach, n_orbit)
-    return samples(design, geo.victim_plane, geo.moment_dir_ned, path, seed=seed)
+    hover = geo.victim_plane[:2] + 0.02 * np.random.default_rng(seed).standard_normal((n_hover, 2))
+    return samples(design, geo.victim_plane, geo.moment_dir_ned, np.vstack([path, hover]), seed=seed)
 
 
 def _fit(unit, pos, field, steps_per_sample=50):
@@ -54,8 +58,8 @@ def _fit(unit, pos, field, steps_per_sample=50):
 @pytest.mark.arm
 def test_reference_sil_pil_bit_exact(paper_design, sil, pil):
     """Every return value, state word and published estimate equal after every call, over a
-    sequence that fills the ring, archives, and publishes several times."""
-    pos, field = _paper_sequence(paper_design)
+    sequence that fills the ring, archives, publishes several times and hovers (thinned)."""
+    pos, field = _paper_sequence(paper_design, n_hover=40)
     field = field.copy()
     field[[5, 41]] = [np.nan, np.inf]            # rejected on the way, identically
     units = [LocateReference(paper_design), sil, pil]
@@ -75,7 +79,7 @@ def test_reference_sil_pil_bit_exact(paper_design, sil, pil):
                 n_pub += 1
                 assert ests[0].tobytes() == ests[1].tobytes() == ests[2].tobytes()
     s = units[0].state()
-    assert n_pub >= 2
+    assert n_pub >= 2 and s["ring_thinned"] > 0
     assert s["ring_count"] == paper_design.config.locate.recent_samples and s["arch_count"] > 0
 
 
@@ -115,13 +119,71 @@ def test_bad_samples_change_nothing(paper_design, impl, request):
 
 def test_degenerate_geometry_defined(paper_design, sil):
     """Hovering on one spot: the dig point is not observable.  Every published figure is
-    finite and the confidence radius says so (no small radius from a lucky fit)."""
+    finite and the confidence radius says so (no small radius from a lucky fit).  The ring
+    stores one hover sample in ``locate.ring_hold_samples``: 60 stored of a long hover."""
     geo = paper_design.geometry
-    path = np.repeat(geo.victim_plane[None, :2] + [6.0, 0.0], 60, axis=0)
+    hold = paper_design.config.locate.ring_hold_samples
+    path = np.repeat(geo.victim_plane[None, :2] + [6.0, 0.0], 60 * hold, axis=0)
     pos, field = samples(paper_design, geo.victim_plane, geo.moment_dir_ned, path, seed=9)
-    published = _fit(sil, pos, field, steps_per_sample=30)
+    sil.init()
+    est = np.zeros((), ESTIMATE_DTYPE)
+    published = []
+    for i, (p, h) in enumerate(zip(pos, field)):
+        assert sil.push(p, h) == (ACCEPTED if i % hold == 0 else ACCEPTED | THINNED)
+        for _ in range(30 if i % hold == 0 else 0):
+            if sil.step(est) & PUBLISHED:
+                published.append(est.copy())
+    assert sil.state()["ring_count"] == 60
     assert published
     for e in published:
         for name in ESTIMATE_DTYPE.names:
             assert np.all(np.isfinite(e[name].astype(float))), name
         assert e["radius_m"] > 5.0
+
+
+def test_hover_keeps_the_geometry_in_the_ring(paper_design, sil):
+    """Issue 13: over the dig point every sample comes from one spot; stored one per second
+    they pushed the orbit out of the ring and the radius grew (paper scenario 0.29 -> 0.41 m).
+    A sample within ``locate.ring_spacing_m`` of the last stored one is stored only once in
+    ``locate.ring_hold_samples``: after 200 s of hover the ring still holds the orbit and the
+    radius has not grown."""
+    loc = paper_design.config.locate
+    pos, field = _paper_sequence(paper_design, n_hover=200)
+    n_path = len(pos) - 200
+    before = _fit(sil, pos[:n_path], field[:n_path])[-1]
+    est = np.zeros((), ESTIMATE_DTYPE)
+    stored = 0
+    for p, h in zip(pos[n_path:], field[n_path:]):
+        bits = sil.push(p, h)
+        assert bits & ACCEPTED
+        stored += not bits & THINNED
+        for _ in range(50):
+            sil.step(est)
+    assert stored == 1 + (200 - 1) // loc.ring_hold_samples      # the first hover sample moved
+    after = est
+    assert float(after["radius_m"]) <= 1.02 * float(before["radius_m"]), (before["radius_m"], after["radius_m"])
+    truth = paper_design.geometry.victim_plane[:2]
+    assert np.linalg.norm(after["dig_plane_m"] - truth) <= float(after["radius_m"])
+
+
+def test_inconsistent_samples_publish_no_radius(paper_design, sil):
+    """A position step of 2 m in the middle of the search (an EKF reset): no single dipole
+    explains both halves, the reduced chi-square exceeds ``locate.max_variance_factor`` and
+    the fit is published without a confidence radius (never confident), not with a small one."""
+    from arva_es.codegen.locate import LM
+    pos, field = _paper_sequence(paper_design)
+    pos = pos.copy()
+    pos[40:, 0] += np.float32(2.0)
+    est = _fit(sil, pos, field)[-1]
+    assert float(est["variance_factor"]) > paper_design.config.locate.max_variance_factor
+    assert est["radius_m"] == np.float32(LM["RADIUS_UNKNOWN"][0])
+    assert est["depth_sigma_m"] == np.float32(LM["RADIUS_UNKNOWN"][0])
+
+
+def test_chi_square_quantiles():
+    from arva_es.codegen.locate import LM, chi2_quantile_even_dof
+    assert chi2_quantile_even_dof(0.95, 2) == pytest.approx(-2.0 * np.log(0.05), rel=1e-12)
+    assert LM["CHI2_95_6DOF"][0] == pytest.approx(12.5916, abs=1e-4)      # tables: 12.592
+    assert chi2_quantile_even_dof(0.99, 4) == pytest.approx(13.2767, abs=1e-4)
+    with pytest.raises(ValueError):
+        chi2_quantile_even_dof(0.95, 3)
