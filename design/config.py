@@ -191,8 +191,8 @@ class Locate:
                                doc="a sample closer than this to the last one the ring stored is not stored "
                                    "(a hover does not push the informative samples out of the ring)")
     ring_hold_samples: int = _f(1, 10000,
-                                doc="... unless this many samples in a row were not stored (one per that many "
-                                    "samples is kept while hovering)")
+                                doc="one sample in this many is stored even if it did not move by "
+                                    "ring_spacing_m (a long hover still reaches the fit)")
     max_variance_factor: float = _f(1.0, 1e6,
                                     doc="a fit whose reduced chi-square exceeds this is inconsistent with the "
                                         "noise the receiver is qualified for: published without a radius")
