@@ -192,7 +192,7 @@ def test_localisation_off_flies_the_es_alone(tmp_path):
 
 @pytest.mark.slow
 def test_dig_before_the_box_is_judged_on_an_es_only_flight():
-    """Run 0 of the default campaign with the tuned configuration enters DIG (53 s) before its
+    """Run 30 of the default campaign with the tuned configuration enters DIG (51 s) before its
     ES part reaches the 1x1 m box: its ES class is that of the same run flown without the
     localisation, and the record says so; its mission verdict is still the mission flight's."""
     require_tool("gcc", "the compiled loop is C")
@@ -201,7 +201,7 @@ def test_dig_before_the_box_is_judged_on_an_es_only_flight():
     from arva_es.host_sim.campaign_spec import load_spec, sample_run
     design = design_of((Path(configs_init).parent / "tuned.toml").read_text())
     spec = load_spec()
-    scenario = sample_run(spec, design, 0)
+    scenario = sample_run(spec, design, 30)
     verdict, mission_flight, es_flight = fly_and_judge(design, spec, scenario)
     assert verdict["es_flight"] == "es_only" and es_flight is not None
     assert "locate" not in es_flight.extra and not es_flight.inputs["dig_valid"].any()
