@@ -86,11 +86,47 @@ def conditioned_at_point(geo: SearchGeometry):
     return fun
 
 
+#: Nelder-Mead's tolerances for p*: tight enough that it often ends on maxiter, not on them.
+NELDER_MEAD_OPTIONS = {"xatol": 1e-10, "fatol": 1e-14, "maxiter": 20000}
+
+
+def nelder_mead_x(fun, x0, options=NELDER_MEAD_OPTIONS) -> np.ndarray:
+    """``minimize(fun, x0, method="Nelder-Mead", options=options).x``, without the iterations
+    after its simplex repeats.
+
+    The simplex (scipy's ``sim``, reached through the callback's ``x``, a view of its first
+    row) is the whole state of an iteration (``fsim`` is ``fun`` of its rows), so once it
+    equals the simplex of an earlier iteration the rest repeats with that period until
+    maxiter; a tolerance test it passed by then it passes forever.  Here the run stops at the
+    repetition and returns the first row the full run would end with.  For p* the simplex
+    collapses onto a fixed point within a few hundred iterations in about 1 % of campaign runs,
+    which then spent 20 000 iterations (seconds) there.
+    """
+    maxiter = options["maxiter"]
+    x0 = np.asarray(x0, dtype=float)
+    seen, firsts, final = {}, [], []
+
+    def watch(intermediate_result):
+        sim = intermediate_result.x.base
+        if sim is None or sim.shape != (len(x0) + 1, len(x0)) or not np.shares_memory(sim, intermediate_result.x):
+            return                                      # not scipy's simplex: let it run
+        n = len(firsts) + 1                             # this is the state after iteration n
+        firsts.append(sim[0].copy())
+        key = sim.tobytes()
+        if key in seen:
+            j = seen[key]                               # states j, j+1, ... repeat with period n - j
+            final.append(firsts[j + (maxiter - 1 - j) % (n - j) - 1])
+            raise StopIteration
+        seen[key] = n
+
+    res = minimize(fun, x0, method="Nelder-Mead", options=options, callback=watch)
+    return final[0] if final else res.x
+
+
 def _argmin_on_plane(geo_partial: SearchGeometry, start) -> np.ndarray:
     fun = conditioned_at_point(geo_partial)
-    res = minimize(fun, np.asarray(start, dtype=float), method="Nelder-Mead",
-                   options={"xatol": 1e-10, "fatol": 1e-14, "maxiter": 20000})
-    res = minimize(fun, res.x, method="BFGS", options={"gtol": 1e-12})
+    x = nelder_mead_x(fun, np.asarray(start, dtype=float))
+    res = minimize(fun, x, method="BFGS", options={"gtol": 1e-12})
     return np.asarray(res.x, dtype=float)
 
 

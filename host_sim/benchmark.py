@@ -5,13 +5,26 @@ Targets: the compiled 600 s SIL closed loop (campaigns) in <= 0.25 s wall on one
 includes what a campaign run pays besides the C loop: drawing the noise and the metrics.
 The compiled loop is measured without and with the onboard localisation in the loop (a
 campaign's default, ``campaign.localisation``): its price per run is printed.
+
+A campaign run costs more than one flight: with the localisation in the loop a run whose
+mission enters DIG before the 1x1 m box is flown a second time without it (from the
+mission's checkpoint), and the worker also searches p*, draws the noise, judges both flights
+and hashes them.  ``--campaign-runs N`` flies the first N runs of the default campaign
+(configs/campaign-default.toml) as ``arva-es campaign`` does and prints the re-flight share,
+the CPU seconds per run in the worker and all included (worker process, IPC, records), runs
+per core-minute, and the report's cost.  CPU time, not wall: the machine may be shared.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import resource
 import statistics
+import tempfile
 import time
+from pathlib import Path
 
 from arva_es.design import compute_design, load_config
 
@@ -33,12 +46,77 @@ def plant_cost_us(design, ticks: int = 50_000) -> float:
     return (time.perf_counter() - t0) / ticks * 1e6
 
 
+def _cpu_s(who) -> float:
+    r = resource.getrusage(who)
+    return r.ru_utime + r.ru_stime
+
+
+def campaign_cost(config_text: str, runs: int) -> dict:
+    """Measured cost of the first ``runs`` runs of the default campaign with this configuration.
+
+    The runs are flown twice: in this process, split into the C calls and the rest, and as
+    ``arva-es campaign --jobs 1`` flies them (a forked worker, results over IPC, records
+    appended and fsync'ed), whose CPU time is the parent's and the worker's together.  Both
+    must give the same records.  Then the report with its figures is written once.
+    """
+    from .campaign import fly_campaign
+    from .campaign_report import write_report
+    from .campaign_run import design_of, fly_and_judge
+    from .campaign_spec import DEFAULT_SPEC_PATH, parse_spec, sample_run
+    from .compiled_loop import load_module
+    spec_text = DEFAULT_SPEC_PATH.read_text(encoding="utf-8")
+    spec = parse_spec(spec_text)
+    c0 = time.process_time()
+    design = design_of(config_text)
+    load_module(design)
+    set_up = time.process_time() - c0
+    cpu, c_mission, c_es, records = [], [], [], {}
+    for i in range(runs):
+        c0 = time.process_time()
+        scenario = sample_run(spec, design, i)
+        verdict, mission, es_only = fly_and_judge(design, spec, scenario)
+        records[i] = {"run": i, "scenario": scenario.to_json(), **verdict}       # run_record's record
+        cpu.append(time.process_time() - c0)
+        c_mission.append(mission.extra["loop_cpu_s"])
+        if es_only is not None:
+            c_es.append(es_only.extra.get("loop_cpu_s", 0.0))
+    with tempfile.TemporaryDirectory(prefix="arva-es-bench-") as tmp:
+        out = Path(tmp)
+        self0, kids0 = _cpu_s(resource.RUSAGE_SELF), _cpu_s(resource.RUSAGE_CHILDREN)
+        flown = fly_campaign(out, config_text, spec_text, runs, jobs=1, scheduler=None, quiet=True)
+        whole = _cpu_s(resource.RUSAGE_SELF) - self0 + _cpu_s(resource.RUSAGE_CHILDREN) - kids0
+        c0 = time.process_time()
+        write_report(out, flown, design, config_text, spec_text, wall_s=0.0, jobs=1, scheduler="benchmark")
+        report = time.process_time() - c0
+    same = json.dumps(flown, sort_keys=True) == json.dumps(records, sort_keys=True)
+    return {"runs": runs, "reflights": len(c_es), "set_up_s": set_up, "worker_s": sum(cpu) / runs,
+            "mission_c_s": sum(c_mission) / runs, "es_only_c_s": sum(c_es) / runs,
+            "all_included_s": whole / runs, "report_s": report, "same_records": same}
+
+
+def print_campaign_cost(config_label: str, cost: dict) -> None:
+    n, k = cost["runs"], cost["reflights"]
+    rest = cost["worker_s"] - cost["mission_c_s"] - cost["es_only_c_s"]
+    print(f"default campaign (configs/campaign-default.toml, localisation in the loop) with {config_label}, "
+          f"runs 0-{n - 1}: {k} of {n} runs ({100.0 * k / n:.0f} %) needed an ES-only re-flight")
+    print(f"  CPU-s per run in the worker: {cost['worker_s']:.3f} (C loop: mission {cost['mission_c_s']:.3f}, "
+          f"ES-only re-flights {cost['es_only_c_s']:.3f}; the rest {rest:.3f}: p* search, noise draw, judging, digest)")
+    per = cost["all_included_s"]
+    print(f"  CPU-s per run all included (worker process, IPC, records; --jobs 1): {per:.3f}, "
+          f"{60.0 / per:.0f} runs per core-minute; 1000 runs on 2 cores: {1000 * per / 2:.0f} s + the report "
+          f"(same records as in-process: {'yes' if cost['same_records'] else 'NO'})")
+    print(f"  once per campaign: design and build {cost['set_up_s']:.1f} s CPU, report with its figures "
+          f"{cost['report_s']:.1f} s CPU")
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--config", default=None)
     p.add_argument("--duration", type=float, default=600.0)
     p.add_argument("--sil-runs", type=int, default=3)
     p.add_argument("--compiled-runs", type=int, default=10)
+    p.add_argument("--campaign-runs", type=int, default=20,
+                   help="runs of the default campaign to measure the per-run cost on (0: skip)")
     a = p.parse_args(argv)
     design = compute_design(load_config(a.config))
     from .mil import MILController
@@ -81,6 +159,12 @@ def main(argv=None) -> int:
           f"(real-time factor {a.duration / w:.0f}; target <= 10 s, RTF >= 60)")
     w = simulate(design, MILController(design), a.duration).wall_s
     print(f"MIL {a.duration:.0f} s closed loop: {w:.2f} s wall (real-time factor {a.duration / w:.0f})")
+    if a.campaign_runs > 0:
+        from arva_es.design.config import DEFAULT_CONFIG_PATH
+        path = Path(a.config) if a.config else DEFAULT_CONFIG_PATH
+        print_campaign_cost(str(a.config or "the default configuration"),
+                            campaign_cost(path.read_text(encoding="utf-8"), a.campaign_runs))
+    print(f"(load average {os.getloadavg()[0]:.1f} at the end, {os.cpu_count()} cores)")
     return 0
 
 

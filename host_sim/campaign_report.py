@@ -259,45 +259,75 @@ def plot_dig_errors(records, path: Path) -> str:
     return _save_close(plt, fig, path)
 
 
-def _worst_figures(records, rep: dict, design, spec_text: str, out: Path) -> dict:
-    """The nine-panel figures of the worst ES run (flown as it was judged: the ES-only flight
-    if it had one) and of the worst mission run (the first class of MISSION_PROBLEMS present)."""
-    from .campaign_run import fly
-    from .campaign_spec import RunScenario, parse_spec
-    from .figures import save_paper_figure
-    spec = parse_spec(spec_text)
-    figures = {}
+def _worst_figure_jobs(records, rep: dict, out: Path) -> list[tuple]:
+    """``(report key, record, localisation override, png, title)`` of the nine-panel figures:
+    the worst ES run (flown as it was judged: the ES-only flight if it had one) and the worst
+    mission run (the first class of MISSION_PROBLEMS present)."""
+    jobs = []
     worst = records.get(rep["worst_run"])
     if worst is not None and worst["outcome"] != "design_refused":
         es_only = False if worst.get("es_flight") == "es_only" else None
-        result, _ = fly(design, spec, RunScenario.from_json(worst["scenario"]), localisation=es_only)
         flight = ", ES-only flight" if es_only is False else ""
-        figures["worst_run_figure"] = str(save_paper_figure(
-            result, out / "worst_run.png",
-            title=f"worst run {worst['run']}{flight}: {worst['outcome']} ({worst['reason']})"))
+        jobs.append(("worst_run_figure", worst, es_only, out / "worst_run.png",
+                     f"worst run {worst['run']}{flight}: {worst['outcome']} ({worst['reason']})"))
     cls = next((c for c in MISSION_PROBLEMS if c in rep["mission_classes"]), None)
     if cls is not None:
         worst = records[rep["mission_classes"][cls]["worst_run"]]
-        result, _ = fly(design, spec, RunScenario.from_json(worst["scenario"]))
-        figures["worst_mission_run_figure"] = str(save_paper_figure(
-            result, out / "worst_mission_run.png",
-            title=f"worst mission run {worst['run']}: {cls} ({worst['mission_reason']})"))
-    return figures
+        jobs.append(("worst_mission_run_figure", worst, None, out / "worst_mission_run.png",
+                     f"worst mission run {worst['run']}: {cls} ({worst['mission_reason']})"))
+    return jobs
+
+
+def _draw_run_figure(design, spec_text: str, job: tuple) -> str:
+    from .campaign_run import fly
+    from .campaign_spec import RunScenario, parse_spec
+    from .figures import save_paper_figure
+    _, record, localisation, png, title = job
+    result, _ = fly(design, parse_spec(spec_text), RunScenario.from_json(record["scenario"]), localisation=localisation)
+    return str(save_paper_figure(result, png, title=title))
+
+
+def _forked(fn, *args):
+    """Start ``fn(*args)`` in a forked child (nothing pickled); ``None`` where fork is unavailable."""
+    import multiprocessing
+    if "fork" not in multiprocessing.get_all_start_methods():
+        return None
+    child = multiprocessing.get_context("fork").Process(target=fn, args=args, daemon=True)
+    child.start()
+    return child
 
 
 def write_report(out: Path, records: dict[int, dict], design, config_text: str, spec_text: str,
                  wall_s: float, jobs: int, scheduler: str, figures: bool = True) -> dict:
-    """Compute the report, draw the plots, write ``report.json`` and ``report.txt``; returns the dict."""
+    """Compute the report, draw the plots, write ``report.json`` and ``report.txt``; returns the dict.
+
+    With ``jobs`` > 1 local processes the nine-panel figures (each flies its run again) are
+    drawn in forked processes while this one draws the other plots: the report is the
+    campaign's serial tail.
+    """
     out = Path(out)
     rep = summarize(records, out)
     rep.update({"out": str(out), "wall_s": wall_s, "jobs": jobs, "scheduler": scheduler,
                 "config_hash": design.config_hash, "report_json": str(out / "report.json")})
     if figures and records:
+        runs = _worst_figure_jobs(records, rep, out)
+        # forked only beside local worker processes (a Dask client leaves threads a fork copies)
+        parallel = jobs > 1 and scheduler == "local processes"
+        children = [(job, _forked(_draw_run_figure, design, spec_text, job)) for job in runs] if parallel else []
         rep["histograms"] = plot_histograms(records, out / "histograms.png")
         rep["victim_map"] = plot_victim_map(records, out / "victim_map.png", design.geometry.start_plane)
         if rep["runs_with_localisation"]:
             rep["dig_errors"] = plot_dig_errors(records, out / "dig_errors.png")
-        rep.update(_worst_figures(records, rep, design, spec_text, out))
+        done = {job[0]: child for job, child in children if child is not None}
+        for job in runs:
+            child = done.get(job[0])
+            if child is None:
+                rep[job[0]] = _draw_run_figure(design, spec_text, job)
+                continue
+            child.join()
+            if child.exitcode != 0:
+                raise RuntimeError(f"drawing {job[3]} failed in its process (exit code {child.exitcode})")
+            rep[job[0]] = str(job[3])
     write_text_atomic(out / "report.json", json.dumps(rep, indent=2, sort_keys=True, allow_nan=False) + "\n")
     write_text_atomic(out / "report.txt", summary_text(rep))
     return rep

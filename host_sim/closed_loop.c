@@ -210,7 +210,7 @@ int32_t cl_run(cl_run_t *r)
         }
         double h = w.sensor_held;
         for (int i = 0; i < CL_N_MEAS; ++i)
-            m[i] = r->nav_noise ? w.meas[i] + r->nav_noise[(size_t)k * CL_N_MEAS + i] : w.meas[i];
+            m[i] = r->nav_noise ? w.meas[i] + r->nav_noise[(size_t)k * CL_N_MEAS + i] * r->noise_sigma[i] : w.meas[i];
         cl_fault_measurement(r, t, m, w.last, &w.have_last);
         if (cl_any_active(r, CL_ARVA_SILENCE, t)) {
             h = w.delivered_held;

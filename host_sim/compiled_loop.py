@@ -98,6 +98,7 @@ typedef struct {
     double x0[22];
     double meas0[12];
     const double *nav_noise;
+    double noise_sigma[12];
     const double *arva_ball;
     const cl_fault_t *faults;
     double *true_state;
@@ -164,11 +165,13 @@ def load_module(design):
 def draw_noise(design, n: int, seed: int, faults: FaultScenario, noise_sigma=None):
     """The random numbers of one run, drawn as :func:`closed_loop.simulate` draws them.
 
-    Returns ``(nav_noise (at least n x 12; a buffer reused by the next call) or None, arva_ball
-    (samples x 3))``: per tick the receiver
-    draws its EMI vector first (on sample ticks), then every ``_NOISE_CHUNK`` ticks a chunk of
-    estimator noise is drawn, both from one ``numpy.random.default_rng(seed)``.  ``noise_sigma``
-    (position, velocity, angle, rate) replaces the configuration's ``sim.noise_*``.
+    Returns ``(nav_normals (at least n x 12; a buffer reused by the next call) or None, sigma
+    (12,), arva_ball (samples x 3))``: per tick the receiver draws its EMI vector first (on
+    sample ticks), then every ``_NOISE_CHUNK`` ticks a chunk of standard normals is drawn,
+    both from one ``numpy.random.default_rng(seed)``.  The estimator noise of tick k is
+    ``nav_normals[k] * sigma`` (the Python loop's product; closed_loop.c forms it as it reads
+    the tick).  ``noise_sigma`` (position, velocity, angle, rate) replaces the configuration's
+    ``sim.noise_*``.
     """
     rng = np.random.default_rng(seed)
     base = sensor_noise_sigma(design) if noise_sigma is None else np.repeat(np.asarray(noise_sigma, dtype=float), 3)
@@ -187,12 +190,11 @@ def draw_noise(design, n: int, seed: int, faults: FaultScenario, noise_sigma=Non
         if is_chunk:
             chunk = nav[k:k + _NOISE_CHUNK]
             rng.standard_normal(out=chunk)       # the same numbers as standard_normal(shape)
-            chunk *= sigma
         else:                                    # uniform_in_ball's draws, its arithmetic below
             rng.standard_normal(out=directions[sample])
             radii[sample] = rng.random()
             sample += 1
-    return nav, uniform_in_ball_from(directions, radii, radius)
+    return nav, sigma, uniform_in_ball_from(directions, radii, radius)
 
 
 _NOISE = np.empty((0, N_MEAS))
@@ -241,7 +243,7 @@ def simulate_compiled(design, duration_s: float, seed: int = 1, faults: FaultSce
     start = np.asarray(design.config.scenario.start_ned_m if start_ned is None else start_ned, dtype=float)
     x0 = initial_state(par, start + np.asarray(fs.start_offset_ned_m, dtype=float),
                        vel_ned=np.asarray(fs.start_velocity_ned_mps, dtype=float))
-    nav, ball = draw_noise(design, n, seed, fs, noise_sigma)
+    nav, sigma, ball = draw_noise(design, n, seed, fs, noise_sigma)
     fault_rows = ffi.new("cl_fault_t[]", max(1, len(fs.faults)))
     for row, f in zip(fault_rows, fs.faults):
         row.kind = _KIND_CODES[f.kind]
@@ -262,6 +264,7 @@ def simulate_compiled(design, duration_s: float, seed: int = 1, faults: FaultSce
     r.x0 = list(x0)
     r.meas0 = list(Quadrotor.measure(x0))
     r.nav_noise = ffi.from_buffer("double[]", nav) if nav is not None else ffi.NULL
+    r.noise_sigma = list(sigma)
     r.arva_ball = ffi.from_buffer("double[]", ball)
     r.faults, r.n_faults = fault_rows, len(fs.faults)
     every = design.rates.llc_hz // design.config.locate.work_hz if locate else 0
@@ -303,9 +306,9 @@ class _Run:
         r.true_state = ffi.from_buffer("double[]", true_state, require_writable=True)
         r.inputs = ffi.from_buffer("arva_es_input_t[]", inputs, require_writable=True)
         r.outputs = ffi.from_buffer("arva_es_output_t[]", outputs, require_writable=True)
-        wall0 = time.perf_counter()
+        wall0, cpu0 = time.perf_counter(), time.process_time()
         flown = int(self.mod.lib.cl_run(r))
-        wall = time.perf_counter() - wall0
+        wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
         aborted = _ABORTS[int(r.aborted)][1]
         if int(r.aborted) == 2:
             u = outputs[flown - 1]
@@ -313,7 +316,8 @@ class _Run:
         dt = self.design.rates.ts_llc
         return SimResult(design=self.design, controller="sil", seed=self.seed, dt=dt,
                          time_s=np.arange(flown) * dt, true_state=true_state[:flown], inputs=inputs[:flown],
-                         outputs=outputs[:flown], wall_s=wall, faults=self.faults, aborted=aborted)
+                         outputs=outputs[:flown], wall_s=wall, faults=self.faults, aborted=aborted,
+                         extra={"loop_cpu_s": cpu})
 
 
 #: The ES-only input of a mission input has these fields zero (closed_loop.c cl_es_only_input).

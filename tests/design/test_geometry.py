@@ -42,3 +42,29 @@ def test_p_star_objective_is_the_conditioned_map_bit_for_bit(paper_design):
         fun = conditioned_at_point(geo)
         for xy in np.vstack([rng.normal(0.0, 25.0, (300, 2)), geo.p_star_plane, geo.victim_plane[:2]]):
             assert fun(xy) == float(geo.conditioned_on_plane(xy)), xy
+
+
+def test_nelder_mead_stopped_at_a_repeated_simplex_ends_where_scipy_does(paper_design):
+    """A transmitter (run 22 of the default campaign) whose p* simplex collapses onto a fixed
+    point after ~100 iterations and then idled to maxiter (3-4 s): stopped at the repetition,
+    Nelder-Mead returns scipy's point for any maxiter before, at and after the repetition; an
+    ordinary p* search (tolerances met) is scipy's too."""
+    import dataclasses
+
+    from scipy.optimize import minimize
+
+    from arva_es.design.geometry import NELDER_MEAD_OPTIONS, conditioned_at_point, nelder_mead_x, search_geometry
+    scen = paper_design.config.scenario
+    cases = [dataclasses.replace(scen, victim_ned_m=(20.898993405955697, -3.9527726300896755, 1.2965939840090766),
+                                 transmitter_rpy_rad=(0.0, 0.2194239634558122, 0.46341754681056235)), scen]
+    repeated = []
+    for case, maxiters in zip(cases, ([60, 100, 101, 102, 257, 400], [20000])):
+        geo = search_geometry(case)
+        fun = conditioned_at_point(geo)
+        start = geo.victim_plane[:2].copy()
+        for maxiter in maxiters:
+            options = {**NELDER_MEAD_OPTIONS, "maxiter": maxiter}
+            full = minimize(fun, start, method="Nelder-Mead", options=options)
+            assert nelder_mead_x(fun, start, options).tobytes() == full.x.tobytes(), maxiter
+            repeated.append(full.nit == maxiter)
+    assert repeated == [True] * 6 + [False], "the first case ends on maxiter, the paper's on its tolerances"
