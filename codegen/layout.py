@@ -81,6 +81,10 @@ STATE_FIELDS = (
     Field("theta", "real", 1, "ES heading offset, the sum of gain(y) * (change of y_f) over the "
           "samples, wrapped to [-pi, pi), rad"),
     Field("hold", "real", 2, "loiter centre estimate held on signal loss (x_p, y_p), m"),
+    Field("centre", "real", 2, "orbit schedule: loiter centre estimate at the last orbit's end "
+          "(x_p, y_p), m"),
+    Field("settled", "i32", 1, "orbit schedule: settled orbits counted, saturated at SETTLE_ORBITS "
+          "(the small orbit while it is there)"),
     Field("strip_wp", "i32", 1, "strip search: index into the back-and-forth waypoint cycle"),
     Field("dig_target", "real", 2, "dig point the reference holds above in DIG (x_p, y_p), m"),
     Field("lp_e", "real", 1, "ARVA low-pass error state"),

@@ -80,6 +80,20 @@ class ES:
     signal_timeout_s: float = _f(0.1, 600.0, unit="s",
                                  doc="ARVA silence after which the ES holds the loiter centre; "
                                      "longer than one ARVA sample interval")
+    alpha_near: float = _f(0.01, 1000.0,
+                           doc="alpha of the small orbit flown once the loiter centre has settled "
+                               "(m^2/s; at most alpha_max, alpha_max: no orbit schedule); the heading "
+                               "gain follows as kappa * alpha_max / alpha")
+    settle_step_m: float = _f(0.0, 100.0, unit="m",
+                              doc="the loiter centre counts as settled over an orbit that moved it "
+                                  "at most this far")
+    settle_orbits: int = _f(1, 1000, doc="settled orbits after which the small orbit is flown")
+    settle_heading_noise_max_rad: float = _f(1e-4, 1e3, unit="rad",
+                                             doc="the small orbit is flown only where its heading noise "
+                                                 "under the qualified EMI stays below this (1e3: anywhere)")
+    release_step_m: float = _f(0.0, 1000.0, unit="m",
+                               doc="an orbit that moves the loiter centre further than this restores "
+                                   "the large orbit (at least settle_step_m)")
 
 
 @dataclass(frozen=True)
@@ -339,6 +353,13 @@ def _cross_checks(cfg: Config) -> None:
         raise ConfigError(f"es.signal_timeout_s: value {cfg.es.signal_timeout_s!r} is not longer than "
                           f"one ARVA sample interval ({1.0 / r.arva_hz:g} s at rates.arva_hz = "
                           f"{r.arva_hz}); the search would hold between every two samples")
+    es = cfg.es
+    if es.alpha_near > es.alpha_max:
+        raise ConfigError(f"es.alpha_near: value {es.alpha_near!r} is out of range; allowed [0.01, "
+                          f"es.alpha_max = {es.alpha_max!r}] (the settled orbit is the smaller one)")
+    if es.release_step_m < es.settle_step_m:
+        raise ConfigError(f"es.release_step_m: value {es.release_step_m!r} must be at least "
+                          f"es.settle_step_m = {es.settle_step_m!r} (hysteresis)")
     nyq = 0.5 * r.arva_hz
     if cfg.arva.lowpass_cutoff_hz >= nyq:
         raise ConfigError(f"arva.lowpass_cutoff_hz: value {cfg.arva.lowpass_cutoff_hz!r} is out of range; "

@@ -74,6 +74,16 @@ class ESDesign:
     alpha_filter: FirstOrderTustin
     timeout_steps: int
     hold_step_m: float
+    #: Orbit schedule (CONTROLLER.md, "Orbit schedule"): alpha of the small orbit flown once
+    #: the loiter centre has settled (alpha_max: none), the settle and release thresholds on the
+    #: centre's move per orbit, and the settled orbits needed.
+    alpha_near: float
+    settle_step_m: float
+    settle_orbits: int
+    release_step_m: float
+    #: y^4 beyond which the small orbit is not flown (its heading noise under the qualified EMI
+    #: would exceed es.settle_heading_noise_max_rad; design/es_noise.py heading_knee)
+    y4_settle: float = Y4_KNEE_MAX
     #: y^4 beyond which the heading gain falls as KAPPA * y4_knee / y^4 (design/es_noise.py)
     y4_knee: float = Y4_KNEE_MAX
 
@@ -85,6 +95,26 @@ class ESDesign:
     def kappa_y4(self) -> float:
         """Heading gain beyond the knee times y^4, ``kappa * y4_knee``."""
         return self.kappa * self.y4_knee
+
+    @property
+    def kappa_alpha(self) -> float:
+        """``kappa * alpha_max``: the heading gain times alpha, kept by the orbit schedule."""
+        return self.kappa * self.alpha_max
+
+    @property
+    def kappa_near(self) -> float:
+        """Heading gain on the small orbit, ``kappa * alpha_max / alpha_near``."""
+        return self.kappa_alpha / self.alpha_near
+
+    @property
+    def radius_near_m(self) -> float:
+        """Radius of the small orbit, ``sqrt(alpha_near / omega)``."""
+        return math.sqrt(self.alpha_near / self.omega)
+
+    @property
+    def scheduled(self) -> bool:
+        """True if the orbit shrinks once the centre has settled (``alpha_near < alpha_max``)."""
+        return self.alpha_near < self.alpha_max
 
     @property
     def speed_mps(self) -> float:
@@ -255,7 +285,9 @@ def compute_design(cfg: Config) -> Design:
                   ts=rates.ts_es,
                   alpha_filter=first_order_lowpass(cfg.es.alpha_filter_lambda_s, rates.ts_es),
                   timeout_steps=max(1, int(round(cfg.es.signal_timeout_s * rates.es_hz))),
-                  hold_step_m=es_speed * rates.ts_es)
+                  hold_step_m=es_speed * rates.ts_es, alpha_near=cfg.es.alpha_near,
+                  settle_step_m=cfg.es.settle_step_m, settle_orbits=cfg.es.settle_orbits,
+                  release_step_m=cfg.es.release_step_m)
     geometry = search_geometry(cfg.scenario)
     grad = max_plane_gradient(geometry)
     # y can move by |grad y| per metre flown (at most v_max per second; margin 1.5) and by
@@ -265,7 +297,9 @@ def compute_design(cfg: Config) -> Design:
                       gate_step=GATE_MARGIN_FLIGHT * grad * v.v_max_mps * rates.ts_es,
                       gate_noise=GATE_MARGIN_NOISE * 2.0 * cfg.sim.arva_noise_max / 3.0)
     es = dataclasses.replace(es, y4_knee=heading_knee(es.kappa, arva.lowpass, cfg.arva.qualified_noise_max,
-                                                      cfg.arva.heading_noise_max_rad))
+                                                      cfg.arva.heading_noise_max_rad),
+                             y4_settle=heading_knee(es.kappa_near, arva.lowpass, cfg.arva.qualified_noise_max,
+                                                    cfg.es.settle_heading_noise_max_rad))
     shaper = ShaperDesign(kp=cfg.llc.shaper_kp_per_s, kv=cfg.llc.shaper_kv_per_s, v_max=v.v_max_mps,
                           a_max=v.a_max_mps2, jerk_max=v.jerk_max_mps3, ts=rates.ts_llc)
     cascade = cascade_design(loops, v.v_max_mps, v.max_tilt_rad, v.max_tilt_rate_rad_s)

@@ -71,6 +71,7 @@ class ESNoisePrediction:
     median_time_s: float              # median time to CLOSE_IN_M (inf if fewer than half)
     drift_mps: float                  # mean closing speed over the first 60 s
     spread_m: float                   # std of the walkers' distance after 60 s
+    small_orbit: float = 0.0          # fraction flying the orbit schedule's small orbit at the end
 
 
 def es_noise_prediction(design, noise_max: float | None = None, start_m: float | None = None,
@@ -83,8 +84,11 @@ def es_noise_prediction(design, noise_max: float | None = None, start_m: float |
     on the plane; the receiver reads ``|h e + w|`` with ``w`` uniform in the ball of
     ``noise_max`` once per ARVA period, nothing beyond ``sim.arva_range_m``.  The samples go
     through the firmware's chain in float64: validity window, gate, low-pass, heading
-    increments with the gain knee; the ES step at alpha_max moves the reference.  Walkers
-    that leave the range are lost.
+    increments with the gain knee; the ES step moves the reference on the scheduled orbit
+    (alpha_max, or alpha_near once the centre has settled where y^4 <= Y4_SETTLE; the alpha
+    filter per sample; the gain ``kappa alpha_max / max(alpha, target, alpha_near)``; the
+    centre compared once per orbit, as the firmware does).  Walkers that leave the range are
+    lost.
 
     Parameters
     ----------
@@ -106,7 +110,11 @@ def es_noise_prediction(design, noise_max: float | None = None, start_m: float |
     per_sample = design.rates.es_hz // design.rates.arva_hz
     samples = int(round(time_s * design.rates.arva_hz))
     lp_a, lp_c = arva.lowpass.a, arva.lowpass.c
-    step_len = es.speed_mps * es.ts
+    # the alpha filter over one ARVA period (per_sample ES steps) and the orbit schedule
+    f_a = es.alpha_filter.a ** per_sample
+    alpha = np.full(n, es.alpha_max)
+    target = np.full(n, es.alpha_max)
+    settled = np.zeros(n, dtype=int)
     h_min = max(arva.min_field, 1.0 / (4.0 * math.pi * rng_m ** 3))
 
     ang = gen.uniform(-math.pi, math.pi, n)
@@ -128,9 +136,12 @@ def es_noise_prediction(design, noise_max: float | None = None, start_m: float |
     g_lp = lowpass_noise_gain(arva.lowpass)
 
     def gain(yo):
-        return es.kappa * knee / np.maximum((yo * yo) * (yo * yo), knee)
+        ks = es.kappa_alpha / np.maximum(np.maximum(alpha, target), es.alpha_near)
+        y4 = np.maximum((yo * yo) * (yo * yo), 1e-30)         # y_f is 0 before the first sample
+        return np.where(ks * y4 <= es.kappa * knee, ks, es.kappa * knee / y4)
 
     head0 = None
+    c_prev = _centre(pos, phase + theta, es.radius_m)
     for k in range(samples):
         d = np.hypot(pos[:, 0], pos[:, 1])     # the receiver is on the reference
         w = _ball(gen, q, n)
@@ -140,6 +151,8 @@ def es_noise_prediction(design, noise_max: float | None = None, start_m: float |
         y = 1.0 / np.cbrt(np.where(valid, hm, 1.0))
         if head0 is None:
             head0 = float(np.median(gain(y) * g_lp * y ** 4 * emi_sigma(q) / 3.0))
+        radius = np.sqrt(alpha / es.omega)
+        step_len = np.sqrt(alpha * es.omega) * es.ts
         reinit = valid & (~have | (since >= es.timeout_steps))
         first = valid & ~have
         gate = arva.gate_step * since + arva.gate_noise * u_prev ** 4
@@ -155,16 +168,27 @@ def es_noise_prediction(design, noise_max: float | None = None, start_m: float |
         have |= first
         arg = phase + theta
         hold = since >= es.timeout_steps               # HOLD: the reference goes to the centre
-        pos = np.where((hold & ~held)[:, None], _centre(pos, arg, es.radius_m), pos)
+        pos = np.where((hold & ~held)[:, None], _centre(pos, arg, radius), pos)
         back = held & ~hold                            # signal back: orbit from the centre
-        pos = np.where(back[:, None], 2.0 * pos - _centre(pos, arg, es.radius_m), pos)
+        pos = np.where(back[:, None], 2.0 * pos - _centre(pos, arg, radius), pos)
         held = hold
         z = np.exp(1j * arg) * walk
         move = (~lost & have & ~hold)[:, None]
-        pos = pos + np.where(move, step_len * np.stack([z.real, z.imag], axis=1), 0.0)
+        pos = pos + np.where(move, step_len[:, None] * np.stack([z.real, z.imag], axis=1), 0.0)
         phase = phase + per_sample * es.omega_ts
         since = np.minimum(since + per_sample, es.timeout_steps)
-        c = np.where(held[:, None], pos, _centre(pos, phase + theta, es.radius_m))
+        c = np.where(held[:, None], pos, _centre(pos, phase + theta, radius))
+        if es.scheduled:                               # one orbit end per wrap of the phase
+            wrapped = move[:, 0] & (phase >= math.pi)
+            moved = np.hypot(*(c - c_prev).T)
+            y4 = y_f ** 4
+            reset = wrapped & ((moved > es.release_step_m) | ~(y4 <= es.y4_settle))
+            count = wrapped & ~reset & (moved <= es.settle_step_m)
+            settled = np.where(reset, 0, np.where(count, np.minimum(settled + 1, es.settle_orbits), settled))
+            c_prev = np.where(wrapped[:, None], c, c_prev)
+            target = np.where(settled >= es.settle_orbits, es.alpha_near, es.alpha_max)
+            alpha = target + (alpha - target) * np.where(move[:, 0], f_a, 1.0)
+        phase = np.where(phase >= math.pi, phase - 2.0 * math.pi, phase)
         d = np.hypot(c[:, 0], c[:, 1])
         lost |= d > rng_m + es.radius_m          # the whole orbit out of range
         t = (k + 1) * per_sample * es.ts
@@ -179,12 +203,13 @@ def es_noise_prediction(design, noise_max: float | None = None, start_m: float |
                              closed_in=closed, lost=float(np.mean(lost)),
                              median_time_s=float(np.median(t_in)),
                              drift_mps=float((d0 - np.mean(d60)) / 60.0),
-                             spread_m=float(np.std(d60)))
+                             spread_m=float(np.std(d60)),
+                             small_orbit=float(np.mean(target < es.alpha_max)))
 
 
-def _centre(pos: np.ndarray, arg: np.ndarray, radius: float) -> np.ndarray:
+def _centre(pos: np.ndarray, arg: np.ndarray, radius) -> np.ndarray:
     """Loiter centre of a reference at ``pos`` heading ``arg`` (the firmware's hold point)."""
-    return pos + radius * np.stack([-np.sin(arg), np.cos(arg)], axis=1)
+    return pos + np.reshape(radius, (-1, 1)) * np.stack([-np.sin(arg), np.cos(arg)], axis=1)
 
 
 def _ball(gen: np.random.Generator, radius: float, n: int) -> np.ndarray:
@@ -202,5 +227,6 @@ def es_noise_check(design):
                  f"from {p.start_m:.0f} m under EMI {p.noise_max:.3g} (arva.qualified_noise_max): "
                  f"heading noise {p.heading_noise_start_rad:.2f} rad, {100 * p.closed_in:.0f} % of "
                  f"{WALKERS} ES references within {CLOSE_IN_M:g} m after {CHECK_TIME_S:g} s (median "
-                 f"{p.median_time_s:.0f} s), {100 * p.lost:.0f} % walked out of range; "
+                 f"{p.median_time_s:.0f} s), {100 * p.lost:.0f} % walked out of range"
+                 + (f", {100 * p.small_orbit:.0f} % on the small orbit" if design.es.scheduled else "") + "; "
                  f">= {100 * CLOSE_IN_FRACTION:.0f} % required")

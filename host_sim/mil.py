@@ -135,6 +135,8 @@ _PHASE, _ALPHA_E, _ALPHA_U_PREV, _SPEED, _ARG = (
     _WORDS[n] for n in ("phase", "alpha_e", "alpha_u_prev", "speed", "arg"))
 _THETA = _WORDS["theta"]
 _HOLD = (_WORDS["hold[0]"], _WORDS["hold[1]"])
+_CENTRE = (_WORDS["centre[0]"], _WORDS["centre[1]"])
+_SETTLED = _WORDS["settled"]
 _STRIP_WP = _WORDS["strip_wp"]
 _DIG_TARGET = (_WORDS["dig_target[0]"], _WORDS["dig_target[1]"])
 _DELTA = (_WORDS["delta[0]"], _WORDS["delta[1]"])
@@ -200,8 +202,14 @@ class MILController:
         self.alpha_c = f32(es.alpha_filter.c)
         self.omega = f32(es.omega)
         self.kappa = f32(es.kappa)
-        self.y4_knee = f32(es.y4_knee)
         self.kappa_y4 = f32(es.kappa_y4)
+        self.kappa_alpha = f32(es.kappa_alpha)
+        self.alpha_near = f32(es.alpha_near)
+        self.inv_omega = f32(1.0 / es.omega)
+        self.settle_d2 = f32(es.settle_step_m ** 2)
+        self.release_d2 = f32(es.release_step_m ** 2)
+        self.settle_orbits = int(es.settle_orbits)
+        self.y4_settle = f32(es.y4_settle)
         self.inv_two_pi = f32(1.0 / (2.0 * np.pi))
         self.ts_es = f32(es.ts)
         self.omega_ts = f32(es.omega_ts)
@@ -277,6 +285,7 @@ class MILController:
         self._sanitise()
         if not si[_STARTED] and nav_ok:
             s[_REF[0]], s[_REF[1]] = self.ned_to_plane((x[0], x[1], x[2]))
+            s[_CENTRE[0]], s[_CENTRE[1]] = s[_REF[0]], s[_REF[1]]
             si[_STARTED] = 1
         if si[_STARTED]:
             if xi[_IN["arva_new"]]:
@@ -320,6 +329,8 @@ class MILController:
             si[_STRIP_WP] = 0
         if si[_SINCE_Y] < 0 or si[_SINCE_Y] > self.since_max:
             si[_SINCE_Y] = self.since_max
+        if si[_SETTLED] < 0 or si[_SETTLED] > self.settle_orbits:
+            si[_SETTLED] = 0
         if not (s[_PHASE] >= -self.pi and s[_PHASE] < self.pi):
             s[_PHASE] = _ZERO
         if not (s[_THETA] >= -self.pi and s[_THETA] < self.pi):
@@ -357,8 +368,13 @@ class MILController:
         return v if (v >= -self.trig_range and v <= self.trig_range) else _ZERO
 
     def _heading_gain(self, yo):
+        s = self._f
+        target = s[_ALPHA_U_PREV]                            # the orbit the ES flies to
+        alpha = target - s[_ALPHA_E]                         # alpha of the last ES step
+        den = target if alpha < target else alpha
+        ks = self.kappa_alpha / (den if den >= self.alpha_near else self.alpha_near)
         y4 = (yo * yo) * (yo * yo)
-        return self.kappa if y4 <= self.y4_knee else self.kappa_y4 / y4
+        return ks if ks * y4 <= self.kappa_y4 else self.kappa_y4 / y4
 
     def _heading_wrap(self, t):
         if t >= self.pi:
@@ -508,23 +524,47 @@ class MILController:
                 self._approach(s[_HOLD[0]], s[_HOLD[1]], self.hold_step)
                 si[_SINCE_Y] = min(si[_SINCE_Y] + 1, self.since_max)
                 return STATUS_ES_RAN
-        alpha_e = self.alpha_a * s[_ALPHA_E] + self.alpha_c * (self.alpha_max - s[_ALPHA_U_PREV])
+        target = self.alpha_near if si[_SETTLED] >= self.settle_orbits else self.alpha_max
+        alpha_e = self.alpha_a * s[_ALPHA_E] + self.alpha_c * (target - s[_ALPHA_U_PREV])
         s[_ALPHA_E] = alpha_e
-        s[_ALPHA_U_PREV] = self.alpha_max
-        alpha = self.alpha_max - alpha_e
+        s[_ALPHA_U_PREV] = target
+        alpha = target - alpha_e
         speed = np.sqrt(alpha * self.omega)
         arg = self._trig_arg(s[_PHASE] + s[_THETA])
         step = speed * self.ts_es
         s[_SPEED] = speed
         s[_ARG] = arg
-        s[_DELTA[0]] = step * cosf(arg)
-        s[_DELTA[1]] = step * sinf(arg)
+        c, sn = cosf(arg), sinf(arg)
+        s[_DELTA[0]] = step * c
+        s[_DELTA[1]] = step * sn
         phase = s[_PHASE] + self.omega_ts
         if phase >= self.pi:
             phase = phase - self.two_pi
+            self._orbit_end(speed, c, sn)
         s[_PHASE] = phase
         si[_SINCE_Y] = min(si[_SINCE_Y] + 1, self.since_max)
         return STATUS_ES_RAN
+
+    def _orbit_end(self, speed, c, sn) -> None:
+        """Orbit schedule, once per orbit (the phase wrap): count the orbits over which the
+        loiter centre moved at most SETTLE (reset by one that moved more than RELEASE, or
+        where y_f^4 is above Y4_SETTLE: there the small orbit would carry too much EMI)."""
+        s, si = self._f, self._i
+        rad = speed * self.inv_omega
+        cx = s[_REF[0]] - rad * sn
+        cy = s[_REF[1]] + rad * c
+        dx = cx - s[_CENTRE[0]]
+        dy = cy - s[_CENTRE[1]]
+        yf = s[_Y_F]
+        with np.errstate(over="ignore", invalid="ignore"):   # corrupted words: Inf/NaN, as in C
+            d2 = dx * dx + dy * dy
+            y4 = (yf * yf) * (yf * yf)
+        if d2 > self.release_d2 or not (y4 <= self.y4_settle):
+            si[_SETTLED] = 0
+        elif d2 <= self.settle_d2:
+            si[_SETTLED] = si[_SETTLED] + 1 if si[_SETTLED] < self.settle_orbits else self.settle_orbits
+        s[_CENTRE[0]] = cx
+        s[_CENTRE[1]] = cy
 
     def llc_step(self, inp: np.ndarray, ref_ned) -> tuple[int, np.ndarray]:
         """The low-level step alone (``arva_es_llc_step``).

@@ -43,3 +43,23 @@ def paper_design():
     """The design of configs/paper.toml, computed once per session."""
     from arva_es.design import compute_design, load_config
     return compute_design(load_config())
+
+
+def schedule_config_text(**es_values) -> str:
+    """configs/tuned.toml (the shipped orbit schedule) with ``[es]`` values replaced."""
+    import re
+    from importlib import resources
+    text = (resources.files("arva_es.configs") / "tuned.toml").read_text(encoding="utf-8")
+    for key, value in es_values.items():
+        text, n = re.subn(rf"(?m)^{key} = [^\n#]*", f"{key} = {value}", text)
+        assert n == 1, key
+    return text
+
+
+@pytest.fixture(scope="session")
+def schedule_design():
+    """configs/tuned.toml with an orbit schedule that settles on the first orbit (any move
+    counts as settled): exercises the small orbit within seconds."""
+    from arva_es.design import compute_design, parse_config
+    return compute_design(parse_config(schedule_config_text(settle_step_m=100.0, release_step_m=100.0,
+                                                            settle_orbits=1)))

@@ -111,6 +111,13 @@ void arva_es_reset(arva_es_state_t *state)
             state->hold[i] = ARVA_ES_R(0.0f);
         }
     }
+    {
+        int32_t i;
+        for (i = 0; i < 2; ++i) {
+            state->centre[i] = ARVA_ES_R(0.0f);
+        }
+    }
+    state->settled = 0;
     state->strip_wp = 0;
     {
         int32_t i;
@@ -244,12 +251,18 @@ static arva_es_real_t arva_es_trig_arg(arva_es_real_t x)
     return arva_es_plausible(x, ARVA_ES_TRIG_RANGE) ? x : ARVA_ES_R(0.0f);
 }
 
-/* Heading gain at the conditioned signal yo: KAPPA while the EMI it carries keeps the heading
- * noise below the design bound (y^4 <= Y4_KNEE), KAPPA * Y4_KNEE / y^4 beyond. */
-static arva_es_real_t arva_es_heading_gain(arva_es_real_t yo)
+/* Heading gain at the conditioned signal yo: ks = KAPPA_ALPHA / max(alpha, target, ALPHA_NEAR)
+ * (alpha of the last ES step and the orbit it flies to: the orbit schedule keeps gain times
+ * alpha while the orbit shrinks) while the EMI it carries keeps the heading noise below the
+ * design bound (ks y^4 <= KAPPA_Y4), KAPPA_Y4 / y^4 beyond. */
+static arva_es_real_t arva_es_heading_gain(const arva_es_state_t *state, arva_es_real_t yo)
 {
+    const arva_es_real_t target = state->alpha_u_prev;
+    const arva_es_real_t alpha = target - state->alpha_e;
+    const arva_es_real_t den = (alpha < target) ? target : alpha;
+    const arva_es_real_t ks = ARVA_ES_KAPPA_ALPHA / ((den >= ARVA_ES_ALPHA_NEAR) ? den : ARVA_ES_ALPHA_NEAR);
     const arva_es_real_t y4 = (yo * yo) * (yo * yo);
-    return (y4 <= ARVA_ES_Y4_KNEE) ? ARVA_ES_KAPPA : ARVA_ES_KAPPA_Y4 / y4;
+    return ((ks * y4) <= ARVA_ES_KAPPA_Y4) ? ks : ARVA_ES_KAPPA_Y4 / y4;
 }
 
 /* t brought into [-pi, pi) by one turn either way; 0 if still outside (NaN, corrupted). */
@@ -275,7 +288,7 @@ static arva_es_real_t arva_es_heading_start(arva_es_real_t y)
 /* theta += gain(yo) * (y_f - yo), the increment clipped to [-pi, pi] (NaN: no change). */
 static void arva_es_heading_update(arva_es_state_t *state, arva_es_real_t yo)
 {
-    arva_es_real_t inc = arva_es_heading_gain(yo) * (state->y_f - yo);
+    arva_es_real_t inc = arva_es_heading_gain(state, yo) * (state->y_f - yo);
     if (inc > ARVA_ES_PI) {
         inc = ARVA_ES_PI;
     } else if (inc < -ARVA_ES_PI) {
@@ -367,10 +380,36 @@ static void arva_es_strip_step(arva_es_state_t *state)
     }
 }
 
+/* Orbit schedule, once per orbit (the phase wrap): the loiter centre of the reference at the
+ * interval start heading arg (cos c, sin s) against the last orbit's; an orbit that moved it
+ * at most SETTLE counts as settled, one that moved it more than RELEASE resets the count, and
+ * so does y_f^4 above Y4_SETTLE (the small orbit would carry too much EMI there; NaN too). */
+static void arva_es_orbit_end(arva_es_state_t *state, arva_es_real_t speed, arva_es_real_t c,
+                              arva_es_real_t s)
+{
+    const arva_es_real_t rad = speed * ARVA_ES_INV_OMEGA;
+    const arva_es_real_t cx = state->ref_plane[0] - rad * s;
+    const arva_es_real_t cy = state->ref_plane[1] + rad * c;
+    const arva_es_real_t dx = cx - state->centre[0];
+    const arva_es_real_t dy = cy - state->centre[1];
+    const arva_es_real_t d2 = dx * dx + dy * dy;
+    const arva_es_real_t y4 = (state->y_f * state->y_f) * (state->y_f * state->y_f);
+    if ((d2 > ARVA_ES_RELEASE_D2) || !(y4 <= ARVA_ES_Y4_SETTLE)) {
+        state->settled = 0;
+    } else if (d2 <= ARVA_ES_SETTLE_D2) {
+        state->settled = (state->settled < ARVA_ES_SETTLE_ORBITS) ? state->settled + 1 : ARVA_ES_SETTLE_ORBITS;
+    }
+    state->centre[0] = cx;
+    state->centre[1] = cy;
+}
+
 uint32_t arva_es_es_step(arva_es_state_t *state)
 {
     arva_es_real_t alpha;
+    arva_es_real_t target;
     arva_es_real_t step;
+    arva_es_real_t c;
+    arva_es_real_t s;
     /* end of the last ES interval: x_k = x_{k-1} + delta_{k-1} */
     state->ref_plane[0] = state->ref_plane[0] + state->delta[0];
     state->ref_plane[1] = state->ref_plane[1] + state->delta[1];
@@ -409,19 +448,23 @@ uint32_t arva_es_es_step(arva_es_state_t *state)
             return ARVA_ES_STATUS_ES_RAN;
         }
     }
-    /* SEEK */
+    /* SEEK: the alpha filter follows the scheduled orbit (small once the centre settled) */
+    target = (state->settled >= ARVA_ES_SETTLE_ORBITS) ? ARVA_ES_ALPHA_NEAR : ARVA_ES_ALPHA_MAX;
     state->alpha_e = ARVA_ES_ALPHA_A * state->alpha_e
-                     + ARVA_ES_ALPHA_C * (ARVA_ES_ALPHA_MAX - state->alpha_u_prev);
-    state->alpha_u_prev = ARVA_ES_ALPHA_MAX;
-    alpha = ARVA_ES_ALPHA_MAX - state->alpha_e;
+                     + ARVA_ES_ALPHA_C * (target - state->alpha_u_prev);
+    state->alpha_u_prev = target;
+    alpha = target - state->alpha_e;
     state->speed = ARVA_ES_SQRT(alpha * ARVA_ES_OMEGA);
     state->arg = arva_es_trig_arg(state->phase + state->theta);
     step = state->speed * ARVA_ES_TS_ES;
-    state->delta[0] = step * arva_es_cosf(state->arg);
-    state->delta[1] = step * arva_es_sinf(state->arg);
+    c = arva_es_cosf(state->arg);
+    s = arva_es_sinf(state->arg);
+    state->delta[0] = step * c;
+    state->delta[1] = step * s;
     state->phase = state->phase + ARVA_ES_OMEGA_TS;
     if (state->phase >= ARVA_ES_PI) {
         state->phase = state->phase - ARVA_ES_TWO_PI; /* phase in [-pi, pi) */
+        arva_es_orbit_end(state, state->speed, c, s);
     }
     state->since_y = arva_es_since_next(state->since_y);
     return ARVA_ES_STATUS_ES_RAN;
@@ -859,6 +902,9 @@ ARVA_ES_HOT void arva_es_sanitise(arva_es_state_t *state)
     if ((state->since_y < 0) || (state->since_y > ARVA_ES_SINCE_MAX)) {
         state->since_y = ARVA_ES_SINCE_MAX;
     }
+    if ((state->settled < 0) || (state->settled > ARVA_ES_SETTLE_ORBITS)) {
+        state->settled = 0;
+    }
     if (!((state->phase >= -ARVA_ES_PI) && (state->phase < ARVA_ES_PI))) {
         state->phase = ARVA_ES_R(0.0f);
     }
@@ -930,6 +976,8 @@ void arva_es_tick(arva_es_state_t *state, const arva_es_input_t *input, arva_es_
         pos[1] = (arva_es_real_t)input->pos_ned_m[1];
         pos[2] = (arva_es_real_t)input->pos_ned_m[2];
         arva_es_ned_to_plane(pos, state->ref_plane);
+        state->centre[0] = state->ref_plane[0];
+        state->centre[1] = state->ref_plane[1];
         state->started = 1;
     }
     if (state->started != 0) {

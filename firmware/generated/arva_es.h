@@ -152,6 +152,8 @@ typedef struct {
     arva_es_real_t arg; /**< last ES argument phase + theta, rad */
     arva_es_real_t theta; /**< ES heading offset, the sum of gain(y) * (change of y_f) over the samples, wrapped to [-pi, pi), rad */
     arva_es_real_t hold[2]; /**< loiter centre estimate held on signal loss (x_p, y_p), m */
+    arva_es_real_t centre[2]; /**< orbit schedule: loiter centre estimate at the last orbit's end (x_p, y_p), m */
+    int32_t settled; /**< orbit schedule: settled orbits counted, saturated at SETTLE_ORBITS (the small orbit while it is there) */
     int32_t strip_wp; /**< strip search: index into the back-and-forth waypoint cycle */
     arva_es_real_t dig_target[2]; /**< dig point the reference holds above in DIG (x_p, y_p), m */
     arva_es_real_t lp_e; /**< ARVA low-pass error state */

@@ -87,3 +87,22 @@ def test_prediction_random_walks_without_the_limit_and_closes_in_with_it(tuned):
 def test_qualified_emi_below_the_flown_emi_is_refused():
     with pytest.raises(ConfigError, match="arva.qualified_noise_max"):
         parse_config(_with(_text("paper.toml"), "qualified_noise_max", "1e-7"))
+
+
+def test_es_noise_flies_the_orbit_schedule(tuned):
+    """The walkers that close in on the victim settle and fly the small orbit."""
+    p = es_noise_prediction(tuned)
+    assert tuned.es.scheduled and p.closed_in >= 0.95 and p.small_orbit >= 0.75, p
+
+
+def test_es_noise_fails_a_schedule_that_shrinks_the_orbit_far_away():
+    """Any move counts as settled and no noise limit on the small orbit: it shrinks on the
+    first orbits, 40 m away, where the gain is at the knee and the descent falls with alpha."""
+    text = _text("tuned.toml")
+    for key, value in (("alpha_near", "0.05"), ("settle_step_m", "100.0"), ("release_step_m", "100.0"),
+                       ("settle_heading_noise_max_rad", "1000.0")):
+        text = _with(text, key, value)
+    d = compute_design(parse_config(text))
+    c = _check(d)
+    assert not c.ok, c.detail
+    assert "on the small orbit" in c.detail

@@ -80,7 +80,7 @@ def test_word_names_cover_output_and_state():
     from arva_es.codegen.layout import OUTPUT_FIELDS, STATE_FIELDS
     assert WORD_NAMES[0] == "output.thrust_n" and "state.sat[3]" == WORD_NAMES[-1]
     n_words = sum(f.count for f in OUTPUT_FIELDS) + sum(f.count for f in STATE_FIELDS)
-    assert len(WORD_NAMES) == len(set(WORD_NAMES)) == n_words == 12 + 51
+    assert len(WORD_NAMES) == len(set(WORD_NAMES)) == n_words == 12 + 54
 
 
 def test_needs_two_implementations(paper_design, sequence):
@@ -99,6 +99,31 @@ def test_closed_loop_60s_mil_sil_zero_mismatches(paper_design):
                                                 SILController(paper_design)], 60.0, seed=2)
     assert result.ticks == 60 * paper_design.rates.llc_hz
     assert result.pairs[0].mismatched_words == 0, result.pairs[0].as_dict()
+
+
+@pytest.mark.slow
+@pytest.mark.arm
+def test_closed_loop_with_the_orbit_schedule_mil_sil_pil_zero_mismatches(schedule_design):
+    """25 s with a schedule that settles on the first orbit (9.7 s): the settle, the shrinking
+    alpha and the scheduled heading gain, in MIL, SIL and PIL, bit for bit."""
+    require_tool("gcc", "the host C compiler builds the SIL library")
+    require_tool("arm-none-eabi-gcc", "apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi")
+    require_module("cffi")
+    require_module("unicorn")
+    require_module("elftools")
+    from arva_es.firmware.pil import PILController
+    from arva_es.host_sim.sil import SILController
+    es = schedule_design.es
+    mil = MILController(schedule_design)
+    result = compare_closed_loop(schedule_design, [mil, SILController(schedule_design),
+                                                   PILController(schedule_design)], 25.0, seed=3)
+    assert result.ticks == 25 * schedule_design.rates.llc_hz
+    for pair in result.pairs:
+        assert pair.mismatched_words == 0, pair.as_dict()
+    st = mil.state()
+    assert st["settled"] == es.settle_orbits and st["alpha_u_prev"] == np.float32(es.alpha_near)
+    alpha = float(st["alpha_u_prev"] - st["alpha_e"])     # the first wrap is at 4.8 s (phase 0 -> pi):
+    assert abs(alpha - es.alpha_near) < 0.1 * es.alpha_near  # the ramp turned to alpha_near there
 
 
 # --------------------------------------------------------------------------- command line

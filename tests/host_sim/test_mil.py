@@ -142,7 +142,9 @@ def test_first_heading_is_kappa_y_reduced_by_turns(mil, paper_design):
 def test_heading_integrates_the_gain_times_the_change_of_y_f(mil, paper_design):
     """Below the knee theta moves by KAPPA * dy_f; beyond it by KAPPA * Y4_KNEE / y^4 * dy_f."""
     es = paper_design.es
-    kappa, kappa_y4 = f32(es.kappa), f32(es.kappa_y4)
+    # no orbit schedule, alpha 0 before the first ES step: KAPPA_ALPHA / ALPHA_NEAR = KAPPA
+    kappa, kappa_y4 = f32(es.kappa_alpha) / f32(es.alpha_near), f32(es.kappa_y4)
+    assert abs(float(kappa) - es.kappa) <= np.spacing(f32(es.kappa))
     for h0, h1, beyond in ((f32(1e-4), f32(1.2e-4), False), (f32(2e-7), f32(2.4e-7), True)):
         m = MILController(paper_design)
         m.arva_sample(h0)
@@ -674,3 +676,102 @@ def test_reference_wiring_matches_the_declaration(paper_design):
                 got = _output_word(out, other.output_word) - _output_word(base, other.output_word)
                 want = kn[j] * d if other is lp else 0.0
                 assert got == pytest.approx(want, rel=2e-3, abs=1e-6), (lp.name, s.word, other.name)
+
+
+# --------------------------------------------------------------------------- orbit schedule
+
+def _seek(design, settled=0):
+    """A controller in SEEK with a fresh sample, the schedule counter at ``settled``."""
+    m = MILController(design)
+    m.arva_sample(f32(1e-4))
+    st = m.state()
+    st["mode"], st["settled"] = MODE_SEEK, settled
+    m.set_state(st)
+    return m
+
+
+def _to_orbit_end(m):
+    """ES steps (with a sample every ARVA period) until the phase wraps; the state before it."""
+    for k in range(200):
+        if k % 10 == 0:
+            m.arva_sample(f32(1e-4))
+        before = m.state()
+        m.es_step()
+        if m.state()["phase"] < before["phase"]:
+            return before
+    raise AssertionError("no orbit end in 200 ES steps")
+
+
+def test_orbit_end_compares_the_loiter_centre_with_the_last_orbits(schedule_design):
+    es = schedule_design.es
+    m = _seek(schedule_design)
+    before = _to_orbit_end(m)
+    st = m.state()
+    rad = st["speed"] * f32(1.0 / es.omega)
+    c, s = cosf(st["arg"]), sinf(st["arg"])
+    cx, cy = st["ref_plane"][0] - rad * s, st["ref_plane"][1] + rad * c
+    assert st["centre"][0] == cx and st["centre"][1] == cy     # the hold point's formula
+    assert before["settled"] == 0 and st["settled"] == 1       # moved < 100 m: settled
+
+
+
+def test_orbit_end_counts_settled_orbits_with_hysteresis():
+    """configs/tuned.toml: a centre move <= SETTLE (0.5 m) counts, one above RELEASE (2 m)
+    resets the count, one in between keeps it."""
+    from arva_es.design import compute_design, parse_config
+    from tests.conftest import schedule_config_text
+    tuned = compute_design(parse_config(schedule_config_text()))
+    es = tuned.es
+    assert (es.settle_step_m, es.release_step_m, es.settle_orbits) == (0.5, 2.0, 2)
+    m = _seek(tuned)
+    before = _to_orbit_end(m)
+    centre = m.state()["centre"].copy()
+    for offset, settled0, expected in ((0.0, 0, 1), (0.4, 1, 2), (0.0, 2, 2), (1.0, 1, 1), (1.9, 2, 2),
+                                       (2.1, 2, 0), (np.nan, 1, 1), (np.inf, 1, 0)):
+        st0 = before.copy()
+        st0["centre"][0] = centre[0] + f32(offset)
+        st0["centre"][1] = centre[1]
+        st0["settled"] = settled0
+        m.set_state(st0)
+        m.es_step()
+        assert m.state()["settled"] == expected, (offset, settled0)
+
+
+def test_settled_orbit_shrinks_to_alpha_near_with_kappa_alpha_kept(schedule_design):
+    es = schedule_design.es
+    assert es.scheduled and es.alpha_near < es.alpha_max
+    m = _seek(schedule_design, settled=es.settle_orbits)
+    a, cf = f32(es.alpha_filter.a), f32(es.alpha_filter.c)
+    near, amax = f32(es.alpha_near), f32(es.alpha_max)
+    st0 = m.state()
+    m.es_step()
+    st = m.state()
+    assert st["alpha_u_prev"] == near                       # the filter follows the small orbit
+    assert st["alpha_e"] == a * st0["alpha_e"] + cf * (near - st0["alpha_u_prev"])
+    for k in range(12000):                                  # 20 min: alpha settles at alpha_near
+        if k % 10 == 0:
+            m.arva_sample(f32(1e-4))
+        m.es_step()
+    st = m.state()
+    assert st["settled"] == es.settle_orbits
+    assert abs(float(st["speed"]) - math.sqrt(es.alpha_near * es.omega)) < 1e-5
+    # the heading gain: KAPPA_ALPHA / max(alpha, target, ALPHA_NEAR), KAPPA_Y4 / y^4 beyond
+    ka = f32(es.kappa_alpha)
+    for alpha_e, target, want in ((f32(0.0), near, ka / near), (f32(-1.0), near, ka / (near + f32(1.0))),
+                                  (f32(1.0), amax, ka / amax), (f32(0.0), f32(0.0), ka / near),
+                                  (f32(np.nan), near, ka / near)):
+        st["alpha_e"], st["alpha_u_prev"] = alpha_e, target
+        m.set_state(st)
+        assert m._heading_gain(f32(2.0)) == want, (alpha_e, target)
+    y = f32(60.0)                                           # far: the noise knee
+    assert m._heading_gain(y) == f32(es.kappa_y4) / ((y * y) * (y * y))
+
+
+def test_orbit_schedule_count_is_sanitised(schedule_design):
+    m = _seek(schedule_design)
+    for bad in (-1, schedule_design.es.settle_orbits + 1, 2 ** 31 - 1):
+        st = m.state()
+        st["settled"] = bad
+        m.set_state(st)
+        m.tick(hover_input(schedule_design))
+        assert m.state()["settled"] == 0
