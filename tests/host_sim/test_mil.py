@@ -735,6 +735,14 @@ def test_orbit_end_counts_settled_orbits_with_hysteresis():
         m.set_state(st0)
         m.es_step()
         assert m.state()["settled"] == expected, (offset, settled0)
+    # no settling where y_f^4 > Y4_SETTLE: the small orbit's heading would carry too much EMI
+    y_settle = f32(es.y4_settle) ** f32(0.25)
+    for y_f, expected in ((y_settle * f32(0.99), 2), (y_settle * f32(1.01), 0), (f32(np.nan), 0)):
+        st0 = before.copy()
+        st0["centre"], st0["settled"], st0["y_f"] = centre, 1, y_f
+        m.set_state(st0)
+        m.es_step()
+        assert m.state()["settled"] == expected, y_f
 
 
 def test_settled_orbit_shrinks_to_alpha_near_with_kappa_alpha_kept(schedule_design):
