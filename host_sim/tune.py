@@ -52,6 +52,17 @@ def with_values(config_text: str, values: dict[str, float]) -> str:
     return config_text
 
 
+def _number(config_text: str, key: str) -> float:
+    return float(re.search(rf"^{key}\s*=\s*([^#\n]+)", config_text, re.M).group(1))
+
+
+def trial_config(config_text: str, values: dict[str, float]) -> str:
+    """``config_text`` with a trial's values; the orbit schedule keeps the starting
+    configuration's ``alpha_near / alpha_max`` (1: none), so that ``alpha_near <= alpha_max``."""
+    ratio = _number(config_text, "alpha_near") / _number(config_text, "alpha_max")
+    return with_values(config_text, {**values, "alpha_near": min(1.0, ratio) * values["alpha_max"]})
+
+
 def trial_value(records: dict, duration_s: float, min_success: float) -> tuple[float, dict]:
     """Objective and summary of one trial's campaign records."""
     n = len(records)
@@ -86,14 +97,13 @@ def main(args) -> int:
     quiet = args.json or not sys.stderr.isatty()
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     study = optuna.create_study(direction="minimize", sampler=optuna.samplers.TPESampler(seed=args.seed))
-    base = {key: float(re.search(rf"^{key}\s*=\s*([^#\n]+)", config_text, re.M).group(1))
-            for _, key, _, _, _ in SPACE}
+    base = {key: _number(config_text, key) for _, key, _, _, _ in SPACE}
     study.enqueue_trial(base)                    # the starting tuning is trial 0
     trials = []
     for i in range(args.trials):
         trial = study.ask()
         values = {key: trial.suggest_float(key, lo, hi, log=log) for _, key, lo, hi, log in SPACE}
-        text = with_values(config_text, values)
+        text = trial_config(config_text, values)
         folder = out / f"trial-{i:03d}"
         write_json_atomic(folder / MANIFEST, {"config_source": f"tune trial {i}", "spec_source": spec.source,
                                               "config_text": text, "spec_text": spec_text, "runs": args.runs})
@@ -113,10 +123,10 @@ def main(args) -> int:
     best = min(trials, key=lambda t: t["objective"])
     result = {"best": best, "trials": trials, "min_success": args.min_success, "runs_per_trial": args.runs}
     if best["feasible"]:
-        write_text_atomic(out / "tuned.toml", with_values(config_text, best["values"]))
+        write_text_atomic(out / "tuned.toml", trial_config(config_text, best["values"]))
         from .campaign_report import write_report
         folder = Path(best["folder"])
-        text = with_values(config_text, best["values"])
+        text = trial_config(config_text, best["values"])
         rep = write_report(folder, fly_campaign(folder, text, spec_text, args.runs, jobs, None, True),
                            design_of(text), text, spec_text, wall_s=best["wall_s"], jobs=jobs,
                            scheduler=f"tune trial {best['trial']}",

@@ -57,3 +57,17 @@ def test_two_trials_write_the_tuned_configuration(tmp_path):
     for t in res["trials"]:
         assert len((out / f"trial-{t['trial']:03d}" / "records.jsonl").read_text().splitlines()) == 3
     assert json.loads((out / f"trial-{res['best']['trial']:03d}" / "report.json").read_text())["runs"] == 3
+
+
+def test_trials_keep_the_orbit_schedule_of_the_starting_configuration():
+    """alpha_near follows alpha_max at the starting ratio (tuned 1/4, paper 1: no schedule)."""
+    from importlib import resources
+
+    from arva_es.design import parse_config
+    from arva_es.host_sim.tune import trial_config
+    values = {"kappa": 0.3, "alpha_max": 5.0, "omega_rad_s": 0.6, "alpha_filter_lambda_s": 10.0,
+              "lowpass_cutoff_hz": 0.2}
+    for name, near in (("tuned.toml", 1.25), ("paper.toml", 5.0)):
+        text = (resources.files("arva_es.configs") / name).read_text(encoding="utf-8")
+        es = parse_config(trial_config(text, values)).es
+        assert (es.alpha_max, es.alpha_near, es.kappa) == (5.0, near, 0.3), name
