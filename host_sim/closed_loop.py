@@ -67,16 +67,17 @@ class SimResult:
     def vel_ned(self) -> np.ndarray:
         return self.true_state[:, 3:6]
 
-    @property
+    # A result is not changed once recorded, so what several judges read of a whole run is
+    # computed once (a 600 s run has 150 000 ticks); dataclasses.replace starts afresh.
+
+    @cached_property
     def ref_ned(self) -> np.ndarray:
+        """The position reference in double (computed once)."""
         return self.outputs["ref_ned_m"].astype(float)
 
     @property
     def ref_plane(self) -> np.ndarray:
         return self.outputs["ref_plane_m"].astype(float)
-
-    # A result is not changed once recorded, so what several judges read of a whole run is
-    # computed once (a 600 s run has 150 000 ticks); dataclasses.replace starts afresh.
 
     @cached_property
     def pos_plane(self) -> np.ndarray:

@@ -236,7 +236,7 @@ def vehicle_lost(result) -> tuple[bool, str]:
     for start, stop in scen.recovery_windows(end):
         if start > end - result.dt:
             raise ValueError(f"run of {end:.1f} s ends before the recovery window at {start:.1f} s")
-        sel = (t >= start) & (t < stop)
+        sel = slice(*np.searchsorted(t, (start, stop)))   # t >= start and t < stop: t increases
         believed = result.pos_ned[sel] + scen.position_offsets(t[sel]) \
             if any(f.kind.startswith("position_") for f in scen.faults) else result.pos_ned[sel]
         dist = np.linalg.norm(believed - result.ref_ned[sel], axis=1)
