@@ -68,8 +68,8 @@ LM = {
     "MAX_STEP_SCALE": (0.5, "largest relative change of the scale c per iteration"),
     "CHI2_95_2DOF_SQRT": (math.sqrt(-2.0 * math.log(0.05)),
                           "sqrt of the 95 % quantile of chi-square with 2 dof (confidence radius)"),
-    "CHI2_95_6DOF": (chi2_quantile_even_dof(0.95, N_PARAMS),
-                     "95 % quantile of chi-square with 6 dof (joint likelihood region of all parameters)"),
+    "CHI2_99_6DOF": (chi2_quantile_even_dof(0.99, N_PARAMS),
+                     "99 % quantile of chi-square with 6 dof (joint likelihood region of all parameters)"),
     "RADIUS_UNKNOWN": (1e30, "confidence radius published when the covariance is not finite, m"),
     "FOUR_PI": (4.0 * math.pi, "dipole strength s = 4 pi / c^3"),
 }

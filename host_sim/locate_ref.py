@@ -403,7 +403,7 @@ class LocateReference:
             sxx, sxy, syy, szz = vf * sxx, vf * sxy, vf * syy, vf * szz
             hd = HALF * (sxx - syy)
             lmax = HALF * (sxx + syy) + np.sqrt(hd * hd + sxy * sxy)
-            lim = s["best_cost"] + k["CHI2_95_6DOF"] * vf
+            lim = s["best_cost"] + k["CHI2_99_6DOF"] * vf
             amb = ZERO
             for j in range(k["N_STARTS"]):
                 if s["start_ok"][j] != 0 and s["start_cost"][j] <= lim:

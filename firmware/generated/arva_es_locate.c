@@ -465,8 +465,8 @@ static void publish(arva_es_locate_state_t *s, arva_es_locate_estimate_t *e)
     szz = vf * szz;
     hd = HALF * (sxx - syy);
     lmax = HALF * (sxx + syy) + ARVA_ES_SQRT(hd * hd + sxy * sxy);
-    /* every other start's minimum inside the joint 95 % likelihood region widens the radius */
-    lim = s->best_cost + ARVA_ES_LOCATE_CHI2_95_6DOF * vf;
+    /* every other start's minimum inside the joint 99 % likelihood region widens the radius */
+    lim = s->best_cost + ARVA_ES_LOCATE_CHI2_99_6DOF * vf;
     amb = ZERO;
     for (j = 0; j < ARVA_ES_LOCATE_N_STARTS; ++j) {
         if (s->start_ok[j] != 0 && s->start_cost[j] <= lim) {

@@ -183,7 +183,8 @@ def test_inconsistent_samples_publish_no_radius(paper_design, sil):
 def test_chi_square_quantiles():
     from arva_es.codegen.locate import LM, chi2_quantile_even_dof
     assert chi2_quantile_even_dof(0.95, 2) == pytest.approx(-2.0 * np.log(0.05), rel=1e-12)
-    assert LM["CHI2_95_6DOF"][0] == pytest.approx(12.5916, abs=1e-4)      # tables: 12.592
+    assert chi2_quantile_even_dof(0.95, 6) == pytest.approx(12.5916, abs=1e-4)      # tables: 12.592
+    assert LM["CHI2_99_6DOF"][0] == pytest.approx(16.8119, abs=1e-4)                # tables: 16.812
     assert chi2_quantile_even_dof(0.99, 4) == pytest.approx(13.2767, abs=1e-4)
     with pytest.raises(ValueError):
         chi2_quantile_even_dof(0.95, 3)
