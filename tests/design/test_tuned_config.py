@@ -6,7 +6,7 @@ from importlib import resources
 from arva_es.design import compute_design, parse_config
 
 #: The values the tuning changed (configs/tuned.toml header; README "Tuned configuration").
-TUNED_ES = {"alpha_max": 2.5, "kappa": 0.4, "alpha_near": 0.625}
+TUNED_ES = {"alpha_max": 2.5, "kappa": 0.4, "alpha_near": 0.625, "alpha_filter_lambda_s": 4.0}
 
 
 def _text(name: str) -> str:
