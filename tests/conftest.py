@@ -59,8 +59,10 @@ def schedule_config_text(**es_values) -> str:
 @pytest.fixture(scope="session")
 def schedule_design():
     """configs/tuned.toml with an orbit schedule that settles on the first orbit (any move
-    counts as settled, at any y): exercises the small orbit within seconds."""
+    counts as settled) wherever the small orbit's heading noise stays below 0.3 rad (y <= 39.8:
+    over p* of the paper's victim, not 40 m away, so check es_noise still passes): exercises
+    the small orbit within seconds of a start near p*."""
     from arva_es.design import compute_design, parse_config
     return compute_design(parse_config(schedule_config_text(settle_step_m=100.0, release_step_m=100.0,
                                                             settle_orbits=1,
-                                                            settle_heading_noise_max_rad=1000.0)))
+                                                            settle_heading_noise_max_rad=0.3)))

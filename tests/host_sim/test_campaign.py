@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -192,14 +193,18 @@ def test_localisation_off_flies_the_es_alone(tmp_path):
 
 @pytest.mark.slow
 def test_dig_before_the_box_is_judged_on_an_es_only_flight():
-    """Run 30 of the default campaign with the tuned configuration enters DIG (51 s) before its
-    ES part reaches the 1x1 m box: its ES class is that of the same run flown without the
-    localisation, and the record says so; its mission verdict is still the mission flight's."""
+    """Run 30 of the default campaign with the tuned configuration at the 20 s alpha filter
+    (tuned.toml's 4 s reaches the box first) enters DIG (51 s) before its ES part reaches the
+    1x1 m box: its ES class is that of the same run flown without the localisation, and the
+    record says so; its mission verdict is still the mission flight's."""
     require_tool("gcc", "the compiled loop is C")
     from arva_es.configs import __file__ as configs_init
     from arva_es.host_sim.campaign_run import design_of, fly, fly_and_judge, judge, judge_mission
     from arva_es.host_sim.campaign_spec import load_spec, sample_run
-    design = design_of((Path(configs_init).parent / "tuned.toml").read_text())
+    text, n = re.subn(r"(?m)^alpha_filter_lambda_s = .*$", "alpha_filter_lambda_s = 20.0",
+                      (Path(configs_init).parent / "tuned.toml").read_text())
+    assert n == 1
+    design = design_of(text)
     spec = load_spec()
     scenario = sample_run(spec, design, 30)
     verdict, mission_flight, es_flight = fly_and_judge(design, spec, scenario)

@@ -115,8 +115,10 @@ def test_closed_loop_with_the_orbit_schedule_mil_sil_pil_zero_mismatches(schedul
     from arva_es.host_sim.sil import SILController
     es = schedule_design.es
     mil = MILController(schedule_design)
+    start = schedule_design.geometry.plane_to_ned(schedule_design.geometry.p_star_plane + 1.0)
     result = compare_closed_loop(schedule_design, [mil, SILController(schedule_design),
-                                                   PILController(schedule_design)], 25.0, seed=3)
+                                                   PILController(schedule_design)], 25.0, seed=3,
+                                 start_ned=start)
     assert result.ticks == 25 * schedule_design.rates.llc_hz
     for pair in result.pairs:
         assert pair.mismatched_words == 0, pair.as_dict()

@@ -36,7 +36,11 @@ def flights():
     require_tool("gcc", "the compiled closed loop")
     require_module("cffi")
     spec = _far_spec()
-    tuned = _text("tuned.toml")
+    # the experiment of CONTROLLER.md "ES under EMI" (measured with the 20 s alpha filter;
+    # with tuned.toml's 4 s these two starts close in even without the limit)
+    tuned, n = re.subn(r"^alpha_filter_lambda_s = .*$", "alpha_filter_lambda_s = 20.0", _text("tuned.toml"),
+                       flags=re.M)
+    assert n == 1
     unlimited, n = re.subn(r"^heading_noise_max_rad = .*$", "heading_noise_max_rad = 1000.0", tuned, flags=re.M)
     assert n == 1
     out = {}
