@@ -61,6 +61,7 @@ from arva_es.design import compute_design, parse_config
 from arva_es.design.geometry import search_geometry
 
 from .campaign_spec import CampaignSpec, RunScenario, parse_spec, sample_run
+from .locate_run import describe_radius
 from .metrics import es_metrics, loiter_centre, vehicle_lost
 
 OUTCOMES = ("success", "flip", "divergence", "never_converges", "converges_off_p_star", "design_refused")
@@ -195,7 +196,7 @@ def judge_mission(result, design, es_outcome: str, lost: bool) -> dict:
         radius = mission["dig_radius_m"]
         reason = ("no dig point published" if err is None else
                   f"does not end in DIG; last dig point {err:.2f} m off, 95 % radius "
-                  + ("undefined" if radius is None else f"{radius:.2f} m"))
+                  + describe_radius(radius))
     return {"mission_outcome": outcome, "mission_reason": reason, "mission": mission}
 
 

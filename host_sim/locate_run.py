@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from arva_es.codegen.layout import STATUS_ARVA_ACCEPTED
-from arva_es.codegen.locate import ESTIMATE_DTYPE, STEP_BITS
+from arva_es.codegen.locate import ESTIMATE_DTYPE, LM, STEP_BITS
 
 #: A dig point within this distance of the transmitter's projection counts as found (m).
 DIG_TOLERANCE_M = 0.5
@@ -92,6 +92,30 @@ class LocateFeed:
     def track(self) -> LocateTrack:
         return LocateTrack(np.asarray(self.times), np.asarray(self.published, dtype=ESTIMATE_DTYPE),
                            self.calls, self.first)
+
+
+def describe_radius(radius_m: float | None) -> str:
+    """The published 95 % radius in words, for reports.
+
+    ``RADIUS_UNKNOWN`` (a degenerate geometry, or a fit the noise model rejects) is a
+    sentinel, not a distance: printing it as 1e30 m reads as a number.
+
+    Parameters
+    ----------
+    radius_m : float or None
+        ``dig_radius_m`` of the metrics (None: no estimate).
+
+    Returns
+    -------
+    str
+        ``"undefined"``, ``"unknown (no covariance, or the fit contradicts the noise
+        model)"`` or the radius in metres with two decimals.
+    """
+    if radius_m is None:
+        return "undefined"
+    if not radius_m < 0.5 * LM["RADIUS_UNKNOWN"][0]:
+        return "unknown (no covariance, or the fit contradicts the noise model)"
+    return f"{radius_m:.2f} m"
 
 
 def run_localisation(design, inputs: np.ndarray, outputs: np.ndarray, unit=None) -> LocateTrack:

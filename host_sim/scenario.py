@@ -12,6 +12,7 @@ from pathlib import Path
 from arva_es.files import write_text_atomic
 
 from .closed_loop import SimResult, simulate
+from .locate_run import describe_radius
 from .metrics import compute_metrics, paper_comparison
 
 
@@ -74,7 +75,7 @@ def format_report(metrics: dict) -> str:
               f" (p* is {metrics['p_star_offset_m']:.2f} m from it)",
               f"dig point (localisation) to victim projection: {num('dig_point_error_m', 'm')}, "
               f"found within 0.5 m at {num('t_dig_s', 's')}, depth error {num('depth_error_m', 'm')}, "
-              f"95 % radius {num('dig_radius_m', 'm')}",
+              f"95 % radius {describe_radius(metrics.get('dig_radius_m'))}",
               "mission: " + ", ".join(f"{p['phase']} {p['start_s']:.1f}-{p['end_s']:.1f} s"
                                       for p in metrics.get("phases", [])),
               f"first valid signal at {num('t_signal_s', 's')}, DIG entered at {num('t_dig_entry_s', 's')}, "

@@ -29,3 +29,17 @@ def test_metrics_without_estimates(paper_design):
     from arva_es.codegen.locate import ESTIMATE_DTYPE
     m = locate_metrics(paper_design, LocateTrack(np.zeros(0), np.zeros(0, ESTIMATE_DTYPE), 10, None))
     assert m["dig_point_error_m"] is None and m["t_dig_s"] is None and m["dig_estimates"] == 0
+
+
+def test_the_unknown_radius_is_reported_in_words_not_as_1e30_m():
+    import numpy as np
+
+    from arva_es.codegen.locate import LM
+    from arva_es.host_sim.locate_run import describe_radius
+
+    sentinel = float(np.float32(LM["RADIUS_UNKNOWN"][0]))    # what the unit publishes
+    assert describe_radius(sentinel).startswith("unknown")
+    assert describe_radius(float("inf")).startswith("unknown")
+    assert describe_radius(float("nan")).startswith("unknown")
+    assert describe_radius(None) == "undefined"
+    assert describe_radius(0.2921) == "0.29 m"
