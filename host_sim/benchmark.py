@@ -7,12 +7,14 @@ The compiled loop is measured without and with the onboard localisation in the l
 campaign's default, ``campaign.localisation``): its price per run is printed.
 
 A campaign run costs more than one flight: with the localisation in the loop a run whose
-mission enters DIG before the 1x1 m box is flown a second time without it (from the
-mission's checkpoint), and the worker also searches p*, draws the noise, judges both flights
-and hashes them.  ``--campaign-runs N`` flies the first N runs of the default campaign
-(configs/campaign-default.toml) as ``arva-es campaign`` does and prints the re-flight share,
-the CPU seconds per run in the worker and all included (worker process, IPC, records), runs
-per core-minute, and the report's cost.  CPU time, not wall: the machine may be shared.
+mission enters DIG before the 1x1 m box is judged on the run flown without it, which the
+mission's C call flies alongside (one vehicle up to DIG entry, two through the 2-lane plant
+tick after it), and the worker also searches p*, draws the noise, judges the flights and
+hashes them.  ``--campaign-runs N`` flies the first N runs of the default campaign
+(configs/campaign-default.toml) as ``arva-es campaign`` does and prints how many are judged
+on the ES-only flight, the CPU seconds per run in the worker and all included (worker
+process, IPC, records), runs per core-minute, and the report's cost.  CPU time, not wall:
+the machine may be shared.
 """
 
 from __future__ import annotations
@@ -70,16 +72,16 @@ def campaign_cost(config_text: str, runs: int) -> dict:
     design = design_of(config_text)
     load_module(design)
     set_up = time.process_time() - c0
-    cpu, c_mission, c_es, records = [], [], [], {}
+    cpu, c_loop, splits, records = [], [], [], {}
     for i in range(runs):
         c0 = time.process_time()
         scenario = sample_run(spec, design, i)
         verdict, mission, es_only = fly_and_judge(design, spec, scenario)
         records[i] = {"run": i, "scenario": scenario.to_json(), **verdict}       # run_record's record
         cpu.append(time.process_time() - c0)
-        c_mission.append(mission.extra["loop_cpu_s"])
+        c_loop.append(mission.extra["loop_cpu_s"])
         if es_only is not None:
-            c_es.append(es_only.extra.get("loop_cpu_s", 0.0))
+            splits.append(es_only.extra["split_tick"] * mission.dt)
     with tempfile.TemporaryDirectory(prefix="arva-es-bench-") as tmp:
         out = Path(tmp)
         self0, kids0 = _cpu_s(resource.RUSAGE_SELF), _cpu_s(resource.RUSAGE_CHILDREN)
@@ -89,18 +91,19 @@ def campaign_cost(config_text: str, runs: int) -> dict:
         write_report(out, flown, design, config_text, spec_text, wall_s=0.0, jobs=1, scheduler="benchmark")
         report = time.process_time() - c0
     same = json.dumps(flown, sort_keys=True) == json.dumps(records, sort_keys=True)
-    return {"runs": runs, "reflights": len(c_es), "set_up_s": set_up, "worker_s": sum(cpu) / runs,
-            "mission_c_s": sum(c_mission) / runs, "es_only_c_s": sum(c_es) / runs,
+    return {"runs": runs, "es_only_judged": len(splits), "split_s": statistics.median(splits) if splits else None,
+            "set_up_s": set_up, "worker_s": sum(cpu) / runs, "loop_c_s": sum(c_loop) / runs,
             "all_included_s": whole / runs, "report_s": report, "same_records": same}
 
 
 def print_campaign_cost(config_label: str, cost: dict) -> None:
-    n, k = cost["runs"], cost["reflights"]
-    rest = cost["worker_s"] - cost["mission_c_s"] - cost["es_only_c_s"]
+    n, k = cost["runs"], cost["es_only_judged"]
+    rest = cost["worker_s"] - cost["loop_c_s"]
+    split = "" if cost["split_s"] is None else f"; they part from the mission at {cost['split_s']:.1f} s (median)"
     print(f"default campaign (configs/campaign-default.toml, localisation in the loop) with {config_label}, "
-          f"runs 0-{n - 1}: {k} of {n} runs ({100.0 * k / n:.0f} %) needed an ES-only re-flight")
-    print(f"  CPU-s per run in the worker: {cost['worker_s']:.3f} (C loop: mission {cost['mission_c_s']:.3f}, "
-          f"ES-only re-flights {cost['es_only_c_s']:.3f}; the rest {rest:.3f}: p* search, noise draw, judging, digest)")
+          f"runs 0-{n - 1}: {k} of {n} runs ({100.0 * k / n:.0f} %) judged on the ES-only flight{split}")
+    print(f"  CPU-s per run in the worker: {cost['worker_s']:.3f} (C loop, the mission with the ES-only flight "
+          f"alongside: {cost['loop_c_s']:.3f}; the rest {rest:.3f}: p* search, noise draw, judging, digest)")
     per = cost["all_included_s"]
     print(f"  CPU-s per run all included (worker process, IPC, records; --jobs 1): {per:.3f}, "
           f"{60.0 / per:.0f} runs per core-minute; 1000 runs on 2 cores: {1000 * per / 2:.0f} s + the report "

@@ -97,12 +97,12 @@ def fly(design, spec: CampaignSpec, scenario: RunScenario, localisation: bool | 
     return _fly(d, spec, scenario, spec.localisation if localisation is None else localisation), d
 
 
-def _fly(run_design_, spec: CampaignSpec, scenario: RunScenario, locate: bool, es_only_checkpoint: bool = False):
+def _fly(run_design_, spec: CampaignSpec, scenario: RunScenario, locate: bool, with_es_only: bool = False):
     from .compiled_loop import simulate_compiled
     geo = run_design_.geometry
     return simulate_compiled(run_design_, spec.duration_s, seed=scenario.sim_seed, faults=scenario.faults,
                              stop_when_flipped=True, victim_ned=geo.victim_ned, moment_dir_ned=geo.moment_dir_ned,
-                             noise_sigma=scenario.noise_sigma, locate=locate, es_only_checkpoint=es_only_checkpoint)
+                             noise_sigma=scenario.noise_sigma, locate=locate, with_es_only=with_es_only)
 
 
 def _num(x):
@@ -225,27 +225,27 @@ def fly_and_judge(design, spec: CampaignSpec, scenario: RunScenario):
     with the localisation off and the ES class comes from that flight (``es_flight``:
     ``"es_only"``, else ``"mission"``), so a quick dig point never reads as an ES failure.
 
-    The ES-only flight is the mission's run without the localisation, and the two are one
-    flight up to the first tick where the dig estimate changes the controller: it is flown on
-    from there (:func:`~arva_es.host_sim.compiled_loop.fly_es_only`), the same bits as
-    ``fly(design, spec, scenario, localisation=False)`` (tests/host_sim/test_campaign.py pins
-    the records to that straightforward path).
+    The ES-only flight is the mission's run without the localisation; the two vehicles are one
+    up to the first tick where the dig estimate changes the plant command (DIG entry), and
+    the mission's C call flies both (:func:`~arva_es.host_sim.compiled_loop.es_only_flight`),
+    the same bits as ``fly(design, spec, scenario, localisation=False)``
+    (tests/host_sim/test_campaign.py pins the records to that straightforward path).
     """
-    from .compiled_loop import fly_es_only
+    from .compiled_loop import es_only_flight
     d = run_design(design, scenario)                    # p* is found numerically: once per run
-    result = _fly(d, spec, scenario, spec.localisation, es_only_checkpoint=spec.localisation)
+    result = _fly(d, spec, scenario, spec.localisation, with_es_only=spec.localisation)
     try:
         es = judge(result, d)
         lost = es.pop("lost")
         mission = judge_mission(result, d, es["outcome"], lost)
         es_only, es_flight = None, "mission"
         if not lost and es["metrics"]["t_box1_s"] is None and mission["mission"].get("t_dig_entry_s") is not None:
-            es_only = fly_es_only(result)
+            es_only = es_only_flight(result)
             es = judge(es_only, d)
             es.pop("lost")
             es_flight = "es_only"
     finally:
-        result.extra.pop("es_only_checkpoint", None)    # the C run and its buffers go with it
+        result.extra.pop("es_only", None)               # its arrays go with it unless judged on
     return {**es, "es_flight": es_flight, **mission, "digest": record_digest(result, es_only)}, result, es_only
 
 

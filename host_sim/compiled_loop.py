@@ -16,7 +16,6 @@ The extension (plant + controller library + loop) is built once per design and p
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import sys
 import sysconfig
@@ -36,6 +35,7 @@ from .controller import INPUT_DTYPE, OUTPUT_DTYPE
 from .faults import KINDS, MAX_TILT_RAD, OUTLIER_VARIANTS, FaultScenario
 from .quadrotor import N_MEAS, PLANT_CFLAGS, PlantParameters, Quadrotor, initial_state, plant_c_source
 from .locate_run import ESTIMATE_DTYPE, LocateTrack
+from .plant_pair import pair_source
 from .sil import cdef, compile_library_objects, locate_cdef
 
 #: Fault kinds and outlier variants as C enumerators, in the order of faults.py.
@@ -43,8 +43,10 @@ _KIND_CODES = {kind: i for i, kind in enumerate(KINDS)}
 _VARIANT_CODES = {v: i for i, v in enumerate(OUTLIER_VARIANTS)}
 #: C abort codes of a run (``cl_run_t.aborted``) and the Python loop's ``SimResult.aborted``.
 _ABORTS = (("NONE", None), ("FLIPPED", "flipped"), ("COMMAND", "non-finite actuator command"))
-#: ``cl_run_t.checkpoint_mode``: none, record the ES-only checkpoint of a mission, resume from it.
-_CHECKPOINT_MODES = ("none", "record", "resume")
+#: Roll and pitch below this (in magnitude) pass the flip test ``cos(roll) cos(pitch) >
+#: cos(MAX_TILT_RAD)`` for sure: the product is then at least ``cos(MAX_TILT_RAD / 2)**2 =
+#: (1 + cos(MAX_TILT_RAD)) / 2``, far above ``cos(MAX_TILT_RAD)`` (closed_loop.c skips cos there).
+FLIP_FREE_RAD = MAX_TILT_RAD / 2
 
 
 def _enum(prefix: str, names) -> str:
@@ -72,13 +74,6 @@ typedef struct {
     double delivered_held;
     arva_es_state_t state;
 } cl_world_t;
-
-typedef struct {
-    int32_t tick;
-    cl_world_t world;
-    arva_es_input_t in;
-    arva_es_output_t out;
-} cl_checkpoint_t;
 
 typedef struct {
     int32_t n_ticks;
@@ -111,11 +106,19 @@ typedef struct {
     int32_t n_estimates;
     int32_t locate_calls;
     int32_t first_sample_tick;
-    int32_t checkpoint_mode;
-    cl_checkpoint_t *checkpoint;
+    double flip_free_rad;
+    int32_t es_only;
+    double *es_true_state;
+    arva_es_input_t *es_inputs;
+    arva_es_output_t *es_outputs;
+    int32_t es_ticks;
+    int32_t es_aborted;
+    int32_t split_tick;
 } cl_run_t;
 
 int32_t cl_run(cl_run_t *r);
+void cl_plant_ticks(const double *wind, const double *x0, const double *u0, const double *x1, const double *u1,
+                    double *x_next0, double *meas0, double *x_next1, double *meas1, int32_t pair);
 """
 
 
@@ -123,24 +126,28 @@ def _loop_source() -> str:
     return resources.files("arva_es.host_sim").joinpath("closed_loop.c").read_text()
 
 
+def _pair_rewrite_source() -> str:
+    """The text of the 2-lane plant rewrite (its output depends on it: part of the build key)."""
+    return resources.files("arva_es.host_sim").joinpath("plant_pair.py").read_text()
+
+
 def _defines(n_iw: int, n_w: int) -> str:
     return (_enum("", KINDS) + _enum("OUTLIER_", OUTLIER_VARIANTS)
             + "".join(f"#define CL_ABORT_{c} {i}\n" for i, (c, _) in enumerate(_ABORTS))
-            + _enum("CHECKPOINT_", _CHECKPOINT_MODES)
             + f"#define CL_PLANT_IW {n_iw}\n#define CL_PLANT_W {n_w}\n")
 
 
 def _build_key(design, par: PlantParameters, sources: dict[str, str]) -> str:
     parts = [design.config_hash, par.key(), toolchain.HOST_CC, " ".join(toolchain.HOST_CFLAGS),
-             " ".join(PLANT_CFLAGS), cdef(sources), locate_cdef(sources), RUN_CDEF, _loop_source(), repr(KINDS),
-             repr(OUTLIER_VARIANTS), sys.version, sysconfig.get_config_var("EXT_SUFFIX") or ""]
+             " ".join(PLANT_CFLAGS), cdef(sources), locate_cdef(sources), RUN_CDEF, _loop_source(),
+             _pair_rewrite_source(), repr(KINDS), repr(OUTLIER_VARIANTS), sys.version, sysconfig.get_config_var("EXT_SUFFIX") or ""]
     return digest(*parts, *(f"{name}\0{text}" for name, text in sorted(sources.items())), length=20)
 
 
 def _compile(design, par: PlantParameters, sources: dict[str, str], build_dir: Path, name: str) -> None:
     src, objects = compile_library_objects(sources, build_dir)
     plant, n_iw, n_w = plant_c_source(par)
-    source = ('#include <stdint.h>\n#include "arva_es.h"\n#include "arva_es_locate.h"\n' + plant
+    source = ('#include <stdint.h>\n#include "arva_es.h"\n#include "arva_es_locate.h"\n' + pair_source(plant)
               + _defines(n_iw, n_w) + RUN_CDEF + _loop_source())
     compile_cffi(build_dir, name, cdef(sources) + locate_cdef(sources) + RUN_CDEF, source, include_dirs=[str(src)],
                  extra_objects=objects, extra_compile_args=PLANT_CFLAGS)
@@ -198,14 +205,11 @@ def draw_noise(design, n: int, seed: int, faults: FaultScenario, noise_sigma=Non
 
 
 _NOISE = np.empty((0, N_MEAS))
-#: Draws into ``_NOISE`` so far: a run flown on from a checkpoint needs its own draw still there.
-_NOISE_DRAWS = 0
 
 
 def _noise_buffer(rows: int) -> np.ndarray:
     """A reused (rows x 12) buffer: a fresh 14 MB array per run costs its page faults again."""
-    global _NOISE, _NOISE_DRAWS
-    _NOISE_DRAWS += 1
+    global _NOISE
     if len(_NOISE) < rows:
         _NOISE = np.empty((rows, N_MEAS))
     return _NOISE[:rows]
@@ -214,16 +218,16 @@ def _noise_buffer(rows: int) -> np.ndarray:
 def simulate_compiled(design, duration_s: float, seed: int = 1, faults: FaultScenario | None = None,
                       stop_when_flipped: bool = False, victim_ned=None, moment_dir_ned=None,
                       start_ned=None, noise_sigma=None, locate: bool = False,
-                      es_only_checkpoint: bool = False) -> SimResult:
+                      with_es_only: bool = False) -> SimResult:
     """Fly the generated controller (SIL) in closed loop, entirely in C.
 
     Same parameters and result as :func:`arva_es.host_sim.closed_loop.simulate` with a
     :class:`~arva_es.host_sim.sil.SILController`, plus the transmitter overrides a campaign
     needs.  ``victim_ned`` / ``moment_dir_ned`` replace the design's transmitter position and
     dipole direction (the controller does not know them, so one compiled design flies every
-    victim); by default they are the design's.  ``es_only_checkpoint`` (with ``locate``) also
-    keeps where the same run flown without the localisation parts from this one, so that
-    :func:`fly_es_only` can fly that run without its shared prefix.
+    victim); by default they are the design's.  ``with_es_only`` (with ``locate``) also flies,
+    in the same call, the run without the localisation (closed_loop.c), which
+    :func:`es_only_flight` returns.
 
     Returns
     -------
@@ -255,6 +259,7 @@ def simulate_compiled(design, duration_s: float, seed: int = 1, faults: FaultSce
     r = ffi.new("cl_run_t *")
     r.n_ticks, r.ticks_per_arva, r.dt = n, design.rates.ticks_per_arva, dt
     r.stop_when_flipped, r.cos_flip, r.four_pi = int(stop_when_flipped), math.cos(MAX_TILT_RAD), 4.0 * np.pi
+    r.flip_free_rad = FLIP_FREE_RAD
     r.victim_ned = list(np.asarray(geo.victim_ned if victim_ned is None else victim_ned, dtype=float))
     r.moment_dir = list(np.asarray(geo.moment_dir_ned if moment_dir_ned is None else moment_dir_ned, dtype=float))
     r.arva_bias = list(fs.emi_scale * np.asarray(sim.arva_bias, dtype=float))
@@ -274,90 +279,66 @@ def simulate_compiled(design, duration_s: float, seed: int = 1, faults: FaultSce
     r.locate_every = every
     r.estimates = ffi.from_buffer("arva_es_locate_estimate_t[]", estimates, require_writable=True)
     r.estimate_tick = ffi.from_buffer("int32_t[]", estimate_tick, require_writable=True)
-    run = _Run(mod, r, n, design, seed, faults, (nav, ball, fault_rows))
-    if es_only_checkpoint and every:
-        run.checkpoint = ffi.new("cl_checkpoint_t *")
-        r.checkpoint_mode, r.checkpoint = _CHECKPOINT_MODES.index("record"), run.checkpoint
-    result = run.fly(np.empty((n, N_MEAS)), np.zeros(n, INPUT_DTYPE), np.zeros(n, OUTPUT_DTYPE))
+    arrays = _arrays(n)
+    r.true_state, r.inputs, r.outputs = _pointers(ffi, arrays)
+    es_arrays = None
+    r.es_only = int(bool(with_es_only and every))
+    if r.es_only:
+        es_arrays = _arrays(n)
+        r.es_true_state, r.es_inputs, r.es_outputs = _pointers(ffi, es_arrays)
+    wall0, cpu0 = time.perf_counter(), time.process_time()
+    flown = int(mod.lib.cl_run(r))
+    wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
+    result = _result(design, seed, faults, arrays, flown, int(r.aborted), wall)
+    result.extra["loop_cpu_s"] = cpu
     if every:
         published = int(r.n_estimates)
         first = int(r.first_sample_tick)
         result.extra["locate"] = LocateTrack(estimate_tick[:published] * dt, estimates[:published].copy(),
                                              int(r.locate_calls), first * dt if first >= 0 else None)
-    if run.checkpoint is not None:
-        result.extra["es_only_checkpoint"] = run
+    if es_arrays is not None:
+        es = _result(design, seed, faults, es_arrays, int(r.es_ticks),
+                     int(r.es_aborted), 0.0)
+        es.extra["split_tick"] = int(r.split_tick)
+        result.extra["es_only"] = es
     return result
 
 
-class _Run:
-    """One run's ``cl_run_t`` and everything its pointers reach (kept alive with it)."""
-
-    def __init__(self, mod, r, n: int, design, seed: int, faults, keep: tuple):
-        self.mod, self.r, self.n, self.design, self.seed, self.faults = mod, r, n, design, seed, faults
-        self._keep = keep
-        self.noise_draw = _NOISE_DRAWS
-        self.checkpoint = None
-
-    def fly(self, true_state: np.ndarray, inputs: np.ndarray, outputs: np.ndarray) -> SimResult:
-        """Call ``cl_run`` writing into these arrays (n rows each; resumed: the prefix holds the run)."""
-        ffi, r = self.mod.ffi, self.r
-        if self._keep[0] is not None and self.noise_draw != _NOISE_DRAWS:
-            raise RuntimeError("the run's estimator noise buffer was reused by a later draw")
-        r.true_state = ffi.from_buffer("double[]", true_state, require_writable=True)
-        r.inputs = ffi.from_buffer("arva_es_input_t[]", inputs, require_writable=True)
-        r.outputs = ffi.from_buffer("arva_es_output_t[]", outputs, require_writable=True)
-        wall0, cpu0 = time.perf_counter(), time.process_time()
-        flown = int(self.mod.lib.cl_run(r))
-        wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
-        aborted = _ABORTS[int(r.aborted)][1]
-        if int(r.aborted) == 2:
-            u = outputs[flown - 1]
-            aborted = f"non-finite actuator command {np.r_[float(u['thrust_n']), u['torque_nm'].astype(float)]}"
-        dt = self.design.rates.ts_llc
-        return SimResult(design=self.design, controller="sil", seed=self.seed, dt=dt,
-                         time_s=np.arange(flown) * dt, true_state=true_state[:flown], inputs=inputs[:flown],
-                         outputs=outputs[:flown], wall_s=wall, faults=self.faults, aborted=aborted,
-                         extra={"loop_cpu_s": cpu})
+def _arrays(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A run's record arrays (true state, inputs, outputs) of ``n`` ticks."""
+    return np.empty((n, N_MEAS)), np.zeros(n, INPUT_DTYPE), np.zeros(n, OUTPUT_DTYPE)
 
 
-#: The ES-only input of a mission input has these fields zero (closed_loop.c cl_es_only_input).
-_DIG_INPUTS = ("dig_valid", "dig_plane_m", "dig_radius_m")
+def _pointers(ffi, arrays):
+    return tuple(ffi.from_buffer(kind, a, require_writable=True)
+                 for kind, a in zip(("double[]", "arva_es_input_t[]", "arva_es_output_t[]"), arrays))
 
 
-def fly_es_only(mission: SimResult) -> SimResult:
+def _result(design, seed: int, faults, arrays, flown: int, aborted_code: int, wall: float) -> SimResult:
+    """The :class:`SimResult` of the first ``flown`` ticks of ``arrays``."""
+    true_state, inputs, outputs = arrays
+    aborted = _ABORTS[aborted_code][1]
+    if aborted_code == 2:
+        u = outputs[flown - 1]
+        aborted = f"non-finite actuator command {np.r_[float(u['thrust_n']), u['torque_nm'].astype(float)]}"
+    dt = design.rates.ts_llc
+    return SimResult(design=design, controller="sil", seed=seed, dt=dt, time_s=np.arange(flown) * dt,
+                     true_state=true_state[:flown], inputs=inputs[:flown], outputs=outputs[:flown], wall_s=wall,
+                     faults=faults, aborted=aborted)
+
+
+def es_only_flight(mission: SimResult) -> SimResult:
     """The run of ``mission`` flown without the localisation: the same bits as
     ``simulate_compiled(..., locate=False)`` with the mission's other arguments.
 
-    ``mission`` comes from ``simulate_compiled(..., locate=True, es_only_checkpoint=True)``,
-    with no other compiled run drawn in between (they share the estimator-noise buffer).
-    The two flights are one up to the checkpoint tick (closed_loop.c): that prefix is copied
-    (the inputs without their dig estimate), and only the rest is flown.
+    ``mission`` comes from ``simulate_compiled(..., locate=True, with_es_only=True)``, which
+    flew it alongside (closed_loop.c); ``extra["split_tick"]`` of the result is the first
+    tick at which its plant command differs from the mission's (-1: never).
     """
-    run = mission.extra.get("es_only_checkpoint")
-    if run is None:
-        raise ValueError("this run was flown without es_only_checkpoint=True")
-    n = run.n
-    k0 = int(run.checkpoint.tick)
-    shared = mission.steps if k0 < 0 else k0    # k0 < 0: never parted, the ES-only run is the mission
-    true_state = np.empty((n, N_MEAS))
-    inputs = np.zeros(n, INPUT_DTYPE)
-    outputs = np.zeros(n, OUTPUT_DTYPE)
-    true_state[:shared] = mission.true_state[:shared]
-    inputs[:shared] = mission.inputs[:shared]
-    outputs[:shared] = mission.outputs[:shared]
-    for name in _DIG_INPUTS:
-        inputs[name][:shared] = 0
-    if k0 < 0:
-        return dataclasses.replace(mission, time_s=mission.time_s.copy(), true_state=true_state[:shared],
-                                   inputs=inputs[:shared], outputs=outputs[:shared], wall_s=0.0, extra={})
-    r = run.r
-    saved = r.locate_every, r.checkpoint_mode
-    r.locate_every, r.checkpoint_mode = 0, _CHECKPOINT_MODES.index("resume")
-    try:
-        result = run.fly(true_state, inputs, outputs)
-    finally:
-        r.locate_every, r.checkpoint_mode = saved
-    return result
+    es = mission.extra.get("es_only")
+    if es is None:
+        raise ValueError("this run was flown without with_es_only=True")
+    return es
 
 
-__all__ = ["simulate_compiled", "fly_es_only", "draw_noise", "load_module", "RUN_CDEF"]
+__all__ = ["simulate_compiled", "es_only_flight", "draw_noise", "load_module", "RUN_CDEF", "FLIP_FREE_RAD"]

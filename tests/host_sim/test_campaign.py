@@ -223,7 +223,7 @@ def test_dig_before_the_box_is_judged_on_an_es_only_flight():
 
 def _straightforward_record(run: int, design, spec) -> dict:
     """A run's record the plain way: the mission flown, judged, and if it needs one its
-    ES-only flight flown from tick 0 (no checkpoint), with what the record was before."""
+    ES-only flight flown alone from tick 0, with what the record was before."""
     from arva_es.host_sim.campaign_run import fly, judge, judge_mission, record_digest
     from arva_es.host_sim.campaign_spec import sample_run
     scenario = sample_run(spec, design, run)
@@ -243,8 +243,8 @@ def _straightforward_record(run: int, design, spec) -> dict:
 
 @pytest.mark.slow
 def test_records_equal_the_straightforward_path(paper_design):
-    """The campaign's records (one geometry per run, the ES-only flight flown on from the
-    mission's checkpoint, cached whole-run figures) are those of the plain per-run path, on
+    """The campaign's records (one geometry per run, the ES-only flight flown alongside the
+    mission in its C call, cached whole-run figures) are those of the plain per-run path, on
     runs of the default spec that need an ES-only flight and runs that do not, with faults."""
     require_tool("gcc", "the compiled loop is C")
     import dataclasses
@@ -263,7 +263,7 @@ def test_records_equal_the_straightforward_path(paper_design):
     flights = {r["es_flight"] for r in records}
     assert flights == {"es_only", "mission"}, flights
     assert any(r["scenario"]["faults"] for r in records)
-    # the localisation off: no checkpoint, the same records as the plain path too
+    # the localisation off: no ES-only flight alongside, the same records as the plain path too
     off = dataclasses.replace(spec, localisation=False)
     text_off = spec_text.replace("localisation = true", "localisation = false")
     assert run_record(1, DEFAULT_CONFIG_PATH.read_text(), text_off) == _straightforward_record(1, paper_design, off)

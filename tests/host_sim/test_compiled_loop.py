@@ -140,41 +140,75 @@ def _same_flight(a, b) -> None:
 
 
 @pytest.mark.slow
-def test_es_only_flight_from_the_checkpoint_same_bits(noisy_design):
-    """The ES-only flight flown on from the mission's checkpoint (the first tick where the dig
-    estimate changes the controller's state or output) is, word for word, the run flown from
-    tick 0 without the localisation, under noise and every fault kind; recording the
-    checkpoint leaves the mission's own flight unchanged."""
+def test_es_only_flight_flown_alongside_same_bits(noisy_design):
+    """The ES-only flight flown alongside the mission (one vehicle up to the first tick where
+    the dig estimate changes the plant command, two vehicles through the 2-lane plant tick
+    after it) is, word for word, the run flown alone from tick 0 without the localisation,
+    under noise and every fault kind; flying it leaves the mission's own flight unchanged."""
     require_tool("gcc", "the compiled loop is C")
-    from arva_es.host_sim.compiled_loop import fly_es_only, simulate_compiled
+    from arva_es.host_sim.compiled_loop import es_only_flight, simulate_compiled
     faults = _every_fault()
     plain = simulate_compiled(noisy_design, 160.0, seed=6, faults=faults, locate=True)
-    mission = simulate_compiled(noisy_design, 160.0, seed=6, faults=faults, locate=True, es_only_checkpoint=True)
+    mission = simulate_compiled(noisy_design, 160.0, seed=6, faults=faults, locate=True, with_es_only=True)
     _same_flight(mission, plain)
     assert mission.extra["locate"].estimates.tobytes() == plain.extra["locate"].estimates.tobytes()
-    tick = int(mission.extra["es_only_checkpoint"].checkpoint.tick)
+    es_only = es_only_flight(mission)
+    split = es_only.extra["split_tick"]
     first_dig_input = int(np.argmax(mission.inputs["dig_valid"] != 0))
-    assert 0 < first_dig_input <= tick < mission.steps, "the flights part after the first estimate"
-    es_only = fly_es_only(mission)
+    dig_entry = int(np.argmax(((mission.outputs["status"] >> 8) & 3) == 3))
+    assert 0 < first_dig_input < split == dig_entry < mission.steps - 1000, "the vehicles part at DIG entry"
     _same_flight(es_only, simulate_compiled(noisy_design, 160.0, seed=6, faults=faults, stop_when_flipped=False))
     assert "locate" not in es_only.extra and not es_only.inputs["dig_valid"].any()
-    # the mission's arrays are not touched by the ES-only flight
-    _same_flight(mission, plain)
+    # the ES-only controller words differ from the first estimate on, the plant's only after the split
+    assert (_words(es_only.outputs[first_dig_input:split]) != _words(mission.outputs[first_dig_input:split])).any()
+    np.testing.assert_array_equal(es_only.true_state[:split + 1], mission.true_state[:split + 1])
+    assert (es_only.true_state[split + 1:] != mission.true_state[split + 1:]).any()
 
 
 @pytest.mark.slow
-def test_es_only_flight_that_never_parted_and_a_stale_noise_buffer(noisy_design):
+def test_es_only_flight_that_never_parted(noisy_design):
     """A mission that never received an estimate is its own ES-only flight (the dig words
-    aside); a checkpoint whose estimator noise was overwritten by a later draw is refused."""
+    aside); a mission flown without it has none."""
     require_tool("gcc", "the compiled loop is C")
-    from arva_es.host_sim.compiled_loop import fly_es_only, simulate_compiled
+    from arva_es.host_sim.compiled_loop import es_only_flight, simulate_compiled
     faults = _every_fault()
-    mission = simulate_compiled(noisy_design, 8.0, seed=4, faults=faults, locate=True, es_only_checkpoint=True)
-    assert not mission.inputs["dig_valid"].any() and int(mission.extra["es_only_checkpoint"].checkpoint.tick) == -1
-    _same_flight(fly_es_only(mission), simulate_compiled(noisy_design, 8.0, seed=4, faults=faults))
-    with pytest.raises(ValueError, match="es_only_checkpoint"):
-        fly_es_only(simulate_compiled(noisy_design, 8.0, seed=4, faults=faults, locate=True))
-    later = simulate_compiled(noisy_design, 60.0, seed=4, faults=faults, locate=True, es_only_checkpoint=True)
-    simulate_compiled(noisy_design, 1.0, seed=5, faults=faults)          # draws into the shared buffer
-    with pytest.raises(RuntimeError, match="noise buffer"):
-        fly_es_only(later)
+    mission = simulate_compiled(noisy_design, 8.0, seed=4, faults=faults, locate=True, with_es_only=True)
+    assert not mission.inputs["dig_valid"].any() and es_only_flight(mission).extra["split_tick"] == -1
+    _same_flight(es_only_flight(mission), simulate_compiled(noisy_design, 8.0, seed=4, faults=faults))
+    with pytest.raises(ValueError, match="with_es_only"):
+        es_only_flight(simulate_compiled(noisy_design, 8.0, seed=4, faults=faults, locate=True))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("run, flips", [(0, "mission"), (5, "es_only")])
+def test_one_vehicle_flips_after_the_split(paper_design, monkeypatch, run, flips):
+    """After the split each vehicle stops on its own: with a flip limit between the two
+    vehicles' largest tilts after it (and above the shared part's), one of them is stopped
+    as flipped and the other flies on alone, each with the bits of its plain flight.  Runs 0
+    and 5 of the default campaign, where the mission (0) or the ES-only vehicle (5) tilts most
+    after DIG entry."""
+    require_tool("gcc", "the compiled loop is C")
+    from arva_es.host_sim import compiled_loop
+    from arva_es.host_sim.campaign_run import _fly, run_design
+    from arva_es.host_sim.campaign_spec import DEFAULT_SPEC_PATH, parse_spec, sample_run
+    from arva_es.host_sim.metrics import tilt_rad
+    spec = parse_spec(DEFAULT_SPEC_PATH.read_text())
+    scenario = sample_run(spec, paper_design, run)
+    d = run_design(paper_design, scenario)
+    free = _fly(d, spec, scenario, True, with_es_only=True)
+    es_free = compiled_loop.es_only_flight(free)
+    k = es_free.extra["split_tick"]
+    shared, m_after, e_after = (tilt_rad(free.true_state[:k + 1]).max(), tilt_rad(free.true_state[k + 1:]).max(),
+                                tilt_rad(es_free.true_state[k + 1:]).max())
+    top, other = (m_after, e_after) if flips == "mission" else (e_after, m_after)
+    assert k > 0 and top > max(shared, other), "the scenario no longer separates the vehicles"
+    limit = (top + max(shared, other)) / 2
+    monkeypatch.setattr(compiled_loop, "MAX_TILT_RAD", limit)
+    monkeypatch.setattr(compiled_loop, "FLIP_FREE_RAD", limit / 2)
+    mission = _fly(d, spec, scenario, True, with_es_only=True)
+    es_only = compiled_loop.es_only_flight(mission)
+    flipped, flew_on = (mission, es_only) if flips == "mission" else (es_only, mission)
+    assert flipped.aborted == "flipped" and k < flipped.steps < free.steps
+    assert flew_on.aborted is None and flew_on.steps == free.steps
+    _same_flight(mission, _fly(d, spec, scenario, True))
+    _same_flight(es_only, _fly(d, spec, scenario, False))
