@@ -133,7 +133,7 @@ def main(argv=None) -> int:
         loop, run, cpu, noise, metrics = [], [], [], [], []
         for seed in range(a.compiled_runs):
             t0, c0 = time.perf_counter(), time.process_time()
-            res = simulate_compiled(design, a.duration, seed=seed, locate=locate)
+            res = simulate_compiled(design, a.duration, seed=seed, locate=locate, reuse_buffers=True)
             t1 = time.perf_counter()
             compute_metrics(res)
             run.append(time.perf_counter() - t0)
@@ -150,7 +150,7 @@ def main(argv=None) -> int:
               f"{w_run:.3f} s wall ({c_run:.3f} s CPU) per run with noise draw and metrics, of "
               f"{a.compiled_runs} runs; {60.0 / w_run:.0f} runs per core-minute by wall time, "
               f"{60.0 / c_run:.0f} by CPU time (target <= 0.25 s, >= 240 per core-minute; wall time "
-              "counts what other processes take)")
+              "counts what other processes take; record buffers reused from run to run, as a campaign worker does)")
         w_noise, w_metrics = statistics.median(noise), statistics.median(metrics)
         print(f"  per run: C loop {w_loop:.3f} s, noise draw {w_noise:.3f} s, metrics {w_metrics:.3f} s, "
               f"the rest (buffers, run set-up) {max(0.0, w_run - w_loop - w_noise - w_metrics):.3f} s (wall medians)")

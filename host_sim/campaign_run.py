@@ -71,6 +71,7 @@ MISSION_OUTCOMES = ("found", "off", "withheld", "lost", "confidently_wrong", "no
 SETTLED_M, SETTLED_S = 1.0, 60.0
 
 _DESIGNS: dict[str, object] = {}
+_SPECS: dict[str, CampaignSpec] = {}
 
 
 def design_of(config_text: str):
@@ -79,6 +80,13 @@ def design_of(config_text: str):
     if key not in _DESIGNS:
         _DESIGNS[key] = compute_design(parse_config(config_text, source="campaign configuration"))
     return _DESIGNS[key]
+
+
+def spec_of(spec_text: str) -> CampaignSpec:
+    """The parsed campaign spec of a text, once per process (parsing it costs 1 % of a run)."""
+    if spec_text not in _SPECS:
+        _SPECS[spec_text] = parse_spec(spec_text, source="campaign spec")
+    return _SPECS[spec_text]
 
 
 def run_design(design, scenario: RunScenario):
@@ -97,12 +105,14 @@ def fly(design, spec: CampaignSpec, scenario: RunScenario, localisation: bool | 
     return _fly(d, spec, scenario, spec.localisation if localisation is None else localisation), d
 
 
-def _fly(run_design_, spec: CampaignSpec, scenario: RunScenario, locate: bool, with_es_only: bool = False):
+def _fly(run_design_, spec: CampaignSpec, scenario: RunScenario, locate: bool, with_es_only: bool = False,
+         reuse_buffers: bool = False):
     from .compiled_loop import simulate_compiled
     geo = run_design_.geometry
     return simulate_compiled(run_design_, spec.duration_s, seed=scenario.sim_seed, faults=scenario.faults,
                              stop_when_flipped=True, victim_ned=geo.victim_ned, moment_dir_ned=geo.moment_dir_ned,
-                             noise_sigma=scenario.noise_sigma, locate=locate, with_es_only=with_es_only)
+                             noise_sigma=scenario.noise_sigma, locate=locate, with_es_only=with_es_only,
+                             reuse_buffers=reuse_buffers)
 
 
 def _num(x):
@@ -207,7 +217,7 @@ def record_digest(result, es_only=None) -> str:
     for res in (result, es_only):
         if res is None:
             continue
-        h.update(res.outputs.tobytes())
+        h.update(np.ascontiguousarray(res.outputs))      # the array's bytes, without a copy
         h.update(res.true_state[-1:].tobytes())
         track = res.extra.get("locate")
         if track is not None:
@@ -216,8 +226,11 @@ def record_digest(result, es_only=None) -> str:
     return h.hexdigest()
 
 
-def fly_and_judge(design, spec: CampaignSpec, scenario: RunScenario):
+def fly_and_judge(design, spec: CampaignSpec, scenario: RunScenario, reuse_buffers: bool = False):
     """Fly a run and judge it: ``(verdict, mission SimResult, ES-only SimResult or None)``.
+
+    ``reuse_buffers``: the flights' arrays are the thread's buffers, valid until its next
+    flight (:func:`~arva_es.host_sim.compiled_loop.simulate_compiled`).
 
     The verdict holds the ES outcome and metrics, the mission outcome and metrics and the
     digest.  When the mission entered DIG before its ES part reached the 1x1 m box around p*
@@ -233,7 +246,7 @@ def fly_and_judge(design, spec: CampaignSpec, scenario: RunScenario):
     """
     from .compiled_loop import es_only_flight
     d = run_design(design, scenario)                    # p* is found numerically: once per run
-    result = _fly(d, spec, scenario, spec.localisation, with_es_only=spec.localisation)
+    result = _fly(d, spec, scenario, spec.localisation, with_es_only=spec.localisation, reuse_buffers=reuse_buffers)
     try:
         es = judge(result, d)
         lost = es.pop("lost")
@@ -252,7 +265,7 @@ def fly_and_judge(design, spec: CampaignSpec, scenario: RunScenario):
 def run_record(run: int, config_text: str, spec_text: str) -> dict:
     """The record of run ``run`` of the campaign (config, spec) - what every worker executes."""
     design = design_of(config_text)
-    spec = parse_spec(spec_text, source="campaign spec")
+    spec = spec_of(spec_text)
     scenario = sample_run(spec, design, run)
     record = {"run": run, "scenario": scenario.to_json()}
     if not design.ok:
@@ -260,7 +273,7 @@ def run_record(run: int, config_text: str, spec_text: str) -> dict:
         return {**record, "outcome": "design_refused", "reason": f"design checks fail: {names}",
                 "metrics": {}, "es_flight": None, "mission_outcome": "not_flown", "mission_reason": "design refused",
                 "mission": {}, "digest": None}
-    return {**record, **fly_and_judge(design, spec, scenario)[0]}
+    return {**record, **fly_and_judge(design, spec, scenario, reuse_buffers=True)[0]}
 
 
 __all__ = ["OUTCOMES", "FAILURES", "MISSION_OUTCOMES", "design_of", "fly", "judge", "judge_mission", "fly_and_judge",

@@ -244,7 +244,7 @@ int32_t cl_run(cl_run_t *r)
 {
     cl_world_t w, e;                            /* the mission's world; the ES-only one once apart */
     arva_es_input_t in, es_in;
-    static arva_es_locate_state_t loc;          /* ~6 kB: off the stack */
+    arva_es_locate_state_t *loc = r->locate_state;  /* ~6 kB: the caller's, off the stack */
     arva_es_locate_estimate_t est;
     int have_est = 0;
     const int with_es = r->es_only && r->locate_every > 0;
@@ -262,7 +262,7 @@ int32_t cl_run(cl_run_t *r)
     r->first_sample_tick = -1;
     memset(&est, 0, sizeof est);
     if (r->locate_every > 0)
-        arva_es_locate_init(&loc);
+        arva_es_locate_init(loc);
     memcpy(w.x, r->x0, sizeof w.x);
     memcpy(w.meas, r->meas0, sizeof w.meas);
     w.have_last = 0;
@@ -309,7 +309,7 @@ int32_t cl_run(cl_run_t *r)
                 }
             }
             if (r->locate_every > 0)
-                cl_locate_after_tick(r, &loc, &est, &have_est, k, &in, out->status);
+                cl_locate_after_tick(r, loc, &est, &have_est, k, &in, out->status);
             am = cl_command(r, &w, out, um);
         }
         if (apart && e_on) {

@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 import sys
 import sysconfig
+import threading
 import time
 from importlib import resources
 from pathlib import Path
@@ -47,6 +48,11 @@ _ABORTS = (("NONE", None), ("FLIPPED", "flipped"), ("COMMAND", "non-finite actua
 #: cos(MAX_TILT_RAD)`` for sure: the product is then at least ``cos(MAX_TILT_RAD / 2)**2 =
 #: (1 + cos(MAX_TILT_RAD)) / 2``, far above ``cos(MAX_TILT_RAD)`` (closed_loop.c skips cos there).
 FLIP_FREE_RAD = MAX_TILT_RAD / 2
+
+
+#: The loop's compiler flags: the plant's, and calls inside the extension bound at link time
+#: (the plant's helpers and ticks are not interposable: no PLT, inlinable; the same arithmetic).
+LOOP_CFLAGS = [*PLANT_CFLAGS, "-fno-semantic-interposition"]
 
 
 def _enum(prefix: str, names) -> str:
@@ -106,6 +112,7 @@ typedef struct {
     int32_t n_estimates;
     int32_t locate_calls;
     int32_t first_sample_tick;
+    arva_es_locate_state_t *locate_state;
     double flip_free_rad;
     int32_t es_only;
     double *es_true_state;
@@ -139,7 +146,7 @@ def _defines(n_iw: int, n_w: int) -> str:
 
 def _build_key(design, par: PlantParameters, sources: dict[str, str]) -> str:
     parts = [design.config_hash, par.key(), toolchain.HOST_CC, " ".join(toolchain.HOST_CFLAGS),
-             " ".join(PLANT_CFLAGS), cdef(sources), locate_cdef(sources), RUN_CDEF, _loop_source(),
+             " ".join(LOOP_CFLAGS), cdef(sources), locate_cdef(sources), RUN_CDEF, _loop_source(),
              _pair_rewrite_source(), repr(KINDS), repr(OUTLIER_VARIANTS), sys.version, sysconfig.get_config_var("EXT_SUFFIX") or ""]
     return digest(*parts, *(f"{name}\0{text}" for name, text in sorted(sources.items())), length=20)
 
@@ -150,7 +157,7 @@ def _compile(design, par: PlantParameters, sources: dict[str, str], build_dir: P
     source = ('#include <stdint.h>\n#include "arva_es.h"\n#include "arva_es_locate.h"\n' + pair_source(plant)
               + _defines(n_iw, n_w) + RUN_CDEF + _loop_source())
     compile_cffi(build_dir, name, cdef(sources) + locate_cdef(sources) + RUN_CDEF, source, include_dirs=[str(src)],
-                 extra_objects=objects, extra_compile_args=PLANT_CFLAGS)
+                 extra_objects=objects, extra_compile_args=LOOP_CFLAGS)
 
 
 #: Loaded extensions by configuration hash (generating the sources for the key costs ~0.1 s).
@@ -187,7 +194,7 @@ def draw_noise(design, n: int, seed: int, faults: FaultScenario, noise_sigma=Non
     radius = float(faults.emi_scale * design.config.sim.arva_noise_max)
     tpa = design.rates.ticks_per_arva
     n_chunks = -(-n // _NOISE_CHUNK)
-    nav = _noise_buffer(n_chunks * _NOISE_CHUNK) if noisy else None
+    nav = _BUFFERS.noise_rows(n_chunks * _NOISE_CHUNK) if noisy else None
     n_samples = -(-n // tpa)
     directions, radii = np.empty((n_samples, 3)), np.empty(n_samples)
     chunk_ticks = range(0, n, _NOISE_CHUNK) if noisy else ()
@@ -204,21 +211,35 @@ def draw_noise(design, n: int, seed: int, faults: FaultScenario, noise_sigma=Non
     return nav, sigma, uniform_in_ball_from(directions, radii, radius)
 
 
-_NOISE = np.empty((0, N_MEAS))
+class _Buffers(threading.local):
+    """Arrays reused from run to run, per thread: a fresh 14 MB array per run costs its page
+    faults (and the kernel's zeroing) again, about 5 % of a campaign run."""
+
+    def __init__(self):
+        self.noise = np.empty((0, N_MEAS))
+        self.records: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+    def noise_rows(self, rows: int) -> np.ndarray:
+        """A (rows x 12) buffer for the estimator normals (the next draw overwrites it)."""
+        if len(self.noise) < rows:
+            self.noise = np.empty((rows, N_MEAS))
+        return self.noise[:rows]
+
+    def record_arrays(self, role: str, n: int):
+        """The (true state, inputs, outputs) arrays of ``role``, ``n`` rows (the next flight overwrites them)."""
+        have = self.records.get(role)
+        if have is None or len(have[0]) < n:
+            have = self.records[role] = _arrays(n)
+        return tuple(a[:n] for a in have)
 
 
-def _noise_buffer(rows: int) -> np.ndarray:
-    """A reused (rows x 12) buffer: a fresh 14 MB array per run costs its page faults again."""
-    global _NOISE
-    if len(_NOISE) < rows:
-        _NOISE = np.empty((rows, N_MEAS))
-    return _NOISE[:rows]
+_BUFFERS = _Buffers()
 
 
 def simulate_compiled(design, duration_s: float, seed: int = 1, faults: FaultScenario | None = None,
                       stop_when_flipped: bool = False, victim_ned=None, moment_dir_ned=None,
                       start_ned=None, noise_sigma=None, locate: bool = False,
-                      with_es_only: bool = False) -> SimResult:
+                      with_es_only: bool = False, reuse_buffers: bool = False) -> SimResult:
     """Fly the generated controller (SIL) in closed loop, entirely in C.
 
     Same parameters and result as :func:`arva_es.host_sim.closed_loop.simulate` with a
@@ -227,7 +248,9 @@ def simulate_compiled(design, duration_s: float, seed: int = 1, faults: FaultSce
     dipole direction (the controller does not know them, so one compiled design flies every
     victim); by default they are the design's.  ``with_es_only`` (with ``locate``) also flies,
     in the same call, the run without the localisation (closed_loop.c), which
-    :func:`es_only_flight` returns.
+    :func:`es_only_flight` returns.  ``reuse_buffers``: the result's arrays are this thread's
+    buffers, which the next flight with ``reuse_buffers`` overwrites (a campaign worker,
+    which reduces a run to its record before the next; by default they are the result's own).
 
     Returns
     -------
@@ -279,13 +302,15 @@ def simulate_compiled(design, duration_s: float, seed: int = 1, faults: FaultSce
     r.locate_every = every
     r.estimates = ffi.from_buffer("arva_es_locate_estimate_t[]", estimates, require_writable=True)
     r.estimate_tick = ffi.from_buffer("int32_t[]", estimate_tick, require_writable=True)
-    arrays = _arrays(n)
+    arrays = _BUFFERS.record_arrays("flight", n) if reuse_buffers else _arrays(n)
     r.true_state, r.inputs, r.outputs = _pointers(ffi, arrays)
     es_arrays = None
     r.es_only = int(bool(with_es_only and every))
     if r.es_only:
-        es_arrays = _arrays(n)
+        es_arrays = _BUFFERS.record_arrays("es_only", n) if reuse_buffers else _arrays(n)
         r.es_true_state, r.es_inputs, r.es_outputs = _pointers(ffi, es_arrays)
+    locate_state = ffi.new("arva_es_locate_state_t *") if every else ffi.NULL
+    r.locate_state = locate_state
     wall0, cpu0 = time.perf_counter(), time.process_time()
     flown = int(mod.lib.cl_run(r))
     wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
@@ -305,7 +330,8 @@ def simulate_compiled(design, duration_s: float, seed: int = 1, faults: FaultSce
 
 
 def _arrays(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """A run's record arrays (true state, inputs, outputs) of ``n`` ticks."""
+    """A run's record arrays (true state, inputs, outputs) of ``n`` ticks (closed_loop.c
+    writes every word of the rows it flies)."""
     return np.empty((n, N_MEAS)), np.zeros(n, INPUT_DTYPE), np.zeros(n, OUTPUT_DTYPE)
 
 

@@ -212,3 +212,23 @@ def test_one_vehicle_flips_after_the_split(paper_design, monkeypatch, run, flips
     assert flew_on.aborted is None and flew_on.steps == free.steps
     _same_flight(mission, _fly(d, spec, scenario, True))
     _same_flight(es_only, _fly(d, spec, scenario, False))
+
+
+@pytest.mark.slow
+def test_reused_buffers_give_the_flight_of_fresh_arrays(noisy_design):
+    """Flights written into the thread's reused buffers (as campaign workers fly) are those
+    written into fresh arrays, also after a longer, different flight (with its ES-only flight)
+    left its words in the buffers; the next flight overwrites them."""
+    require_tool("gcc", "the compiled loop is C")
+    from arva_es.host_sim.compiled_loop import es_only_flight, simulate_compiled
+    faults = _every_fault()
+    first = simulate_compiled(noisy_design, 160.0, seed=6, faults=faults, locate=True, with_es_only=True,
+                              reuse_buffers=True)
+    kept = first.outputs.copy()
+    again = simulate_compiled(noisy_design, 150.0, seed=3, faults=faults, locate=True, with_es_only=True,
+                              reuse_buffers=True)
+    fresh = simulate_compiled(noisy_design, 150.0, seed=3, faults=faults, locate=True, with_es_only=True)
+    _same_flight(again, fresh)
+    _same_flight(es_only_flight(again), es_only_flight(fresh))
+    assert np.shares_memory(first.outputs, again.outputs) and not np.array_equal(_words(first.outputs[:100]),
+                                                                                  _words(kept[:100]))
