@@ -62,7 +62,7 @@ from arva_es.design.geometry import search_geometry
 
 from .campaign_spec import CampaignSpec, RunScenario, parse_spec, sample_run
 from .locate_run import describe_radius
-from .metrics import es_metrics, loiter_centre, vehicle_lost
+from .metrics import es_loiter_centre, es_metrics, loiter_centre, mission_metrics, time_inside_box, vehicle_lost
 
 OUTCOMES = ("success", "flip", "divergence", "never_converges", "converges_off_p_star", "design_refused")
 FAILURES = OUTCOMES[1:]
@@ -119,9 +119,10 @@ def _num(x):
     return None if x is None or not math.isfinite(x) else float(x)
 
 
-def judge(result, design) -> dict:
-    """Metrics and outcome class of a flown run (see the module docstring)."""
-    lost, reason = vehicle_lost(result)
+def judge(result, design, loss: tuple[bool, str] | None = None) -> dict:
+    """Metrics and outcome class of a flown run (see the module docstring); ``loss``:
+    :func:`~arva_es.host_sim.metrics.vehicle_lost` of the run, if already known."""
+    lost, reason = vehicle_lost(result) if loss is None else loss
     m = es_metrics(result) if result.steps > 1 else {}
     max_tilt = result.max_tilt_rad
     geo = design.geometry
@@ -160,8 +161,11 @@ def judge(result, design) -> dict:
                         "flown_s": result.steps * result.dt}}
 
 
-def judge_mission(result, design, es_outcome: str, lost: bool) -> dict:
+def judge_mission(result, design, es_outcome: str | None, lost: bool) -> dict:
     """Mission outcome and dig-point metrics of a flown run (see the module docstring).
+
+    ``es_outcome``: the run's ES class, or None if it was not judged on this flight (only a
+    ``flip`` counts here, and a flip is always ``lost``).
 
     ``dig_point_error_m``, ``t_dig_s``, ``depth_error_m`` as
     :func:`~arva_es.host_sim.locate_run.locate_metrics` (from the published estimates);
@@ -171,7 +175,6 @@ def judge_mission(result, design, es_outcome: str, lost: bool) -> dict:
     """
     from .locate_campaign import WRONG_M, dig_outcome
     from .locate_run import locate_metrics
-    from .metrics import mission_metrics
     track = result.extra.get("locate")
     if track is None:
         return {"mission_outcome": "not_flown", "mission_reason": "localisation off in the campaign spec",
@@ -226,6 +229,17 @@ def record_digest(result, es_only=None) -> str:
     return h.hexdigest()
 
 
+def _judged_on_es_only(result, lost: bool) -> bool:
+    """The mission is not lost, enters DIG, and its ES part did not end in the 1x1 m box."""
+    if lost or result.steps <= 1:
+        return False
+    mission = mission_metrics(result)
+    if mission["t_dig_entry_s"] is None:
+        return False
+    tc, centre = es_loiter_centre(result, mission)
+    return time_inside_box(tc, centre, np.asarray(result.design.geometry.p_star_plane), 1.0) is None
+
+
 def fly_and_judge(design, spec: CampaignSpec, scenario: RunScenario, reuse_buffers: bool = False):
     """Fly a run and judge it: ``(verdict, mission SimResult, ES-only SimResult or None)``.
 
@@ -248,15 +262,16 @@ def fly_and_judge(design, spec: CampaignSpec, scenario: RunScenario, reuse_buffe
     d = run_design(design, scenario)                    # p* is found numerically: once per run
     result = _fly(d, spec, scenario, spec.localisation, with_es_only=spec.localisation, reuse_buffers=reuse_buffers)
     try:
-        es = judge(result, d)
-        lost = es.pop("lost")
-        mission = judge_mission(result, d, es["outcome"], lost)
-        es_only, es_flight = None, "mission"
-        if not lost and es["metrics"]["t_box1_s"] is None and mission["mission"].get("t_dig_entry_s") is not None:
-            es_only = es_only_flight(result)
+        loss = vehicle_lost(result)
+        if _judged_on_es_only(result, loss[0]):         # the mission's other ES figures are not needed
+            es_only, es_flight = es_only_flight(result), "es_only"
             es = judge(es_only, d)
             es.pop("lost")
-            es_flight = "es_only"
+            mission = judge_mission(result, d, None, False)
+        else:
+            es_only, es_flight = None, "mission"
+            es = judge(result, d, loss)
+            mission = judge_mission(result, d, es["outcome"], es.pop("lost"))
     finally:
         result.extra.pop("es_only", None)               # its arrays go with it unless judged on
     return {**es, "es_flight": es_flight, **mission, "digest": record_digest(result, es_only)}, result, es_only

@@ -117,6 +117,13 @@ def mission_metrics(result, victim_plane_xy=None) -> dict:
             "time_in_phase_s": time_in, "dig_hover_error_m": hover}
 
 
+def es_loiter_centre(result, mission: dict) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`loiter_centre` over the ES part of the run: up to the first DIG tick of
+    ``mission`` (:func:`mission_metrics` of the run), the whole run if there is none."""
+    es_end = result.steps if mission["t_dig_entry_s"] is None else int(round(mission["t_dig_entry_s"] / result.dt))
+    return loiter_centre(result.time_s[:es_end], result.pos_plane[:es_end, :2], result.design.es.period_s)
+
+
 def es_metrics(result, mission: dict | None = None) -> dict:
     """The ES figures of :func:`compute_metrics` (box times, final loiter centre, speed,
     tracking) and the mission figures, without the rest: what a campaign judges a run on.
@@ -126,10 +133,7 @@ def es_metrics(result, mission: dict | None = None) -> dict:
     d = result.design
     geo = d.geometry
     mission = mission_metrics(result) if mission is None else mission
-    es_end = result.steps if mission["t_dig_entry_s"] is None else int(round(mission["t_dig_entry_s"] / result.dt))
-    t = result.time_s[:es_end]
-    plane = result.pos_plane[:es_end, :2]
-    tc, centre = loiter_centre(t, plane, d.es.period_s)
+    tc, centre = es_loiter_centre(result, mission)
     p_star = np.asarray(geo.p_star_plane)
     proj = np.asarray(geo.victim_projection_plane)
     final = centre[-1] if len(centre) else np.full(2, np.nan)
