@@ -193,17 +193,20 @@ def test_localisation_off_flies_the_es_alone(tmp_path):
 
 @pytest.mark.slow
 def test_dig_before_the_box_is_judged_on_an_es_only_flight():
-    """Run 30 of the default campaign with the tuned configuration at the 20 s alpha filter
-    (tuned.toml's 4 s reaches the box first) enters DIG (51 s) before its ES part reaches the
+    """Run 30 of the default campaign with the tuned configuration at the 20 s alpha filter and
+    the 1.96 m orbit it was measured with (at 20 s tuned.toml's 2.77 m orbit reaches the box
+    first) enters DIG (51 s) before its ES part reaches the
     1x1 m box: its ES class is that of the same run flown without the localisation, and the
     record says so; its mission verdict is still the mission flight's."""
     require_tool("gcc", "the compiled loop is C")
     from arva_es.configs import __file__ as configs_init
     from arva_es.host_sim.campaign_run import design_of, fly, fly_and_judge, judge, judge_mission
     from arva_es.host_sim.campaign_spec import load_spec, sample_run
-    text, n = re.subn(r"(?m)^alpha_filter_lambda_s = .*$", "alpha_filter_lambda_s = 20.0",
-                      (Path(configs_init).parent / "tuned.toml").read_text())
-    assert n == 1
+    text = (Path(configs_init).parent / "tuned.toml").read_text()
+    for key, value in (("alpha_filter_lambda_s", "20.0"), ("alpha_max", "2.5"), ("kappa", "0.4"),
+                       ("alpha_near", "0.625")):
+        text, n = re.subn(rf"(?m)^{key} = [^#\n]*", f"{key} = {value} ", text)
+        assert n == 1, key
     design = design_of(text)
     spec = load_spec()
     scenario = sample_run(spec, design, 30)

@@ -36,11 +36,14 @@ def flights():
     require_tool("gcc", "the compiled closed loop")
     require_module("cffi")
     spec = _far_spec()
-    # the experiment of CONTROLLER.md "ES under EMI" (measured with the 20 s alpha filter;
-    # with tuned.toml's 4 s these two starts close in even without the limit)
-    tuned, n = re.subn(r"^alpha_filter_lambda_s = .*$", "alpha_filter_lambda_s = 20.0", _text("tuned.toml"),
-                       flags=re.M)
-    assert n == 1
+    # the experiment of CONTROLLER.md "ES under EMI", with the tuning it was measured with (the
+    # 20 s alpha filter and the 1.96 m orbit: with tuned.toml's 4 s, or its 2.48 m orbit, these
+    # two starts close in even without the limit)
+    tuned = _text("tuned.toml")
+    for key, value in (("alpha_filter_lambda_s", "20.0"), ("alpha_max", "2.5"), ("kappa", "0.4"),
+                       ("alpha_near", "0.625")):
+        tuned, n = re.subn(rf"^{key} = [^#\n]*", f"{key} = {value} ", tuned, flags=re.M)
+        assert n == 1, key
     unlimited, n = re.subn(r"^heading_noise_max_rad = .*$", "heading_noise_max_rad = 1000.0", tuned, flags=re.M)
     assert n == 1
     out = {}

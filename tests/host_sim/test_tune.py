@@ -51,6 +51,7 @@ def test_two_trials_write_the_tuned_configuration(tmp_path):
     assert len(res["trials"]) == 2
     base = load_config(DEFAULT_CONFIG_PATH)
     assert res["trials"][0]["values"]["kappa"] == base.es.kappa      # trial 0 is the given tuning
+    assert res["trials"][0]["values"]["settle_orbits"] == base.es.settle_orbits
     assert res["trials"][1]["values"] != res["trials"][0]["values"]
     tuned = load_config(out / "tuned.toml")
     assert tuned.es.kappa == res["best"]["values"]["kappa"]
@@ -59,15 +60,36 @@ def test_two_trials_write_the_tuned_configuration(tmp_path):
     assert json.loads((out / f"trial-{res['best']['trial']:03d}" / "report.json").read_text())["runs"] == 3
 
 
-def test_trials_keep_the_orbit_schedule_of_the_starting_configuration():
-    """alpha_near follows alpha_max at the starting ratio (tuned 1/4, paper 1: no schedule)."""
+def test_trial_parameters_map_to_the_configuration():
+    """The gain is searched as kappa*alpha and the small orbit as a ratio of the large one;
+    trial 0, the starting configuration's own parameters, writes it back unchanged."""
     from importlib import resources
 
     from arva_es.design import parse_config
-    from arva_es.host_sim.tune import trial_config
-    values = {"kappa": 0.3, "alpha_max": 5.0, "omega_rad_s": 0.6, "alpha_filter_lambda_s": 10.0,
-              "lowpass_cutoff_hz": 0.2}
-    for name, near in (("tuned.toml", 1.25), ("paper.toml", 5.0)):
+    from arva_es.host_sim.tune import config_values, start_params, trial_config
+    params = {"alpha_max": 5.0, "kappa_alpha": 1.5, "omega_rad_s": 0.6, "alpha_filter_lambda_s": 3.0,
+              "lowpass_cutoff_hz": 0.2, "alpha_near_ratio": 0.3, "settle_step_m": 0.8, "settle_orbits": 1}
+    for name, start in (("tuned.toml", (5.0, 2.0, 0.3, 2)), ("paper.toml", (20.0, 1.4, 1.0, 2))):
         text = (resources.files("arva_es.configs") / name).read_text(encoding="utf-8")
-        es = parse_config(trial_config(text, values)).es
-        assert (es.alpha_max, es.alpha_near, es.kappa) == (5.0, near, 0.3), name
+        base = start_params(text)
+        assert (base["alpha_max"], base["kappa_alpha"], base["alpha_near_ratio"], base["settle_orbits"]) == start
+        assert trial_config(text, base) == text, name
+        es = parse_config(trial_config(text, params)).es
+        assert (es.alpha_max, es.kappa, es.alpha_near, es.settle_step_m, es.settle_orbits) == (5.0, 0.3, 1.5, 0.8, 1)
+        assert (es.omega_rad_s, es.alpha_filter_lambda_s) == (0.6, 3.0)
+    odd = config_values({**params, "alpha_max": 3.14159, "kappa_alpha": 1.0, "alpha_near_ratio": 1.0})
+    assert (odd["alpha_max"], odd["kappa"], odd["alpha_near"]) == (3.142, 0.3183, 3.142)   # 4 digits, near <= max
+
+
+def test_suggest_draws_every_parameter_of_the_space_within_its_range():
+    require_module("optuna")
+    import optuna
+
+    from arva_es.host_sim.tune import SPACE, suggest
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=3))
+    for _ in range(20):
+        p = suggest(study.ask())
+        assert set(p) == {name for name, *_ in SPACE}
+        for name, lo, hi, _ in SPACE:
+            assert lo <= p[name] <= hi, name
+        assert isinstance(p["settle_orbits"], int)
