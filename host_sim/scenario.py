@@ -9,10 +9,12 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
+
 from arva_es.files import write_text_atomic
 
 from .closed_loop import SimResult, simulate
-from .locate_run import describe_radius
+from .locate_run import LocateFeed, describe_radius, locate_metrics
 from .metrics import compute_metrics, paper_comparison
 
 
@@ -34,7 +36,6 @@ def start_from_victim(design, distance_m: float):
     """A start point ``distance_m`` from the victim's projection on the search plane, along
     -x_p, on the plane (NED): beyond the receiver range the mission begins with the strip
     search."""
-    import numpy as np
     geo = design.geometry
     proj = np.asarray(geo.victim_projection_plane, dtype=float)
     return geo.plane_to_ned(np.array([proj[0] - float(distance_m), proj[1]]))
@@ -43,7 +44,6 @@ def start_from_victim(design, distance_m: float):
 def run_scenario(design, mode: str, duration_s: float, seed: int, out_dir: Path | None,
                  figures: bool = True, start_ned=None) -> tuple[SimResult, dict]:
     """Simulate, compute the metrics and write them (and the figure) into ``out_dir``."""
-    from .locate_run import LocateFeed, locate_metrics
     # the whole mission: the host build of the localisation unit runs in the loop
     result = simulate(design, make_controller(design, mode), duration_s, seed=seed,
                       locate=LocateFeed(design), start_ned=start_ned)
