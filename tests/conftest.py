@@ -45,6 +45,15 @@ def paper_design():
     return compute_design(load_config())
 
 
+@pytest.fixture(scope="session")
+def tuned_design():
+    """The design of configs/tuned.toml (the tuning a flight should use), computed once per session."""
+    from importlib import resources
+
+    from arva_es.design import compute_design, parse_config
+    return compute_design(parse_config((resources.files("arva_es.configs") / "tuned.toml").read_text(encoding="utf-8")))
+
+
 def schedule_config_text(**es_values) -> str:
     """configs/tuned.toml (the shipped orbit schedule) with ``[es]`` values replaced."""
     import re

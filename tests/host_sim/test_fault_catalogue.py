@@ -2,8 +2,8 @@
 
 Each case is short (the fault, then the 10 s recovery window of host_sim/faults.py); the
 verdict is :func:`arva_es.host_sim.metrics.vehicle_lost` (tilt > 90 deg, or not back within
-2 m of the reference 10 s after the fault ends).  The Monte Carlo over random scenarios is
-``scripts/monte_carlo.py``.
+2 m of the reference 10 s after the fault ends).  The Monte Carlo over random scenarios, onsets
+and seeds is ``arva-es campaign`` (configs/campaign-default.toml, tests/host_sim/test_campaign.py).
 """
 
 import math
@@ -52,7 +52,7 @@ def sil(paper_design):
 @pytest.mark.slow
 @pytest.mark.parametrize("case", sorted(CATALOGUE))
 def test_fault_does_not_lose_the_vehicle(paper_design, sil, case):
-    """One seed per case here (CI time); scripts/monte_carlo.py draws onsets and seeds."""
+    """One seed per case here (CI time); ``arva-es campaign`` draws onsets and seeds."""
     seed = 1 + sorted(CATALOGUE).index(case) % 3
     from arva_es.host_sim.closed_loop import simulate
     from arva_es.host_sim.metrics import vehicle_lost
@@ -60,6 +60,21 @@ def test_fault_does_not_lose_the_vehicle(paper_design, sil, case):
     res = simulate(paper_design, sil, duration, seed=seed, faults=scenario, stop_when_flipped=True)
     lost, why = vehicle_lost(res)
     assert not lost, f"{case}, seed {seed}: {why}"
+
+
+@pytest.mark.parametrize("case", sorted(CATALOGUE))
+def test_fault_does_not_lose_the_vehicle_with_the_tuned_configuration(tuned_design, case):
+    """The same catalogue with configs/tuned.toml (faster, larger orbit; the orbit schedule),
+    in the compiled loop (the SIL's bits, tests/host_sim/test_compiled_loop.py): no case loses
+    the vehicle either."""
+    require_tool("gcc", "the compiled closed loop")
+    from arva_es.host_sim.compiled_loop import simulate_compiled
+    from arva_es.host_sim.metrics import vehicle_lost
+    seed = 1 + sorted(CATALOGUE).index(case) % 3
+    scenario, duration = CATALOGUE[case]
+    res = simulate_compiled(tuned_design, duration, seed=seed, faults=scenario, stop_when_flipped=True)
+    lost, why = vehicle_lost(res)
+    assert not lost, f"tuned.toml, {case}, seed {seed}: {why}"
 
 
 @pytest.mark.slow
@@ -80,17 +95,20 @@ def test_shaped_reference_in_the_loop_respects_v_max_and_a_max(paper_design, sil
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("config", ["paper", "tuned"])
 @pytest.mark.parametrize("case, speed_bound", [("paper_100s", 1.05), ("position_step_5m", 1.15)])
-def test_speed_and_combined_tilt_stay_at_their_limits(paper_design, case, speed_bound):
+def test_speed_and_combined_tilt_stay_at_their_limits(request, config, case, speed_bound):
     """The cascade's 3-D velocity command and tilt-vector limits in flight: the paper
     scenario within 1.05 v_max; a 5 m diagonal position step (the loops are asked for v_max
     in a diagonal direction: 6.5 m/s and 48 deg before the limits were vectors) within
-    1.15 v_max; the true tilt within 1 deg of max_tilt in both."""
+    1.15 v_max; the true tilt within 1 deg of max_tilt in both.  With the paper's tuning and
+    with configs/tuned.toml."""
     require_tool("gcc", "the compiled closed loop")
+    design = request.getfixturevalue(f"{config}_design")
     from arva_es.host_sim.compiled_loop import simulate_compiled
     from arva_es.host_sim.metrics import tilt_rad
     scen, dur = (None, 100.0) if case == "paper_100s" else CATALOGUE[case]
-    run = simulate_compiled(paper_design, dur, seed=1, faults=scen)
-    v = paper_design.config.vehicle
+    run = simulate_compiled(design, dur, seed=1, faults=scen)
+    v = design.config.vehicle
     assert np.linalg.norm(run.vel_ned, axis=1).max() <= speed_bound * v.v_max_mps
     assert tilt_rad(run.true_state).max() <= v.max_tilt_rad + math.radians(1.0)
