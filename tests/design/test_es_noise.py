@@ -23,8 +23,9 @@ def _with(text: str, key: str, value: str) -> str:
 
 
 @pytest.fixture(scope="module")
-def tuned():
-    return compute_design(parse_config(_text("tuned.toml")))
+def tuned(tuned_design):
+    """configs/tuned.toml's design (the session fixture of tests/conftest.py)."""
+    return tuned_design
 
 
 def _check(d):
