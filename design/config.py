@@ -455,25 +455,61 @@ def parse_config(text: str, source: str = "<string>") -> Config:
     return cfg
 
 
-def load_config(path: str | Path | None = None) -> Config:
-    """Load and validate a configuration file (default: ``configs/paper.toml``).
+#: The packaged folder of configurations (``configs/`` in a checkout); campaign specs
+#: (``campaign-*.toml``) live there too but are not configurations.
+PACKAGED = resources.files("arva_es.configs")
+
+
+def packaged_configs() -> tuple[str, ...]:
+    """Names of the configurations shipped with the package (``paper``, ``tuned``, ...)."""
+    return tuple(sorted(p.name[:-5] for p in PACKAGED.iterdir()
+                        if p.name.endswith(".toml") and not p.name.startswith("campaign-")))
+
+
+def find_config(path: str | Path | None = None):
+    """The file ``--config`` names: a file here, else a packaged configuration.
+
+    A name (``tuned``, ``tuned.toml``) or a relative path whose file is not here but whose
+    name is packaged (``configs/tuned.toml`` outside a checkout) gives the packaged file, so
+    the commands that name a configuration work the same from a wheel.
 
     Parameters
     ----------
     path : str or Path, optional
-        The TOML file.
+        A file, or a packaged configuration's name; None: ``paper``.
 
     Returns
     -------
-    Config
+    Path or importlib.resources.abc.Traversable
 
     Raises
     ------
     ConfigError
-        If the file cannot be read, is larger than :data:`MAX_CONFIG_BYTES`, is not UTF-8
-        text, or any value is invalid.
+        Neither a file nor a packaged name; the message lists the packaged names.
     """
-    p = Path(path) if path is not None else DEFAULT_CONFIG_PATH
+    if path is None:
+        return DEFAULT_CONFIG_PATH
+    p = Path(path)
+    if p.is_file() or (p.exists() and not p.is_dir()):     # a file, or a device (read refused below)
+        return p
+    name = p.name[:-5] if p.name.endswith(".toml") else p.name
+    if not p.is_absolute() and name in packaged_configs() and (p.parent == Path(".") or not p.exists()):
+        return PACKAGED / f"{name}.toml"
+    what = "is a folder" if p.is_dir() else "no such file"
+    raise ConfigError(f"{path}: cannot read configuration: {what}, nor a packaged one (packaged: "
+                      f"{', '.join(packaged_configs())}; e.g. --config tuned)")
+
+
+def read_config_text(path: str | Path | None = None) -> tuple[str, str]:
+    """The text of a configuration file and where it came from (see :func:`find_config`).
+
+    Raises
+    ------
+    ConfigError
+        If the file cannot be found or read, is larger than :data:`MAX_CONFIG_BYTES` or is
+        not UTF-8 text.
+    """
+    p = find_config(path)
     try:
         with p.open("rb") as fh:
             data = fh.read(MAX_CONFIG_BYTES + 1)
@@ -485,7 +521,29 @@ def load_config(path: str | Path | None = None) -> Config:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise ConfigError(f"{p}: not UTF-8 text (byte {exc.start}: {data[exc.start]:#04x})") from None
-    return parse_config(text, source=str(p))
+    return text, str(p)
+
+
+def load_config(path: str | Path | None = None) -> Config:
+    """Load and validate a configuration file (default: ``configs/paper.toml``).
+
+    Parameters
+    ----------
+    path : str or Path, optional
+        The TOML file, or the name of a packaged configuration (:func:`find_config`).
+
+    Returns
+    -------
+    Config
+
+    Raises
+    ------
+    ConfigError
+        If the file cannot be found or read, is larger than :data:`MAX_CONFIG_BYTES`, is
+        not UTF-8 text, or any value is invalid.
+    """
+    text, source = read_config_text(path)
+    return parse_config(text, source=source)
 
 
 def reference_markdown() -> str:

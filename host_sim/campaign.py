@@ -29,8 +29,8 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 from arva_es.design import parse_config
-from arva_es.design.config import DEFAULT_CONFIG_PATH
-from arva_es.errors import ConfigError, DesignRefused, InputError
+from arva_es.design.config import read_config_text
+from arva_es.errors import DesignRefused, InputError
 from arva_es.files import write_text_atomic
 
 from .campaign_run import FAILURES, design_of, run_record
@@ -208,7 +208,7 @@ def main(args) -> int:
                 raise CampaignFolderError(f"{out}: --resume with another {what} than the campaign's ({given})")
         runs = args.runs or manifest["runs"]
     else:
-        config_text, config_src = _read(args.config, DEFAULT_CONFIG_PATH, "configuration", ConfigError)
+        config_text, config_src = read_config_text(args.config)
         spec_text, spec_src = _read(args.spec, DEFAULT_SPEC_PATH, "campaign spec", CampaignSpecError)
         parse_config(config_text, source=config_src)
         spec = parse_spec(spec_text, source=spec_src)

@@ -22,7 +22,7 @@ import sys
 import time
 from pathlib import Path
 
-from arva_es.design.config import DEFAULT_CONFIG_PATH
+from arva_es.design.config import read_config_text
 from arva_es.errors import ConfigError, InputError
 from arva_es.files import write_text_atomic
 
@@ -132,8 +132,8 @@ def main(args) -> int:
     if not 0.0 <= args.min_success <= 1.0:
         raise InputError(f"--min-success must be in [0, 1], got {args.min_success}")
     out = Path(args.out)
+    config_text, _ = read_config_text(args.config)
     try:
-        config_text = (Path(args.config) if args.config else DEFAULT_CONFIG_PATH).read_text(encoding="utf-8")
         spec_text = (Path(args.spec) if args.spec else DEFAULT_SPEC_PATH).read_text(encoding="utf-8")
     except OSError as exc:
         raise InputError(f"cannot read {exc.filename}: {exc.strerror}") from None

@@ -147,3 +147,29 @@ def test_every_hostile_config_is_exit_2_with_nothing_written(name, content, tmp_
     assert cli.main(["generate", "--config", str(path), "--out", str(out)]) == 2
     assert "ConfigError" in capsys.readouterr().err
     assert not out.exists() and not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+
+
+def test_packaged_configurations_are_found_by_name_from_any_folder(tmp_path, monkeypatch):
+    """``--config tuned`` (or ``configs/tuned.toml`` outside a checkout) is the packaged file."""
+    from arva_es.design.config import PACKAGED, find_config, packaged_configs
+    monkeypatch.chdir(tmp_path)
+    assert set(packaged_configs()) >= {"paper", "tuned"} and "campaign-default" not in packaged_configs()
+    tuned = (PACKAGED / "tuned.toml").read_text(encoding="utf-8")
+    for name in ("tuned", "tuned.toml", "configs/tuned.toml"):
+        assert find_config(name).read_text(encoding="utf-8") == tuned, name
+    assert load_config("paper") == load_config()
+    (tmp_path / "tuned").mkdir()                          # a folder of that name does not hide it
+    assert find_config("tuned").read_text(encoding="utf-8") == tuned
+    mine = tmp_path / "tuned.toml"                        # a file here comes first
+    mine.write_text(TEXT)
+    assert find_config("tuned.toml").resolve() == mine
+
+
+@pytest.mark.parametrize("given", ["nope", "configs/nope.toml", "/nonexistent/tuned.toml", "."])
+def test_an_unknown_configuration_lists_the_packaged_ones(given, tmp_path, monkeypatch, capsys):
+    from arva_es import cli
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["design", "--config", given]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "ConfigError" in err and given in err
+    assert "(packaged: paper, tuned;" in err
