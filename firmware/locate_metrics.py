@@ -18,7 +18,7 @@ from arva_es.codegen.toolchain import ARM_SIZE
 
 from .build import OPT_LEVELS, find_tool
 from .locate_pil import LocatePIL
-from .metrics import CPU_HZ
+from .metrics import CPU_HZ, PROGRESS_EVERY
 from .stack_usage import read_call_graph, worst_stack
 
 ENTRY_POINTS = ("arva_es_locate_push", "arva_es_locate_step")
@@ -53,9 +53,12 @@ def _flash(image) -> int:
     return int(cols[0]) + int(cols[1])
 
 
-def measure_locate(design, inputs: np.ndarray) -> dict:
+def measure_locate(design, inputs: np.ndarray, progress=None) -> dict:
     """Replay the samples of ``inputs`` (INPUT_DTYPE, one per tick) through the ARM build of
-    the unit at -O2 and -Os, pushing on ``arva_new`` ticks and stepping at ``locate.work_hz``."""
+    the unit at -O2 and -Os, pushing on ``arva_new`` ticks and stepping at ``locate.work_hz``.
+
+    ``progress(n)``, if given, is told how many more ticks were replayed (``len(OPT_LEVELS)``
+    x ``len(inputs)`` in all)."""
     every = design.rates.llc_hz // design.config.locate.work_hz
     duration = len(inputs) * design.rates.ts_llc
     new = inputs["arva_new"] != 0
@@ -78,6 +81,10 @@ def measure_locate(design, inputs: np.ndarray) -> dict:
                 steps.setdefault(_classify(bits), []).append(unit.last_instructions)
                 total += unit.last_instructions
                 published += bool(bits & _BIT["PUBLISHED"])
+            if progress is not None and (k + 1) % PROGRESS_EVERY == 0:
+                progress(PROGRESS_EVERY)
+        if progress is not None and len(inputs) % PROGRESS_EVERY:
+            progress(len(inputs) % PROGRESS_EVERY)
         all_steps = [v for vs in steps.values() for v in vs]
         graph = read_call_graph(unit.image.call_graphs)
         stacks = {fn: worst_stack(graph, fn) for fn in ENTRY_POINTS}

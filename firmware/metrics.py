@@ -75,9 +75,16 @@ def instruction_stats(counts: TickCounts) -> dict[str, dict[str, float]]:
     return out
 
 
+#: Ticks between two calls of a ``progress`` callback (emulation runs a few thousand per second).
+PROGRESS_EVERY = 500
+
+
 def replay_counts(design, inputs: np.ndarray, opt: str, real: str = "float",
-                  sources: dict[str, str] | None = None) -> TickCounts:
-    """Replay recorded inputs through the ARM build under unicorn, counting instructions."""
+                  sources: dict[str, str] | None = None, progress=None) -> TickCounts:
+    """Replay recorded inputs through the ARM build under unicorn, counting instructions.
+
+    ``progress(n)``, if given, is told every :data:`PROGRESS_EVERY` ticks how many were replayed.
+    """
     pil = PILController(design, opt=opt, count_instructions=True, real=real, sources=sources)
     n = len(inputs)
     instr = np.empty(n, dtype=np.int64)
@@ -85,6 +92,10 @@ def replay_counts(design, inputs: np.ndarray, opt: str, real: str = "float",
     for k in range(n):
         outputs[k] = pil.tick(inputs[k])
         instr[k] = pil.last_instructions
+        if progress is not None and (k + 1) % PROGRESS_EVERY == 0:
+            progress(PROGRESS_EVERY)
+    if progress is not None and n % PROGRESS_EVERY:
+        progress(n % PROGRESS_EVERY)
     return TickCounts(instructions=instr, status=outputs["status"].copy(), outputs=outputs)
 
 
@@ -137,7 +148,13 @@ def within_budget(m: dict) -> bool:
     return all(c["ok"] is not False for opt in OPT_LEVELS for c in m[opt]["budget"].values())
 
 
-def measure(design, inputs: np.ndarray, reference_outputs: np.ndarray | None = None) -> dict:
+#: Replays of the recorded ticks :func:`measure` makes (one per level of OPT_LEVELS, and the
+#: double-precision build): a progress bar's total is this times the ticks.
+REPLAYS = len(OPT_LEVELS) + 1
+
+
+def measure(design, inputs: np.ndarray, reference_outputs: np.ndarray | None = None,
+            progress=None) -> dict:
     """All metrics for recorded inputs (``INPUT_DTYPE`` records of a closed-loop run).
 
     Parameters
@@ -148,6 +165,8 @@ def measure(design, inputs: np.ndarray, reference_outputs: np.ndarray | None = N
     reference_outputs : ndarray, optional
         The outputs the host (SIL) produced for them; when given, every float build's
         outputs are compared with them bit for bit (``mismatched_words``).
+    progress : callable, optional
+        ``progress(n)``: n more ticks replayed (:data:`REPLAYS` x ``len(inputs)`` in all).
 
     Returns
     -------
@@ -157,7 +176,7 @@ def measure(design, inputs: np.ndarray, reference_outputs: np.ndarray | None = N
     sources = generate_sources(design)    # one generation for every build of this run
     result: dict = {}
     for opt in OPT_LEVELS:
-        counts = replay_counts(design, inputs, opt, sources=sources)
+        counts = replay_counts(design, inputs, opt, sources=sources, progress=progress)
         image = build_image(sources, opt=opt)
         stack = stack_depth(image)
         entry = {"instructions": instruction_stats(counts),
@@ -174,7 +193,7 @@ def measure(design, inputs: np.ndarray, reference_outputs: np.ndarray | None = N
         result[opt] = entry
     ref_opt = "O2"
     double = instruction_stats(replay_counts(design, inputs, ref_opt, real="double",
-                                             sources=sources))
+                                             sources=sources, progress=progress))
     flt = result[ref_opt]["instructions"]
     result["double_over_float"] = {
         name: (round(double[name]["mean"] / flt[name]["mean"], 2)

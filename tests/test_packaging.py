@@ -58,17 +58,43 @@ def test_wheel_holds_one_import_package_with_its_data(wheel):
     assert tops == {"arva_es", next(t for t in tops if t.endswith(".dist-info"))}
     for needed in ("arva_es/configs/paper.toml", "arva_es/codegen/templates/arva_es.c.j2",
                    "arva_es/codegen/templates/px4/module.cpp.j2", "arva_es/firmware/target/startup.c",
-                   "arva_es/cli.py", "arva_es/design/config.py"):
+                   "arva_es/cli.py", "arva_es/commands/campaign.py", "arva_es/design/config.py"):
         assert needed in names, needed
+
+
+def fresh_venv(where: Path) -> Path:
+    """A new venv of the base interpreter that sees this environment's dependencies.
+
+    Whether the tests run in a venv or on a system interpreter, the new venv is made by the
+    base interpreter (not ``--system-site-packages``: from inside a venv those are the base
+    interpreter's, without this venv's numpy or control), and a ``.pth`` file lists this
+    environment's site-packages folders.  Python appends a ``.pth`` file's folders to
+    ``sys.path`` without reading the ``.pth`` files inside them, so an editable install of
+    the checkout there stays invisible: ``arva_es`` can only come from the wheel.  Returns
+    the venv's python.
+    """
+    import site
+    import sysconfig
+    base = getattr(sys, "_base_executable", None) or sys.executable
+    subprocess.run([base, "-m", "venv", str(where)], check=True)
+    py = where / "bin" / "python"
+    purelib = subprocess.run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                             capture_output=True, text=True, check=True).stdout.strip()
+    ours = [*site.getsitepackages(), sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]]
+    if site.ENABLE_USER_SITE:
+        ours.append(site.getusersitepackages())
+    dirs = list(dict.fromkeys(d for d in ours if Path(d).is_dir()))
+    (Path(purelib) / "this-environments-dependencies.pth").write_text("\n".join(dirs) + "\n")
+    return py
 
 
 @pytest.mark.slow
 def test_wheel_in_a_fresh_venv_designs_and_runs_from_another_folder(wheel, tmp_path):
     require_tool("gcc", "the SIL build and the plant are compiled C")
     venv = tmp_path / "venv"
-    subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", str(venv)], check=True)
-    py, exe = venv / "bin" / "python", venv / "bin" / "arva-es"
-    subprocess.run([str(py), "-m", "pip", "install", "-q", "--no-deps", str(wheel)], check=True)
+    py = fresh_venv(venv)
+    exe = venv / "bin" / "arva-es"
+    subprocess.run([str(py), "-m", "pip", "install", "-q", "--no-deps", "--no-index", str(wheel)], check=True)
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
 
@@ -79,6 +105,8 @@ def test_wheel_in_a_fresh_venv_designs_and_runs_from_another_folder(wheel, tmp_p
     where = subprocess.run([str(py), "-c", "import arva_es.cli as m; print(m.__file__)"],
                            cwd=elsewhere, capture_output=True, text=True, check=True).stdout
     assert Path(where.strip()).is_relative_to(venv), where      # the wheel, not the checkout
+    tuned = run("design", "--config", "tuned")                 # a packaged configuration by name
+    assert tuned.returncode == 0 and "tuned.toml" in tuned.stdout, tuned.stderr
     design = run("design")
     assert design.returncode == 0, design.stderr
     assert "all checks passed" in design.stdout

@@ -1,0 +1,27 @@
+"""``arva-es tune``: search the ES tuning for the fastest search a campaign still flies safely."""
+
+from __future__ import annotations
+
+HELP = "search the ES tuning for the fastest search a campaign flies safely"
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("--config", metavar="NAME|PATH", default="paper",
+                        help="configuration whose tuning is trial 0 (a file or a packaged name)")
+    parser.add_argument("--spec", metavar="PATH", default=None,
+                        help="campaign spec each trial flies (default: the packaged campaign-default.toml)")
+    parser.add_argument("--trials", type=int, required=True, metavar="N", help="tunings tried (the first: --config's)")
+    parser.add_argument("--runs", type=int, default=200, metavar="R", help="campaign runs per trial")
+    parser.add_argument("--min-success", type=float, default=0.99, metavar="P", help="feasible if success >= P")
+    parser.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the optimiser")
+    parser.add_argument("--jobs", type=int, default=None, metavar="J", help="worker processes (default: all cores)")
+    parser.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                        help="Dask scheduler, as for campaign (default: local processes)")
+    parser.add_argument("--out", metavar="DIR", default="out/tune", help="tuning folder")
+    parser.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    parser.add_argument("--no-figures", action="store_true", help="skip the best trial's PNG plots")
+
+
+def run(args) -> int:
+    from arva_es.host_sim import tune
+    return tune.main(args)
