@@ -49,8 +49,9 @@ if [ ! -x "$venv/bin/python" ] || ! cmp -s "$here/px4_sitl_requirements.txt" "$v
   "$venv/bin/pip" install --quiet -r "$here/px4_sitl_requirements.txt"
   cp "$here/px4_sitl_requirements.txt" "$venv/requirements.txt"
 fi
-# PX4's build runs with the venv first on PATH; the helper runs with the project's python3
-# (arva_es and pyulog from `pip install -e '.[test]'`, as .ci/install does).
+# The helper runs with the project's python3 (arva_es and pyulog from `pip install -e
+# '.[test]'`, as .ci/install does; the user's venv, if one is active); PX4's build with the
+# venv above (step 3).
 py=python3
 
 # 2. The modules, as an EXTERNAL_MODULES_LOCATION (PX4's tree is not edited).  Files are
@@ -63,8 +64,13 @@ if command -v ccache >/dev/null 2>&1; then
 fi
 log "building px4_sitl_default in $px4_dir ($(date +%T))"
 start=$(date +%s)
-(cd "$px4_dir" && PATH="$venv/bin:$PATH" GIT_SUBMODULES_ARE_EVIL=1 \
-   make px4_sitl_default EXTERNAL_MODULES_LOCATION="$ext" > "$px4_dir-build.log" 2>&1) || {
+# PX4's build runs on the PX4 venv's interpreter even when the user's venv is active: PX4's
+# Makefile takes PYTHON_EXECUTABLE from VIRTUAL_ENV and CMake's FindPython3 prefers
+# VIRTUAL_ENV over PATH, and the user's venv has no kconfiglib.  Hide it and name the venv's.
+px4_py="$venv/bin/python"
+(cd "$px4_dir" && env -u VIRTUAL_ENV PATH="$venv/bin:$PATH" GIT_SUBMODULES_ARE_EVIL=1 \
+   make px4_sitl_default EXTERNAL_MODULES_LOCATION="$ext" PYTHON_EXECUTABLE="$px4_py" \
+        CMAKE_ARGS="-DPython3_EXECUTABLE=$px4_py" > "$px4_dir-build.log" 2>&1) || {
   tail -40 "$px4_dir-build.log" >&2; log "PX4 build failed (log: $px4_dir-build.log)"; exit 1; }
 log "build done in $(( $(date +%s) - start )) s"
 
