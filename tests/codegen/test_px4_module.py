@@ -144,6 +144,17 @@ def test_module_uses_descriptor_api(files):
     assert "stand-in" not in readme and "config_control_setpoints` |" not in readme
 
 
+def test_readme_names_only_what_an_installed_package_has(files):
+    """The wheel ships no tools/: the README says where the SITL check lives, each time."""
+    import re
+    text = " ".join(files["README.md"].split())
+    mentions = list(re.finditer(r"tools/\S+", text))
+    assert mentions
+    for m in mentions:
+        around = text[max(0, m.start() - 120):m.end() + 120]
+        assert "source repository" in around and "does not ship" in around, around
+
+
 def test_convert_source_clean_under_project_warnings(files, tmp_path):
     require_tool("gcc")
     from arva_es.codegen.toolchain import FP_FLAGS, WARNING_FLAGS
