@@ -80,7 +80,9 @@ def version() -> str:
 
 def lr_sum(terms) -> str:
     """C sum of ``terms`` added left to right, parenthesised as CONTROLLER.md writes it:
-    ``["a", "b", "c"]`` -> ``(a + b) + c``."""
+    ``["a", "b", "c"]`` -> ``(a + b) + c``; a product term is parenthesised too (MISRA C
+    rule 12.1; the same operations): ``["a * x", "b"]`` -> ``(a * x) + b``."""
+    terms = [f"({t})" if len(terms) > 1 and (" * " in t or " / " in t) else t for t in terms]
     out = terms[0]
     for i, t in enumerate(terms[1:]):
         out = f"{out if i == 0 else f'({out})'} + {t}"

@@ -10,6 +10,8 @@
 
 #include "arva_es_config.h"
 
+#include <stdbool.h>
+
 /*
  * Every arithmetic line is one rounded operation in the order written, as specified in
  * firmware/CONTROLLER.md; compile with -std=c99 -ffp-contract=off -fno-math-errno and do
@@ -188,7 +190,7 @@ void arva_es_plane_to_ned(const arva_es_real_t plane_xy[2], arva_es_real_t ned[3
 {
     int32_t i;
     for (i = 0; i < 3; ++i) {
-        ned[i] = (arva_es_r_p[i][0] * plane_xy[0] + arva_es_r_p[i][1] * plane_xy[1]) + arva_es_o_p[i];
+        ned[i] = ((arva_es_r_p[i][0] * plane_xy[0]) + (arva_es_r_p[i][1] * plane_xy[1])) + arva_es_o_p[i];
     }
 }
 
@@ -207,7 +209,7 @@ void arva_es_ned_to_plane3(const arva_es_real_t ned[3], arva_es_real_t plane[3])
     const arva_es_real_t d2 = ned[2] - arva_es_o_p[2];
     int32_t i;
     for (i = 0; i < 3; ++i) {
-        plane[i] = (arva_es_r_p[0][i] * d0 + arva_es_r_p[1][i] * d1) + arva_es_r_p[2][i] * d2;
+        plane[i] = ((arva_es_r_p[0][i] * d0) + (arva_es_r_p[1][i] * d1)) + (arva_es_r_p[2][i] * d2);
     }
 }
 
@@ -218,9 +220,9 @@ ARVA_ES_HOT void arva_es_rotate_to_ned(const arva_es_real_t v[3], arva_es_real_t
     const arva_es_real_t v0 = v[0];
     const arva_es_real_t v1 = v[1];
     const arva_es_real_t v2 = v[2];
-    ned[0] = (ARVA_ES_R_P_0_0 * v0 + ARVA_ES_R_P_0_1 * v1) + ARVA_ES_R_P_0_2 * v2;
-    ned[1] = (ARVA_ES_R_P_1_0 * v0 + ARVA_ES_R_P_1_1 * v1) + ARVA_ES_R_P_1_2 * v2;
-    ned[2] = (ARVA_ES_R_P_2_0 * v0 + ARVA_ES_R_P_2_1 * v1) + ARVA_ES_R_P_2_2 * v2;
+    ned[0] = ((ARVA_ES_R_P_0_0 * v0) + (ARVA_ES_R_P_0_1 * v1)) + (ARVA_ES_R_P_0_2 * v2);
+    ned[1] = ((ARVA_ES_R_P_1_0 * v0) + (ARVA_ES_R_P_1_1 * v1)) + (ARVA_ES_R_P_1_2 * v2);
+    ned[2] = ((ARVA_ES_R_P_2_0 * v0) + (ARVA_ES_R_P_2_1 * v1)) + (ARVA_ES_R_P_2_2 * v2);
 }
 
 /* R_P p + O_P: a plane point (the shaper's position) in NED. */
@@ -240,7 +242,7 @@ void arva_es_plane3_to_ned(const arva_es_real_t plane[3], arva_es_real_t ned[3])
 
 /* Finite and |x| <= limit: false for NaN and for +-Inf (the limit is finite), so this is
  * the finiteness test too, with no call. */
-ARVA_ES_HOT int32_t arva_es_plausible(arva_es_real_t v, arva_es_real_t limit)
+ARVA_ES_HOT bool arva_es_plausible(arva_es_real_t v, arva_es_real_t limit)
 {
     return ARVA_ES_FABS(v) <= limit;
 }
@@ -268,20 +270,22 @@ static arva_es_real_t arva_es_heading_gain(const arva_es_state_t *state, arva_es
 /* t brought into [-pi, pi) by one turn either way; 0 if still outside (NaN, corrupted). */
 static arva_es_real_t arva_es_heading_wrap(arva_es_real_t t)
 {
-    if (t >= ARVA_ES_PI) {
-        t = t - ARVA_ES_TWO_PI;
+    arva_es_real_t w = t;
+    if (w >= ARVA_ES_PI) {
+        w = w - ARVA_ES_TWO_PI;
     }
-    if (t < -ARVA_ES_PI) {
-        t = t + ARVA_ES_TWO_PI;
+    if (w < -ARVA_ES_PI) {
+        w = w + ARVA_ES_TWO_PI;
     }
-    return ((t >= -ARVA_ES_PI) && (t < ARVA_ES_PI)) ? t : ARVA_ES_R(0.0f);
+    return ((w >= -ARVA_ES_PI) && (w < ARVA_ES_PI)) ? w : ARVA_ES_R(0.0f);
 }
 
 /* First heading offset KAPPA * y reduced by whole turns (the heading of phase + KAPPA y). */
 static arva_es_real_t arva_es_heading_start(arva_es_real_t y)
 {
     const arva_es_real_t x = arva_es_trig_arg(ARVA_ES_KAPPA * y);
-    const int32_t n = (int32_t)(x * ARVA_ES_INV_TWO_PI + ((x >= ARVA_ES_R(0.0f)) ? ARVA_ES_R(0.5f) : ARVA_ES_R(-0.5f)));
+    const arva_es_real_t turns = (x * ARVA_ES_INV_TWO_PI) + ((x >= ARVA_ES_R(0.0f)) ? ARVA_ES_R(0.5f) : ARVA_ES_R(-0.5f));
+    const int32_t n = (int32_t)turns; /* rounded half away from zero */
     return arva_es_heading_wrap(x - (arva_es_real_t)n * ARVA_ES_TWO_PI);
 }
 
@@ -295,6 +299,8 @@ static void arva_es_heading_update(arva_es_state_t *state, arva_es_real_t yo)
         inc = -ARVA_ES_PI;
     } else if (!(inc <= ARVA_ES_PI)) {
         inc = ARVA_ES_R(0.0f); /* NaN */
+    } else {
+        /* inside [-pi, pi]: used as it is */
     }
     state->theta = arva_es_heading_wrap(state->theta + inc);
 }
@@ -326,7 +332,7 @@ uint32_t arva_es_arva_sample(arva_es_state_t *state, float field_strength)
             return ARVA_ES_STATUS_ARVA_GATED;
         }
         const arva_es_real_t yo = state->y_f;
-        state->lp_e = ARVA_ES_LP_A * state->lp_e + ARVA_ES_LP_C * (y - state->lp_u_prev);
+        state->lp_e = (ARVA_ES_LP_A * state->lp_e) + (ARVA_ES_LP_C * (y - state->lp_u_prev));
         state->lp_u_prev = y;
         state->y_f = y - state->lp_e;
         arva_es_heading_update(state, yo);
@@ -342,7 +348,11 @@ uint32_t arva_es_arva_sample(arva_es_state_t *state, float field_strength)
 
 static int32_t arva_es_since_next(int32_t since_y)
 {
-    return (since_y < ARVA_ES_SINCE_MAX) ? since_y + 1 : ARVA_ES_SINCE_MAX;
+    int32_t next = ARVA_ES_SINCE_MAX;
+    if (since_y < ARVA_ES_SINCE_MAX) {
+        next = since_y + 1;
+    }
+    return next;
 }
 
 /* The next ES interval moves the reference straight towards (tx, ty), at most step; returns
@@ -352,18 +362,18 @@ static int32_t arva_es_approach(arva_es_state_t *state, arva_es_real_t tx, arva_
 {
     const arva_es_real_t dx = tx - state->ref_plane[0];
     const arva_es_real_t dy = ty - state->ref_plane[1];
-    const arva_es_real_t d = ARVA_ES_SQRT(dx * dx + dy * dy);
+    const arva_es_real_t d = ARVA_ES_SQRT((dx * dx) + (dy * dy));
+    int32_t arrived = 0;
     if (d <= step) {
         state->delta[0] = dx;
         state->delta[1] = dy;
-        return 1;
-    }
-    {
+        arrived = 1;
+    } else {
         const arva_es_real_t g = step / d; /* d > 0 here, NaN fails above */
         state->delta[0] = dx * g;
         state->delta[1] = dy * g;
     }
-    return 0;
+    return arrived;
 }
 
 /* Strip search: waypoint j of the there-and-back cycle; line l = k / 2 runs from X0 to X1 for
@@ -371,12 +381,13 @@ static int32_t arva_es_approach(arva_es_state_t *state, arva_es_real_t tx, arva_
 static void arva_es_strip_step(arva_es_state_t *state)
 {
     const int32_t j = state->strip_wp;
-    const int32_t k = (j < ARVA_ES_STRIP_WAYPOINTS) ? j : ARVA_ES_STRIP_CYCLE - j;
+    const int32_t k = (j < ARVA_ES_STRIP_WAYPOINTS) ? j : (ARVA_ES_STRIP_CYCLE - j);
     const int32_t line = k / 2;
     const arva_es_real_t x = (((line + k) & 1) == 0) ? ARVA_ES_STRIP_X0 : ARVA_ES_STRIP_X1;
     const arva_es_real_t y = ARVA_ES_STRIP_Y0 + (arva_es_real_t)line * ARVA_ES_STRIP_DY;
     if (arva_es_approach(state, x, y, ARVA_ES_STRIP_STEP) != 0) {
-        state->strip_wp = (j + 1 < ARVA_ES_STRIP_CYCLE) ? j + 1 : 0;
+        const int32_t next = j + 1;
+        state->strip_wp = (next < ARVA_ES_STRIP_CYCLE) ? next : 0;
     }
 }
 
@@ -388,16 +399,18 @@ static void arva_es_orbit_end(arva_es_state_t *state, arva_es_real_t speed, arva
                               arva_es_real_t s)
 {
     const arva_es_real_t rad = speed * ARVA_ES_INV_OMEGA;
-    const arva_es_real_t cx = state->ref_plane[0] - rad * s;
-    const arva_es_real_t cy = state->ref_plane[1] + rad * c;
+    const arva_es_real_t cx = state->ref_plane[0] - (rad * s);
+    const arva_es_real_t cy = state->ref_plane[1] + (rad * c);
     const arva_es_real_t dx = cx - state->centre[0];
     const arva_es_real_t dy = cy - state->centre[1];
-    const arva_es_real_t d2 = dx * dx + dy * dy;
+    const arva_es_real_t d2 = (dx * dx) + (dy * dy);
     const arva_es_real_t y4 = (state->y_f * state->y_f) * (state->y_f * state->y_f);
     if ((d2 > ARVA_ES_RELEASE_D2) || !(y4 <= ARVA_ES_Y4_SETTLE)) {
         state->settled = 0;
     } else if (d2 <= ARVA_ES_SETTLE_D2) {
-        state->settled = (state->settled < ARVA_ES_SETTLE_ORBITS) ? state->settled + 1 : ARVA_ES_SETTLE_ORBITS;
+        state->settled = (state->settled < ARVA_ES_SETTLE_ORBITS) ? (state->settled + 1) : ARVA_ES_SETTLE_ORBITS;
+    } else {
+        /* between SETTLE and RELEASE: the count stays */
     }
     state->centre[0] = cx;
     state->centre[1] = cy;
@@ -433,8 +446,8 @@ uint32_t arva_es_es_step(arva_es_state_t *state)
         /* signal lost: hold the centre of the current orbit */
         const arva_es_real_t rad = state->speed / ARVA_ES_OMEGA;
         const arva_es_real_t arg = arva_es_trig_arg(state->arg);
-        state->hold[0] = state->ref_plane[0] - rad * arva_es_sinf(arg);
-        state->hold[1] = state->ref_plane[1] + rad * arva_es_cosf(arg);
+        state->hold[0] = state->ref_plane[0] - (rad * arva_es_sinf(arg));
+        state->hold[1] = state->ref_plane[1] + (rad * arva_es_cosf(arg));
         state->mode = ARVA_ES_MODE_HOLD;
         state->alpha_e = ARVA_ES_R(0.0f);
         state->alpha_u_prev = ARVA_ES_R(0.0f);
@@ -450,8 +463,8 @@ uint32_t arva_es_es_step(arva_es_state_t *state)
     }
     /* SEEK: the alpha filter follows the scheduled orbit (small once the centre settled) */
     target = (state->settled >= ARVA_ES_SETTLE_ORBITS) ? ARVA_ES_ALPHA_NEAR : ARVA_ES_ALPHA_MAX;
-    state->alpha_e = ARVA_ES_ALPHA_A * state->alpha_e
-                     + ARVA_ES_ALPHA_C * (target - state->alpha_u_prev);
+    state->alpha_e = (ARVA_ES_ALPHA_A * state->alpha_e)
+                     + (ARVA_ES_ALPHA_C * (target - state->alpha_u_prev));
     state->alpha_u_prev = target;
     alpha = target - state->alpha_e;
     state->speed = ARVA_ES_SQRT(alpha * ARVA_ES_OMEGA);
@@ -492,37 +505,41 @@ uint32_t arva_es_input_groups(const arva_es_input_t *input)
 }
 
 /* Clip *u to [-lim, lim]; returns 1 if it clipped. */
-ARVA_ES_HOT int32_t arva_es_clip(arva_es_real_t *u, arva_es_real_t lim)
+ARVA_ES_HOT uint32_t arva_es_clip(arva_es_real_t *u, arva_es_real_t lim)
 {
+    uint32_t clipped = 0u;
     if (*u > lim) {
         *u = lim;
-        return 1;
-    }
-    if (*u < -lim) {
+        clipped = 1u;
+    } else if (*u < -lim) {
         *u = -lim;
-        return 1;
+        clipped = 1u;
+    } else {
+        /* inside, or NaN (left to arva_es_safe_clamp) */
     }
-    return 0;
+    return clipped;
 }
 
 /* The last word on an actuator: finite and inside [lo, hi] whatever came in (NaN -> fb). */
 ARVA_ES_HOT arva_es_real_t arva_es_safe_clamp(arva_es_real_t u, arva_es_real_t lo, arva_es_real_t hi,
                                               arva_es_real_t fb)
 {
+    arva_es_real_t c;
     if (u > hi) {
-        return hi;
+        c = hi;
+    } else if (u < lo) {
+        c = lo;
+    } else {
+        /* cppcheck-suppress knownConditionTrueFalse ; false exactly for NaN, which cppcheck ignores */
+        c = (u >= lo) ? u : fb; /* only NaN fails here */
     }
-    if (u < lo) {
-        return lo;
-    }
-    /* cppcheck-suppress knownConditionTrueFalse ; false exactly for NaN, which cppcheck ignores */
-    return (u >= lo) ? u : fb; /* only NaN fails here */
+    return c;
 }
 
-/* (k[0] * xi[0] + k[1] * xi[1]) + k[2] * xi[2]: the internal model's part of a command. */
+/* ((k[0] * xi[0]) + (k[1] * xi[1])) + (k[2] * xi[2]): the internal model's part of a command. */
 ARVA_ES_HOT arva_es_real_t arva_es_im_part(const arva_es_real_t k[3], const arva_es_real_t xi[3])
 {
-    return (k[0] * xi[0] + k[1] * xi[1]) + k[2] * xi[2];
+    return ((k[0] * xi[0]) + (k[1] * xi[1])) + (k[2] * xi[2]);
 }
 
 /* xi = xi + (DPHI xi + GD e), all rows from the old xi: the internal model of
@@ -533,9 +550,9 @@ ARVA_ES_HOT void arva_es_roll_internal_model(arva_es_real_t xi[3], arva_es_real_
     const arva_es_real_t x0 = xi[0];
     const arva_es_real_t x1 = xi[1];
     const arva_es_real_t x2 = xi[2];
-    const arva_es_real_t t0 = (ARVA_ES_ROLL_DPHI_0_1 * x1 + ARVA_ES_ROLL_DPHI_0_2 * x2) + ARVA_ES_ROLL_GD_0 * e;
-    const arva_es_real_t t1 = (ARVA_ES_ROLL_DPHI_1_1 * x1 + ARVA_ES_ROLL_DPHI_1_2 * x2) + ARVA_ES_ROLL_GD_1 * e;
-    const arva_es_real_t t2 = (ARVA_ES_ROLL_DPHI_2_1 * x1 + ARVA_ES_ROLL_DPHI_2_2 * x2) + ARVA_ES_ROLL_GD_2 * e;
+    const arva_es_real_t t0 = ((ARVA_ES_ROLL_DPHI_0_1 * x1) + (ARVA_ES_ROLL_DPHI_0_2 * x2)) + (ARVA_ES_ROLL_GD_0 * e);
+    const arva_es_real_t t1 = ((ARVA_ES_ROLL_DPHI_1_1 * x1) + (ARVA_ES_ROLL_DPHI_1_2 * x2)) + (ARVA_ES_ROLL_GD_1 * e);
+    const arva_es_real_t t2 = ((ARVA_ES_ROLL_DPHI_2_1 * x1) + (ARVA_ES_ROLL_DPHI_2_2 * x2)) + (ARVA_ES_ROLL_GD_2 * e);
     xi[0] = x0 + t0;
     xi[1] = x1 + t1;
     xi[2] = x2 + t2;
@@ -544,71 +561,77 @@ ARVA_ES_HOT void arva_es_roll_internal_model(arva_es_real_t xi[3], arva_es_real_
 /* The attitude and rate stages of a roll or pitch loop: tilt command tc (already limited)
  * to a tilt-rate command (clipped to MAX_TILT_RATE, sat bit 1) to the torque (clipped to
  * u_max, sat bit 2).  Returns the sat bits. */
-ARVA_ES_HOT int32_t arva_es_attitude(arva_es_real_t tc, arva_es_real_t ang, arva_es_real_t rate, arva_es_real_t gr,
+ARVA_ES_HOT uint32_t arva_es_attitude(arva_es_real_t tc, arva_es_real_t ang, arva_es_real_t rate, arva_es_real_t gr,
                                      arva_es_real_t kr, arva_es_real_t u_max, arva_es_real_t *u)
 {
     arva_es_real_t rc = (tc - ang) * gr;
-    int32_t sat = arva_es_clip(&rc, ARVA_ES_MAX_TILT_RATE) << 1;
+    const uint32_t sat = arva_es_clip(&rc, ARVA_ES_MAX_TILT_RATE) << 1u;
     *u = (rate - rc) * kr;
-    return sat | (arva_es_clip(u, u_max) << 2);
+    return sat | (arva_es_clip(u, u_max) << 2u);
 }
 
 ARVA_ES_HOT arva_es_real_t arva_es_wrap_angle(arva_es_real_t a)
 {
+    arva_es_real_t w = a;
     if (a >= ARVA_ES_PI) {
-        return a - ARVA_ES_TWO_PI;
+        w = a - ARVA_ES_TWO_PI;
+    } else if (a < -ARVA_ES_PI) {
+        w = a + ARVA_ES_TWO_PI;
+    } else {
+        /* inside [-pi, pi), or NaN: unchanged */
     }
-    if (a < -ARVA_ES_PI) {
-        return a + ARVA_ES_TWO_PI;
-    }
-    return a;
+    return w;
 }
 
 ARVA_ES_HOT arva_es_real_t arva_es_clamp_error(arva_es_real_t e)
 {
+    arva_es_real_t c = e;
     if (e > ARVA_ES_MAX_POS_ERR) {
-        return ARVA_ES_MAX_POS_ERR;
+        c = ARVA_ES_MAX_POS_ERR;
+    } else if (e < -ARVA_ES_MAX_POS_ERR) {
+        c = -ARVA_ES_MAX_POS_ERR;
+    } else {
+        /* inside, or NaN: unchanged */
     }
-    if (e < -ARVA_ES_MAX_POS_ERR) {
-        return -ARVA_ES_MAX_POS_ERR;
-    }
-    return e;
+    return c;
 }
 
-ARVA_ES_HOT uint32_t arva_es_sat_bit(int32_t sat, int32_t loop_index)
+ARVA_ES_HOT uint32_t arva_es_sat_bit(uint32_t sat, uint32_t loop_index)
 {
-    return (sat != 0) ? (1u << (ARVA_ES_STATUS_SAT_SHIFT + loop_index)) : 0u;
+    return (sat != 0u) ? ((uint32_t)1u << ((uint32_t)ARVA_ES_STATUS_SAT_SHIFT + loop_index)) : 0u;
 }
 
 /* x = x * (lim / |x|) if |x| > lim (2 components, the sum of squares left to right);
  * returns 1 if it limited (never for NaN: n2 > lim2 is false).  One function per size,
  * written out: -Os does not unroll a loop over n. */
-ARVA_ES_HOT int32_t arva_es_limit2(arva_es_real_t x[2], arva_es_real_t lim)
+ARVA_ES_HOT uint32_t arva_es_limit2(arva_es_real_t x[2], arva_es_real_t lim)
 {
-    const arva_es_real_t n2 = x[0] * x[0] + x[1] * x[1];
-    if (n2 > lim * lim) {
+    const arva_es_real_t n2 = (x[0] * x[0]) + (x[1] * x[1]);
+    uint32_t limited = 0u;
+    if (n2 > (lim * lim)) {
         const arva_es_real_t g = lim / ARVA_ES_SQRT(n2);
         x[0] = x[0] * g;
         x[1] = x[1] * g;
-        return 1;
+        limited = 1u;
     }
-    return 0;
+    return limited;
 }
 
 /* x = x * (lim / |x|) if |x| > lim (3 components, the sum of squares left to right);
  * returns 1 if it limited (never for NaN: n2 > lim2 is false).  One function per size,
  * written out: -Os does not unroll a loop over n. */
-ARVA_ES_HOT int32_t arva_es_limit3(arva_es_real_t x[3], arva_es_real_t lim)
+ARVA_ES_HOT uint32_t arva_es_limit3(arva_es_real_t x[3], arva_es_real_t lim)
 {
-    const arva_es_real_t n2 = (x[0] * x[0] + x[1] * x[1]) + x[2] * x[2];
-    if (n2 > lim * lim) {
+    const arva_es_real_t n2 = ((x[0] * x[0]) + (x[1] * x[1])) + (x[2] * x[2]);
+    uint32_t limited = 0u;
+    if (n2 > (lim * lim)) {
         const arva_es_real_t g = lim / ARVA_ES_SQRT(n2);
         x[0] = x[0] * g;
         x[1] = x[1] * g;
         x[2] = x[2] * g;
-        return 1;
+        limited = 1u;
     }
-    return 0;
+    return limited;
 }
 
 /* A gyro never repeats a nonzero triple exactly: after STALE_TICKS repeats the estimator
@@ -621,10 +644,10 @@ ARVA_ES_HOT uint32_t arva_es_fresh_groups(arva_es_state_t *state, const arva_es_
     const arva_es_real_t r2 = (arva_es_real_t)input->rates_body_rps[2];
     /* equality written without == (-Wfloat-equal in PX4); NaN counts as equal, and NaN rates
      * make the rate group invalid anyway */
-    const int32_t same = !(r0 < state->last_rates[0]) && !(r0 > state->last_rates[0])
+    const bool same = !(r0 < state->last_rates[0]) && !(r0 > state->last_rates[0])
                          && !(r1 < state->last_rates[1]) && !(r1 > state->last_rates[1])
                          && !(r2 < state->last_rates[2]) && !(r2 > state->last_rates[2]);
-    const int32_t zero = !(r0 < ARVA_ES_R(0.0f)) && !(r0 > ARVA_ES_R(0.0f)) && !(r1 < ARVA_ES_R(0.0f))
+    const bool zero = !(r0 < ARVA_ES_R(0.0f)) && !(r0 > ARVA_ES_R(0.0f)) && !(r1 < ARVA_ES_R(0.0f))
                          && !(r1 > ARVA_ES_R(0.0f)) && !(r2 < ARVA_ES_R(0.0f)) && !(r2 > ARVA_ES_R(0.0f));
     if (same && !zero) {
         if ((state->stale >= 0) && (state->stale < ARVA_ES_STALE_TICKS)) {
@@ -656,9 +679,9 @@ static uint32_t arva_es_llc(arva_es_state_t *state, const arva_es_input_t *input
     arva_es_real_t ref_vel[3];
     arva_es_real_t ref_acc[3];
     uint32_t groups;
-    int32_t ref_ok;
+    bool ref_ok;
     arva_es_real_t u[4];
-    int32_t sat[4];
+    uint32_t sat[4];
     uint32_t bits = 0u;
 
     arva_es_rotate_to_ned(state->sh_vel, ref_vel);
@@ -671,37 +694,37 @@ static uint32_t arva_es_llc(arva_es_state_t *state, const arva_es_input_t *input
              && arva_es_plausible(ref_vel[1], ARVA_ES_INPUT_LIMIT_VELOCITY)
              && arva_es_plausible(ref_vel[2], ARVA_ES_INPUT_LIMIT_VELOCITY);
 
-    sat[0] = 0; /* one by one: an initialiser list becomes a call to memset at -Os */
-    sat[1] = 0;
-    sat[2] = 0;
-    sat[3] = 0;
+    sat[0] = 0u; /* one by one: an initialiser list becomes a call to memset at -Os */
+    sat[1] = 0u;
+    sat[2] = 0u;
+    sat[3] = 0u;
 
     if ((groups == ARVA_ES_GROUP_ALL) && ref_ok) {
         /* the saturated cascade (CONTROLLER.md): e, vc on the NED axes, tc over the lateral loops */
         arva_es_real_t e[3];
         arva_es_real_t vc[3];
         arva_es_real_t tc[2];
-        int32_t lim;
+        uint32_t lim;
         e[0] = arva_es_clamp_error((arva_es_real_t)input->pos_ned_m[0] - ref_ned[0]);
         e[1] = arva_es_clamp_error((arva_es_real_t)input->pos_ned_m[1] - ref_ned[1]);
         e[2] = arva_es_clamp_error((arva_es_real_t)input->pos_ned_m[2] - ref_ned[2]);
         /* velocity command: the reference's velocity plus the position loop, |vc| <= V_MAX */
-        vc[0] = ref_vel[0] - e[0] * ARVA_ES_PITCH_KPV;
-        vc[1] = ref_vel[1] - e[1] * ARVA_ES_ROLL_KPV;
-        vc[2] = ref_vel[2] - e[2] * ARVA_ES_VERTICAL_KPV;
+        vc[0] = ref_vel[0] - (e[0] * ARVA_ES_PITCH_KPV);
+        vc[1] = ref_vel[1] - (e[1] * ARVA_ES_ROLL_KPV);
+        vc[2] = ref_vel[2] - (e[2] * ARVA_ES_VERTICAL_KPV);
         lim = arva_es_limit3(vc, ARVA_ES_V_MAX);
         sat[0] = lim;
         sat[1] = lim;
         sat[3] = lim;
         /* tilt command (roll, pitch): the reference's acceleration, the velocity loop and
          * the internal model (orbit and wind), |tc| <= MAX_TILT */
-        tc[0] = (ref_acc[1] * ARVA_ES_ROLL_AFF
-                 + (vc[1] - (arva_es_real_t)input->vel_ned_mps[1]) * ARVA_ES_ROLL_GT)
+        tc[0] = ((ref_acc[1] * ARVA_ES_ROLL_AFF)
+                 + ((vc[1] - (arva_es_real_t)input->vel_ned_mps[1]) * ARVA_ES_ROLL_GT))
                 + arva_es_im_part(arva_es_roll_ki, state->xi_roll);
-        tc[1] = (ref_acc[0] * ARVA_ES_PITCH_AFF
-                 + (vc[0] - (arva_es_real_t)input->vel_ned_mps[0]) * ARVA_ES_PITCH_GT)
+        tc[1] = ((ref_acc[0] * ARVA_ES_PITCH_AFF)
+                 + ((vc[0] - (arva_es_real_t)input->vel_ned_mps[0]) * ARVA_ES_PITCH_GT))
                 + arva_es_im_part(arva_es_pitch_ki, state->xi_pitch);
-        lim = arva_es_limit2(tc, ARVA_ES_MAX_TILT) << 1;
+        lim = arva_es_limit2(tc, ARVA_ES_MAX_TILT) << 1u;
         sat[0] = sat[0] | lim
                  | arva_es_attitude(tc[0], (arva_es_real_t)input->euler_rad[0],
                                     (arva_es_real_t)input->rates_body_rps[0], ARVA_ES_ROLL_GR,
@@ -711,24 +734,26 @@ static uint32_t arva_es_llc(arva_es_state_t *state, const arva_es_input_t *input
                                     (arva_es_real_t)input->rates_body_rps[1], ARVA_ES_PITCH_GR,
                                     arva_es_pitch_kn[3], ARVA_ES_PITCH_U_MAX, &u[1]);
         /* thrust: vertical velocity loop plus the internal model, about hover */
-        u[3] = ((arva_es_real_t)input->vel_ned_mps[2] - vc[2]) * arva_es_vertical_kn[1]
+        u[3] = (((arva_es_real_t)input->vel_ned_mps[2] - vc[2]) * arva_es_vertical_kn[1])
                + arva_es_im_part(&arva_es_vertical_kn[2], state->xi_vertical);
         u[3] = u[3] + ARVA_ES_HOVER_THRUST;
         if (u[3] > ARVA_ES_VERTICAL_U_MAX) {
             u[3] = ARVA_ES_VERTICAL_U_MAX;
-            sat[3] = sat[3] | 4;
+            sat[3] = sat[3] | 4u;
         } else if (u[3] < ARVA_ES_VERTICAL_U_MIN) {
             u[3] = ARVA_ES_VERTICAL_U_MIN;
-            sat[3] = sat[3] | 4;
+            sat[3] = sat[3] | 4u;
+        } else {
+            /* inside the thrust range (NaN: arva_es_safe_clamp below) */
         }
         /* anti-windup: an internal model moves only while its loop is inside every limit */
-        if (sat[0] == 0) {
+        if (sat[0] == 0u) {
             arva_es_roll_internal_model(state->xi_roll, e[1]);
         }
-        if (sat[1] == 0) {
+        if (sat[1] == 0u) {
             arva_es_roll_internal_model(state->xi_pitch, e[0]);
         }
-        if (sat[3] == 0) {
+        if (sat[3] == 0u) {
             arva_es_roll_internal_model(state->xi_vertical, e[2]);
         }
     } else {
@@ -739,15 +764,15 @@ static uint32_t arva_es_llc(arva_es_state_t *state, const arva_es_input_t *input
                | (ref_ok ? 0u : ARVA_ES_STATUS_REF_INVALID);
         u[3] = ARVA_ES_HOVER_THRUST;
         if ((groups & ARVA_ES_GROUP_RATE) != 0u) {
-            const int32_t ang_ok = (groups & ARVA_ES_GROUP_ANGLE) != 0u;
+            const bool ang_ok = (groups & ARVA_ES_GROUP_ANGLE) != 0u;
             u[0] = arva_es_roll_kn[3] * (arva_es_real_t)input->rates_body_rps[0];
             u[1] = arva_es_pitch_kn[3] * (arva_es_real_t)input->rates_body_rps[1];
             if (ang_ok) {
                 u[0] = arva_es_roll_kn[2] * (arva_es_real_t)input->euler_rad[0] + u[0];
                 u[1] = arva_es_pitch_kn[2] * (arva_es_real_t)input->euler_rad[1] + u[1];
             }
-            sat[0] = arva_es_clip(&u[0], ARVA_ES_ROLL_U_MAX) << 2;
-            sat[1] = arva_es_clip(&u[1], ARVA_ES_PITCH_U_MAX) << 2;
+            sat[0] = arva_es_clip(&u[0], ARVA_ES_ROLL_U_MAX) << 2u;
+            sat[1] = arva_es_clip(&u[1], ARVA_ES_PITCH_U_MAX) << 2u;
         } else {
             u[0] = ARVA_ES_R(0.0f);
             u[1] = ARVA_ES_R(0.0f);
@@ -759,7 +784,7 @@ static uint32_t arva_es_llc(arva_es_state_t *state, const arva_es_input_t *input
         if ((groups & ARVA_ES_GROUP_ANGLE) != 0u) {
             u[2] = arva_es_yaw_kn[0] * arva_es_wrap_angle((arva_es_real_t)input->euler_rad[2]) + u[2];
         }
-        sat[2] = arva_es_clip(&u[2], ARVA_ES_YAW_U_MAX) << 2;
+        sat[2] = arva_es_clip(&u[2], ARVA_ES_YAW_U_MAX) << 2u;
     } else {
         u[2] = ARVA_ES_R(0.0f);
     }
@@ -782,14 +807,14 @@ static uint32_t arva_es_llc(arva_es_state_t *state, const arva_es_input_t *input
     if (!(u[3] >= u[3])) { /* NaN */
         arva_es_zero_im(state->xi_vertical);
     }
-    state->sat[0] = sat[0];
-    bits |= arva_es_sat_bit(sat[0], 0);
-    state->sat[1] = sat[1];
-    bits |= arva_es_sat_bit(sat[1], 1);
-    state->sat[2] = sat[2];
-    bits |= arva_es_sat_bit(sat[2], 2);
-    state->sat[3] = sat[3];
-    bits |= arva_es_sat_bit(sat[3], 3);
+    state->sat[0] = (int32_t)sat[0];
+    bits |= arva_es_sat_bit(sat[0], 0u);
+    state->sat[1] = (int32_t)sat[1];
+    bits |= arva_es_sat_bit(sat[1], 1u);
+    state->sat[2] = (int32_t)sat[2];
+    bits |= arva_es_sat_bit(sat[2], 2u);
+    state->sat[3] = (int32_t)sat[3];
+    bits |= arva_es_sat_bit(sat[3], 3u);
     return bits;
 }
 
@@ -809,9 +834,9 @@ static void arva_es_shaper_start(arva_es_state_t *state, const arva_es_input_t *
     }
     arva_es_ned_to_plane3(pos, state->sh_pos);
     for (i = 0; i < 3; ++i) {
-        state->sh_vel[i] = (arva_es_r_p[0][i] * (arva_es_real_t)input->vel_ned_mps[0]
-                            + arva_es_r_p[1][i] * (arva_es_real_t)input->vel_ned_mps[1])
-                           + arva_es_r_p[2][i] * (arva_es_real_t)input->vel_ned_mps[2];
+        state->sh_vel[i] = ((arva_es_r_p[0][i] * (arva_es_real_t)input->vel_ned_mps[0])
+                            + (arva_es_r_p[1][i] * (arva_es_real_t)input->vel_ned_mps[1]))
+                           + (arva_es_r_p[2][i] * (arva_es_real_t)input->vel_ned_mps[2]);
         state->sh_acc[i] = ARVA_ES_R(0.0f);
     }
     (void)arva_es_limit3(state->sh_vel, ARVA_ES_V_MAX);
@@ -821,7 +846,7 @@ static void arva_es_shaper_start(arva_es_state_t *state, const arva_es_input_t *
 /* Shaper position finite and plausible (else it restarts at the vehicle).  A non-finite
  * velocity or acceleration reaches the position within the same step, so checking the
  * position before each step catches any corruption one tick later. */
-ARVA_ES_HOT int32_t arva_es_shaper_ok(const arva_es_state_t *state)
+ARVA_ES_HOT bool arva_es_shaper_ok(const arva_es_state_t *state)
 {
     return arva_es_plausible(state->sh_pos[0], ARVA_ES_INPUT_LIMIT_POSITION)
            && arva_es_plausible(state->sh_pos[1], ARVA_ES_INPUT_LIMIT_POSITION)
@@ -868,6 +893,7 @@ ARVA_ES_HOT void arva_es_shaper_step(arva_es_state_t *state, const arva_es_real_
 ARVA_ES_HOT void arva_es_finish_output(const arva_es_state_t *state, const arva_es_real_t ref_ned[3],
                                        uint32_t status, arva_es_output_t *output)
 {
+    uint32_t bits = status;
     output->ref_ned_m[0] = (float)ref_ned[0];
     output->ref_ned_m[1] = (float)ref_ned[1];
     output->ref_ned_m[2] = (float)ref_ned[2];
@@ -878,11 +904,11 @@ ARVA_ES_HOT void arva_es_finish_output(const arva_es_state_t *state, const arva_
     if (state->mode == ARVA_ES_MODE_DIG) {
         const arva_es_real_t dx = state->sh_pos[0] - state->dig_target[0];
         const arva_es_real_t dy = state->sh_pos[1] - state->dig_target[1];
-        if ((dx * dx + dy * dy) <= ARVA_ES_DIG_OVER2) {
-            status |= ARVA_ES_STATUS_DIG_OVER;
+        if (((dx * dx) + (dy * dy)) <= ARVA_ES_DIG_OVER2) {
+            bits |= ARVA_ES_STATUS_DIG_OVER;
         }
     }
-    output->status = status
+    output->status = bits
                      | (((uint32_t)state->mode << ARVA_ES_STATUS_MODE_SHIFT) & ARVA_ES_STATUS_MODE_MASK);
 }
 
@@ -915,13 +941,13 @@ ARVA_ES_HOT void arva_es_sanitise(arva_es_state_t *state)
 
 /* The caller's dig estimate is confident against limit: radius in [0, limit] and the dig
  * point within DIG_MAX_OFFSET of the ES reference (false for NaN and Inf anywhere). */
-static int32_t arva_es_dig_confident(const arva_es_state_t *state, const arva_es_input_t *input,
-                                     arva_es_real_t limit)
+static bool arva_es_dig_confident(const arva_es_state_t *state, const arva_es_input_t *input,
+                                  arva_es_real_t limit)
 {
     const arva_es_real_t r = (arva_es_real_t)input->dig_radius_m;
     const arva_es_real_t dx = (arva_es_real_t)input->dig_plane_m[0] - state->ref_plane[0];
     const arva_es_real_t dy = (arva_es_real_t)input->dig_plane_m[1] - state->ref_plane[1];
-    return (r >= ARVA_ES_R(0.0f)) && (r <= limit) && ((dx * dx + dy * dy) <= ARVA_ES_DIG_MAX_OFFSET2);
+    return (r >= ARVA_ES_R(0.0f)) && (r <= limit) && (((dx * dx) + (dy * dy)) <= ARVA_ES_DIG_MAX_OFFSET2);
 }
 
 /* Mission transitions into and out of DIG, at each ES step before it runs (CONTROLLER.md,
@@ -930,12 +956,12 @@ static int32_t arva_es_dig_confident(const arva_es_state_t *state, const arva_es
  * held point too) and goes back to SEEK, orbit from zero, on anything else. */
 static uint32_t arva_es_mission_update(arva_es_state_t *state, const arva_es_input_t *input)
 {
-    const int32_t offered = input->dig_valid != 0;
+    const bool offered = input->dig_valid != 0;
     if (state->mode == ARVA_ES_MODE_DIG) {
         if (offered && arva_es_dig_confident(state, input, ARVA_ES_DIG_RELEASE_RADIUS)) {
             const arva_es_real_t mx = (arva_es_real_t)input->dig_plane_m[0] - state->dig_target[0];
             const arva_es_real_t my = (arva_es_real_t)input->dig_plane_m[1] - state->dig_target[1];
-            if ((mx * mx + my * my) <= ARVA_ES_DIG_RELEASE_RADIUS * ARVA_ES_DIG_RELEASE_RADIUS) {
+            if (((mx * mx) + (my * my)) <= (ARVA_ES_DIG_RELEASE_RADIUS * ARVA_ES_DIG_RELEASE_RADIUS)) {
                 if (arva_es_dig_confident(state, input, ARVA_ES_DIG_RADIUS)) {
                     state->dig_target[0] = (arva_es_real_t)input->dig_plane_m[0]; /* refined */
                     state->dig_target[1] = (arva_es_real_t)input->dig_plane_m[1];
@@ -966,7 +992,7 @@ void arva_es_tick(arva_es_state_t *state, const arva_es_input_t *input, arva_es_
 {
     uint32_t status = 0u;
     const uint32_t groups = arva_es_groups_of(input);
-    const int32_t nav_ok = (groups & ARVA_ES_GROUP_NAV) == ARVA_ES_GROUP_NAV;
+    const bool nav_ok = (groups & ARVA_ES_GROUP_NAV) == ARVA_ES_GROUP_NAV;
     arva_es_real_t ref_ned[3];
 
     arva_es_sanitise(state);
@@ -993,8 +1019,8 @@ void arva_es_tick(arva_es_state_t *state, const arva_es_input_t *input, arva_es_
         }
         /* ES target: x_k + (j / N) delta_k at the j-th tick of the interval, on the plane */
         frac = (arva_es_real_t)state->tick * ARVA_ES_INV_TICKS_PER_ES;
-        target[0] = state->ref_plane[0] + frac * state->delta[0];
-        target[1] = state->ref_plane[1] + frac * state->delta[1];
+        target[0] = state->ref_plane[0] + (frac * state->delta[0]);
+        target[1] = state->ref_plane[1] + (frac * state->delta[1]);
         target[2] = ARVA_ES_R(0.0f);
         vff[0] = state->delta[0] * ARVA_ES_ES_HZ;
         vff[1] = state->delta[1] * ARVA_ES_ES_HZ;
@@ -1004,7 +1030,7 @@ void arva_es_tick(arva_es_state_t *state, const arva_es_input_t *input, arva_es_
             state->tick = 0;
         }
         if (nav_ok) {
-            if ((state->shaping == 0) || (arva_es_shaper_ok(state) == 0)) {
+            if ((state->shaping == 0) || !arva_es_shaper_ok(state)) {
                 arva_es_shaper_start(state, input);
             }
             arva_es_shaper_step(state, target, vff);

@@ -89,25 +89,25 @@ extern "C" {
 #define ARVA_ES_MODE_DIG 3   /**< confident dig point: the reference goes there and holds above it */
 
 /** Status bits of arva_es_output_t.status, rebuilt every tick. */
-#define ARVA_ES_STATUS_INPUT_INVALID (1u << 0) /**< an input group or the reference invalid: fallback sent */
-#define ARVA_ES_STATUS_ARVA_REJECTED (1u << 1) /**< a flagged sample was invalid */
-#define ARVA_ES_STATUS_ARVA_ACCEPTED (1u << 2) /**< a flagged sample was used */
-#define ARVA_ES_STATUS_ES_RAN (1u << 3)        /**< the ES step was called on this tick */
+#define ARVA_ES_STATUS_INPUT_INVALID ((uint32_t)1u << 0) /**< an input group or the reference invalid: fallback sent */
+#define ARVA_ES_STATUS_ARVA_REJECTED ((uint32_t)1u << 1) /**< a flagged sample was invalid */
+#define ARVA_ES_STATUS_ARVA_ACCEPTED ((uint32_t)1u << 2) /**< a flagged sample was used */
+#define ARVA_ES_STATUS_ES_RAN ((uint32_t)1u << 3)        /**< the ES step was called on this tick */
 #define ARVA_ES_STATUS_SAT_SHIFT 4             /**< bits 4..7: roll, pitch, yaw, vertical saturated */
 #define ARVA_ES_STATUS_MODE_SHIFT 8            /**< bits 8..9: ES mode after this tick */
-#define ARVA_ES_STATUS_MODE_MASK (3u << ARVA_ES_STATUS_MODE_SHIFT)
+#define ARVA_ES_STATUS_MODE_MASK ((uint32_t)3u << ARVA_ES_STATUS_MODE_SHIFT)
 #define ARVA_ES_STATUS_GROUP_SHIFT 10          /**< bits 10..13: position, velocity, angles, rates invalid */
-#define ARVA_ES_STATUS_REF_INVALID (1u << 14)  /**< the reference into the low-level step was invalid */
-#define ARVA_ES_STATUS_ARVA_GATED (1u << 15)   /**< a flagged sample was outside the gate */
-#define ARVA_ES_STATUS_DIG_OVER (1u << 16)     /**< DIG and the shaped reference is over the dig point */
-#define ARVA_ES_STATUS_DIG_REFUSED (1u << 17)  /**< an offered dig estimate was not confident: not
+#define ARVA_ES_STATUS_REF_INVALID ((uint32_t)1u << 14)  /**< the reference into the low-level step was invalid */
+#define ARVA_ES_STATUS_ARVA_GATED ((uint32_t)1u << 15)   /**< a flagged sample was outside the gate */
+#define ARVA_ES_STATUS_DIG_OVER ((uint32_t)1u << 16)     /**< DIG and the shaped reference is over the dig point */
+#define ARVA_ES_STATUS_DIG_REFUSED ((uint32_t)1u << 17)  /**< an offered dig estimate was not confident: not
                                                     entered, or DIG left */
 
 /** Input groups (arva_es_input_groups(), status bits 10..13 when invalid). */
-#define ARVA_ES_GROUP_POSITION (1u << 0)
-#define ARVA_ES_GROUP_VELOCITY (1u << 1)
-#define ARVA_ES_GROUP_ANGLE (1u << 2)
-#define ARVA_ES_GROUP_RATE (1u << 3)
+#define ARVA_ES_GROUP_POSITION ((uint32_t)1u << 0)
+#define ARVA_ES_GROUP_VELOCITY ((uint32_t)1u << 1)
+#define ARVA_ES_GROUP_ANGLE ((uint32_t)1u << 2)
+#define ARVA_ES_GROUP_RATE ((uint32_t)1u << 3)
 #define ARVA_ES_GROUP_NAV (ARVA_ES_GROUP_POSITION | ARVA_ES_GROUP_VELOCITY)
 #define ARVA_ES_GROUP_ALL 15u
 

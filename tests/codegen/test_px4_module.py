@@ -98,7 +98,7 @@ def test_design_values_in_header(files, paper_design):
 
 def test_status_bits_mirror_the_controller(files):
     h = files["arva_px4_convert.h"]
-    assert re.search(r"ARVA_PX4_ES_STATUS_INPUT_INVALID \(1u << (\d+)\)", h).group(1) == \
+    assert re.search(r"ARVA_PX4_ES_STATUS_INPUT_INVALID \(\(uint32_t\)1u << (\d+)\)", h).group(1) == \
         str(STATUS_INPUT_INVALID.bit_length() - 1)
     assert f"ARVA_PX4_ES_STATUS_MODE_SHIFT {STATUS_MODE_SHIFT}u" in h
 
