@@ -20,8 +20,10 @@ from ..codegen.helpers import GENERATED
 pytestmark = pytest.mark.slow   # cppcheck's MISRA addon over ~4000 lines: several seconds
 
 DEVIATIONS = Path(__file__).resolve().parents[2] / "firmware" / "misra-deviations.toml"
-#: The module's C sources (its C++ is outside MISRA C, see firmware/MISRA.md).
-MODULE_C = ("arva_px4_convert.c", "arva_px4_convert.h")
+#: The module's C sources and headers (its C++ is outside MISRA C, see firmware/MISRA.md);
+#: arva_px4_design.h, included only by the C++, is analysed as a unit of its own.
+MODULE_C = ("arva_px4_convert.c", "arva_px4_convert.h", "arva_px4_design.h")
+MODULE_UNITS = ("arva_px4_convert.c", "arva_px4_design.h")
 LOCATORS = ("functions", "macros", "pattern")
 OUTPUT = re.compile(r"^(?P<file>.+):(?P<line>\d+):(?P<col>\d+): misra-c2012-(?P<rule>\d+\.\d+)$")
 #: A function definition's first line in the generated style: a declarator at column 0.
@@ -132,7 +134,7 @@ def analysed(paper_design, tmp_path_factory):
             assert text == (GENERATED / rel[4:]).read_text(), rel
     for name in MODULE_C:
         (work / name).write_text(module[name])
-    sources = sorted(GENERATED.glob("*.c")) + [work / n for n in MODULE_C if n.endswith(".c")]
+    sources = sorted(GENERATED.glob("*.c")) + [work / n for n in MODULE_UNITS]
     found = parse_report(cppcheck_misra(sources, GENERATED, exe))
     texts = {p.name: p.read_text() for p in list(GENERATED.iterdir()) + [work / n for n in MODULE_C]}
     return found, texts
