@@ -217,3 +217,28 @@ def write_text_atomic(path: str | Path, text: str) -> Path:
         with open(tmp, "w", encoding="utf-8", newline="\n") as fh:
             fh.write(text)
     return Path(path)
+
+
+def read_small_text(path, what: str, error: type[Exception], max_bytes: int) -> str:
+    """The UTF-8 text of an input file, or ``error`` naming the file and what is wrong.
+
+    Parameters
+    ----------
+    path : str, Path or importlib.resources.abc.Traversable
+    what : str
+        What the file is, for the message ("configuration", "campaign spec").
+    error : exception class
+        Raised (a typed error of :mod:`arva_es.errors`) when the file cannot be read, holds
+        more than ``max_bytes`` (a device such as /dev/zero, or a wrong file) or is not UTF-8.
+    """
+    try:
+        with path.open("rb") as fh:
+            data = fh.read(max_bytes + 1)
+    except OSError as exc:
+        raise error(f"{path}: cannot read {what}: {exc.strerror or exc}") from None
+    if len(data) > max_bytes:
+        raise error(f"{path}: larger than {max_bytes} bytes; not a {what} file")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise error(f"{path}: {what} is not UTF-8 text (byte {exc.start}: {data[exc.start]:#04x})") from None

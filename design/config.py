@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any, get_args, get_origin
 
 from arva_es.errors import ConfigError
+from arva_es.files import read_small_text
 
 from .loop_structure import LOOP_BY_NAME, LOOPS
 
@@ -510,17 +511,7 @@ def read_config_text(path: str | Path | None = None) -> tuple[str, str]:
         not UTF-8 text.
     """
     p = find_config(path)
-    try:
-        with p.open("rb") as fh:
-            data = fh.read(MAX_CONFIG_BYTES + 1)
-    except OSError as exc:
-        raise ConfigError(f"{p}: cannot read configuration: {exc.strerror or exc}") from None
-    if len(data) > MAX_CONFIG_BYTES:
-        raise ConfigError(f"{p}: larger than {MAX_CONFIG_BYTES} bytes; not a configuration file")
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f"{p}: not UTF-8 text (byte {exc.start}: {data[exc.start]:#04x})") from None
+    text = read_small_text(p, "configuration", ConfigError, MAX_CONFIG_BYTES)
     return text, str(p)
 
 
