@@ -12,6 +12,7 @@ over as links, never turned into copies.
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import shutil
 import stat
@@ -242,3 +243,8 @@ def read_small_text(path, what: str, error: type[Exception], max_bytes: int) -> 
         return data.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise error(f"{path}: {what} is not UTF-8 text (byte {exc.start}: {data[exc.start]:#04x})") from None
+
+
+def write_json_atomic(path: str | Path, data: Mapping) -> Path:
+    """``data`` as indented, key-sorted strict JSON (no NaN), written atomically."""
+    return write_text_atomic(path, json.dumps(data, indent=2, sort_keys=True, allow_nan=False) + "\n")

@@ -25,7 +25,7 @@ def run_pipeline(config: str | Path | None, out: Path, duration_s: float) -> int
         If a design check fails (after printing every check; nothing is written).
     """
     from arva_es.codegen.generator import write_sources
-    from arva_es.host_sim.scenario import format_report, run_scenario
+    from arva_es.host_sim.flights.scenario import format_report, run_scenario
 
     design = compute_design(load_config(config))
     print(f"design {design.config_hash}: {sum(c.ok for c in design.checks)}/{len(design.checks)} checks pass")

@@ -1,6 +1,6 @@
 """Field order and types of the three C structs of the generated library.
 
-Written once, here: the templates declare the C structs from it and host_sim/controller.py
+Written once, here: the templates declare the C structs from it and host_sim/controllers/protocol.py
 builds its numpy record layouts (INPUT_DTYPE, OUTPUT_DTYPE, STATE_DTYPE) from it with
 :func:`numpy_dtype`.  Every field is 4 bytes wide, so there is no padding and the struct
 bytes equal the record bytes (tests/codegen/test_layout.py measures the compiled offsets).
@@ -132,10 +132,37 @@ STATUS_REF_INVALID = 1 << 14
 STATUS_ARVA_GATED = 1 << 15
 STATUS_DIG_OVER = 1 << 16        # DIG: the ES reference has reached the dig point
 STATUS_DIG_REFUSED = 1 << 17     # an offered dig estimate was not confident (or too far)
+#: The single-bit flags by name (the shifted fields are decoded by :func:`decode_status`).
+STATUS_FLAGS = {"input_invalid": STATUS_INPUT_INVALID, "arva_rejected": STATUS_ARVA_REJECTED,
+                "arva_accepted": STATUS_ARVA_ACCEPTED, "es_ran": STATUS_ES_RAN,
+                "ref_invalid": STATUS_REF_INVALID, "arva_gated": STATUS_ARVA_GATED,
+                "dig_over": STATUS_DIG_OVER, "dig_refused": STATUS_DIG_REFUSED}
 #: Input groups (``arva_es_input_groups``; an invalid group is NaN in the input struct).
 GROUP_POSITION, GROUP_VELOCITY, GROUP_ANGLE, GROUP_RATE = 1, 2, 4, 8
 GROUP_NAV = GROUP_POSITION | GROUP_VELOCITY
 GROUP_ALL = 15
+GROUP_NAMES = {"position": GROUP_POSITION, "velocity": GROUP_VELOCITY, "angle": GROUP_ANGLE,
+               "rate": GROUP_RATE}
 #: Mission phases (state field ``mode``, status bits 8..9; firmware/CONTROLLER.md "Mission").
 MODE_STRIP, MODE_SEEK, MODE_HOLD, MODE_DIG = 0, 1, 2, 3
+STATUS_MODE_BITS = 2             # bits 8..9: the mission phase after the tick
+MODE_NAMES = {MODE_STRIP: "STRIP", MODE_SEEK: "SEEK", MODE_HOLD: "HOLD", MODE_DIG: "DIG"}
+assert max(MODE_NAMES) < 1 << STATUS_MODE_BITS
+assert STATUS_MODE_SHIFT + STATUS_MODE_BITS <= STATUS_GROUP_SHIFT
 assert STATUS_SAT_SHIFT + len(LOOPS) <= STATUS_MODE_SHIFT, "one saturation bit per loop"
+
+
+def status_mode(status):
+    """The mission phase (``MODE_*``) of a status word or of an array of them."""
+    return (np.asarray(status).astype(np.int64) >> STATUS_MODE_SHIFT) & ((1 << STATUS_MODE_BITS) - 1)
+
+
+def decode_status(status: int) -> dict:
+    """One status word in words: its mode's name, the flags set, the saturated loops and the
+    invalid input groups (the Python reading of the bits the C library sets)."""
+    status = int(status)
+    flags = [name for name, bit in STATUS_FLAGS.items() if status & bit]
+    sat = [loop.name for i, loop in enumerate(LOOPS) if status >> (STATUS_SAT_SHIFT + i) & 1]
+    groups = [name for name, bit in GROUP_NAMES.items() if (status >> STATUS_GROUP_SHIFT) & bit]
+    return {"mode": MODE_NAMES[int(status_mode(status))], "flags": flags, "saturated": sat,
+            "invalid_groups": groups}

@@ -1,7 +1,7 @@
 """The localisation unit's sizes, constants and record layouts (arva_es_locate.{h,c}).
 
 Written once, here: the templates declare the C structs and the constants from it, and the
-numpy reference (host_sim/locate_ref.py) and the cffi wrapper build their records from it.
+numpy reference (host_sim/controllers/locate_ref.py) and the cffi wrapper build their records from it.
 The sizes come from the ``[locate]`` section of the configuration; the fit's fixed tuning
 (damping schedule, step limits, convergence tolerance) is defined below, next to its reason.
 The operation-by-operation contract is firmware/LOCATE.md.

@@ -4,7 +4,7 @@ The generated C carries its own math (no libm) so that the host, the Cortex-M4F 
 numpy reference agree to the bit (reference-facts section 5: newlib and glibc differ).  The
 algorithms are written out in firmware/CONTROLLER.md, "Math routines"; this module is the
 single source of their constants.  The C templates and the numpy float32 reference
-(host_sim/mil.py) both read them from here, as ``numpy.float32`` values.
+(host_sim/controllers/mil.py) both read them from here, as ``numpy.float32`` values.
 
 Sources
 -------

@@ -123,7 +123,7 @@ def nelder_mead_x(fun, x0, options=NELDER_MEAD_OPTIONS) -> np.ndarray:
     return final[0] if final else res.x
 
 
-def _argmin_on_plane(geo_partial: SearchGeometry, start) -> np.ndarray:
+def argmin_on_plane(geo_partial: SearchGeometry, start) -> np.ndarray:
     fun = conditioned_at_point(geo_partial)
     x = nelder_mead_x(fun, np.asarray(start, dtype=float))
     res = minimize(fun, x, method="BFGS", options={"gtol": 1e-12})
@@ -144,7 +144,7 @@ def search_geometry(scenario) -> SearchGeometry:
     start_plane = (np.asarray(scenario.start_ned_m, dtype=float) - o_p) @ r_p
     partial = SearchGeometry(r_p, o_p, r_t[:, 0].copy(), victim, victim_plane, start_plane,
                              np.zeros(2))
-    p_star = _argmin_on_plane(partial, victim_plane[:2])
+    p_star = argmin_on_plane(partial, victim_plane[:2])
     arrays = [r_p, o_p, r_t[:, 0].copy(), victim, victim_plane, start_plane, p_star]
     for a in arrays:
         a.setflags(write=False)

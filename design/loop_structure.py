@@ -6,7 +6,7 @@ of order :data:`INTERNAL_MODEL_ORDER` driven by that error.  Everything that dep
 which states, input, measurements and output a loop has reads :data:`LOOPS`: the
 configuration check of the Q lengths, the subsystem cut of the rigid-body model, the loop
 design, the report, the C struct layout, the constant titles and the C templates.  The
-numpy reference (host_sim/mil.py) is written independently and only tested against it.
+numpy reference (host_sim/controllers/mil.py) is written independently and only tested against it.
 
 This is structure, not tuning: no configuration value changes it (the structural hash in
 the preamble of ``arva_es.h``/``arva_es.c`` covers its sizes).

@@ -1,5 +1,5 @@
 """The Cortex-M4F build of the localisation unit under unicorn, behind the interface of the
-numpy reference (host_sim/locate_ref.py): ``init``, ``push``, ``step``, ``state``.
+numpy reference (host_sim/controllers/locate_ref.py): ``init``, ``push``, ``step``, ``state``.
 
 The harness ``firmware/target/locate_pil.c`` keeps the state, the estimate and the push
 arguments in globals; the emulator writes them and calls its argument-less wrappers, counting

@@ -1,11 +1,11 @@
 """Processor-in-the-loop: the generated library built for the Cortex-M4F, run in-process by
 unicorn, behind the same interface as the MIL and SIL controllers of host_sim
-(:class:`~arva_es.host_sim.controller.Controller`, duck-typed: firmware does not import
+(:class:`~arva_es.host_sim.controllers.protocol.Controller`, duck-typed: firmware does not import
 host_sim).
 
 Every tick writes the input record into the image's ``pil_input`` buffer, calls the ARM
 ``arva_es_tick`` on the image's ``pil_state`` and reads ``pil_output`` back, so the closed
-loop (host_sim/closed_loop.py) flies the very instructions the flight controller would run.
+loop (host_sim/loops/closed_loop.py) flies the very instructions the flight controller would run.
 It lives next to the ARM build because the firmware metrics replay recorded inputs with it.
 """
 

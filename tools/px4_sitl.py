@@ -273,7 +273,7 @@ def mission_figures(design, data: dict, t_entry_s: float, truth_t, truth_ned,
     ``dig_hover_error_m`` (mean plane position over its HOVER_WINDOW_S to the projection)."""
     from arva_es.codegen.layout import STATUS_DIG_OVER
     from arva_es.codegen.px4 import DIG_POINT_PHASES
-    from arva_es.host_sim.metrics import HOVER_WINDOW_S
+    from arva_es.host_sim.judging.metrics import HOVER_WINDOW_S
 
     st = data.get("arva_search_status")
     if st is None:
@@ -362,7 +362,7 @@ def analyse(design, ulog_path: Path, duration_s: float | None = None) -> dict:
     centre of the true position on the plane (one ES period moving average), its box times
     and error."""
     from pyulog import ULog
-    from arva_es.host_sim.metrics import loiter_centre, time_inside_box
+    from arva_es.host_sim.judging.metrics import loiter_centre, time_inside_box
 
     ulog = ULog(str(ulog_path))
     data = {d.name: d.data for d in ulog.data_list if d.multi_id == 0}
@@ -405,7 +405,7 @@ def dig_point_track(design, data: dict, t_entry_s: float, duration_s: float | No
     """The fits the module published (``arva_dig_point``, one entry per fit cycle) as the
     host's :class:`host_sim.locate_run.LocateTrack`, times counted from the entry into Search."""
     from arva_es.codegen.locate import ESTIMATE_DTYPE
-    from arva_es.host_sim.locate_run import LocateTrack
+    from arva_es.host_sim.loops.locate_run import LocateTrack
 
     dig = data.get("arva_dig_point")
     if dig is None:
@@ -436,7 +436,7 @@ def dig_point_figures(design, data: dict, t_entry_s: float, duration_s: float | 
     """The host's dig-point figures (host_sim.locate_run.locate_metrics: error of the last fit
     to the simulated victim's projection, t_dig, depth error, radius) of the flight, and what
     the module counted (samples received and missed, the phases it reported)."""
-    from arva_es.host_sim.locate_run import locate_metrics
+    from arva_es.host_sim.loops.locate_run import locate_metrics
 
     track, dig = dig_point_track(design, data, t_entry_s, duration_s)
     m = locate_metrics(design, track)
@@ -474,7 +474,7 @@ def cmd_fly(args) -> int:
     victim's projection, and no sample lost between the two work items.  The loiter-centre
     figures (up to DIG) are printed, not required: DIG ends the extremum seeking."""
     from arva_es.design import compute_design, load_config
-    from arva_es.host_sim.locate_run import DIG_TOLERANCE_M
+    from arva_es.host_sim.loops.locate_run import DIG_TOLERANCE_M
 
     from arva_es.codegen.px4 import DIG_POINT_MAX_AGE_S
 

@@ -26,5 +26,5 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    from arva_es.host_sim import campaign
+    from arva_es.host_sim.campaigns import runner as campaign
     return campaign.main(args)

@@ -81,5 +81,5 @@ def start_of(design, start_distance: float | None):
     """The start point ``--start-distance`` asks for, or None (the configuration's)."""
     if start_distance is None:
         return None
-    from arva_es.host_sim.scenario import start_from_victim
+    from arva_es.host_sim.flights.scenario import start_from_victim
     return start_from_victim(design, start_distance)

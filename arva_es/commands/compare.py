@@ -23,7 +23,7 @@ def add_arguments(parser) -> None:
 
 def run(args) -> int:
     """0 when no word differs, 1 otherwise."""
-    from arva_es.host_sim import compare
+    from arva_es.host_sim.flights import compare
     modes = compare.parse_modes(args.modes)          # before any expensive work
     design = design_of(args.config)
     require_passing(design, "nothing compared")

@@ -34,8 +34,8 @@ def run(args) -> int:
     from arva_es.firmware import locate_metrics
     from arva_es.firmware import metrics as fm
     from arva_es.firmware.build import OPT_LEVELS
-    from arva_es.host_sim.closed_loop import simulate
-    from arva_es.host_sim.sil import SILController
+    from arva_es.host_sim.loops.closed_loop import simulate
+    from arva_es.host_sim.controllers.sil import SILController
     design = design_of(args.config)
     require_passing(design, "nothing measured")
     run = simulate(design, SILController(design), args.duration, seed=1)   # the host build flies

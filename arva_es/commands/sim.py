@@ -29,11 +29,11 @@ def add_arguments(parser) -> None:
 
 def run(args) -> int:
     """0 after the flight; with ``--campaign``, 1 if the run's bits differ from its record."""
-    from arva_es.host_sim.scenario import format_report, run_scenario
+    from arva_es.host_sim.flights.scenario import format_report, run_scenario
     if args.campaign is not None or args.run is not None:
         if args.campaign is None or args.run is None:
             raise InputError("--campaign DIR and --run ID go together")
-        from arva_es.host_sim.campaign import refly
+        from arva_es.host_sim.campaigns.runner import refly
         return refly(args)
     design = design_of(args.config)
     require_passing(design, "not flying it")

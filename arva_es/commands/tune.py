@@ -23,5 +23,5 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    from arva_es.host_sim import tune
+    from arva_es.host_sim.campaigns import tune
     return tune.main(args)

@@ -1,4 +1,4 @@
-"""The C structs equal the numpy record layouts of host_sim/controller.py, field for field and
+"""The C structs equal the numpy record layouts of host_sim/controllers/protocol.py, field for field and
 byte for byte (offsets measured on the compiled header)."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from arva_es.codegen import layout, toolchain
-from arva_es.host_sim.controller import INPUT_DTYPE, OUTPUT_DTYPE, STATE_DTYPE
+from arva_es.host_sim.controllers.protocol import INPUT_DTYPE, OUTPUT_DTYPE, STATE_DTYPE
 from tests.conftest import require_tool
 
 from .helpers import GENERATED

@@ -228,7 +228,7 @@ def test_setpoint_config_fields_used_exist_in_px4(build):
 def _px4_built_extension(build, name: str, options: list[str]):
     """The library compiled with PX4's C command plus ``options``, wrapped as the SIL is."""
     import cffi
-    from arva_es.host_sim import sil
+    from arva_es.host_sim.controllers import sil
 
     out = build["work"] / name
     out.mkdir()
@@ -256,8 +256,8 @@ def _px4_built_extension(build, name: str, options: list[str]):
 def test_library_with_px4_flags_gives_the_sil_bits(build, paper_design):
     """PX4's global flags + the module's per-source options: bit for bit the host SIL build,
     over every path of the controller and over a closed-loop flight."""
-    from arva_es.host_sim.compare import compare_closed_loop, compare_sequences, synthetic_inputs
-    from arva_es.host_sim.sil import SILController
+    from arva_es.host_sim.flights.compare import compare_closed_loop, compare_sequences, synthetic_inputs
+    from arva_es.host_sim.controllers.sil import SILController
 
     module = _px4_built_extension(build, "ieee", list(px4.LIB_COMPILE_OPTIONS))
     px4_ctrl = SILController(paper_design, module=module)
@@ -276,7 +276,7 @@ def test_localisation_with_px4_flags_gives_the_sil_bits(build, paper_design):
     fits (with rejected samples on the way)."""
     import numpy as np
     from arva_es.codegen.locate import ESTIMATE_DTYPE, STEP_BITS
-    from arva_es.host_sim.locate_sil import LocateSIL
+    from arva_es.host_sim.controllers.locate_sil import LocateSIL
     from tests.host_sim.locate_helpers import samples, search_path
 
     module = _px4_built_extension(build, "locate", list(px4.LIB_COMPILE_OPTIONS))
@@ -303,7 +303,7 @@ def test_localisation_with_px4_flags_gives_the_sil_bits(build, paper_design):
 def test_sim_receiver_dipole_matches_host_sim(build, paper_design, tmp_path):
     """The receiver simulator's field, compiled with PX4's flags, is host_sim's dipole model."""
     import numpy as np
-    from arva_es.host_sim.arva_sensor import ArvaSensor
+    from arva_es.host_sim.plant.receiver import ArvaSensor
 
     cpp = build["files"][SIM][SIM + ".cpp"]
     body = cpp[cpp.index("double ArvaSearchSim::measure"):cpp.index("void ArvaSearchSim::Run()")]

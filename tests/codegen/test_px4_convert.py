@@ -341,8 +341,8 @@ def test_feedforward_is_the_motion_of_the_reference(conv, paper_design):
     """trajectory_setpoint's velocity and acceleration are the motion of its position: the
     shaper integrates pos += Ts vel (after vel += Ts acc), so the finite differences of the
     recorded reference equal the next tick's feed-forward up to binary32 rounding."""
-    from arva_es.host_sim.closed_loop import simulate
-    from arva_es.host_sim.sil import SILController
+    from arva_es.host_sim.loops.closed_loop import simulate
+    from arva_es.host_sim.controllers.sil import SILController
 
     ffi, lib = conv
     d = paper_design

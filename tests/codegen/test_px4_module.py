@@ -11,7 +11,7 @@ import pytest
 
 from arva_es.codegen import px4
 from arva_es import cli
-from arva_es.host_sim.controller import STATUS_INPUT_INVALID, STATUS_MODE_SHIFT
+from arva_es.host_sim.controllers.protocol import STATUS_INPUT_INVALID, STATUS_MODE_SHIFT
 from tests.conftest import require_module, require_tool
 
 #: Parameter units PX4 accepts (validation/module_schema.yaml, PX4/PX4-Autopilot 0ed314e1).

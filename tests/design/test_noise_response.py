@@ -37,7 +37,7 @@ def test_predicted_torque_spread_is_the_flown_one(paper_design):
     """Realistic noise, 20 s of flight: the flown roll/pitch torque spread (orbit included)
     is within 15 % of the Lyapunov prediction (noise dominates the torque)."""
     require_tool("gcc", "the compiled closed loop")
-    from arva_es.host_sim.compiled_loop import simulate_compiled
+    from arva_es.host_sim.loops.compiled_loop import simulate_compiled
     run = simulate_compiled(paper_design, 20.0, seed=2)
     tq = run.outputs["torque_nm"].astype(float)[1250:]
     for i, name in enumerate(("roll", "pitch")):
@@ -52,9 +52,9 @@ def test_three_times_realistic_noise_passes_ten_times_fails_and_flies_saturated(
     # the same controller flown with 10x the noise (the noise changes no firmware constant;
     # the refused design would not be generated)
     require_tool("gcc", "the compiled closed loop")
-    from arva_es.host_sim.compiled_loop import simulate_compiled
-    from arva_es.host_sim.faults import FaultScenario
-    from arva_es.host_sim.metrics import tilt_rad
+    from arva_es.host_sim.loops.compiled_loop import simulate_compiled
+    from arva_es.host_sim.plant.faults import FaultScenario
+    from arva_es.host_sim.judging.metrics import tilt_rad
     run = simulate_compiled(paper_design, 15.0, seed=1, faults=FaultScenario(noise_scale=10.0))
     tq = run.outputs["torque_nm"].astype(float)[1250:, 1]
     at_limit = np.mean(np.abs(tq) >= 0.999 * paper_design.loops["pitch"].u_max)

@@ -89,9 +89,9 @@ def test_the_refused_vehicle_really_flips_in_the_compiled_loop(paper_design):
     loses the slow-rotor vehicle after 0.5 s of invalid navigation; the paper's vehicle
     flies the same fault (the fault catalogue)."""
     require_tool("gcc", "the compiled closed loop")
-    from arva_es.host_sim.compiled_loop import simulate_compiled
-    from arva_es.host_sim.faults import Fault, FaultScenario
-    from arva_es.host_sim.metrics import vehicle_lost
+    from arva_es.host_sim.loops.compiled_loop import simulate_compiled
+    from arva_es.host_sim.plant.faults import Fault, FaultScenario
+    from arva_es.host_sim.judging.metrics import vehicle_lost
     scen = FaultScenario(faults=(Fault("nav_invalid_all", 11.3, 0.5),))
     slow = paper_with(**SLOW_ROTORS)
     # the generator refuses a failing design: fly its controller with the refusal lifted

@@ -4,6 +4,7 @@ signal losses at the range edge: HOLD), DIG over the localisation's dig point.""
 
 import numpy as np
 import pytest
+from arva_es.codegen.layout import status_mode
 
 from tests.conftest import require_module, require_tool
 
@@ -15,11 +16,11 @@ def test_600s_mission_every_phase_bit_exact(paper_design):
     require_tool("arm-none-eabi-gcc", "apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi")
     require_module("unicorn")
     from arva_es.firmware.pil import PILController
-    from arva_es.host_sim.compare import compare_closed_loop
-    from arva_es.host_sim.controller import MODE_DIG
-    from arva_es.host_sim.mil import MILController
-    from arva_es.host_sim.scenario import start_from_victim
-    from arva_es.host_sim.sil import SILController
+    from arva_es.host_sim.flights.compare import compare_closed_loop
+    from arva_es.host_sim.controllers.protocol import MODE_DIG
+    from arva_es.host_sim.controllers.mil import MILController
+    from arva_es.host_sim.flights.scenario import start_from_victim
+    from arva_es.host_sim.controllers.sil import SILController
     sil = SILController(paper_design)
     result = compare_closed_loop(paper_design, [sil, MILController(paper_design), PILController(paper_design)],
                                  600.0, seed=2, start_ned=start_from_victim(paper_design, 100.0))
@@ -32,12 +33,12 @@ def test_600s_mission_every_phase_bit_exact(paper_design):
 def test_mission_phases_of_the_compared_flight(paper_design):
     """The same flight as above (SIL only): it does go through STRIP, SEEK, HOLD and DIG."""
     require_tool("gcc")
-    from arva_es.host_sim.closed_loop import simulate
-    from arva_es.host_sim.controller import MODE_DIG, MODE_HOLD, MODE_SEEK, MODE_STRIP, STATUS_MODE_SHIFT
-    from arva_es.host_sim.locate_run import LocateFeed
-    from arva_es.host_sim.scenario import start_from_victim
-    from arva_es.host_sim.sil import SILController
+    from arva_es.host_sim.loops.closed_loop import simulate
+    from arva_es.host_sim.controllers.protocol import MODE_DIG, MODE_HOLD, MODE_SEEK, MODE_STRIP, STATUS_MODE_SHIFT
+    from arva_es.host_sim.loops.locate_run import LocateFeed
+    from arva_es.host_sim.flights.scenario import start_from_victim
+    from arva_es.host_sim.controllers.sil import SILController
     run = simulate(paper_design, SILController(paper_design), 600.0, seed=2,
                    start_ned=start_from_victim(paper_design, 100.0), locate=LocateFeed(paper_design))
-    modes = set(((run.outputs["status"].astype(np.int64) >> STATUS_MODE_SHIFT) & 3).tolist())
+    modes = set(status_mode(run.outputs["status"]).tolist())
     assert modes == {MODE_STRIP, MODE_SEEK, MODE_HOLD, MODE_DIG}

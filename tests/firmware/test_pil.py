@@ -23,7 +23,7 @@ def _need_arm():
 def sil(paper_design):
     require_tool("gcc")
     require_module("cffi")
-    from arva_es.host_sim.sil import SILController
+    from arva_es.host_sim.controllers.sil import SILController
     return SILController(paper_design)
 
 
@@ -31,8 +31,8 @@ def sil(paper_design):
 def vectors(paper_design, sil):
     """Recorded closed-loop inputs, plus a stretch of bad inputs (NaN / out-of-range field
     samples, an absurd position, a non-finite rate) appended after them."""
-    from arva_es.host_sim.closed_loop import simulate
-    from arva_es.host_sim.controller import INPUT_DTYPE
+    from arva_es.host_sim.loops.closed_loop import simulate
+    from arva_es.host_sim.controllers.protocol import INPUT_DTYPE
     run = simulate(paper_design, sil, RECORD_S, seed=3)
     bad = np.repeat(run.inputs[-1:], 300)
     bad["arva_new"][::25] = 1
@@ -67,7 +67,7 @@ def _words(a):
 
 
 def test_vectors_cover_every_path(host_result):
-    from arva_es.host_sim.controller import (STATUS_ARVA_ACCEPTED, STATUS_ARVA_REJECTED, STATUS_ES_RAN,
+    from arva_es.host_sim.controllers.protocol import (STATUS_ARVA_ACCEPTED, STATUS_ARVA_REJECTED, STATUS_ES_RAN,
                                      STATUS_INPUT_INVALID)
     status = host_result[0]["status"]
     for bit in (STATUS_ARVA_ACCEPTED, STATUS_ARVA_REJECTED, STATUS_ES_RAN, STATUS_INPUT_INVALID):
@@ -98,7 +98,7 @@ def test_qemu_equals_host(paper_design, vectors, host_result, opt):
     require_tool("qemu-system-arm", "apt-get install qemu-system-arm")
     from arva_es.firmware.build import build_design_image
     from arva_es.firmware.qemu_replay import replay
-    from arva_es.host_sim.controller import OUTPUT_DTYPE, STATE_DTYPE
+    from arva_es.host_sim.controllers.protocol import OUTPUT_DTYPE, STATE_DTYPE
     res = replay(build_design_image(paper_design, opt=opt), vectors, OUTPUT_DTYPE, STATE_DTYPE,
                  timeout_s=120)
     outs, states = host_result
@@ -110,7 +110,7 @@ def test_qemu_equals_host(paper_design, vectors, host_result, opt):
 def test_closed_loop_pil_equals_sil(paper_design, sil):
     """The PIL controller flying the closed loop itself (its outputs drive the plant)."""
     _need_arm()
-    from arva_es.host_sim.closed_loop import simulate
+    from arva_es.host_sim.loops.closed_loop import simulate
     from arva_es.firmware.pil import PILController
     pil = PILController(paper_design)
     a = simulate(paper_design, pil, 3.0, seed=5)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from arva_es.design.arva_field import dipole_field
-from arva_es.host_sim.arva_sensor import uniform_in_ball
+from arva_es.host_sim.plant.receiver import uniform_in_ball
 
 AUTHORS_EMI = 2.397e-7
 

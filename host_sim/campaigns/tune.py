@@ -1,0 +1,195 @@
+"""``arva-es tune``: search the ES tuning for the fastest search that a campaign still flies safely.
+
+Each trial (optuna's multivariate TPE sampler, seeded) writes a configuration with new ES
+parameters (:data:`SPACE`: the orbit alpha_max, the gain kappa*alpha, omega, the alpha-filter
+lambda, the ARVA low-pass cutoff, and the orbit schedule's alpha_near/alpha_max,
+settle_step_m and settle_orbits), computes its design, and flies a campaign of ``--runs``
+runs of the spec in ``--out/trial-NNN`` (records and report as ``arva-es campaign`` writes
+them).  The objective is the median t_box1 (a run
+that never reaches the box counts as the campaign duration); a trial whose design fails its
+checks, or whose campaign success is below ``--min-success``, is infeasible and is ranked
+behind every feasible one (by its success rate).  The best configuration is written to
+``--out/tuned.toml`` and every trial to ``--out/tune.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import statistics
+import sys
+import time
+from pathlib import Path
+
+from arva_es.design.config import read_config_text
+from arva_es.errors import ConfigError, InputError
+from arva_es.files import write_json_atomic, write_text_atomic
+
+from .runner import MANIFEST, fly_campaign
+from .run import design_of
+from .spec import DEFAULT_SPEC_PATH, CampaignSpecError, parse_spec
+
+#: Searched parameters: (name, low, high, log scale); a float unless low and high are ints.
+#: The gain is searched as kappa*alpha_max, the gain of the orbit-averaged gradient descent
+#: (README, "Tuned configuration"), so that the orbit size and the descent's speed are two
+#: independent choices; kappa = kappa_alpha / alpha_max.  The ranges hold the paper's tuning
+#: (alpha_max 20, kappa*alpha 1.4, omega 0.65, lambda 20 s, cutoff 0.3 Hz, no orbit schedule:
+#: ratio 1) and tuned.toml's, and reach the small orbits the default campaign needs: the ES
+#: settles where the orbit-averaged map is least, up to 2 m from p* for the paper's 5.6 m
+#: orbit, so alpha_max goes down to 1 (0.7 m/s, 1.2 m orbit at omega 0.65).  omega stops where
+#: the low-level loops' time-scale check (>= 10 x omega) still passes with the shipped LQR
+#: weights; the cutoff where the 1 Hz Tustin pole stays > 0.  The orbit schedule
+#: (firmware/CONTROLLER.md): the small orbit alpha_near = ratio * alpha_max, flown once the
+#: loiter centre moved at most settle_step_m (up to 1.5 m, below release_step_m) over each of
+#: settle_orbits orbits.
+SPACE = (("alpha_max", 1.0, 40.0, True), ("kappa_alpha", 0.2, 5.0, True), ("omega_rad_s", 0.3, 0.68, True),
+         ("alpha_filter_lambda_s", 1.0, 60.0, True), ("lowpass_cutoff_hz", 0.05, 0.31, True),
+         ("alpha_near_ratio", 0.1, 1.0, True), ("settle_step_m", 0.1, 1.5, True), ("settle_orbits", 1, 4, False))
+#: Significant digits of a written value: a configuration a person can read, the same for the
+#: starting values (kappa * alpha / alpha gives the paper's 0.07 back, not 0.07000000000000001).
+DIGITS = 4
+#: Objective of an infeasible trial: behind every feasible one (t_box1 <= duration), then by success.
+INFEASIBLE = 1e6
+
+
+def with_values(config_text: str, values: dict[str, float]) -> str:
+    """``config_text`` with ``key = value`` lines replaced (each key must appear exactly once)."""
+    for key, value in values.items():
+        config_text, n = re.subn(rf"^({re.escape(key)}\s*=\s*)[^#\n]*?(\s*(#.*)?)$",
+                                 lambda m: f"{m.group(1)}{value!r}{m.group(2)}", config_text, flags=re.M)
+        if n != 1:
+            raise ConfigError(f"tune: the configuration must set {key} exactly once, found {n}")
+    return config_text
+
+
+def _number(config_text: str, key: str) -> float:
+    match = re.search(rf"^{re.escape(key)}\s*=\s*([^#\n]+)", config_text, re.M)
+    if match is None:
+        raise ConfigError(f"tune: the configuration must set {key}")
+    return float(match.group(1))
+
+
+def start_params(config_text: str) -> dict[str, float]:
+    """The searched parameters (:data:`SPACE`) of a configuration: its own tuning, trial 0."""
+    n = {key: _number(config_text, key) for key in ("kappa", "alpha_max", "alpha_near", "omega_rad_s",
+                                                     "alpha_filter_lambda_s", "lowpass_cutoff_hz",
+                                                     "settle_step_m", "settle_orbits")}
+    return {"alpha_max": n["alpha_max"], "kappa_alpha": _rounded(n["kappa"] * n["alpha_max"]),
+            "omega_rad_s": n["omega_rad_s"], "alpha_filter_lambda_s": n["alpha_filter_lambda_s"],
+            "lowpass_cutoff_hz": n["lowpass_cutoff_hz"], "alpha_near_ratio": _rounded(n["alpha_near"] / n["alpha_max"]),
+            "settle_step_m": n["settle_step_m"], "settle_orbits": int(n["settle_orbits"])}
+
+
+def _rounded(x: float) -> float:
+    return float(f"{x:.{DIGITS}g}")
+
+
+def config_values(params: dict[str, float]) -> dict[str, float]:
+    """The configuration's ``key = value`` lines of the searched parameters ``params``.
+
+    ``alpha_near = alpha_near_ratio * alpha_max`` (at most alpha_max: rounding is monotonic).
+    """
+    alpha = _rounded(params["alpha_max"])
+    return {"alpha_max": alpha, "kappa": _rounded(params["kappa_alpha"] / alpha),
+            "omega_rad_s": _rounded(params["omega_rad_s"]),
+            "alpha_filter_lambda_s": _rounded(params["alpha_filter_lambda_s"]),
+            "lowpass_cutoff_hz": _rounded(params["lowpass_cutoff_hz"]),
+            "alpha_near": _rounded(min(1.0, params["alpha_near_ratio"]) * alpha),
+            "settle_step_m": _rounded(params["settle_step_m"]), "settle_orbits": int(params["settle_orbits"])}
+
+
+def trial_config(config_text: str, params: dict[str, float]) -> str:
+    """``config_text`` with the configuration values of a trial's parameters (:func:`config_values`)."""
+    return with_values(config_text, config_values(params))
+
+
+def suggest(trial) -> dict[str, float]:
+    """A trial's parameters, drawn by optuna over :data:`SPACE`."""
+    return {name: (trial.suggest_int(name, lo, hi) if isinstance(lo, int) and isinstance(hi, int)
+                   else trial.suggest_float(name, lo, hi, log=log)) for name, lo, hi, log in SPACE}
+
+
+def trial_value(records: dict, duration_s: float, min_success: float) -> tuple[float, dict]:
+    """Objective and summary of one trial's campaign records."""
+    n = len(records)
+    ok = sum(r["outcome"] == "success" for r in records.values())
+    refused = any(r["outcome"] == "design_refused" for r in records.values())
+    t1 = [r["metrics"].get("t_box1_s") if r.get("metrics") else None for r in records.values()]
+    median = statistics.median(duration_s if t is None else t for t in t1) if n else None
+    success = ok / n if n else 0.0
+    feasible = not refused and success >= min_success
+    value = median if feasible else INFEASIBLE * (2.0 - success)
+    return value, {"runs": n, "success_rate": success, "median_t_box1_s": median, "feasible": feasible,
+                   "design_refused": refused}
+
+
+def main(args) -> int:
+    """Handler of ``arva-es tune``; 0 if a feasible tuning was found, 1 if none was."""
+    import optuna
+    if args.trials < 1 or args.runs < 1:
+        raise InputError(f"--trials and --runs must be >= 1, got {args.trials}, {args.runs}")
+    if not 0.0 <= args.min_success <= 1.0:
+        raise InputError(f"--min-success must be in [0, 1], got {args.min_success}")
+    out = Path(args.out)
+    config_text, _ = read_config_text(args.config)
+    try:
+        spec_text = (Path(args.spec) if args.spec else DEFAULT_SPEC_PATH).read_text(encoding="utf-8")
+    except OSError as exc:
+        raise InputError(f"cannot read {exc.filename}: {exc.strerror}") from None
+    spec = parse_spec(spec_text, source=str(args.spec or DEFAULT_SPEC_PATH))
+    if (out / "tune.json").exists():
+        raise CampaignSpecError(f"{out}: holds a tuning already; choose another --out")
+    jobs = args.jobs or os.cpu_count() or 1
+    quiet = args.json or not sys.stderr.isatty()
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    import warnings
+    with warnings.catch_warnings():              # multivariate TPE is flagged experimental
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        sampler = optuna.samplers.TPESampler(seed=args.seed, multivariate=True)
+    study = optuna.create_study(direction="minimize", sampler=sampler)
+    study.enqueue_trial(start_params(config_text))   # the starting tuning is trial 0
+    trials = []
+    for i in range(args.trials):
+        trial = study.ask()
+        params = suggest(trial)
+        values = config_values(params)
+        text = with_values(config_text, values)
+        folder = out / f"trial-{i:03d}"
+        write_json_atomic(folder / MANIFEST, {"config_source": f"tune trial {i}", "spec_source": spec.source,
+                                              "config_text": text, "spec_text": spec_text, "runs": args.runs})
+        design = design_of(text)
+        if design.ok:
+            from arva_es.host_sim.loops.compiled_loop import load_module
+            load_module(design)
+        t0 = time.perf_counter()
+        records = fly_campaign(folder, text, spec_text, args.runs, jobs, args.scheduler, quiet)
+        value, summary = trial_value(records, spec.duration_s, args.min_success)
+        study.tell(trial, value)
+        trials.append({"trial": i, "params": params, "values": values, "objective": value, **summary, "folder": str(folder),
+                       "wall_s": time.perf_counter() - t0})
+        if not quiet:
+            print(f"trial {i}: {values} -> success {100 * summary['success_rate']:.1f} %, "
+                  f"median t_box1 {summary['median_t_box1_s']}", file=sys.stderr)
+    best = min(trials, key=lambda t: t["objective"])
+    result = {"best": best, "trials": trials, "min_success": args.min_success, "runs_per_trial": args.runs}
+    if best["feasible"]:
+        text = with_values(config_text, best["values"])
+        write_text_atomic(out / "tuned.toml", text)
+        from .report import write_report
+        folder = Path(best["folder"])
+        rep = write_report(folder, fly_campaign(folder, text, spec_text, args.runs, jobs, None, True),
+                           design_of(text), text, spec_text, wall_s=best["wall_s"], jobs=jobs,
+                           scheduler=f"tune trial {best['trial']}",
+                           figures=not args.no_figures)
+        result["tuned_config"] = str(out / "tuned.toml")
+        result["report"] = rep["report_json"]
+    write_json_atomic(out / "tune.json", result)
+    if args.json:
+        print(json.dumps(result, sort_keys=True))
+    else:
+        b = best
+        print(f"best trial {b['trial']}: {b['values']}\n  success {100 * b['success_rate']:.1f} % over {b['runs']} runs, "
+              f"median t_box1 {b['median_t_box1_s']} s, feasible: {b['feasible']}")
+        print(f"tuned configuration: {result.get('tuned_config', 'none (no feasible trial)')}")
+    return 0 if best["feasible"] else 1

@@ -1,0 +1,95 @@
+"""``arva-es tune``: configuration rewriting, the objective, and a two-trial search end to end."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from tests.conftest import require_module, require_tool
+from tests.host_sim.campaigns.test_campaign import _cli, _spec
+
+
+def test_with_values_rewrites_one_line_per_key():
+    from arva_es.design import parse_config
+    from arva_es.design.config import DEFAULT_CONFIG_PATH
+    from arva_es.errors import ConfigError
+    from arva_es.host_sim.campaigns.tune import with_values
+    text = with_values(DEFAULT_CONFIG_PATH.read_text(), {"kappa": 0.11, "lowpass_cutoff_hz": 0.3})
+    cfg = parse_config(text)
+    assert (cfg.es.kappa, cfg.arva.lowpass_cutoff_hz) == (0.11, 0.3)
+    assert "kappa = 0.11         # paper" in text          # the comment stays
+    with pytest.raises(ConfigError, match="no_such_key exactly once, found 0"):
+        with_values(text, {"no_such_key": 1.0})
+
+
+def test_objective_ranks_infeasible_behind_feasible():
+    from arva_es.host_sim.campaigns.tune import trial_value
+    rec = lambda outcome, t1: {"outcome": outcome, "metrics": {"t_box1_s": t1}}  # noqa: E731
+    good = {0: rec("success", 50.0), 1: rec("success", 70.0)}
+    v, s = trial_value(good, 600.0, 0.99)
+    assert s["feasible"] and v == 60.0
+    bad = {0: rec("success", 10.0), 1: rec("flip", None)}
+    w, s = trial_value(bad, 600.0, 0.99)
+    assert not s["feasible"] and w > 600.0 and s["success_rate"] == 0.5
+    worse = {0: rec("flip", None), 1: rec("flip", None)}
+    assert trial_value(worse, 600.0, 0.99)[0] > w
+
+
+@pytest.mark.slow
+def test_two_trials_write_the_tuned_configuration(tmp_path):
+    require_tool("gcc", "the compiled loop is C")
+    require_module("optuna")
+    from arva_es.design import load_config
+    from arva_es.design.config import DEFAULT_CONFIG_PATH
+    spec = _spec(tmp_path, duration=30.0)
+    out = tmp_path / "tune"
+    code = _cli("tune", "--spec", spec, "--trials", 2, "--runs", 3, "--jobs", 2, "--min-success", 0.0,
+                "--out", out, "--json", "--no-figures")
+    assert code == 0
+    res = json.loads((out / "tune.json").read_text())
+    assert len(res["trials"]) == 2
+    base = load_config(DEFAULT_CONFIG_PATH)
+    assert res["trials"][0]["values"]["kappa"] == base.es.kappa      # trial 0 is the given tuning
+    assert res["trials"][0]["values"]["settle_orbits"] == base.es.settle_orbits
+    assert res["trials"][1]["values"] != res["trials"][0]["values"]
+    tuned = load_config(out / "tuned.toml")
+    assert tuned.es.kappa == res["best"]["values"]["kappa"]
+    for t in res["trials"]:
+        assert len((out / f"trial-{t['trial']:03d}" / "records.jsonl").read_text().splitlines()) == 3
+    assert json.loads((out / f"trial-{res['best']['trial']:03d}" / "report.json").read_text())["runs"] == 3
+
+
+def test_trial_parameters_map_to_the_configuration():
+    """The gain is searched as kappa*alpha and the small orbit as a ratio of the large one;
+    trial 0, the starting configuration's own parameters, writes it back unchanged."""
+    from importlib import resources
+
+    from arva_es.design import parse_config
+    from arva_es.host_sim.campaigns.tune import config_values, start_params, trial_config
+    params = {"alpha_max": 5.0, "kappa_alpha": 1.5, "omega_rad_s": 0.6, "alpha_filter_lambda_s": 3.0,
+              "lowpass_cutoff_hz": 0.2, "alpha_near_ratio": 0.3, "settle_step_m": 0.8, "settle_orbits": 1}
+    for name, start in (("tuned.toml", (5.0, 2.0, 0.3, 2)), ("paper.toml", (20.0, 1.4, 1.0, 2))):
+        text = (resources.files("arva_es.configs") / name).read_text(encoding="utf-8")
+        base = start_params(text)
+        assert (base["alpha_max"], base["kappa_alpha"], base["alpha_near_ratio"], base["settle_orbits"]) == start
+        assert trial_config(text, base) == text, name
+        es = parse_config(trial_config(text, params)).es
+        assert (es.alpha_max, es.kappa, es.alpha_near, es.settle_step_m, es.settle_orbits) == (5.0, 0.3, 1.5, 0.8, 1)
+        assert (es.omega_rad_s, es.alpha_filter_lambda_s) == (0.6, 3.0)
+    odd = config_values({**params, "alpha_max": 3.14159, "kappa_alpha": 1.0, "alpha_near_ratio": 1.0})
+    assert (odd["alpha_max"], odd["kappa"], odd["alpha_near"]) == (3.142, 0.3183, 3.142)   # 4 digits, near <= max
+
+
+def test_suggest_draws_every_parameter_of_the_space_within_its_range():
+    require_module("optuna")
+    import optuna
+
+    from arva_es.host_sim.campaigns.tune import SPACE, suggest
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=3))
+    for _ in range(20):
+        p = suggest(study.ask())
+        assert set(p) == {name for name, *_ in SPACE}
+        for name, lo, hi, _ in SPACE:
+            assert lo <= p[name] <= hi, name
+        assert isinstance(p["settle_orbits"], int)
