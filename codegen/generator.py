@@ -29,7 +29,7 @@ from arva_es.design.loop_structure import INTERNAL_MODEL_ORDER, LOOP_BY_NAME, LO
 from arva_es.errors import InputError, require_passing
 from arva_es.files import check_output_dir, replace_folder
 
-from . import locate, mathlib
+from . import layout, locate, mathlib
 from .constants import (Constant, c_float, design_constants, f32_decimal, loop_has_internal_model,
                         loop_sizes)
 from .layout import INPUT_FIELDS, OUTPUT_FIELDS, STATE_FIELDS, STATUS_SAT_SHIFT
@@ -219,6 +219,9 @@ def _context(design) -> dict:
         "lateral": lateral[0],
         "n_loops": len(loops),
         "status_sat_shift": STATUS_SAT_SHIFT,
+        "status_defines": layout.status_defines(),
+        "mode_defines": layout.mode_defines(),
+        "status_bits": {f.name: f"{f.first}..{f.first + f.width - 1}" for f in layout.STATUS_FIELDS},
         "im_order": INTERNAL_MODEL_ORDER,
         **locate.context(design),
     }

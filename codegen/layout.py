@@ -120,35 +120,123 @@ INPUT_DTYPE = numpy_dtype(INPUT_FIELDS)
 OUTPUT_DTYPE = numpy_dtype(OUTPUT_FIELDS)
 STATE_DTYPE = numpy_dtype(STATE_FIELDS)
 
-#: Status bits of ``arva_es_output_t.status`` (arva_es.h, firmware/CONTROLLER.md "Status bits").
-STATUS_INPUT_INVALID = 1 << 0
-STATUS_ARVA_REJECTED = 1 << 1
-STATUS_ARVA_ACCEPTED = 1 << 2
-STATUS_ES_RAN = 1 << 3
-STATUS_SAT_SHIFT = 4             # bits 4..7: one per loop, in loop order
-STATUS_MODE_SHIFT = 8
-STATUS_GROUP_SHIFT = 10          # bits 10..13: position, velocity, angles, rates invalid
-STATUS_REF_INVALID = 1 << 14
-STATUS_ARVA_GATED = 1 << 15
-STATUS_DIG_OVER = 1 << 16        # DIG: the ES reference has reached the dig point
-STATUS_DIG_REFUSED = 1 << 17     # an offered dig estimate was not confident (or too far)
+@dataclass(frozen=True)
+class StatusField:
+    """One field of the status word: a flag (``width`` 1) or a shifted field of ``width`` bits."""
+
+    name: str
+    first: int
+    width: int
+    doc: str
+
+    @property
+    def c_name(self) -> str:
+        return self.name if self.width == 1 else self.name + "_SHIFT"
+
+    @property
+    def c_value(self) -> str:
+        return f"((uint32_t)1u << {self.first})" if self.width == 1 else str(self.first)
+
+    @property
+    def c_doc(self) -> str:
+        if self.width == 1:
+            return self.doc
+        return f"bits {self.first}..{self.first + self.width - 1}: {self.doc}"
+
+
+@dataclass(frozen=True)
+class Mode:
+    """One mission phase (state field ``mode``, status field MODE)."""
+
+    name: str
+    value: int
+    doc: str
+
+
+#: The status word of ``arva_es_output_t`` (arva_es.h, firmware/CONTROLLER.md "Status bits"),
+#: field by field in bit order; the Python constants below and the C defines come from it.
+STATUS_FIELDS: list[StatusField] = []
+#: The mission phases in value order (firmware/CONTROLLER.md "Mission").
+MODES: list[Mode] = []
+
+
+def _status(name: str, first: int, width: int, doc: str) -> int:
+    """Declare a status field; its Python value: the bit of a flag, the shift of a field."""
+    assert not STATUS_FIELDS or first >= STATUS_FIELDS[-1].first + STATUS_FIELDS[-1].width, name
+    STATUS_FIELDS.append(StatusField(name, first, width, doc))
+    return 1 << first if width == 1 else first
+
+
+def _mode(name: str, doc: str) -> int:
+    MODES.append(Mode(name, len(MODES), doc))
+    return MODES[-1].value
+
+
+MODE_STRIP = _mode("STRIP", "no valid ARVA sample yet: strip search over the area of interest")
+MODE_SEEK = _mode("SEEK", "extremum seeking")
+MODE_HOLD = _mode("HOLD", "signal lost while seeking: the reference goes to the loiter centre")
+MODE_DIG = _mode("DIG", "confident dig point: the reference goes there and holds above it")
+MODE_NAMES = {m.value: m.name for m in MODES}
+STATUS_MODE_BITS = max(1, (len(MODES) - 1).bit_length())
+
+STATUS_INPUT_INVALID = _status("INPUT_INVALID", 0, 1,
+                               "an input group or the reference invalid: fallback sent")
+STATUS_ARVA_REJECTED = _status("ARVA_REJECTED", 1, 1, "a flagged sample was invalid")
+STATUS_ARVA_ACCEPTED = _status("ARVA_ACCEPTED", 2, 1, "a flagged sample was used")
+STATUS_ES_RAN = _status("ES_RAN", 3, 1, "the ES step was called on this tick")
+STATUS_SAT_SHIFT = _status("SAT", 4, len(LOOPS),
+                           ", ".join(loop.name for loop in LOOPS) + " saturated")
+STATUS_MODE_SHIFT = _status("MODE", 8, STATUS_MODE_BITS, "ES mode after this tick")
+STATUS_GROUP_SHIFT = _status("GROUP", 10, 4, "position, velocity, angles, rates invalid")
+STATUS_REF_INVALID = _status("REF_INVALID", 14, 1,
+                             "the reference into the low-level step was invalid")
+STATUS_ARVA_GATED = _status("ARVA_GATED", 15, 1, "a flagged sample was outside the gate")
+STATUS_DIG_OVER = _status("DIG_OVER", 16, 1, "DIG and the shaped reference is over the dig point")
+STATUS_DIG_REFUSED = _status("DIG_REFUSED", 17, 1, "an offered dig estimate was not confident: not\n"
+                             "entered, or DIG left")
+STATUS_MODE_MASK = ((1 << STATUS_MODE_BITS) - 1) << STATUS_MODE_SHIFT
 #: The single-bit flags by name (the shifted fields are decoded by :func:`decode_status`).
-STATUS_FLAGS = {"input_invalid": STATUS_INPUT_INVALID, "arva_rejected": STATUS_ARVA_REJECTED,
-                "arva_accepted": STATUS_ARVA_ACCEPTED, "es_ran": STATUS_ES_RAN,
-                "ref_invalid": STATUS_REF_INVALID, "arva_gated": STATUS_ARVA_GATED,
-                "dig_over": STATUS_DIG_OVER, "dig_refused": STATUS_DIG_REFUSED}
+STATUS_FLAGS = {f.name.lower(): 1 << f.first for f in STATUS_FIELDS if f.width == 1}
+
+
+def c_defines(prefix: str, entries, column: int) -> str:
+    """``#define`` lines with their doc comments aligned at ``column`` (the header's layout);
+    ``entries``: (name, C value, doc or None); a doc's further lines continue under its text."""
+    lines = []
+    for name, value, doc in entries:
+        head = f"#define {prefix}{name} {value}"
+        if doc is None:
+            lines.append(head)
+            continue
+        first, *rest = doc.split("\n")
+        lines.append(f"{head.ljust(column - 1)} /**< {first}" + ("" if rest else " */"))
+        for i, more in enumerate(rest):
+            lines.append(" " * (column + 5) + more + (" */" if i == len(rest) - 1 else ""))
+    return "\n".join(lines)
+
+
+def status_defines(prefix: str = "ARVA_ES_STATUS_") -> str:
+    """The C defines of the status word, with the mode field's mask after its shift."""
+    entries = []
+    for f in STATUS_FIELDS:
+        entries.append((f.c_name, f.c_value, f.c_doc))
+        if f.name == "MODE":
+            mask = (1 << f.width) - 1
+            entries.append(("MODE_MASK", f"((uint32_t){mask}u << {prefix}MODE_SHIFT)", None))
+    return c_defines(prefix, entries, 57)
+
+
+def mode_defines(prefix: str = "ARVA_ES_MODE_") -> str:
+    """The C defines of the mission phases."""
+    return c_defines(prefix, [(m.name, str(m.value), m.doc) for m in MODES], 29)
+
+
 #: Input groups (``arva_es_input_groups``; an invalid group is NaN in the input struct).
 GROUP_POSITION, GROUP_VELOCITY, GROUP_ANGLE, GROUP_RATE = 1, 2, 4, 8
 GROUP_NAV = GROUP_POSITION | GROUP_VELOCITY
 GROUP_ALL = 15
 GROUP_NAMES = {"position": GROUP_POSITION, "velocity": GROUP_VELOCITY, "angle": GROUP_ANGLE,
                "rate": GROUP_RATE}
-#: Mission phases (state field ``mode``, status bits 8..9; firmware/CONTROLLER.md "Mission").
-MODE_STRIP, MODE_SEEK, MODE_HOLD, MODE_DIG = 0, 1, 2, 3
-STATUS_MODE_BITS = 2             # bits 8..9: the mission phase after the tick
-MODE_NAMES = {MODE_STRIP: "STRIP", MODE_SEEK: "SEEK", MODE_HOLD: "HOLD", MODE_DIG: "DIG"}
-assert max(MODE_NAMES) < 1 << STATUS_MODE_BITS
-assert STATUS_MODE_SHIFT + STATUS_MODE_BITS <= STATUS_GROUP_SHIFT
 assert STATUS_SAT_SHIFT + len(LOOPS) <= STATUS_MODE_SHIFT, "one saturation bit per loop"
 
 

@@ -26,7 +26,8 @@ from arva_es.errors import InputError, require_passing
 from arva_es.files import check_output_dir, replace_folder
 
 from .generator import generate_sources, make_environment, version
-from .layout import MODE_DIG, MODE_HOLD, MODE_SEEK, MODE_STRIP
+from .layout import (MODE_DIG, MODE_HOLD, MODE_SEEK, MODE_STRIP, STATUS_INPUT_INVALID, STATUS_MODE_BITS,
+                     STATUS_MODE_SHIFT)
 
 #: Module name used when ``--name`` is not given.
 DEFAULT_NAME = "arva_search"
@@ -237,6 +238,9 @@ class ModuleSpec:
     locate_queue_length: int
     dig_point_phases: tuple
     dig_inputs: tuple
+    status_input_invalid_bit: int
+    status_mode_shift: int
+    status_mode_mask: int
 
 
 def module_spec(design, name: str = DEFAULT_NAME) -> ModuleSpec:
@@ -277,7 +281,9 @@ def module_spec(design, name: str = DEFAULT_NAME) -> ModuleSpec:
         locate_period_us=1_000_000 // work_hz, dig_point_hz=DIG_POINT_HZ,
         dig_point_interval_us=1_000_000 // DIG_POINT_HZ, dig_point_max_age_s=DIG_POINT_MAX_AGE_S,
         dig_point_max_age_us=1_000_000 * DIG_POINT_MAX_AGE_S, locate_queue_length=LOCATE_QUEUE_LENGTH,
-        dig_point_phases=DIG_POINT_PHASES, dig_inputs=DIG_INPUTS)
+        dig_point_phases=DIG_POINT_PHASES, dig_inputs=DIG_INPUTS,
+        status_input_invalid_bit=STATUS_INPUT_INVALID.bit_length() - 1,
+        status_mode_shift=STATUS_MODE_SHIFT, status_mode_mask=(1 << STATUS_MODE_BITS) - 1)
 
 
 #: Template -> output path (``{name}`` is the module name).

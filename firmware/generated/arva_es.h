@@ -93,15 +93,15 @@ extern "C" {
 #define ARVA_ES_STATUS_ARVA_REJECTED ((uint32_t)1u << 1) /**< a flagged sample was invalid */
 #define ARVA_ES_STATUS_ARVA_ACCEPTED ((uint32_t)1u << 2) /**< a flagged sample was used */
 #define ARVA_ES_STATUS_ES_RAN ((uint32_t)1u << 3)        /**< the ES step was called on this tick */
-#define ARVA_ES_STATUS_SAT_SHIFT 4             /**< bits 4..7: roll, pitch, yaw, vertical saturated */
-#define ARVA_ES_STATUS_MODE_SHIFT 8            /**< bits 8..9: ES mode after this tick */
+#define ARVA_ES_STATUS_SAT_SHIFT 4                       /**< bits 4..7: roll, pitch, yaw, vertical saturated */
+#define ARVA_ES_STATUS_MODE_SHIFT 8                      /**< bits 8..9: ES mode after this tick */
 #define ARVA_ES_STATUS_MODE_MASK ((uint32_t)3u << ARVA_ES_STATUS_MODE_SHIFT)
-#define ARVA_ES_STATUS_GROUP_SHIFT 10          /**< bits 10..13: position, velocity, angles, rates invalid */
+#define ARVA_ES_STATUS_GROUP_SHIFT 10                    /**< bits 10..13: position, velocity, angles, rates invalid */
 #define ARVA_ES_STATUS_REF_INVALID ((uint32_t)1u << 14)  /**< the reference into the low-level step was invalid */
 #define ARVA_ES_STATUS_ARVA_GATED ((uint32_t)1u << 15)   /**< a flagged sample was outside the gate */
 #define ARVA_ES_STATUS_DIG_OVER ((uint32_t)1u << 16)     /**< DIG and the shaped reference is over the dig point */
 #define ARVA_ES_STATUS_DIG_REFUSED ((uint32_t)1u << 17)  /**< an offered dig estimate was not confident: not
-                                                    entered, or DIG left */
+                                                              entered, or DIG left */
 
 /** Input groups (arva_es_input_groups(), status bits 10..13 when invalid). */
 #define ARVA_ES_GROUP_POSITION ((uint32_t)1u << 0)
