@@ -540,7 +540,7 @@ def load_config(path: str | Path | None = None) -> Config:
 def reference_markdown() -> str:
     """The configuration reference (section, key, range, meaning) as a markdown table.
 
-    The README embeds this table; a test keeps the two in step.
+    docs/configuration.md embeds this table; a test keeps the two in step.
     """
     rows = ["| key | allowed | meaning |", "|---|---|---|"]
 

@@ -48,8 +48,8 @@ class SearchGeometry:
         """``R^T (p - O)`` for points ``p`` (... x 3).
 
         numpy's own einsum loop (``optimize=False``: sum over j in order) rather than ``@``:
-        for a whole run (150 000 x 3) ``@`` goes to multi-threaded BLAS, which took 20x longer
-        on a busy 2-core machine and whose summation order depends on the BLAS build.
+        for a whole run (150 000 x 3) ``@`` goes to multi-threaded BLAS, which is many times slower
+        on a busy computer and whose summation order depends on the BLAS build.
         """
         return np.einsum("...j,jk->...k", np.asarray(p, dtype=float) - self.plane_origin,
                          self.plane_rotation)

@@ -1,4 +1,4 @@
-"""Recovery of the saturated loop from the worst errors of the flight envelope (issue 10, 5b).
+"""Recovery of the saturated loop from the worst errors of the flight envelope.
 
 The linear checks (``stable:*``, ``noise:*``) say nothing about the loop once it saturates:
 a position error of metres, the vehicle at ``v_max`` the wrong way, tilted to ``max_tilt`` or

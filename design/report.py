@@ -19,7 +19,7 @@ def _floats(a) -> list[float]:
 
 
 def design_summary(d: Design) -> dict:
-    """The JSON object of ``arva-es design --json`` (keys fixed by issue 2)."""
+    """The JSON object of ``arva-es design --json`` (its keys are an interface)."""
     es, geo = d.es, d.geometry
     return {
         "config_hash": d.config_hash,

@@ -28,7 +28,7 @@ from .stack_usage import read_call_graph, worst_stack
 CPU_HZ = 168e6
 #: Tick classes, by the status bits the tick reported (firmware/CONTROLLER.md).
 TICK_CLASSES = ("llc_tick", "es_tick", "arva_sample")
-#: Budgets of the flightworthy-control issue (#10), checked at every level of OPT_LEVELS (PX4's
+#: The flight budgets, checked at every level of OPT_LEVELS (PX4's
 #: NuttX flight builds use -Os): low-level tick <= 1000 instructions, ES tick <= 1500 (with or
 #: without an ARVA sample: a sample tick is an ES tick), flash <= 8 KiB, stack <= 256 B; static
 #: RAM <= 512 B.  Instruction budgets hold for the worst tick of the class, not its mean.

@@ -40,14 +40,14 @@ def require_module(name: str) -> None:
 
 @pytest.fixture(scope="session")
 def paper_design():
-    """The design of configs/paper.toml, computed once per session."""
+    """The design of configs/paper.toml, computed once per test run."""
     from arva_es.design import compute_design, load_config
     return compute_design(load_config())
 
 
 @pytest.fixture(scope="session")
 def tuned_design():
-    """The design of configs/tuned.toml (the tuning a flight should use), computed once per session."""
+    """The design of configs/tuned.toml (the tuning a flight should use), computed once per test run."""
     from importlib import resources
 
     from arva_es.design import compute_design, parse_config

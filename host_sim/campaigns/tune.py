@@ -32,7 +32,7 @@ from .spec import DEFAULT_SPEC_PATH, CampaignSpecError, parse_spec
 
 #: Searched parameters: (name, low, high, log scale); a float unless low and high are ints.
 #: The gain is searched as kappa*alpha_max, the gain of the orbit-averaged gradient descent
-#: (README, "Tuned configuration"), so that the orbit size and the descent's speed are two
+#: (docs/design-notes/tuning.md), so that the orbit size and the descent's speed are two
 #: independent choices; kappa = kappa_alpha / alpha_max.  The ranges hold the paper's tuning
 #: (alpha_max 20, kappa*alpha 1.4, omega 0.65, lambda 20 s, cutoff 0.3 Hz, no orbit schedule:
 #: ratio 1) and tuned.toml's, and reach the small orbits the default campaign needs: the ES

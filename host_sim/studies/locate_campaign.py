@@ -39,7 +39,7 @@ def noisy_design():
     return compute_design(parse_config(text, source="paper.toml+estimator-noise"))
 
 
-#: Burial depths drawn by default, m (issue 13's range).
+#: Burial depths drawn by default, m: shallow burials to the paper's 15 m.
 DEPTHS_M = (1.0, 15.0)
 
 

@@ -11,7 +11,7 @@ symmetric about p*, so ``c*`` moves off p* as the orbit grows.
 ``python3 -m arva_es.host_sim.studies.orbit_bias [--runs 300] [--radius 5.55 2.5 2.0]`` prints the
 distribution of ``|c*(r) - p*|`` over the scenarios of a campaign spec (geometry only, nothing
 is flown), which is how the ``converges_off_p_star`` runs of the paper tuning were explained
-(README, "Tuned configuration").
+(docs/design-notes/tuning.md).
 """
 
 from __future__ import annotations

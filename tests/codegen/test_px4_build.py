@@ -189,7 +189,7 @@ def test_missing_extern_c_guards_are_caught_by_the_link(build, tmp_path):
 
 
 def test_removed_px4_api_does_not_compile(build, tmp_path):
-    """The real headers reject what the old module used (the stand-in could not)."""
+    """The real headers reject PX4 API that is gone (vehicle_control_mode.source_id; a stand-in could not)."""
     root = build["root"]
     cpp = root / "src" / "modules" / MODULE / (MODULE + ".cpp")
     text = cpp.read_text()

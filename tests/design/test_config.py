@@ -1,4 +1,4 @@
-"""Configuration loading and every validation error path (issue 2)."""
+"""Configuration loading and every validation error path."""
 
 import re
 import subprocess
@@ -81,7 +81,7 @@ def test_cli_exit_code_2_names_the_field(tmp_path):
     # a 400-digit integer: no OverflowError, the range names it
     (r"^llc_hz = 250", "llc_hz = " + "9" * 400, r"rates\.llc_hz: value 9{20}\.\.\. \(400 digits\) is out of range"),
     (r"^mass_kg = 1\.5", "mass_kg = " + "9" * 400, r"vehicle\.mass_kg: value 9{20}\.\.\. \(400 digits\) is out of range"),
-    # physically meaningless values inside the old ranges (a hang, a search that never moves)
+    # physically meaningless values inside loose ranges (a hang, a search that never moves)
     (r"^omega_rad_s = 0\.65", "omega_rad_s = 1e-300", r"es\.omega_rad_s: value 1e-300 is out of range; allowed \[0\.01, 10\]"),
     (r"^alpha_max = 20\.0", "alpha_max = 1e-300", r"es\.alpha_max: value 1e-300 is out of range; allowed \[0\.01, 1000\]"),
     (r"^kappa = 0\.07", "kappa = 1e-300", r"es\.kappa: value 1e-300 is out of range"),

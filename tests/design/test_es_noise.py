@@ -24,7 +24,7 @@ def _with(text: str, key: str, value: str) -> str:
 
 @pytest.fixture(scope="module")
 def tuned(tuned_design):
-    """configs/tuned.toml's design (the session fixture of tests/conftest.py)."""
+    """configs/tuned.toml's design (computed once per test run by tests/conftest.py)."""
     return tuned_design
 
 

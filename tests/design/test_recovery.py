@@ -1,4 +1,4 @@
-"""The recovery check (issue 10, 5b) predicts flight: the shipped configurations recover
+"""The recovery check predicts flight: the shipped configurations recover
 every envelope case, a vehicle with slow rotors passes every linear check but not this one,
 and the compiled closed loop really flips it."""
 

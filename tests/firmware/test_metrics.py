@@ -30,7 +30,7 @@ def test_firmware_metrics_json(capsys):
         assert e["stack_bytes"] > 0 and e["stack_path"][0] == "arva_es_tick"
         assert e["stack_bounded"]
         assert 0 < e["budget_share_pct"] < 100
-        # issue 10's budgets hold at both levels (-Os is what PX4's NuttX builds fly)
+        # the flight budgets hold at both levels (-Os is what PX4's NuttX builds fly)
         assert set(e["budget"]) == set(fm.TARGETS)
         assert all(c["ok"] for c in e["budget"].values()), (opt, e["budget"])
         assert e["budget"]["llc_tick"]["value"] == e["instructions"]["llc_tick"]["max"]

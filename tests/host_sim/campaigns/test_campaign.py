@@ -406,17 +406,17 @@ def test_mission_report_from_records(tmp_path):
     assert "confidently wrong: 2" in text and "--run 2" in text
 
 
-#: Default-campaign runs that held a dig point more than 1 m off in DIG before the honest
-#: radius (firmware/LOCATE.md, "Publish"): tuned run 112 (no fault; its fit alternated
-#: between minima 3.6 m apart and published the wrong one 3.68 m off with a 0.26 m radius)
-#: and paper run 275 (an EKF position step and a wild sample: 3.89 m off at a 0.26 m radius,
-#: reduced chi-square 46).
-FORMERLY_CONFIDENTLY_WRONG = (("tuned.toml", 112), ("paper.toml", 275))
+#: Default-campaign runs whose samples lure a fit into a confident wrong dig point unless the
+#: radius covers rival minima and an inconsistent fit is withheld (firmware/LOCATE.md,
+#: "Publish"): tuned run 112 (no fault; its fit alternates between minima 3.6 m apart, the
+#: wrong one 3.68 m off) and paper run 275 (an EKF position step and a wild sample: a fit
+#: 3.89 m off, reduced chi-square 46).
+LURING_RUNS = (("tuned.toml", 112), ("paper.toml", 275))
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("config,run", FORMERLY_CONFIDENTLY_WRONG)
-def test_formerly_confidently_wrong_runs_hold_no_wrong_dig_point(config, run):
+@pytest.mark.parametrize("config,run", LURING_RUNS)
+def test_luring_runs_hold_no_wrong_dig_point(config, run):
     """Flown again in the compiled loop: no fit confident enough for DIG lies farther than
     the confident-miss limit from the projection, and the mission is not confidently wrong."""
     require_tool("gcc", "the compiled loop is C")

@@ -142,8 +142,8 @@ def test_degenerate_geometry_defined(paper_design, sil):
 
 
 def test_hover_keeps_the_geometry_in_the_ring(paper_design, sil):
-    """Issue 13: over the dig point every sample comes from one spot; stored one per second
-    they pushed the orbit out of the ring and the radius grew (paper scenario 0.29 -> 0.41 m).
+    """Over the dig point every sample comes from one spot; stored one per second
+    they would push the orbit out of the ring and the radius would grow.
     A sample within ``locate.ring_spacing_m`` of the last stored one is stored only once in
     ``locate.ring_hold_samples``: after 200 s of hover the ring still holds the orbit and the
     radius has not grown."""

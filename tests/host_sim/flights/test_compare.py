@@ -129,7 +129,7 @@ def test_closed_loop_with_the_orbit_schedule_mil_sil_pil_zero_mismatches(schedul
 
 @pytest.fixture
 def fast_design(monkeypatch, paper_design):
-    """The CLI computes the design from the config; reuse the session's paper design."""
+    """The CLI computes the design from the config; reuse the paper design computed once per test run."""
     from arva_es import design
     monkeypatch.setattr(design, "compute_design", lambda cfg: paper_design)
 

@@ -1,5 +1,5 @@
 """Flown: the noise-aware ES heading gain closes in from far away under strong EMI, where the
-old law (the same tuning without the gain limit) random-walks away (CONTROLLER.md, "ES under
+constant-gain law (the same tuning without the gain limit) random-walks away (CONTROLLER.md, "ES under
 EMI").  Campaign runs of the far, noisy class (38-45 m, 2-3x EMI), 150 s each."""
 
 import dataclasses

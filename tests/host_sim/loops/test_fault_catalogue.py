@@ -1,4 +1,4 @@
-"""The fault catalogue of issue 10, flown with the generated C (SIL): no case loses the vehicle.
+"""The fault catalogue, flown with the generated C (SIL): no case loses the vehicle.
 
 Each case is short (the fault, then the 10 s recovery window of host_sim/plant/faults.py); the
 verdict is :func:`arva_es.host_sim.judging.metrics.vehicle_lost` (tilt > 90 deg, or not back within

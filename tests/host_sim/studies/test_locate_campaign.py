@@ -1,5 +1,5 @@
-"""The random-scenario mission campaign (host_sim/studies/locate_campaign.py): a formerly confidently
-wrong scenario flown again, and the scenario draw of a narrower depth range."""
+"""The random-scenario mission campaign (host_sim/studies/locate_campaign.py): scenarios that lure a
+fit into a confident wrong dig point, and the scenario draw of a narrower depth range."""
 
 from __future__ import annotations
 
@@ -9,23 +9,23 @@ import pytest
 from tests.conftest import require_tool
 
 
-#: Formerly confidently wrong runs: (seed, depth range, flight s, depth m).  Run 70 of the
-#: default campaign (4.1 m): before the position noise entered the weights and other minima
-#: the radius (firmware/LOCATE.md, "Noise model"), its fit published a dig point 1.71 m off
-#: with a 95 % radius of 0.34 m at 27 s and the drone flew there (DIG).  Run 6 of the 1-5 m
-#: campaign (2.35 m): its best start converged above the plane and was discarded, and a fit
-#: 0.98 m off was published with a 0.30 m radius at 44 s (fixed by the mirror, "end_start").
-FORMERLY_WRONG = {"run70": (70, (1.0, 15.0), 60.0, 4.13), "shallow_run6": (6, (1.0, 5.0), 50.0, 2.35)}
+#: Scenarios that lure a fit into a confident wrong dig point: (seed, depth range, flight s,
+#: depth m).  Run 70 of the default set (4.1 m): without the position noise in the weights and
+#: the rival minima in the radius (firmware/LOCATE.md, "Noise model", "Publish") its fit
+#: publishes a dig point 1.71 m off with a 95 % radius of 0.34 m at 27 s.  Run 6 of the 1-5 m
+#: set (2.35 m): its best start converges above the plane; discarded instead of mirrored
+#: ("end_start"), a fit 0.98 m off is published with a 0.30 m radius at 44 s.
+LURING_CASES = {"run70": (70, (1.0, 15.0), 60.0, 4.13), "shallow_run6": (6, (1.0, 5.0), 50.0, 2.35)}
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("case", sorted(FORMERLY_WRONG))
-def test_formerly_confidently_wrong_shallow_burial_is_not_confident_and_wrong(case):
+@pytest.mark.parametrize("case", sorted(LURING_CASES))
+def test_luring_scenarios_are_not_confident_and_wrong(case):
     """Flown again: no published fit confident enough for DIG is farther from the projection
     than the DIG radius, and the mission never holds a wrong dig point."""
     require_tool("gcc", "SIL compiles the generated C")
     from arva_es.host_sim.studies import locate_campaign as lc
-    seed, depths, duration, depth = FORMERLY_WRONG[case]
+    seed, depths, duration, depth = LURING_CASES[case]
     out = lc.one_run((seed, duration, depths))
     assert abs(out["depth_m"] - depth) < 0.01
     design = lc.noisy_design()
