@@ -82,6 +82,13 @@ def test_where_things_are_names_every_package():
     assert not unlisted, f"README 'Where things are' does not list the packages {unlisted}"
 
 
+def test_where_things_are_lists_host_sim_in_layer_order():
+    """The README lists host_sim's sub-packages lowest layer first, as they may import."""
+    from tests.host_sim.test_layering import LAYERS
+    listed = [p.split("/")[1] for p in _listed_paths() if re.fullmatch(r"host_sim/\w+/", p)]
+    assert listed == list(LAYERS), listed
+
+
 def _subcommands() -> set[str]:
     from arva_es import cli
     parser = cli.build_parser()
