@@ -38,10 +38,11 @@ def test_the_pattern_catches_bare_imports():
 
 @pytest.fixture(scope="module")
 def wheel(tmp_path_factory) -> Path:
-    """The wheel, built from a copy of the checkout (the build leaves egg-info and build/)."""
+    """The wheel, built from a copy of the checkout (the build leaves egg-info and build/;
+    a virtual environment in the checkout, as the README suggests, is not copied)."""
     src = tmp_path_factory.mktemp("src") / "arva-es"
     shutil.copytree(ROOT, src, ignore=shutil.ignore_patterns(
-        ".git", "build", "*.egg-info", "__pycache__", "out", ".pytest_cache"))
+        ".git", "build", "*.egg-info", "__pycache__", "out", ".pytest_cache", ".venv", "venv"))
     dist = src.parent / "dist"
     proc = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q",
                            "-w", str(dist), str(src)],

@@ -226,7 +226,7 @@ def test_dig_before_the_box_is_judged_on_an_es_only_flight():
 
 def _straightforward_record(run: int, design, spec) -> dict:
     """A run's record the plain way: the mission flown, judged, and if it needs one its
-    ES-only flight flown alone from tick 0, with what the record was before."""
+    ES-only flight flown alone from tick 0: the reference the campaign's shortcuts must equal."""
     from arva_es.host_sim.campaigns.run import fly, judge, judge_mission, record_digest
     from arva_es.host_sim.campaigns.spec import sample_run
     scenario = sample_run(spec, design, run)

@@ -127,7 +127,7 @@ def test_localisation_in_the_loop_same_bits_as_the_python_loop(noisy_design):
     verdict = judge_mission(got, noisy_design, "success", False)
     assert verdict == judge_mission(ref, noisy_design, "success", False)
     assert verdict["mission"]["t_dig_entry_s"] is not None and verdict["mission"]["dig_estimates"] == len(a.estimates)
-    # without the switch the loop offers no dig point (the ES alone, as before)
+    # without the switch the loop offers no dig point (the ES alone)
     alone = simulate_compiled(noisy_design, 20.0, seed=5, faults=faults)
     assert "locate" not in alone.extra and not alone.inputs["dig_valid"].any()
 
