@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from arva_es.design.config import values_hash
 from arva_es.design.design import INPUT_LIMITS
 
@@ -70,6 +72,10 @@ LM = {
                           "sqrt of the 95 % quantile of chi-square with 2 dof (confidence radius)"),
     "CHI2_99_6DOF": (chi2_quantile_even_dof(0.99, N_PARAMS),
                      "99 % quantile of chi-square with 6 dof (joint likelihood region of all parameters)"),
+    "ROT_SUM_MIN": (2.0 ** -100, "smallest a*a + b*b a Givens rotation uses unscaled (2^-100)"),
+    "ROT_SUM_MAX": ((2.0 - 2.0 ** -23) * 2.0 ** 127, "largest a*a + b*b a Givens rotation uses unscaled (largest binary32)"),
+    "ROT_UP": (2.0 ** 100, "power of two scaling up a Givens pair whose squares underflow (2^100)"),
+    "ROT_DOWN": (2.0 ** -100, "power of two scaling down a Givens pair whose squares overflow (2^-100)"),
     "RADIUS_UNKNOWN": (1e30, "confidence radius published when the covariance is not finite, m"),
     "FOUR_PI": (4.0 * math.pi, "dipole strength s = 4 pi / c^3"),
 }
@@ -235,4 +241,12 @@ def context(design) -> dict:
         "state_fields": state_fields(design.config), "estimate_fields": ESTIMATE_FIELDS,
         "push_bits": PUSH_BITS, "step_bits": STEP_BITS, "phases": PHASES,
         "n_axes": len(START_AXES),
+        "rot_window_bits": rot_window_bits(),
     }}
+
+
+def rot_window_bits() -> tuple[int, int]:
+    """``(u32(ROT_SUM_MIN), u32(ROT_SUM_MAX) - u32(ROT_SUM_MIN))``: the Givens window as one
+    unsigned comparison of the bit pattern (binary32 order is bit order for x >= 0 and NaN)."""
+    lo, hi = (int(np.float32(LM[n][0]).view(np.uint32)) for n in ("ROT_SUM_MIN", "ROT_SUM_MAX"))
+    return lo, hi - lo

@@ -107,6 +107,11 @@ ONE_THIRD = np.float32(1.0 / 3.0)
 CBRT_MAGIC = 709958130
 #: Halley iterations after the first guess (then one Newton correction with ONE_THIRD).
 CBRT_HALLEY_STEPS = 2
+#: Bound of ``|x * 2/pi|`` below which the quadrant fits the int32 conversion of the
+#: reduction; at or beyond it (and for NaN, +-Inf) sine and cosine return ``NAN_BITS``.
+TWO_POW_31 = np.float32(2.0 ** 31)
+#: The quiet NaN (bit pattern) sine and cosine return where the quadrant does not fit.
+NAN_BITS = 0x7FC00000
 
 #: The domains the routines are specified on are part of the design contract (the design
 #: checks that the controller stays inside them): TRIG_RANGE, the largest |x| for sine and
@@ -129,7 +134,7 @@ def constants() -> list[tuple[str, np.float32 | int, str]]:
     -------
     list of tuple
         Names without the ``ARVA_ES_`` prefix; values are ``numpy.float32`` except the
-        integer ``CBRT_MAGIC``.
+        integers ``CBRT_MAGIC`` and ``NAN_BITS``.
     """
     return [
         ("PIO2_1", PIO2_1, "pi/2 piece 1: 1.5703125, 8 significant bits"),
@@ -145,4 +150,6 @@ def constants() -> list[tuple[str, np.float32 | int, str]]:
         ("C3", C3, "cosine coefficient of r^8 (Cephes cosf)"),
         ("ONE_THIRD", ONE_THIRD, "binary32(1/3), Newton correction of the cube root"),
         ("CBRT_MAGIC", CBRT_MAGIC, "fdlibm s_cbrtf B1 = (127 - 127/3 - 0.03306235651) * 2^23"),
+        ("TWO_POW_31", TWO_POW_31, "2^31: |x * 2/pi| from which the quadrant does not fit int32"),
+        ("NAN_BITS", NAN_BITS, "quiet NaN 0x7fc00000: sine and cosine where the quadrant does not fit"),
     ]

@@ -20,16 +20,26 @@
 #define HALF ((arva_es_real_t)0.5f)
 #define ZERO ((arva_es_real_t)0.0f)
 
-/* Nonzero if x is finite: exponent bits not all ones (bit pattern through a union, C99). */
-static int32_t finite32(float x)
+/* The bit pattern of x (through a union, C99). */
+static uint32_t bits32(float x)
 {
     union {
         float f;
         uint32_t u;
     } b;
     b.f = x;
-    return (b.u & 0x7f800000u) != 0x7f800000u;
+    return b.u;
 }
+
+/* Nonzero if x is finite: exponent bits not all ones. */
+static int32_t finite32(float x)
+{
+    return (bits32(x) & 0x7f800000u) != 0x7f800000u;
+}
+
+/* The Givens window [ROT_SUM_MIN, ROT_SUM_MAX] as u32(x) - MIN_BITS <= SPAN_BITS (x >= 0 or NaN). */
+#define ROT_SUM_MIN_BITS 0x0d800000u
+#define ROT_SUM_SPAN_BITS 0x71ffffffu
 
 void arva_es_locate_init(arva_es_locate_state_t *s)
 {
@@ -40,6 +50,7 @@ void arva_es_locate_init(arva_es_locate_state_t *s)
     }
 }
 
+/* x limited to [-lim, lim]; a NaN step is no step (0), so no NaN reaches a parameter. */
 static arva_es_real_t clamp_abs(arva_es_real_t x, arva_es_real_t lim)
 {
     if (x > lim) {
@@ -47,6 +58,9 @@ static arva_es_real_t clamp_abs(arva_es_real_t x, arva_es_real_t lim)
     }
     if (x < -lim) {
         return -lim;
+    }
+    if (!(x <= lim)) {
+        return ZERO;
     }
     return x;
 }
@@ -81,6 +95,40 @@ static void axis_vectors(const arva_es_real_t th[NP], arva_es_real_t m[3], arva_
     me[2] = ce;
 }
 
+/*
+ * The Givens rotation of (a, b), b != 0: returns r = sqrt(a*a + b*b) > 0, c = a / r, s = b / r,
+ * without a spurious underflow or overflow.  The plain formula when a*a + b*b is at least
+ * ROT_SUM_MIN and finite (there the squares lose nothing the sum keeps; every normal fit takes
+ * this branch), else the same on a and b scaled by a power of two (exact) and r scaled back:
+ * a rank-deficient factor meets a = 0 with |b| ~ 1e-33, whose square underflows to 0 (0 / 0).
+ */
+static arva_es_real_t givens(arva_es_real_t a, arva_es_real_t b, arva_es_real_t *c, arva_es_real_t *s)
+{
+    const arva_es_real_t s2 = a * a + b * b;
+    arva_es_real_t rr;
+    if (bits32((float)s2) - ROT_SUM_MIN_BITS > ROT_SUM_SPAN_BITS) {
+        /* not in [ROT_SUM_MIN, ROT_SUM_MAX]: underflowed, overflowed or NaN */
+        arva_es_real_t up, down, as, bs;
+        if (s2 < ARVA_ES_LOCATE_ROT_SUM_MIN) {
+            up = ARVA_ES_LOCATE_ROT_UP;
+            down = ARVA_ES_LOCATE_ROT_DOWN;
+        } else {
+            up = ARVA_ES_LOCATE_ROT_DOWN;
+            down = ARVA_ES_LOCATE_ROT_UP;
+        }
+        as = a * up;
+        bs = b * up;
+        rr = ARVA_ES_SQRT(as * as + bs * bs);
+        *c = as / rr;
+        *s = bs / rr;
+        return rr * down;
+    }
+    rr = ARVA_ES_SQRT(s2);
+    *c = a / rr;
+    *s = b / rr;
+    return rr;
+}
+
 /* Rotate the row v[0..6] (6 Jacobian entries, residual) into R (upper, row-major) and z. */
 static void givens_row(arva_es_real_t r[NP * NP], arva_es_real_t z[NP], arva_es_real_t v[NP + 1],
                        int32_t j0)
@@ -89,12 +137,8 @@ static void givens_row(arva_es_real_t r[NP * NP], arva_es_real_t z[NP], arva_es_
     for (j = j0; j < NP; ++j) {
         const arva_es_real_t b = v[j];
         if (b > ZERO || b < ZERO) {  /* b != 0 without == on floats (PX4: -Wfloat-equal); NaN skips */
-            const arva_es_real_t a = r[j * NP + j];
-            const arva_es_real_t rr = ARVA_ES_SQRT(a * a + b * b);
-            const arva_es_real_t c = a / rr;
-            const arva_es_real_t sn = b / rr;
-            arva_es_real_t t;
-            r[j * NP + j] = rr;
+            arva_es_real_t c, sn, t;
+            r[j * NP + j] = givens(r[j * NP + j], b, &c, &sn);
             for (k = j + 1; k < NP; ++k) {
                 t = r[j * NP + k];
                 r[j * NP + k] = c * t + sn * v[k];

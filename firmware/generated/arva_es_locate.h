@@ -77,6 +77,10 @@ extern "C" {
 #define ARVA_ES_LOCATE_MAX_STEP_SCALE 5.00000000e-01f /**< 0.5: largest relative change of the scale c per iteration */
 #define ARVA_ES_LOCATE_CHI2_95_2DOF_SQRT 2.44774675e+00f /**< 2.4477468: sqrt of the 95 % quantile of chi-square with 2 dof (confidence radius) */
 #define ARVA_ES_LOCATE_CHI2_99_6DOF 1.68118935e+01f /**< 16.811893: 99 % quantile of chi-square with 6 dof (joint likelihood region of all parameters) */
+#define ARVA_ES_LOCATE_ROT_SUM_MIN 7.88860905e-31f /**< 7.888609e-31: smallest a*a + b*b a Givens rotation uses unscaled (2^-100) */
+#define ARVA_ES_LOCATE_ROT_SUM_MAX 3.40282347e+38f /**< 3.4028235e+38: largest a*a + b*b a Givens rotation uses unscaled (largest binary32) */
+#define ARVA_ES_LOCATE_ROT_UP 1.26765060e+30f /**< 1.2676506e+30: power of two scaling up a Givens pair whose squares underflow (2^100) */
+#define ARVA_ES_LOCATE_ROT_DOWN 7.88860905e-31f /**< 7.888609e-31: power of two scaling down a Givens pair whose squares overflow (2^-100) */
 #define ARVA_ES_LOCATE_RADIUS_UNKNOWN 1.00000002e+30f /**< 1e+30: confidence radius published when the covariance is not finite, m */
 #define ARVA_ES_LOCATE_FOUR_PI 1.25663710e+01f /**< 12.566371: dipole strength s = 4 pi / c^3 */
 #define ARVA_ES_LOCATE_DEPTH_0 3.00000000e+00f /**< 3.0: start depth 0 below the strongest sample, m */

@@ -27,6 +27,8 @@
 #define ARVA_ES_C3 ((arva_es_real_t)2.44331568e-05f) /* 2.4433157e-05: cosine coefficient of r^8 (Cephes cosf) */
 #define ARVA_ES_ONE_THIRD ((arva_es_real_t)3.33333343e-01f) /* 0.33333334: binary32(1/3), Newton correction of the cube root */
 #define ARVA_ES_CBRT_MAGIC 709958130u /* fdlibm s_cbrtf B1 = (127 - 127/3 - 0.03306235651) * 2^23 */
+#define ARVA_ES_TWO_POW_31 ((arva_es_real_t)2.14748365e+09f) /* 2.1474836e+09: 2^31: |x * 2/pi| from which the quadrant does not fit int32 */
+#define ARVA_ES_NAN_BITS 2143289344u /* quiet NaN 0x7fc00000: sine and cosine where the quadrant does not fit */
 
 /* Bit pattern <-> float through a union (well defined in C99, TC3 footnote 82). */
 typedef union {
@@ -48,14 +50,23 @@ static float arva_es_f32(uint32_t i)
     return b.f;
 }
 
-/* Quadrant k (mod 4 taken by the callers) and the reduced argument r in [-pi/4, pi/4]. */
+/*
+ * Quadrant k (mod 4 taken by the callers) and the reduced argument r in [-pi/4, pi/4].  An
+ * x whose quadrant does not fit the int32 conversion (NaN, +-Inf, |x * 2/pi| >= 2^31) gives
+ * k = 0 and r = NaN instead (the conversion would be undefined), so its sine and cosine are NaN.
+ */
 static int32_t arva_es_reduce(arva_es_real_t x, arva_es_real_t *r)
 {
     const arva_es_real_t kr = x * ARVA_ES_TWO_OVER_PI;
-    const arva_es_real_t half = (kr >= (arva_es_real_t)0.0f) ? (arva_es_real_t)0.5f
-                                                              : (arva_es_real_t)-0.5f;
-    const int32_t k = (int32_t)(kr + half);
-    const arva_es_real_t kf = (arva_es_real_t)k;
+    arva_es_real_t half, kf;
+    int32_t k;
+    if (!(kr >= -ARVA_ES_TWO_POW_31 && kr < ARVA_ES_TWO_POW_31)) {
+        *r = (arva_es_real_t)arva_es_f32(ARVA_ES_NAN_BITS);
+        return 0;
+    }
+    half = (kr >= (arva_es_real_t)0.0f) ? (arva_es_real_t)0.5f : (arva_es_real_t)-0.5f;
+    k = (int32_t)(kr + half);
+    kf = (arva_es_real_t)k;
     *r = (((x - kf * ARVA_ES_PIO2_1) - kf * ARVA_ES_PIO2_2) - kf * ARVA_ES_PIO2_3)
          - kf * ARVA_ES_PIO2_4;
     return k;

@@ -64,13 +64,14 @@ typedef ARVA_ES_REAL arva_es_real_t;
 
 /**
  * Sine of x (rad), Cody-Waite reduction by pi/2 in four pieces and minimax polynomials on
- * [-pi/4, pi/4].  Precondition |x| <= ARVA_ES_TRIG_RANGE (the design checks the controller's
- * largest argument against it); outside it the reduction loses accuracy and, beyond the
- * int32 range of x * 2/pi, the result is undefined.  No NaN or Inf handling.
+ * [-pi/4, pi/4].  Accurate for |x| <= ARVA_ES_TRIG_RANGE (the design checks the controller's
+ * largest argument against it); beyond it the reduction loses accuracy.  Defined for every
+ * argument: NaN, +-Inf and |x * 2/pi| >= 2^31, whose quadrant does not fit the int32
+ * conversion, give the quiet NaN 0x7fc00000.
  */
 arva_es_real_t arva_es_sinf(arva_es_real_t x);
 
-/** Cosine of x (rad); same method, precondition and accuracy as arva_es_sinf. */
+/** Cosine of x (rad); same method, accuracy and NaN rule as arva_es_sinf. */
 arva_es_real_t arva_es_cosf(arva_es_real_t x);
 
 /**
@@ -78,7 +79,7 @@ arva_es_real_t arva_es_cosf(arva_es_real_t x);
  * Precondition 1e-30 <= x <= 1e+27 (ARVA_ES_CBRT_MIN, ARVA_ES_CBRT_MAX; the
  * controller calls it only on field strengths inside [ARVA_ES_MIN_FIELD, ARVA_ES_MAX_FIELD],
  * which the configuration keeps inside).  Outside, the binary32 iteration under- or
- * overflows: the result is meaningless, Inf or NaN.
+ * overflows: the result is meaningless, Inf or NaN (but defined: no integer conversion).
  */
 arva_es_real_t arva_es_cbrtf(arva_es_real_t x);
 

@@ -21,6 +21,8 @@ _TWO_OVER_PI = f32(mathlib.TWO_OVER_PI)
 _ONE_THIRD = f32(mathlib.ONE_THIRD)
 _CBRT_MAGIC = int(mathlib.CBRT_MAGIC)
 _CBRT_HALLEY_STEPS = int(mathlib.CBRT_HALLEY_STEPS)
+_TWO_POW_31 = f32(mathlib.TWO_POW_31)
+_NAN = np.uint32(mathlib.NAN_BITS).view(np.float32)
 ZERO, HALF, ONE = f32(0.0), f32(0.5), f32(1.0)
 _EXP_MASK = 0x7F800000
 
@@ -63,6 +65,8 @@ def cbrtf(x: np.float32) -> np.float32:
 def _reduce(x: np.float32) -> tuple[np.float32, np.float32, int]:
     """``(S, C, k & 3)``: the polynomials of the reduced argument and the quadrant."""
     kr = x * _TWO_OVER_PI
+    if not (kr >= -_TWO_POW_31 and kr < _TWO_POW_31):  # NaN, Inf, no int32 quadrant
+        return _NAN, _NAN, 0
     k = int(kr + (HALF if kr >= ZERO else -HALF))  # int() truncates towards zero, as C
     kf = f32(k)
     r = (((x - kf * _PIO2[0]) - kf * _PIO2[1]) - kf * _PIO2[2]) - kf * _PIO2[3]
@@ -73,12 +77,13 @@ def _reduce(x: np.float32) -> tuple[np.float32, np.float32, int]:
 
 
 def sinf(x: np.float32) -> np.float32:
-    """Sine of a binary32 with ``|x| <= 1024`` (CONTROLLER.md, "Sine and cosine")."""
+    """Sine of a binary32, accurate for ``|x| <= 1024``, NaN where the quadrant does not fit
+    int32 (CONTROLLER.md, "Sine and cosine")."""
     s, c, q = _reduce(f32(x))
     return (s, c, -s, -c)[q]
 
 
 def cosf(x: np.float32) -> np.float32:
-    """Cosine of a binary32 with ``|x| <= 1024``."""
+    """Cosine of a binary32, as :func:`sinf`."""
     s, c, q = _reduce(f32(x))
     return (c, -s, -c, s)[q]

@@ -50,16 +50,29 @@ def axis_vectors(az, el):
     return m, ma, me
 
 
+_ROT = {n: f32(spec.LM[f"ROT_{n}"][0]) for n in ("SUM_MIN", "SUM_MAX", "UP", "DOWN")}
+
+
+def givens(a: np.float32, b: np.float32) -> tuple[np.float32, np.float32, np.float32]:
+    """``(r, c, s)`` of the rotation of (a, b) as the C's givens: the plain formula inside
+    [ROT_SUM_MIN, ROT_SUM_MAX], else on ``a``, ``b`` scaled by a power of two and r scaled back."""
+    with np.errstate(all="ignore"):
+        s2 = a * a + b * b
+        if s2 >= _ROT["SUM_MIN"] and s2 <= _ROT["SUM_MAX"]:
+            rr = np.sqrt(s2)
+            return rr, a / rr, b / rr
+        up, down = (_ROT["UP"], _ROT["DOWN"]) if s2 < _ROT["SUM_MIN"] else (_ROT["DOWN"], _ROT["UP"])
+        a_s, b_s = a * up, b * up
+        rs = np.sqrt(a_s * a_s + b_s * b_s)
+        return rs * down, a_s / rs, b_s / rs
+
+
 def givens_row(r: np.ndarray, z: np.ndarray, v: np.ndarray, j0: int) -> None:
     """Rotate row ``v`` (6 Jacobian entries, residual) into R (6 x 6 view) and z, in place."""
     for j in range(j0, NP):
         b = v[j]
         if b > ZERO or b < ZERO:  # as the C: no float ==, a NaN b skips the rotation
-            a = r[j, j]
-            rr = np.sqrt(a * a + b * b)
-            c = a / rr
-            sn = b / rr
-            r[j, j] = rr
+            r[j, j], c, sn = givens(r[j, j], b)
             t = r[j, j + 1:].copy()
             vk = v[j + 1:NP].copy()
             r[j, j + 1:] = c * t + sn * vk
@@ -427,4 +440,6 @@ def _clamp(x, lim):
         return lim
     if x < -lim:
         return -lim
+    if not (x <= lim):          # NaN: no step
+        return ZERO
     return x

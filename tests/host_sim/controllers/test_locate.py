@@ -180,6 +180,56 @@ def test_inconsistent_samples_publish_no_radius(paper_design, sil):
     assert est["depth_sigma_m"] == np.float32(LM["RADIUS_UNKNOWN"][0])
 
 
+def test_reference_sil_bit_exact_hover_then_one_far_sample(paper_design, sil):
+    """19 samples stored over one point, then one 2 m away: a rank-deficient factor whose LM
+    step meets a Givens rotation with a = 0 and |b| ~ 2e-33 (b*b underflows).  The rotation
+    is scaled (no 0/0), no candidate is NaN, and the reference follows the C word for word
+    through the first cycle (before, its quadrant int() of cos(NaN) raised where the C's
+    int32 conversion was undefined)."""
+    geo = paper_design.geometry
+    loc = paper_design.config.locate
+    hover = geo.victim_plane[:2]
+    pos, field = samples(paper_design, geo.victim_plane, geo.moment_dir_ned,
+                         np.stack([hover, hover + [2.0, 0.0]]), emi=0.0)
+    n_hover = (loc.fit_min_samples - 2) * loc.ring_hold_samples + 1
+    ref = LocateReference(paper_design)
+    units, ests = [ref, sil], [np.zeros((), ESTIMATE_DTYPE) for _ in range(2)]
+    for u in units:
+        u.init()
+    for _ in range(n_hover):
+        assert len({u.push(pos[0], field[0]) for u in units}) == 1
+    assert len({u.push(pos[1], field[1]) for u in units}) == 1
+    assert ref.state()["ring_count"] == loc.fit_min_samples
+    n_pub = 0
+    for i in range(600):
+        bits = [u.step(e) for u, e in zip(units, ests)]
+        assert bits[0] == bits[1], (i, bits)
+        s = ref.state()
+        assert s.tobytes() == sil.state().tobytes(), i
+        assert np.all(np.isfinite(s["cand"])), i
+        if bits[0] & PUBLISHED:
+            n_pub += 1
+            assert ests[0].tobytes() == ests[1].tobytes()
+    assert n_pub >= 1
+
+
+@pytest.mark.parametrize("a, b", [(0.0, -1.86e-27), (0.0, 2e-33), (1e-40, -3e-41), (0.0, 1e-45),
+                                  (3e-20, 4e-20), (1e30, 1e30), (-2e38, 1.5e38), (2.5, -1e-30),
+                                  (3.0, 4.0), (-1e-18, 1e-19)])
+def test_givens_rotation_is_scaled(a, b):
+    """|(a, b)| without underflow to 0 or overflow: the rotation is (c, s) of unit norm."""
+    from arva_es.host_sim.controllers.locate_ref import givens
+    a, b = np.float32(a), np.float32(b)
+    rr, c, sn = givens(a, b)
+    exact = np.hypot(np.float64(a), np.float64(b))
+    assert np.isfinite(rr) and rr > 0
+    assert abs(float(rr) - exact) <= float(np.spacing(np.float32(exact)))
+    assert abs(float(c) ** 2 + float(sn) ** 2 - 1.0) < 1e-6
+    assert abs(float(c) - float(a) / exact) < 1e-6 and abs(float(sn) - float(b) / exact) < 1e-6
+    if 1e-15 < exact < 1e15:                  # inside the window: the plain formula's bits
+        assert (rr, c, sn) == (np.sqrt(a * a + b * b), a / np.sqrt(a * a + b * b), b / np.sqrt(a * a + b * b))
+
+
 def test_chi_square_quantiles():
     from arva_es.codegen.locate import LM, chi2_quantile_even_dof
     assert chi2_quantile_even_dof(0.95, 2) == pytest.approx(-2.0 * np.log(0.05), rel=1e-12)
