@@ -8,14 +8,16 @@ most the cores and the runs left, :func:`check_scheduler` accepts ``local`` or a
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
+import itertools
 import multiprocessing
 import os
 import signal
 import sys
 import threading
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from urllib.parse import urlsplit
 
 from arva_es.errors import InputError
@@ -26,6 +28,8 @@ SCHEDULER_SCHEMES = ("tcp", "tls")
 _PR_SET_PDEATHSIG = 1
 #: Period of the parent watch where prctl is not available, s.
 _WATCH_PERIOD_S = 0.5
+#: How long a scheduler may take to answer before the command gives up, s.
+SCHEDULER_TIMEOUT_S = 20.0
 
 
 def cores() -> int:
@@ -118,3 +122,78 @@ def local_pool(jobs: int) -> ProcessPoolExecutor:
     ctx = multiprocessing.get_context("fork") if "fork" in multiprocessing.get_all_start_methods() else None
     return ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=die_with_parent,
                                initargs=(os.getpid(),))
+
+
+#: Runs in flight per worker: enough to keep every worker busy, few enough that a million-run
+#: campaign holds a few futures at a time, not a million.
+IN_FLIGHT_PER_WORKER = 4
+
+
+@contextlib.contextmanager
+def executor(jobs: int, scheduler: str | None):
+    """``map_unordered(fn, args)`` on local worker processes or on a Dask cluster.
+
+    ``map_unordered`` calls ``fn(*a)`` for each tuple ``a`` of the iterable ``args`` and
+    yields the results as they finish, with at most :data:`IN_FLIGHT_PER_WORKER` calls per
+    worker submitted at a time.  Workers forked locally inherit the parent's computed
+    design.  The scheduler is contacted on entry, so a caller that enters before writing
+    anything leaves nothing behind when it cannot be reached.
+
+    Raises
+    ------
+    InputError
+        The scheduler does not answer within :data:`SCHEDULER_TIMEOUT_S`, or a local
+        cluster cannot start.
+    """
+    if scheduler is None:
+        pool = local_pool(jobs)
+        try:
+            yield lambda fn, args: _local_map(pool, fn, args, IN_FLIGHT_PER_WORKER * jobs)
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
+        return
+    from dask.distributed import Client, LocalCluster
+    cluster = None
+    try:
+        if scheduler == "local":
+            cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
+                                   dashboard_address=None, silence_logs=40)
+            client = Client(cluster)
+        else:
+            client = Client(scheduler, timeout=f"{SCHEDULER_TIMEOUT_S:g}s")
+    except (OSError, TimeoutError) as exc:
+        if cluster is not None:
+            cluster.close()
+        what = "start a local Dask cluster" if scheduler == "local" else f"reach the Dask scheduler at {scheduler}"
+        raise InputError(f"--scheduler: cannot {what} within {SCHEDULER_TIMEOUT_S:g} s "
+                         f"({type(exc).__name__}: {' '.join(str(exc).split())[:200]})") from None
+    try:
+        workers = max(jobs, sum(client.nthreads().values()))
+        yield lambda fn, args: _dask_map(client, fn, args, IN_FLIGHT_PER_WORKER * workers)
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def _local_map(pool, fn, args, window: int):
+    it = iter(args)
+    pending = {pool.submit(fn, *a) for a in itertools.islice(it, window)}
+    while pending:
+        done, pending = wait(pending, return_when=FIRST_COMPLETED)
+        for fut in done:
+            nxt = next(it, None)
+            if nxt is not None:
+                pending.add(pool.submit(fn, *nxt))
+            yield fut.result()
+
+
+def _dask_map(client, fn, args, window: int):
+    from dask.distributed import as_completed
+    it = iter(args)
+    running = as_completed([client.submit(fn, *a, pure=False) for a in itertools.islice(it, window)])
+    for fut in running:
+        nxt = next(it, None)
+        if nxt is not None:
+            running.add(client.submit(fn, *nxt, pure=False))
+        yield fut.result()

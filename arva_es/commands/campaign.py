@@ -13,7 +13,7 @@ def add_arguments(parser) -> None:
                         help="campaign spec TOML (default: the packaged campaign-default.toml; "
                              "with --resume, the campaign's)")
     parser.add_argument("--runs", type=int, default=None, metavar="N",
-                        help="number of runs (default: the spec's)")
+                        help="number of runs, at most 1000000 (default: the spec's)")
     parser.add_argument("--jobs", type=int, default=None, metavar="J",
                         help="worker processes (default: all cores; at most the cores and the runs left)")
     parser.add_argument("--scheduler", metavar="ADDRESS", default=None,
@@ -26,5 +26,10 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    from arva_es.host_sim.campaigns import runner as campaign
-    return campaign.main(args)
+    """0 when every run is recorded and the report written, 1 if the design fails its checks."""
+    from pathlib import Path
+
+    from arva_es.host_sim.campaigns.runner import run_campaign
+    return run_campaign(Path(args.out), config=args.config, spec=args.spec, runs=args.runs, jobs=args.jobs,
+                        scheduler=args.scheduler, resume=args.resume, as_json=args.json,
+                        figures=not args.no_figures)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+from arva_es import progress
 from arva_es.errors import require_passing
 
 from .common import add_config, add_json, add_start_distance, design_of, start_of
@@ -27,8 +28,10 @@ def run(args) -> int:
     modes = compare.parse_modes(args.modes)          # before any expensive work
     design = design_of(args.config)
     require_passing(design, "nothing compared")
-    result = compare.compare_modes(design, modes, args.duration, seed=args.seed,
-                                   start_ned=start_of(design, args.start_distance))
+    ticks = int(round(args.duration / design.rates.ts_llc))
+    with progress.bar(ticks, "compare", "tick", quiet=args.json) as bar:
+        result = compare.compare_modes(design, modes, args.duration, seed=args.seed,
+                                       start_ned=start_of(design, args.start_distance), progress=bar.update)
     if args.json:
         print(json.dumps({"config": design.config.source, "config_hash": design.config_hash,
                           "words_per_tick": len(compare.WORD_NAMES), **result.as_dict()},

@@ -34,7 +34,8 @@ def run(args) -> int:
         if args.campaign is None or args.run is None:
             raise InputError("--campaign DIR and --run ID go together")
         from arva_es.host_sim.campaigns.runner import refly
-        return refly(args)
+        return refly(Path(args.campaign), args.run, Path(args.out), figures=not args.no_figures,
+                     as_json=args.json)
     design = design_of(args.config)
     require_passing(design, "not flying it")
     out = Path(args.out)

@@ -10,7 +10,7 @@ def add_arguments(parser) -> None:
                         help="configuration whose tuning is trial 0 (a file or a packaged name)")
     parser.add_argument("--spec", metavar="PATH", default=None,
                         help="campaign spec each trial flies (default: the packaged campaign-default.toml)")
-    parser.add_argument("--trials", type=int, required=True, metavar="N", help="tunings tried (the first: --config's)")
+    parser.add_argument("--trials", type=int, required=True, metavar="N", help="tunings tried, at most 10000 (the first: --config's)")
     parser.add_argument("--runs", type=int, default=200, metavar="R", help="campaign runs per trial")
     parser.add_argument("--min-success", type=float, default=0.99, metavar="P", help="feasible if success >= P")
     parser.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the optimiser")
@@ -18,10 +18,16 @@ def add_arguments(parser) -> None:
     parser.add_argument("--scheduler", metavar="ADDRESS", default=None,
                         help="Dask scheduler, as for campaign (default: local processes)")
     parser.add_argument("--out", metavar="DIR", default="out/tune", help="tuning folder")
-    parser.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    parser.add_argument("--json", action="store_true",
+                        help="print the result as one JSON object (the line per trial still goes to stderr)")
     parser.add_argument("--no-figures", action="store_true", help="skip the best trial's PNG plots")
 
 
 def run(args) -> int:
-    from arva_es.host_sim.campaigns import tune
-    return tune.main(args)
+    """0 if a feasible tuning was found, 1 if none was."""
+    from pathlib import Path
+
+    from arva_es.host_sim.campaigns.tune import tune
+    return tune(Path(args.out), trials=args.trials, config=args.config, spec=args.spec, runs=args.runs,
+                min_success=args.min_success, seed=args.seed, jobs=args.jobs, scheduler=args.scheduler,
+                as_json=args.json, figures=not args.no_figures)

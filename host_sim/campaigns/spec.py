@@ -23,11 +23,20 @@ from pathlib import Path
 import numpy as np
 
 from arva_es.errors import ConfigError
+from arva_es.files import read_small_text
 
 from arva_es.host_sim.plant.faults import KINDS, OUTLIER_VARIANTS, RECOVERY_DELAY_S, Fault, FaultScenario
 
 #: The campaign spec shipped with the toolkit.
 DEFAULT_SPEC_PATH = resources.files("arva_es.configs") / "campaign-default.toml"
+#: Most runs a campaign flies (``campaign.runs`` and ``--runs``): a million runs at a quarter
+#: of a core-second each is days on a workstation, and every record is kept for the report.
+MAX_RUNS = 1_000_000
+#: Largest campaign spec file read, bytes (the default's is about 5 KiB).
+MAX_SPEC_BYTES = 256 * 1024
+#: Shallowest victim, m below the search plane: the drone flies in that plane, and the
+#: dipole field is singular at the transmitter (a depth <= 0 puts the victim in the air).
+MIN_DEPTH_M = 0.5
 
 
 class CampaignSpecError(ConfigError):
@@ -231,7 +240,7 @@ def parse_spec(text: str, source: str = "<string>") -> CampaignSpec:
         raise CampaignSpecError(f"{source}: not valid TOML: {exc}") from None
     top = _Table(raw, "")
     c = _Table(top.get("campaign"), "campaign")
-    runs = _int(c.get("runs"), "campaign.runs", 1, 10_000_000)
+    runs = _int(c.get("runs"), "campaign.runs", 1, MAX_RUNS)
     seed = _int(c.get("seed"), "campaign.seed", 0, 2**63 - 1)
     dur = _dist(c.get("duration_s"), "campaign.duration_s", 1.0, 3600.0)
     if dur.kind != "const":
@@ -241,8 +250,12 @@ def parse_spec(text: str, source: str = "<string>") -> CampaignSpec:
         raise CampaignSpecError(f"campaign.localisation: expected true or false, got {localisation!r}")
     c.finish()
     v = _Table(top.get("victim"), "victim")
-    victim = (v.dist("distance_m", 0.5, 500.0), v.dist("bearing_rad", -10.0, 10.0), v.dist("depth_m", -50.0, 100.0))
+    victim = (v.dist("distance_m", 0.5, 500.0), v.dist("bearing_rad", -10.0, 10.0), v.dist("depth_m", None, 100.0))
     v.finish()
+    if victim[2].bounds[0] < MIN_DEPTH_M:
+        raise CampaignSpecError(f"victim.depth_m: values from {victim[2].bounds[0]:g} m put the victim less than "
+                                f"{MIN_DEPTH_M:g} m below the search plane (or above it); allowed "
+                                f"[{MIN_DEPTH_M:g}, 100] m")
     t = _Table(top.get("transmitter"), "transmitter")
     tx = (t.dist("azimuth_rad", -2 * math.pi, 2 * math.pi), t.dist("sin_elevation", -1.0, 1.0))
     t.finish()
@@ -305,14 +318,23 @@ def parse_spec(text: str, source: str = "<string>") -> CampaignSpec:
                         text=text)
 
 
+def read_spec_text(path: str | Path | None = None) -> tuple[str, str]:
+    """The text of a campaign spec file (default: the packaged ``campaign-default.toml``)
+    and where it came from.
+
+    Raises
+    ------
+    CampaignSpecError
+        If the file cannot be read, holds more than :data:`MAX_SPEC_BYTES` or is not UTF-8.
+    """
+    p = Path(path) if path is not None else DEFAULT_SPEC_PATH
+    return read_small_text(p, "campaign spec", CampaignSpecError, MAX_SPEC_BYTES), str(p)
+
+
 def load_spec(path: str | Path | None = None) -> CampaignSpec:
     """Load and validate a campaign spec (default: ``configs/campaign-default.toml``)."""
-    p = Path(path) if path is not None else DEFAULT_SPEC_PATH
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise CampaignSpecError(f"{p}: cannot read campaign spec: {exc.strerror}") from None
-    return parse_spec(text, source=str(p))
+    text, source = read_spec_text(path)
+    return parse_spec(text, source=source)
 
 
 # --------------------------------------------------------------------------------- sampling

@@ -9,13 +9,15 @@ them).  The objective is the median t_box1 (a run
 that never reaches the box counts as the campaign duration); a trial whose design fails its
 checks, or whose campaign success is below ``--min-success``, is infeasible and is ranked
 behind every feasible one (by its success rate).  The best configuration is written to
-``--out/tuned.toml`` and every trial to ``--out/tune.json``.
+``--out/tuned.toml``, with a header that says what was tuned, on which spec and how many
+runs, and the result with its Wilson lower bound; every trial goes to ``--out/tune.json``
+and one line per trial to stderr.  Feasibility judged on few runs is flagged: a trial whose
+success passes ``--min-success`` while the Wilson 95 % lower bound does not may be luck.
 """
 
 from __future__ import annotations
 
 import json
-import os
 import re
 import statistics
 import sys
@@ -25,10 +27,12 @@ from pathlib import Path
 from arva_es.design.config import read_config_text
 from arva_es.errors import ConfigError, InputError
 from arva_es.files import write_json_atomic, write_text_atomic
+from arva_es.pool import check_scheduler, executor
 
-from .runner import MANIFEST, fly_campaign
+from .report import wilson_interval
 from .run import design_of
-from .spec import DEFAULT_SPEC_PATH, CampaignSpecError, parse_spec
+from .runner import MANIFEST, check_runs, fly_campaign, read_records, workers
+from .spec import CampaignSpecError, parse_spec, read_spec_text
 
 #: Searched parameters: (name, low, high, log scale); a float unless low and high are ints.
 #: The gain is searched as kappa*alpha_max, the gain of the orbit-averaged gradient descent
@@ -51,6 +55,8 @@ SPACE = (("alpha_max", 1.0, 40.0, True), ("kappa_alpha", 0.2, 5.0, True), ("omeg
 DIGITS = 4
 #: Objective of an infeasible trial: behind every feasible one (t_box1 <= duration), then by success.
 INFEASIBLE = 1e6
+#: Most trials a tuning runs (each is a campaign).
+MAX_TRIALS = 10_000
 
 
 def with_values(config_text: str, values: dict[str, float]) -> str:
@@ -120,76 +126,148 @@ def trial_value(records: dict, duration_s: float, min_success: float) -> tuple[f
     success = ok / n if n else 0.0
     feasible = not refused and success >= min_success
     value = median if feasible else INFEASIBLE * (2.0 - success)
-    return value, {"runs": n, "success_rate": success, "median_t_box1_s": median, "feasible": feasible,
-                   "design_refused": refused}
+    lo, _ = wilson_interval(ok, n)
+    return value, {"runs": n, "successes": ok, "success_rate": success, "success_wilson95_low": lo,
+                   "median_t_box1_s": median, "feasible": feasible, "design_refused": refused,
+                   "few_runs": feasible and lo < min_success}
 
 
-def main(args) -> int:
-    """Handler of ``arva-es tune``; 0 if a feasible tuning was found, 1 if none was."""
+def trial_line(i: int, trials: int, summary: dict, values: dict, min_success: float) -> str:
+    """The line printed for a trial: its values, success with the Wilson lower bound, median
+    t_box1, and a caveat when feasibility rests on too few runs."""
+    s = summary
+    median = "never" if s["median_t_box1_s"] is None else f"{s['median_t_box1_s']:.1f} s"
+    verdict = ("design refused" if s["design_refused"] else "feasible" if s["feasible"]
+               else f"infeasible (success < {min_success:g})")
+    if s["few_runs"]:
+        verdict += (f" on {s['runs']} runs only: the Wilson 95 % lower bound "
+                    f"{100 * s['success_wilson95_low']:.1f} % is below {100 * min_success:g} %; "
+                    "confirm with more --runs")
+    shown = ", ".join(f"{k} {v:g}" for k, v in values.items())
+    return (f"trial {i + 1}/{trials}: {shown} -> success {s['successes']}/{s['runs']} "
+            f"({100 * s['success_rate']:.1f} %, Wilson 95 % lower bound {100 * s['success_wilson95_low']:.1f} %), "
+            f"median t_box1 {median}; {verdict}")
+
+
+def tuned_header(best: dict, trials: int, config_source: str, spec, min_success: float) -> str:
+    """The comment block heading ``tuned.toml``: what was tuned, on what, and the result."""
+    median = "never" if best["median_t_box1_s"] is None else f"{best['median_t_box1_s']:.1f} s"
+    lines = [
+        "Written by `arva-es tune`: the ES tuning with the lowest median time to the 1x1 m box",
+        "around p* (t_box1) among the tunings whose campaign succeeded in at least",
+        f"{100 * min_success:g} % of the runs.",
+        f"Started from {config_source}; campaign spec {spec.source or 'the packaged default'}"
+        f" ({spec.duration_s:g} s runs), {trials} trial(s) of {best['runs']} runs each.",
+        "Searched: " + ", ".join(f"{k} = {v:g}" for k, v in best["values"].items()) + ".",
+        f"Result (trial {best['trial'] + 1}): success {best['successes']}/{best['runs']} "
+        f"({100 * best['success_rate']:.1f} %, Wilson 95 % lower bound {100 * best['success_wilson95_low']:.1f} %), "
+        f"median t_box1 {median}.",
+    ]
+    if best["few_runs"]:
+        lines.append(f"Few runs: the lower bound is below {100 * min_success:g} %; fly a larger campaign "
+                     "(arva-es campaign --config tuned.toml --runs 1000) before trusting it.")
+    lines += ["Lines marked 'tuned' were set by the search; every other value and comment is the",
+              "starting configuration's."]
+    return "".join(f"# {line}\n" for line in lines) + "\n"
+
+
+def tuned_text(config_text: str, values: dict, header: str) -> str:
+    """The start configuration with the tuned values (each marked) under ``header``: the
+    start's own leading comment block, which describes the start, is dropped."""
+    text = with_values(config_text, values)
+    for key in values:
+        text = re.sub(rf"^({re.escape(key)}\s*=\s*[^#\n]*?)\s*(#.*)?$", r"\1  # tuned", text, count=1, flags=re.M)
+    body = text.splitlines(keepends=True)
+    first = next((k for k, line in enumerate(body) if line.strip() and not line.lstrip().startswith("#")), len(body))
+    return header + "".join(body[first:])
+
+
+def tune(out: Path, *, trials: int, config: str | None = None, spec: str | None = None, runs: int = 200,
+         min_success: float = 0.99, seed: int = 0, jobs: int | None = None, scheduler: str | None = None,
+         as_json: bool = False, figures: bool = True) -> int:
+    """``arva-es tune``: the search of the module docstring into ``out``.
+
+    Parameters
+    ----------
+    out : Path
+        The tuning folder (``tune.json``, ``tuned.toml``, a campaign folder per trial).
+    trials : int
+        Tunings tried, in [1, MAX_TRIALS]; the first is ``config``'s own.
+    config, spec : str, optional
+        Start configuration (a file or a packaged name) and the campaign spec each trial flies.
+    runs : int
+        Campaign runs per trial, in [1, MAX_RUNS].
+    min_success : float
+        A trial is feasible if its success rate is at least this, in [0, 1].
+    seed : int
+        Seed of the optimiser.
+    jobs, scheduler
+        As for ``arva-es campaign``.
+    as_json, figures : bool
+
+    Returns
+    -------
+    int
+        0 if a feasible tuning was found, 1 if none was.
+    """
     import optuna
-    if args.trials < 1 or args.runs < 1:
-        raise InputError(f"--trials and --runs must be >= 1, got {args.trials}, {args.runs}")
-    if not 0.0 <= args.min_success <= 1.0:
-        raise InputError(f"--min-success must be in [0, 1], got {args.min_success}")
-    out = Path(args.out)
-    config_text, _ = read_config_text(args.config)
-    try:
-        spec_text = (Path(args.spec) if args.spec else DEFAULT_SPEC_PATH).read_text(encoding="utf-8")
-    except OSError as exc:
-        raise InputError(f"cannot read {exc.filename}: {exc.strerror}") from None
-    spec = parse_spec(spec_text, source=str(args.spec or DEFAULT_SPEC_PATH))
+    if not 1 <= trials <= MAX_TRIALS:
+        raise InputError(f"--trials must be an integer in [1, {MAX_TRIALS}], got {trials}")
+    check_runs(runs)
+    if not 0.0 <= min_success <= 1.0:
+        raise InputError(f"--min-success must be in [0, 1], got {min_success}")
+    scheduler = check_scheduler(scheduler)
+    jobs = workers(jobs, scheduler, runs, "tune")
+    config_text, config_source = read_config_text(config)
+    spec_text, spec_source = read_spec_text(spec)
+    parsed = parse_spec(spec_text, source=spec_source)
     if (out / "tune.json").exists():
         raise CampaignSpecError(f"{out}: holds a tuning already; choose another --out")
-    jobs = args.jobs or os.cpu_count() or 1
-    quiet = args.json or not sys.stderr.isatty()
+    quiet = as_json
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     import warnings
     with warnings.catch_warnings():              # multivariate TPE is flagged experimental
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-        sampler = optuna.samplers.TPESampler(seed=args.seed, multivariate=True)
+        sampler = optuna.samplers.TPESampler(seed=seed, multivariate=True)
     study = optuna.create_study(direction="minimize", sampler=sampler)
     study.enqueue_trial(start_params(config_text))   # the starting tuning is trial 0
-    trials = []
-    for i in range(args.trials):
+    done = []
+    for i in range(trials):
         trial = study.ask()
         params = suggest(trial)
         values = config_values(params)
         text = with_values(config_text, values)
         folder = out / f"trial-{i:03d}"
-        write_json_atomic(folder / MANIFEST, {"config_source": f"tune trial {i}", "spec_source": spec.source,
-                                              "config_text": text, "spec_text": spec_text, "runs": args.runs})
         design = design_of(text)
         if design.ok:
             from arva_es.host_sim.loops.compiled_loop import load_module
             load_module(design)
         t0 = time.perf_counter()
-        records = fly_campaign(folder, text, spec_text, args.runs, jobs, args.scheduler, quiet)
-        value, summary = trial_value(records, spec.duration_s, args.min_success)
+        with executor(jobs, scheduler) as map_unordered:     # contacted before anything is written
+            write_json_atomic(folder / MANIFEST, {"config_source": f"tune trial {i}", "spec_source": parsed.source,
+                                                  "config_text": text, "spec_text": spec_text, "runs": runs})
+            records = fly_campaign(folder, text, spec_text, runs, map_unordered, quiet)
+        value, summary = trial_value(records, parsed.duration_s, min_success)
         study.tell(trial, value)
-        trials.append({"trial": i, "params": params, "values": values, "objective": value, **summary, "folder": str(folder),
-                       "wall_s": time.perf_counter() - t0})
-        if not quiet:
-            print(f"trial {i}: {values} -> success {100 * summary['success_rate']:.1f} %, "
-                  f"median t_box1 {summary['median_t_box1_s']}", file=sys.stderr)
-    best = min(trials, key=lambda t: t["objective"])
-    result = {"best": best, "trials": trials, "min_success": args.min_success, "runs_per_trial": args.runs}
+        done.append({"trial": i, "params": params, "values": values, "objective": value, **summary,
+                     "folder": str(folder), "wall_s": time.perf_counter() - t0})
+        print(trial_line(i, trials, summary, values, min_success), file=sys.stderr, flush=True)
+    best = min(done, key=lambda t: t["objective"])
+    result = {"best": best, "trials": done, "min_success": min_success, "runs_per_trial": runs}
     if best["feasible"]:
-        text = with_values(config_text, best["values"])
-        write_text_atomic(out / "tuned.toml", text)
+        header = tuned_header(best, trials, config_source, parsed, min_success)
+        write_text_atomic(out / "tuned.toml", tuned_text(config_text, best["values"], header))
         from .report import write_report
         folder = Path(best["folder"])
-        rep = write_report(folder, fly_campaign(folder, text, spec_text, args.runs, jobs, None, True),
-                           design_of(text), text, spec_text, wall_s=best["wall_s"], jobs=jobs,
-                           scheduler=f"tune trial {best['trial']}",
-                           figures=not args.no_figures)
+        text = with_values(config_text, best["values"])
+        rep = write_report(folder, read_records(folder), design_of(text), text, spec_text, wall_s=best["wall_s"],
+                           jobs=jobs, scheduler=f"tune trial {best['trial']}", figures=figures)
         result["tuned_config"] = str(out / "tuned.toml")
         result["report"] = rep["report_json"]
     write_json_atomic(out / "tune.json", result)
-    if args.json:
+    if as_json:
         print(json.dumps(result, sort_keys=True))
     else:
-        b = best
-        print(f"best trial {b['trial']}: {b['values']}\n  success {100 * b['success_rate']:.1f} % over {b['runs']} runs, "
-              f"median t_box1 {b['median_t_box1_s']} s, feasible: {b['feasible']}")
+        print("best " + trial_line(best["trial"], trials, best, best["values"], min_success))
         print(f"tuned configuration: {result.get('tuned_config', 'none (no feasible trial)')}")
     return 0 if best["feasible"] else 1

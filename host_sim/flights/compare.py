@@ -173,8 +173,12 @@ def compare_sequences(inputs: np.ndarray, controllers) -> CompareResult:
     return CompareResult(comp.ticks, comp.pairs)
 
 
+#: Ticks between two calls of a ``progress`` callback.
+PROGRESS_EVERY = 250
+
+
 def compare_closed_loop(design, controllers, duration_s: float, seed: int = 1,
-                        start_ned=None) -> CompareResult:
+                        start_ned=None, progress=None) -> CompareResult:
     """The first controller flies the mission in closed loop (the localisation's host build in
     the loop, as in ``arva-es sim``); the others follow its input sequence.
 
@@ -189,6 +193,8 @@ def compare_closed_loop(design, controllers, duration_s: float, seed: int = 1,
         Seed of the simulator's noise.
     start_ned : 3 floats, optional
         Start position (default ``scenario.start_ned_m``).
+    progress : callable, optional
+        ``progress(n)``: n more ticks compared (every :data:`PROGRESS_EVERY` ticks).
 
     Returns
     -------
@@ -198,7 +204,13 @@ def compare_closed_loop(design, controllers, duration_s: float, seed: int = 1,
     from arva_es.host_sim.loops.locate_run import LocateFeed
 
     comp = _Comparator.of(controllers)
-    simulate(design, comp.driver, duration_s, seed=seed, on_tick=comp.step,
+
+    def step_and_tell(k, inp, out):
+        comp.step(k, inp, out)
+        if (k + 1) % PROGRESS_EVERY == 0:
+            progress(PROGRESS_EVERY)
+
+    simulate(design, comp.driver, duration_s, seed=seed, on_tick=comp.step if progress is None else step_and_tell,
              locate=LocateFeed(design), start_ned=start_ned)
     return CompareResult(comp.ticks, comp.pairs)
 
@@ -376,10 +388,11 @@ def parse_modes(text: str) -> list[str]:
     return modes
 
 
-def compare_modes(design, modes, duration_s: float, seed: int = 1, start_ned=None) -> CompareResult:
+def compare_modes(design, modes, duration_s: float, seed: int = 1, start_ned=None,
+                  progress=None) -> CompareResult:
     """:func:`compare_closed_loop` of the named implementations (the first drives the loop)."""
     return compare_closed_loop(design, [_make(m, design) for m in modes], duration_s, seed=seed,
-                               start_ned=start_ned)
+                               start_ned=start_ned, progress=progress)
 
 
 def format_report(result: CompareResult, dt_s: float) -> str:

@@ -61,11 +61,12 @@ def campaign_cost(config_text: str, runs: int) -> dict:
     appended and fsync'ed), whose CPU time is the parent's and the worker's together.  Both
     must give the same records.  Then the report with its figures is written once.
     """
-    from arva_es.host_sim.campaigns.runner import fly_campaign
     from arva_es.host_sim.campaigns.report import write_report
     from arva_es.host_sim.campaigns.run import design_of, fly_and_judge
+    from arva_es.host_sim.campaigns.runner import fly_campaign
     from arva_es.host_sim.campaigns.spec import DEFAULT_SPEC_PATH, parse_spec, sample_run
     from arva_es.host_sim.loops.compiled_loop import load_module
+    from arva_es.pool import executor
     spec_text = DEFAULT_SPEC_PATH.read_text(encoding="utf-8")
     spec = parse_spec(spec_text)
     c0 = time.process_time()
@@ -85,7 +86,8 @@ def campaign_cost(config_text: str, runs: int) -> dict:
     with tempfile.TemporaryDirectory(prefix="arva-es-bench-") as tmp:
         out = Path(tmp)
         self0, kids0 = _cpu_s(resource.RUSAGE_SELF), _cpu_s(resource.RUSAGE_CHILDREN)
-        flown = fly_campaign(out, config_text, spec_text, runs, jobs=1, scheduler=None, quiet=True)
+        with executor(1, None) as map_unordered:
+            flown = fly_campaign(out, config_text, spec_text, runs, map_unordered, quiet=True)
         whole = _cpu_s(resource.RUSAGE_SELF) - self0 + _cpu_s(resource.RUSAGE_CHILDREN) - kids0
         c0 = time.process_time()
         write_report(out, flown, design, config_text, spec_text, wall_s=0.0, jobs=1, scheduler="benchmark")
@@ -112,13 +114,22 @@ def print_campaign_cost(config_label: str, cost: dict) -> None:
           f"{cost['report_s']:.1f} s CPU")
 
 
+def _count(text: str) -> int:
+    """A number of runs: an integer >= 0 (0 skips that measurement)."""
+    n = int(text)
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"expected a number of runs >= 0, got {n}")
+    return n
+
+
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--config", default=None)
-    p.add_argument("--duration", type=float, default=600.0)
-    p.add_argument("--sil-runs", type=int, default=3)
-    p.add_argument("--compiled-runs", type=int, default=10)
-    p.add_argument("--campaign-runs", type=int, default=20,
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0],
+                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--config", default=None, help="configuration (a file or a packaged name; default: paper)")
+    p.add_argument("--duration", type=float, default=600.0, help="flight length, s")
+    p.add_argument("--sil-runs", type=_count, default=3, help="Python-driven SIL flights (0: skip)")
+    p.add_argument("--compiled-runs", type=_count, default=10, help="compiled-loop flights of each kind (0: skip)")
+    p.add_argument("--campaign-runs", type=_count, default=20,
                    help="runs of the default campaign to measure the per-run cost on (0: skip)")
     a = p.parse_args(argv)
     design = compute_design(load_config(a.config))
@@ -126,10 +137,13 @@ def main(argv=None) -> int:
     from arva_es.host_sim.controllers.sil import SILController
     print(f"plant only: {plant_cost_us(design):.2f} us per 4 ms tick "
           f"({design.config.sim.rk4_substeps} RK4 substeps)")
-    simulate_compiled(design, 1.0)                       # build or load the extension
     n = int(round(a.duration / design.rates.ts_llc))
     per_run = {}
-    for locate in (False, True):
+    if a.compiled_runs == 0:
+        print("compiled SIL loop: skipped (--compiled-runs 0)")
+    else:
+        simulate_compiled(design, 1.0)                   # build or load the extension
+    for locate in ((False, True) if a.compiled_runs else ()):
         loop, run, cpu, noise, metrics = [], [], [], [], []
         for seed in range(a.compiled_runs):
             t0, c0 = time.perf_counter(), time.process_time()
@@ -154,19 +168,22 @@ def main(argv=None) -> int:
         w_noise, w_metrics = statistics.median(noise), statistics.median(metrics)
         print(f"  per run: C loop {w_loop:.3f} s, noise draw {w_noise:.3f} s, metrics {w_metrics:.3f} s, "
               f"the rest (buffers, run set-up) {max(0.0, w_run - w_loop - w_noise - w_metrics):.3f} s (wall medians)")
-    print(f"localisation in the loop: +{per_run[True] - per_run[False]:.3f} s wall per run "
-          f"(x{per_run[True] / per_run[False]:.2f})")
-    walls = [simulate(design, SILController(design), a.duration).wall_s for _ in range(a.sil_runs)]
-    w = statistics.median(walls)
-    print(f"SIL {a.duration:.0f} s closed loop: median {w:.2f} s wall of {a.sil_runs} "
-          f"(real-time factor {a.duration / w:.0f}; target <= 10 s, RTF >= 60)")
+    if per_run:
+        print(f"localisation in the loop: +{per_run[True] - per_run[False]:.3f} s wall per run "
+              f"(x{per_run[True] / per_run[False]:.2f})")
+    if a.sil_runs == 0:
+        print("SIL (Python-driven) loop: skipped (--sil-runs 0)")
+    else:
+        walls = [simulate(design, SILController(design), a.duration).wall_s for _ in range(a.sil_runs)]
+        w = statistics.median(walls)
+        print(f"SIL {a.duration:.0f} s closed loop: median {w:.2f} s wall of {a.sil_runs} "
+              f"(real-time factor {a.duration / w:.0f}; target <= 10 s, RTF >= 60)")
     w = simulate(design, MILController(design), a.duration).wall_s
     print(f"MIL {a.duration:.0f} s closed loop: {w:.2f} s wall (real-time factor {a.duration / w:.0f})")
     if a.campaign_runs > 0:
-        from arva_es.design.config import DEFAULT_CONFIG_PATH
-        path = Path(a.config) if a.config else DEFAULT_CONFIG_PATH
+        from arva_es.design.config import read_config_text
         print_campaign_cost(str(a.config or "the default configuration"),
-                            campaign_cost(path.read_text(encoding="utf-8"), a.campaign_runs))
+                            campaign_cost(read_config_text(a.config)[0], a.campaign_runs))
     print(f"(load average {os.getloadavg()[0]:.1f} at the end, {os.cpu_count()} cores)")
     return 0
 

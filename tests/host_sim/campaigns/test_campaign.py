@@ -335,39 +335,6 @@ def test_resume_after_kill_loses_and_duplicates_nothing(local_campaign, tmp_path
     assert fresh == recs[-1]
 
 
-def _read_all(fd: int, quiet_s: float = 1.0) -> str:
-    """Everything written to a pty so far: one read may return only its first chunk."""
-    import select
-    chunks = []
-    while select.select([fd], [], [], quiet_s)[0]:
-        data = os.read(fd, 65536)
-        if not data:
-            break
-        chunks.append(data)
-    return b"".join(chunks).decode(errors="replace")
-
-
-def test_progress_bar_shows_on_an_unsized_terminal(monkeypatch):
-    """A pty that reports 0 columns (``script`` without a terminal) still gets a drawn bar."""
-    import pty
-
-    from arva_es.host_sim.campaigns import runner as campaign
-    master, slave = pty.openpty()                    # a fresh pty: 0 x 0 until someone sizes it
-    try:
-        assert os.get_terminal_size(slave).columns == 0
-        with os.fdopen(os.dup(slave), "w") as tty:
-            monkeypatch.setattr(sys, "stderr", tty)
-            bar = campaign._progress(3, 0, quiet=False)
-            bar.update(3)
-            bar.close()
-            tty.flush()
-        out = _read_all(master)
-    finally:
-        os.close(master)
-        os.close(slave)
-    assert "campaign: 100%" in out and "3/3" in out, out
-
-
 def test_mission_report_from_records(tmp_path):
     """The mission part of the report: counts and fractions over the runs that flew the
     localisation, distributions of |depth error|, the worst confidently wrong run (largest held

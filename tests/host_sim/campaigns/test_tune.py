@@ -36,8 +36,22 @@ def test_objective_ranks_infeasible_behind_feasible():
     assert trial_value(worse, 600.0, 0.99)[0] > w
 
 
+def test_a_trial_feasible_on_few_runs_says_so():
+    from arva_es.host_sim.campaigns.tune import trial_line, trial_value
+    recs = {i: {"outcome": "success", "metrics": {"t_box1_s": 50.0 + i}} for i in range(10)}
+    _, s = trial_value(recs, 600.0, 0.99)
+    assert s["feasible"] and s["few_runs"] and s["successes"] == 10
+    line = trial_line(0, 3, s, {"alpha_max": 5.0, "settle_orbits": 2}, 0.99)
+    assert line.startswith("trial 1/3: alpha_max 5, settle_orbits 2 -> success 10/10 (100.0 %, Wilson 95 % "
+                           "lower bound 72.2 %), median t_box1 54.5 s; feasible on 10 runs only")
+    assert "confirm with more --runs" in line
+    _, s = trial_value(recs, 600.0, 0.5)
+    assert s["feasible"] and not s["few_runs"]
+    assert trial_line(0, 3, s, {"alpha_max": 5.0}, 0.5).endswith("; feasible")
+
+
 @pytest.mark.slow
-def test_two_trials_write_the_tuned_configuration(tmp_path):
+def test_two_trials_write_the_tuned_configuration(tmp_path, capsys):
     require_tool("gcc", "the compiled loop is C")
     require_module("optuna")
     from arva_es.design import load_config
@@ -55,6 +69,14 @@ def test_two_trials_write_the_tuned_configuration(tmp_path):
     assert res["trials"][1]["values"] != res["trials"][0]["values"]
     tuned = load_config(out / "tuned.toml")
     assert tuned.es.kappa == res["best"]["values"]["kappa"]
+    text = (out / "tuned.toml").read_text()
+    header = text[:text.index("\n\n")]
+    assert header.startswith("# Written by `arva-es tune`") and str(spec) in header
+    assert "2 trial(s) of 3 runs each" in header and "Wilson 95 % lower bound" in header
+    assert "Azzollini" not in text                         # the start's own header is gone
+    assert text.count("  # tuned\n") == len(res["best"]["values"])
+    err = capsys.readouterr().err
+    assert "trial 1/2: " in err and "trial 2/2: " in err
     for t in res["trials"]:
         assert len((out / f"trial-{t['trial']:03d}" / "records.jsonl").read_text().splitlines()) == 3
     assert json.loads((out / f"trial-{res['best']['trial']:03d}" / "report.json").read_text())["runs"] == 3

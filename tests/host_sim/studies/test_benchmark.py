@@ -28,3 +28,16 @@ def test_benchmark_prints_per_run_wall_time_and_runs_per_core_minute(capsys):
                      r"per core-minute; 1000 runs on 2 cores: [0-9]+ s \+ the report \(same records as in-process: "
                      r"yes\)", out), out
     assert re.search(r"report with its figures [0-9.]+ s CPU", out) and "load average" in out, out
+
+
+def test_zero_runs_skip_their_measurement(capsys):
+    """``--sil-runs 0`` (and the other counts at 0) skip a measurement instead of taking the
+    median of nothing; a negative count is refused by the parser."""
+    from arva_es.host_sim.studies.benchmark import main
+    assert main(["--duration", "1", "--sil-runs", "0", "--compiled-runs", "0", "--campaign-runs", "0"]) == 0
+    out = capsys.readouterr().out
+    assert "SIL (Python-driven) loop: skipped (--sil-runs 0)" in out
+    assert "compiled SIL loop: skipped (--compiled-runs 0)" in out and "MIL 1 s closed loop" in out
+    with pytest.raises(SystemExit) as exc:
+        main(["--sil-runs", "-1"])
+    assert exc.value.code == 2 and "expected a number of runs >= 0" in capsys.readouterr().err
