@@ -4,6 +4,11 @@ the error, nothing written."""
 from __future__ import annotations
 
 import json
+import os
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -174,3 +179,58 @@ def test_jobs_are_capped_at_the_runs_left_and_the_cap_is_said(tmp_path, capsys):
     report = json.loads(captured.out)
     assert report["jobs"] <= 2
     assert len((out / "records.jsonl").read_text().splitlines()) == 2
+
+
+def _children(pid: int) -> list[int]:
+    kids = []
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                with open(f"/proc/{d}/stat") as f:
+                    fields = f.read().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid and fields[0] != "Z":
+                kids.append(int(d))
+    return kids
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not os.path.isdir("/proc"), reason="reads /proc to find the workers")
+def test_campaign_workers_die_when_the_campaign_is_killed(tmp_path):
+    """SIGKILL of the campaign process alone (not its group): its workers go too."""
+    spec = _spec(tmp_path)
+    spec.write_text(spec.read_text().replace("duration_s = 30.0", "duration_s = 600.0").replace("runs = 4", "runs = 400"))
+    out = tmp_path / "c"
+    proc = subprocess.Popen([sys.executable, "-m", "arva_es.cli", "campaign", "--spec", str(spec), "--jobs", "2",
+                             "--out", str(out), "--json", "--no-figures"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    workers = []
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and proc.poll() is None and not (out / "records.jsonl").exists():
+            time.sleep(0.05)
+        while time.monotonic() < deadline and proc.poll() is None and len(workers) < 2:
+            workers = _children(proc.pid)
+            time.sleep(0.05)
+        assert proc.poll() is None and workers, "the campaign ended before it could be killed"
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline and any(_alive(w) for w in workers):
+            time.sleep(0.05)
+        assert not any(_alive(w) for w in workers), "campaign workers outlived it"
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        for w in workers:
+            if _alive(w):
+                os.kill(w, signal.SIGKILL)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
