@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from arva_es import progress
 from arva_es.errors import InputError, require_passing
 
 from .common import add_config, add_json, add_start_distance, design_of, start_of
@@ -39,8 +40,11 @@ def run(args) -> int:
     design = design_of(args.config)
     require_passing(design, "not flying it")
     out = Path(args.out)
-    _, metrics = run_scenario(design, args.mode, args.duration, args.seed, out,
-                              figures=not args.no_figures, start_ned=start_of(design, args.start_distance))
+    ticks = int(round(args.duration / design.rates.ts_llc))
+    with progress.bar(ticks, f"sim {args.mode}", "tick", quiet=args.json) as bar:
+        _, metrics = run_scenario(design, args.mode, args.duration, args.seed, out, figures=not args.no_figures,
+                                  start_ned=start_of(design, args.start_distance),
+                                  progress=bar.update if progress.shown(args.json) else None)
     if args.json:
         print(json.dumps(metrics, sort_keys=True))
     else:

@@ -41,12 +41,25 @@ def start_from_victim(design, distance_m: float):
     return geo.plane_to_ned(np.array([proj[0] - float(distance_m), proj[1]]))
 
 
+#: Ticks between two calls of a ``progress`` callback.
+PROGRESS_EVERY = 250
+
+
 def run_scenario(design, mode: str, duration_s: float, seed: int, out_dir: Path | None,
-                 figures: bool = True, start_ned=None) -> tuple[SimResult, dict]:
-    """Simulate, compute the metrics and write them (and the figure) into ``out_dir``."""
+                 figures: bool = True, start_ned=None, progress=None) -> tuple[SimResult, dict]:
+    """Simulate, compute the metrics and write them (and the figure) into ``out_dir``.
+
+    ``progress(n)``, if given, is told every :data:`PROGRESS_EVERY` ticks how many were flown
+    (a PIL flight of the paper scenario takes many minutes).
+    """
+    def tell(k, inp, out):
+        if (k + 1) % PROGRESS_EVERY == 0:
+            progress(PROGRESS_EVERY)
+
     # the whole mission: the host build of the localisation unit runs in the loop
     result = simulate(design, make_controller(design, mode), duration_s, seed=seed,
-                      locate=LocateFeed(design), start_ned=start_ned)
+                      locate=LocateFeed(design), start_ned=start_ned,
+                      on_tick=None if progress is None else tell)
     metrics = compute_metrics(result)
     metrics["mode"] = mode
     metrics.update(locate_metrics(design, result.extra["locate"]))
