@@ -4,7 +4,9 @@ The host build flies the paper scenario for ``--duration`` seconds; its inputs a
 through the ARM builds under emulation (a few thousand ticks per second), four times for the
 controller (-O2, -Os, double) and twice for the localisation.  The default flight is short
 enough to answer within about a minute and long enough to hold every tick class (low-level,
-ES, ARVA sample); ``--duration 600`` measures the whole paper scenario (some 25 minutes).
+ES, ARVA sample) and the first dig-point fits, with the same worst ticks and the same worst
+localisation step as a 60 s flight (docs/results/2026-12-22-firmware-metrics-default.md);
+``--duration 600`` measures the whole paper scenario (some 25 minutes).
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ from .common import add_config, add_json, design_of
 
 HELP = "Cortex-M4F cost and footprint"
 #: Default flight, s (see the module docstring).
-DEFAULT_DURATION_S = 60.0
+DEFAULT_DURATION_S = 40.0
 
 
 def add_arguments(parser) -> None:
