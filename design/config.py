@@ -423,15 +423,70 @@ def values_hash(obj: Any) -> str:
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
+#: Key of an overlay: the configuration it starts from (a packaged name, or a path relative to
+#: the overlay's file); the overlay's own values replace the base's, table by table.
+EXTENDS = "extends"
+#: Longest chain of overlays (an overlay of an overlay ...), so a cycle is an error, not a hang.
+MAX_EXTENDS_DEPTH = 8
+
+
+def _raw_tables(text: str, source: str) -> dict:
+    if "\0" in text:
+        raise ConfigError(f"{source}: not a text file (contains NUL bytes)")
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{source}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ConfigError(f"{source}: not valid TOML: nested too deeply") from None
+
+
+def _merged(base: dict, over: dict) -> dict:
+    """``over`` laid on ``base``: tables merge key by key, every other value replaces."""
+    out = dict(base)
+    for key, value in over.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = _merged(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+def _resolved_raw(text: str, source: str, chain: tuple[str, ...] = ()) -> dict:
+    """The raw tables of a configuration with its ``extends`` chain applied."""
+    raw = _raw_tables(text, source)
+    if EXTENDS not in raw:
+        return raw
+    base_name = raw.pop(EXTENDS)
+    if not isinstance(base_name, str) or not base_name:
+        raise ConfigError(f"{source}: {EXTENDS} must name a configuration (a packaged name or a "
+                          f"path), got {base_name!r}")
+    if len(chain) >= MAX_EXTENDS_DEPTH:
+        raise ConfigError(f"{source}: {EXTENDS} chain longer than {MAX_EXTENDS_DEPTH} "
+                          f"({' -> '.join(chain)})")
+    here = Path(source).parent if Path(source).is_file() else Path(".")
+    candidate = here / base_name
+    base_path = candidate if candidate.is_file() else base_name
+    base_text, base_source = read_config_text(base_path)
+    if base_source in chain or base_source == source:
+        raise ConfigError(f"{source}: {EXTENDS} cycle: {' -> '.join(chain + (source, base_source))}")
+    return _merged(_resolved_raw(base_text, base_source, chain + (source,)), raw)
+
+
 def parse_config(text: str, source: str = "<string>") -> Config:
     """Parse and validate a configuration from TOML text.
+
+    A configuration may be an overlay: ``extends = "paper"`` (a packaged configuration, or a
+    path relative to the overlay's file) takes every value from that configuration and the
+    overlay's tables replace what they set.  A variant then repeats only what it changes,
+    and its design (and config hash) is that of the full file it stands for.
 
     Parameters
     ----------
     text : str
         The TOML document.
     source : str
-        Where it came from, for error messages.
+        Where it came from, for error messages and to resolve a relative ``extends``.
 
     Returns
     -------
@@ -440,16 +495,10 @@ def parse_config(text: str, source: str = "<string>") -> Config:
     Raises
     ------
     ConfigError
-        On a TOML syntax error or any invalid, missing or unknown value.
+        On a TOML syntax error, an ``extends`` that cannot be read or forms a cycle, or any
+        invalid, missing or unknown value.
     """
-    if "\0" in text:
-        raise ConfigError(f"{source}: not a text file (contains NUL bytes)")
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{source}: not valid TOML: {exc}") from None
-    except RecursionError:
-        raise ConfigError(f"{source}: not valid TOML: nested too deeply") from None
+    raw = _resolved_raw(text, source)
     base = _build(Config, raw, "")
     cfg = dataclasses.replace(base, source=source, sha256=values_hash(base))
     _cross_checks(cfg)

@@ -56,13 +56,16 @@ def tuned_design():
 
 def schedule_config_text(**es_values) -> str:
     """configs/tuned.toml (the shipped orbit schedule) with ``[es]`` values replaced."""
-    import re
     from importlib import resources
+    from arva_es.design.config_text import with_values
     text = (resources.files("arva_es.configs") / "tuned.toml").read_text(encoding="utf-8")
-    for key, value in es_values.items():
-        text, n = re.subn(rf"(?m)^{key} = [^\n#]*", f"{key} = {value}", text)
-        assert n == 1, key
-    return text
+    return with_values(text, {f"es.{key}": _toml_value(value) for key, value in es_values.items()})
+
+
+def _toml_value(value):
+    """A value given as TOML text (``"20.0"``) or as a number."""
+    import tomllib
+    return tomllib.loads(f"v = {value}")["v"] if isinstance(value, str) else value
 
 
 @pytest.fixture(scope="session")

@@ -18,14 +18,14 @@ success passes ``--min-success`` while the Wilson 95 % lower bound does not may 
 from __future__ import annotations
 
 import json
-import re
 import statistics
 import sys
 import time
 from pathlib import Path
 
-from arva_es.design.config import read_config_text
-from arva_es.errors import ConfigError, InputError
+from arva_es.design.config import parse_config, read_config_text
+from arva_es.design.config_text import key_path, with_values
+from arva_es.errors import InputError
 from arva_es.files import write_json_atomic, write_text_atomic
 from arva_es.pool import check_scheduler, executor
 
@@ -59,21 +59,10 @@ INFEASIBLE = 1e6
 MAX_TRIALS = 10_000
 
 
-def with_values(config_text: str, values: dict[str, float]) -> str:
-    """``config_text`` with ``key = value`` lines replaced (each key must appear exactly once)."""
-    for key, value in values.items():
-        config_text, n = re.subn(rf"^({re.escape(key)}\s*=\s*)[^#\n]*?(\s*(#.*)?)$",
-                                 lambda m: f"{m.group(1)}{value!r}{m.group(2)}", config_text, flags=re.M)
-        if n != 1:
-            raise ConfigError(f"tune: the configuration must set {key} exactly once, found {n}")
-    return config_text
-
-
 def _number(config_text: str, key: str) -> float:
-    match = re.search(rf"^{re.escape(key)}\s*=\s*([^#\n]+)", config_text, re.M)
-    if match is None:
-        raise ConfigError(f"tune: the configuration must set {key}")
-    return float(match.group(1))
+    """The value of ``key`` in a configuration (its overlay chain applied)."""
+    table, name = key_path(key).split(".", 1)
+    return float(getattr(getattr(parse_config(config_text), table), name))
 
 
 def start_params(config_text: str) -> dict[str, float]:
@@ -174,9 +163,7 @@ def tuned_header(best: dict, trials: int, config_source: str, spec, min_success:
 def tuned_text(config_text: str, values: dict, header: str) -> str:
     """The start configuration with the tuned values (each marked) under ``header``: the
     start's own leading comment block, which describes the start, is dropped."""
-    text = with_values(config_text, values)
-    for key in values:
-        text = re.sub(rf"^({re.escape(key)}\s*=\s*[^#\n]*?)\s*(#.*)?$", r"\1  # tuned", text, count=1, flags=re.M)
+    text = with_values(config_text, values, comment="tuned")
     body = text.splitlines(keepends=True)
     first = next((k for k, line in enumerate(body) if line.strip() and not line.lstrip().startswith("#")), len(body))
     return header + "".join(body[first:])

@@ -16,13 +16,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
 from arva_es.design import compute_design, parse_config
 from arva_es.design.config import DEFAULT_CONFIG_PATH
+from arva_es.design.config_text import with_values
 from arva_es.design.geometry import SearchGeometry, argmin_on_plane
 from arva_es.host_sim.judging.outcome import WRONG_M, confident_fit, dig_outcome
 
@@ -32,10 +32,7 @@ NOISE = {"noise_position_m": 0.02, "noise_velocity_mps": 0.05,
 
 
 def noisy_design():
-    text = DEFAULT_CONFIG_PATH.read_text()
-    for key, value in NOISE.items():
-        text, n = re.subn(rf"^{key} = .*$", f"{key} = {value!r}", text, flags=re.M)
-        assert n == 1, key
+    text = with_values(DEFAULT_CONFIG_PATH.read_text(), NOISE)
     return compute_design(parse_config(text, source="paper.toml+estimator-noise"))
 
 

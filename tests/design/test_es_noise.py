@@ -1,12 +1,14 @@
 """The noise-aware ES heading gain and design check 5c (es_noise, design/es_noise.py)."""
 
 import math
-import re
+import tomllib
 from importlib import resources
 
 import pytest
+import tomlkit
 
 from arva_es.design import compute_design, parse_config
+from arva_es.design.config_text import key_path
 from arva_es.design.es_noise import (Y4_KNEE_MAX, emi_sigma, es_noise_prediction, heading_knee,
                                      lowpass_noise_gain)
 from arva_es.errors import ConfigError
@@ -17,9 +19,12 @@ def _text(name: str) -> str:
 
 
 def _with(text: str, key: str, value: str) -> str:
-    new, n = re.subn(rf"^{key} = .*$", f"{key} = {value}", text, flags=re.M)
-    assert n == 1, key
-    return new
+    """``text`` with ``key`` set to the TOML value ``value`` (no validation: the tests need
+    values the schema refuses too)."""
+    doc = tomlkit.parse(text)
+    table, name = key_path(key).split(".", 1)
+    doc.setdefault(table, tomlkit.table())[name] = tomllib.loads(f"v = {value}")["v"]
+    return tomlkit.dumps(doc)
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""configs/tuned.toml is configs/paper.toml with only the ES retuned, and its design passes."""
+"""configs/tuned.toml is an overlay of configs/paper.toml retuning only the ES, and its design passes."""
 
 import tomllib
 from importlib import resources
@@ -13,12 +13,19 @@ def _text(name: str) -> str:
     return (resources.files("arva_es.configs") / name).read_text(encoding="utf-8")
 
 
-def test_tuned_config_is_the_paper_config_with_the_tuned_es():
-    paper, tuned = tomllib.loads(_text("paper.toml")), tomllib.loads(_text("tuned.toml"))
-    assert {k: tuned["es"][k] for k in TUNED_ES} == TUNED_ES
+def test_tuned_config_is_an_overlay_of_the_paper_config_setting_only_the_tuned_es():
+    tuned = tomllib.loads(_text("tuned.toml"))
+    assert tuned == {"extends": "paper", "es": TUNED_ES}
+    paper = tomllib.loads(_text("paper.toml"))
     paper["es"].update(TUNED_ES)
-    assert tuned == paper, ("configs/tuned.toml differs from configs/paper.toml outside the tuned ES "
-                            "values: carry the paper.toml change over to tuned.toml")
+    full = parse_config(tomli_w_free_dump(paper), source="paper.toml with the tuned es")
+    assert parse_config(_text("tuned.toml"), source="configs/tuned.toml").sha256 == full.sha256
+
+
+def tomli_w_free_dump(raw: dict) -> str:
+    """TOML text of a plain table tree (tomlkit writes it; values are numbers and arrays)."""
+    import tomlkit
+    return tomlkit.dumps(raw)
 
 
 def test_tuned_design_passes_and_keeps_a_small_orbit():

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-import re
 import signal
 import subprocess
 import sys
@@ -203,10 +202,9 @@ def test_dig_before_the_box_is_judged_on_an_es_only_flight():
     from arva_es.host_sim.campaigns.run import design_of, fly, fly_and_judge, judge, judge_mission
     from arva_es.host_sim.campaigns.spec import load_spec, sample_run
     text = (Path(configs_init).parent / "tuned.toml").read_text()
-    for key, value in (("alpha_filter_lambda_s", "20.0"), ("alpha_max", "2.5"), ("kappa", "0.4"),
-                       ("alpha_near", "0.625")):
-        text, n = re.subn(rf"(?m)^{key} = [^#\n]*", f"{key} = {value} ", text)
-        assert n == 1, key
+    from arva_es.design.config_text import with_values
+    text = with_values(text, {"alpha_filter_lambda_s": 20.0, "alpha_max": 2.5, "kappa": 0.4,
+                              "alpha_near": 0.625})
     design = design_of(text)
     spec = load_spec()
     scenario = sample_run(spec, design, 30)

@@ -8,6 +8,7 @@ from importlib import resources
 
 import pytest
 
+from arva_es.design.config_text import with_values
 from tests.conftest import require_module, require_tool
 from arva_es.host_sim.campaigns.run import design_of, fly, judge
 from arva_es.host_sim.campaigns.spec import parse_spec, sample_run
@@ -40,12 +41,9 @@ def flights():
     # 20 s alpha filter and the 1.96 m orbit: with tuned.toml's 4 s, or its 2.48 m orbit, these
     # two starts close in even without the limit)
     tuned = _text("tuned.toml")
-    for key, value in (("alpha_filter_lambda_s", "20.0"), ("alpha_max", "2.5"), ("kappa", "0.4"),
-                       ("alpha_near", "0.625")):
-        tuned, n = re.subn(rf"^{key} = [^#\n]*", f"{key} = {value} ", tuned, flags=re.M)
-        assert n == 1, key
-    unlimited, n = re.subn(r"^heading_noise_max_rad = .*$", "heading_noise_max_rad = 1000.0", tuned, flags=re.M)
-    assert n == 1
+    tuned = with_values(tuned, {"alpha_filter_lambda_s": 20.0, "alpha_max": 2.5, "kappa": 0.4,
+                                "alpha_near": 0.625})
+    unlimited = with_values(tuned, {"heading_noise_max_rad": 1000.0})
     out = {}
     for name, text in (("limited", tuned), ("unlimited", unlimited)):
         d = design_of(text)
