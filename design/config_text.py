@@ -68,11 +68,21 @@ def with_values(text: str, values: Mapping[str, Any], source: str = "<string>",
         An unknown key, or a value the schema refuses.
     """
     doc = tomlkit.parse(text)
+    effective = parse_config(text, source=source)
     for name, value in values.items():
         table_name, key = key_path(name).split(".", 1)
+        in_doc = table_name in doc and key in doc[table_name]
+        if not in_doc and getattr(getattr(effective, table_name), key) == value:
+            continue                     # an overlay repeats only what it changes
         if table_name not in doc:
             doc[table_name] = tomlkit.table()
-        doc[table_name][key] = value
+        table = doc[table_name]
+        new = tomlkit.item(value)
+        if key in table:                 # keep the line's comment and spacing
+            old = table.item(key)
+            new.trivia.indent, new.trivia.comment_ws = old.trivia.indent, old.trivia.comment_ws
+            new.trivia.comment, new.trivia.trail = old.trivia.comment, old.trivia.trail
+        table[key] = new
     out = tomlkit.dumps(doc)
     parse_config(out, source=source)
     return out

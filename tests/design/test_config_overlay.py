@@ -53,6 +53,9 @@ def test_with_values_keeps_comments_and_validates():
     assert (cfg.es.alpha_max, cfg.es.kappa) == (25.0, 0.2)
     kept = [ln for ln in text.splitlines() if ln.lstrip().startswith("#")]
     assert kept == [ln for ln in new.splitlines() if ln.lstrip().startswith("#")]
+    changed = [(a, b) for a, b in zip(text.splitlines(), new.splitlines()) if a != b]
+    assert len(changed) == 2 and all("#" not in a or a.split("#", 1)[1] == b.split("#", 1)[1]
+                                      for a, b in changed)
     with pytest.raises(ConfigError, match="out of range"):
         with_values(text, {"alpha_max": -1.0})
 

@@ -10,7 +10,7 @@ from tests.conftest import require_module, require_tool
 from tests.host_sim.campaigns.test_campaign import _cli, _spec
 
 
-def test_with_values_rewrites_one_line_per_key():
+def test_with_values_sets_each_key_and_keeps_its_comment():
     from arva_es.design import parse_config
     from arva_es.design.config import DEFAULT_CONFIG_PATH
     from arva_es.errors import ConfigError
@@ -19,7 +19,7 @@ def test_with_values_rewrites_one_line_per_key():
     cfg = parse_config(text)
     assert (cfg.es.kappa, cfg.arva.lowpass_cutoff_hz) == (0.11, 0.3)
     assert "kappa = 0.11         # paper" in text          # the comment stays
-    with pytest.raises(ConfigError, match="no_such_key exactly once, found 0"):
+    with pytest.raises(ConfigError, match="no_such_key: no configuration key"):
         with_values(text, {"no_such_key": 1.0})
 
 
