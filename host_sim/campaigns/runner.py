@@ -134,17 +134,18 @@ def load_manifest(out: Path) -> dict:
 # ------------------------------------------------------------------------------- the flying
 
 def fly_campaign(out: Path, config_text: str, spec_text: str, runs: int, map_unordered,
-                 quiet: bool) -> dict[int, dict]:
+                 quiet: bool, label: str = "campaign") -> dict[int, dict]:
     """Fly the runs of ``range(runs)`` not yet in ``out``; returns all records by run id.
 
     ``map_unordered`` is what :func:`arva_es.pool.executor` yields; None when no run is left.
+    ``label`` names the progress bar (drawn unless ``quiet``, when stderr is a terminal).
     """
     records = read_records(out)
     todo = [i for i in range(runs) if i not in records]
     failures = sum(r["outcome"] in FAILURES for i, r in records.items() if i < runs)
     writer = RecordWriter(out)
     try:
-        with progress.bar(runs, "campaign", "run", initial=runs - len(todo), quiet=quiet) as bar:
+        with progress.bar(runs, label, "run", initial=runs - len(todo), quiet=quiet) as bar:
             if todo:
                 for rec in map_unordered(run_record, ((i, config_text, spec_text) for i in todo)):
                     writer.append(rec)

@@ -140,23 +140,27 @@ def trial_line(i: int, trials: int, summary: dict, values: dict, min_success: fl
 
 def tuned_header(best: dict, trials: int, config_source: str, spec, min_success: float) -> str:
     """The comment block heading ``tuned.toml``: what was tuned, on what, and the result."""
+    import textwrap
     median = "never" if best["median_t_box1_s"] is None else f"{best['median_t_box1_s']:.1f} s"
-    lines = [
-        "Written by `arva-es tune`: the ES tuning with the lowest median time to the 1x1 m box",
-        "around p* (t_box1) among the tunings whose campaign succeeded in at least",
+    space = ", ".join(f"{name} in [{lo:g}, {hi:g}]" for name, lo, hi, _ in SPACE)
+    paragraphs = [
+        "Written by `arva-es tune`: the ES tuning with the lowest median time to the 1x1 m box "
+        "around p* (t_box1) among the tunings whose campaign succeeded in at least "
         f"{100 * min_success:g} % of the runs.",
-        f"Started from {config_source}; campaign spec {spec.source or 'the packaged default'}"
-        f" ({spec.duration_s:g} s runs), {trials} trial(s) of {best['runs']} runs each.",
-        "Searched: " + ", ".join(f"{k} = {v:g}" for k, v in best["values"].items()) + ".",
-        f"Result (trial {best['trial'] + 1}): success {best['successes']}/{best['runs']} "
-        f"({100 * best['success_rate']:.1f} %, Wilson 95 % lower bound {100 * best['success_wilson95_low']:.1f} %), "
-        f"median t_box1 {median}.",
+        f"Started from {config_source}; each of {trials} trial(s) flew {best['runs']} runs of the "
+        f"campaign spec {spec.source or 'the packaged default'} ({spec.duration_s:g} s runs).",
+        f"Searched (kappa as kappa_alpha / alpha_max, alpha_near as a ratio of alpha_max): {space}.",
+        f"Result, trial {best['trial'] + 1}: " + ", ".join(f"{k} = {v:g}" for k, v in best["values"].items())
+        + f"; success {best['successes']}/{best['runs']} ({100 * best['success_rate']:.1f} %, Wilson 95 % "
+        f"lower bound {100 * best['success_wilson95_low']:.1f} %), median t_box1 {median}.",
     ]
     if best["few_runs"]:
-        lines.append(f"Few runs: the lower bound is below {100 * min_success:g} %; fly a larger campaign "
-                     "(arva-es campaign --config tuned.toml --runs 1000) before trusting it.")
-    lines += ["Lines marked 'tuned' were set by the search; every other value and comment is the",
-              "starting configuration's."]
+        paragraphs.append(f"Few runs: the lower bound is below {100 * min_success:g} %; fly a larger campaign "
+                          "(arva-es campaign --config tuned.toml --runs 1000) before trusting it.")
+    paragraphs.append("Lines marked 'tuned' were set by the search; every other value and comment is the "
+                      "starting configuration's.")
+    lines = [line for p in paragraphs
+             for line in textwrap.wrap(p, 92, break_long_words=False, break_on_hyphens=False)]
     return "".join(f"# {line}\n" for line in lines) + "\n"
 
 
@@ -233,7 +237,8 @@ def tune(out: Path, *, trials: int, config: str | None = None, spec: str | None 
         with executor(jobs, scheduler) as map_unordered:     # contacted before anything is written
             write_json_atomic(folder / MANIFEST, {"config_source": f"tune trial {i}", "spec_source": parsed.source,
                                                   "config_text": text, "spec_text": spec_text, "runs": runs})
-            records = fly_campaign(folder, text, spec_text, runs, map_unordered, quiet)
+            records = fly_campaign(folder, text, spec_text, runs, map_unordered, quiet,
+                                   label=f"trial {i + 1}/{trials}")
         value, summary = trial_value(records, parsed.duration_s, min_success)
         study.tell(trial, value)
         done.append({"trial": i, "params": params, "values": values, "objective": value, **summary,

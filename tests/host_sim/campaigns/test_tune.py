@@ -71,8 +71,10 @@ def test_two_trials_write_the_tuned_configuration(tmp_path, capsys):
     assert tuned.es.kappa == res["best"]["values"]["kappa"]
     text = (out / "tuned.toml").read_text()
     header = text[:text.index("\n\n")]
-    assert header.startswith("# Written by `arva-es tune`") and str(spec) in header
-    assert "2 trial(s) of 3 runs each" in header and "Wilson 95 % lower bound" in header
+    assert all(line.startswith("# ") for line in header.splitlines())
+    flat = " ".join(line[2:] for line in header.splitlines())
+    assert flat.startswith("Written by `arva-es tune`") and str(spec) in flat
+    assert "each of 2 trial(s) flew 3 runs" in flat and "Wilson 95 % lower bound" in flat
     assert "Azzollini" not in text                         # the start's own header is gone
     assert text.count("  # tuned\n") == len(res["best"]["values"])
     err = capsys.readouterr().err
