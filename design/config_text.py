@@ -82,6 +82,9 @@ def with_values(text: str, values: Mapping[str, Any], source: str = "<string>",
             old = table.item(key)
             new.trivia.indent, new.trivia.comment_ws = old.trivia.indent, old.trivia.comment_ws
             new.trivia.comment, new.trivia.trail = old.trivia.comment, old.trivia.trail
+        if comment is not None:
+            new.comment(comment)
+            new.trivia.comment_ws = "  "
         table[key] = new
     out = tomlkit.dumps(doc)
     parse_config(out, source=source)
