@@ -69,3 +69,9 @@ def test_key_path_names_the_table_of_a_bare_key_once():
     assert key_path("alpha_max") == "es.alpha_max"
     with pytest.raises(ConfigError, match="no configuration key"):
         key_path("no_such_key")
+
+
+def test_with_values_can_mark_the_lines_it_writes():
+    from arva_es.design.config import DEFAULT_CONFIG_PATH
+    text = with_values(DEFAULT_CONFIG_PATH.read_text(encoding="utf-8"), {"kappa": 0.1}, comment="tuned")
+    assert [line for line in text.splitlines() if line.startswith("kappa =")] == ["kappa = 0.1  # tuned"]

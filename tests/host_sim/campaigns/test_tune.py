@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 
@@ -76,7 +77,8 @@ def test_two_trials_write_the_tuned_configuration(tmp_path, capsys):
     assert flat.startswith("Written by `arva-es tune`") and str(spec) in flat
     assert "each of 2 trial(s) flew 3 runs" in flat and "Wilson 95 % lower bound" in flat
     assert "Azzollini" not in text                         # the start's own header is gone
-    assert text.count("  # tuned\n") == len(res["best"]["values"])
+    marked = [k for k in res["best"]["values"] if re.search(rf"(?m)^{k}\s*=[^#\n]*#\s*tuned$", text)]
+    assert marked == list(res["best"]["values"])           # the start is a full file: every line is there
     err = capsys.readouterr().err
     assert "trial 1/2: " in err and "trial 2/2: " in err
     for t in res["trials"]:
