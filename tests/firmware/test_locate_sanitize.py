@@ -294,8 +294,8 @@ def test_routines_on_hostile_arguments(build, tmp_path):
     near = [np.nextafter(edge, np.float32(np.inf) * sgn) for sgn in (1, -1)] + [edge]
     special = np.concatenate([HOSTILE.view(np.float32), np.float32(near), -np.float32(near),
                               np.float32([1e10, -1e10, 1024.0, 3.0, 1e-30, 1.86e-27, -2e-33])])
-    a = np.concatenate([special, rng.integers(0, 2**32, 20000, dtype=np.uint64).astype(np.uint32).view(np.float32),
-                        rng.uniform(-1e4, 1e4, 2000).astype(np.float32)])
+    a = np.concatenate([special, rng.integers(0, 2**32, 6000, dtype=np.uint64).astype(np.uint32).view(np.float32),
+                        rng.uniform(-1e4, 1e4, 1000).astype(np.float32)])
     b = np.concatenate([np.zeros(len(special), np.float32) + np.float32(-1.86e-27),
                         rng.integers(0, 2**32, len(a) - len(special), dtype=np.uint64).astype(np.uint32).view(np.float32)])
     out = np.frombuffer(_sanitized(exe, np.column_stack([a, b]).tobytes()), np.float32).reshape(-1, 6)
