@@ -12,7 +12,6 @@ import dataclasses
 import hashlib
 import json
 import math
-import tomllib
 from importlib import resources
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,6 +21,7 @@ from arva_es.errors import ConfigError
 from arva_es.files import read_small_text
 
 from .loop_structure import LOOP_BY_NAME, LOOPS
+from .toml_schema import check_number, describe_range, load_toml
 
 #: The configuration shipped with the toolkit (package data of ``arva_es.configs``): the
 #: paper's scenario.  A :class:`importlib.resources.abc.Traversable`, readable with
@@ -273,28 +273,13 @@ class Config:
 
 
 def _describe(spec: dict) -> str:
-    lo, hi = spec["lo"], spec["hi"]
-    left = "(" if spec["lo_open"] else "["
-    right = ")" if spec["hi_open"] else "]"
-    unit = f" {spec['unit']}" if spec["unit"] else ""
-    return f"{left}{lo:g}, {hi:g}{right}{unit}"
+    return describe_range(spec["lo"], spec["hi"], lo_open=spec["lo_open"], hi_open=spec["hi_open"],
+                          unit=spec["unit"])
 
 
 def _check_number(path: str, value: Any, spec: dict, want_int: bool) -> float | int:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        kind = "an integer" if want_int else "a number"
-        raise ConfigError(f"{path}: expected {kind} in {_describe(spec)}, got {value!r}")
-    if want_int and not isinstance(value, int):
-        raise ConfigError(f"{path}: expected an integer in {_describe(spec)}, got {value!r}")
-    if isinstance(value, float) and not math.isfinite(value):
-        raise ConfigError(f"{path}: value {value!r} is not finite; allowed {_describe(spec)}")
-    lo, hi = spec["lo"], spec["hi"]      # int <-> float comparisons are exact in Python
-    below = value <= lo if spec["lo_open"] else value < lo
-    above = value >= hi if spec["hi_open"] else value > hi
-    if (lo is not None and below) or (hi is not None and above):
-        shown = value if len(str(value)) <= 40 else f"{str(value)[:20]}... ({len(str(value))} digits)"
-        raise ConfigError(f"{path}: value {shown} is out of range; allowed {_describe(spec)}")
-    return int(value) if want_int else float(value)
+    return check_number(path, value, spec["lo"], spec["hi"], want_int=want_int, lo_open=spec["lo_open"],
+                        hi_open=spec["hi_open"], unit=spec["unit"])
 
 
 def _build(cls, raw: Any, path: str):
@@ -430,17 +415,6 @@ EXTENDS = "extends"
 MAX_EXTENDS_DEPTH = 8
 
 
-def _raw_tables(text: str, source: str) -> dict:
-    if "\0" in text:
-        raise ConfigError(f"{source}: not a text file (contains NUL bytes)")
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{source}: not valid TOML: {exc}") from None
-    except RecursionError:
-        raise ConfigError(f"{source}: not valid TOML: nested too deeply") from None
-
-
 def _merged(base: dict, over: dict) -> dict:
     """``over`` laid on ``base``: tables merge key by key, every other value replaces."""
     out = dict(base)
@@ -454,7 +428,7 @@ def _merged(base: dict, over: dict) -> dict:
 
 def _resolved_raw(text: str, source: str, chain: tuple[str, ...] = ()) -> dict:
     """The raw tables of a configuration with its ``extends`` chain applied."""
-    raw = _raw_tables(text, source)
+    raw = load_toml(text, source)
     if EXTENDS not in raw:
         return raw
     base_name = raw.pop(EXTENDS)

@@ -15,13 +15,14 @@ the spec, the configuration and its id alone.
 from __future__ import annotations
 
 import math
-import tomllib
+
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
+from arva_es.design.toml_schema import Table, check_number, load_toml
 from arva_es.errors import ConfigError
 from arva_es.files import read_small_text
 
@@ -182,48 +183,25 @@ def _dist(raw, path: str, lo: float | None = None, hi: float | None = None) -> D
     return d
 
 
-class _Table:
-    """A TOML table whose keys are consumed one by one; leftovers are unknown keys."""
+class _Table(Table):
+    """A spec table: :class:`~arva_es.design.toml_schema.Table` with the spec's quantities."""
 
     def __init__(self, raw, path: str):
-        if not isinstance(raw, dict):
-            raise CampaignSpecError(f"{path}: expected a table, got {raw!r}")
-        self.raw, self.path, self.used = raw, path, set()
-
-    def get(self, key: str, default=None, required: bool = True):
-        self.used.add(key)
-        if key not in self.raw:
-            if required:
-                import difflib
-                near = difflib.get_close_matches(key, [k for k in self.raw if k not in self.used], n=1)
-                hint = f" (is {self._p(near[0])!r} a misspelling?)" if near else ""
-                raise CampaignSpecError(f"{self._p(key)}: missing{hint}")
-            return default
-        return self.raw[key]
+        super().__init__(raw, path, CampaignSpecError)
 
     def dist(self, key, lo=None, hi=None, default=None):
         raw = self.get(key, default, required=default is None)
-        return _dist(raw, self._p(key), lo, hi)
+        return _dist(raw, self.key_path(key), lo, hi)
 
     def vec3(self, key, lo, hi):
         raw = self.get(key)
         if not isinstance(raw, list) or len(raw) != 3:
-            raise CampaignSpecError(f"{self._p(key)}: expected 3 quantities, got {raw!r}")
-        return tuple(_dist(v, f"{self._p(key)}[{i}]", lo, hi) for i, v in enumerate(raw))
-
-    def _p(self, key):
-        return f"{self.path}.{key}" if self.path else key
-
-    def finish(self):
-        unknown = sorted(set(self.raw) - self.used)
-        if unknown:
-            raise CampaignSpecError(f"{self._p(unknown[0])}: unknown key; allowed keys are {', '.join(sorted(self.used))}")
+            raise CampaignSpecError(f"{self.key_path(key)}: expected 3 quantities, got {raw!r}")
+        return tuple(_dist(v, f"{self.key_path(key)}[{i}]", lo, hi) for i, v in enumerate(raw))
 
 
 def _int(raw, path, lo, hi) -> int:
-    if isinstance(raw, bool) or not isinstance(raw, int) or not lo <= raw <= hi:
-        raise CampaignSpecError(f"{path}: expected an integer in [{lo}, {hi}], got {raw!r}")
-    return raw
+    return check_number(path, raw, lo, hi, want_int=True, error=CampaignSpecError)
 
 
 def parse_spec(text: str, source: str = "<string>") -> CampaignSpec:
@@ -234,10 +212,7 @@ def parse_spec(text: str, source: str = "<string>") -> CampaignSpec:
     CampaignSpecError
         On a TOML syntax error or any invalid, missing or unknown value, naming the key.
     """
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise CampaignSpecError(f"{source}: not valid TOML: {exc}") from None
+    raw = load_toml(text, source, CampaignSpecError)
     top = _Table(raw, "")
     c = _Table(top.get("campaign"), "campaign")
     runs = _int(c.get("runs"), "campaign.runs", 1, MAX_RUNS)

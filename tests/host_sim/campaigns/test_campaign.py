@@ -96,7 +96,7 @@ def test_default_spec_is_valid_and_runs_are_reproducible(paper_design):
 
 
 @pytest.mark.parametrize("edit, message", [
-    (("runs = 8", "runs = 0"), r"campaign\.runs: expected an integer in \[1"),
+    (("runs = 8", "runs = 0"), r"campaign\.runs: value 0 is out of range; allowed \[1, 1000000\]"),
     (("depth_m = {", "depht_m = {"), r"victim\.depth_m: missing \(is 'victim\.depht_m' a misspelling"),
     (("vertical_mps = 0.0", "vertical_mps = 0.0\ngust = 1"), r"wind\.gust: unknown key"),
     (("uniform = [8.0, 15.0]", "uniform = [15.0, 8.0]"), r"victim\.depth_m\.uniform: lower bound"),
