@@ -187,6 +187,12 @@ def _save(fig, path: Path) -> str:
 
 
 def plot_histograms(records, path: Path) -> str:
+    import matplotlib.pyplot as plt
+    return _save_close(plt, histograms_figure(records), path)
+
+
+def histograms_figure(records):
+    """The t_box5, t_box1 and final error histograms of ``records`` (a Figure; the caller closes it)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -198,8 +204,15 @@ def plot_histograms(records, path: Path) -> str:
             ax.hist(defined, bins=40, color="tab:blue")
         ax.set_xlabel(f"{label} ({unit})")
         ax.set_ylabel("runs")
+        _whole_runs(ax)
         ax.set_title(f"{label}: {len(defined)} of {len(records)} runs defined")
-    return _save_close(plt, fig, path)
+    return fig
+
+
+def _whole_runs(ax) -> None:
+    """A count axis shows whole runs: integer ticks only."""
+    from matplotlib.ticker import MaxNLocator
+    ax.yaxis.set_major_locator(MaxNLocator(integer=True))
 
 
 def _save_close(plt, fig, path):
@@ -229,6 +242,12 @@ def plot_victim_map(records, path: Path, start_plane) -> str:
 
 def plot_dig_errors(records, path: Path) -> str:
     """Histogram of the final dig-point errors (log scale) and the errors against burial depth."""
+    import matplotlib.pyplot as plt
+    return _save_close(plt, dig_errors_figure(records), path)
+
+
+def dig_errors_figure(records):
+    """The figure of :func:`plot_dig_errors` (a Figure; the caller closes it)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -244,6 +263,7 @@ def plot_dig_errors(records, path: Path) -> str:
         ax.axvline(x, color="k", ls=style, lw=1, label=f"{x} m")
     ax.set_xlabel("final dig point to the transmitter's projection (m)")
     ax.set_ylabel("runs")
+    _whole_runs(ax)
     ax.set_title(f"dig point error: {len(err)} of {len(flown)} runs with a dig point")
     ax.legend(fontsize=8)
     for cls in MISSION_OUTCOMES:
@@ -256,7 +276,7 @@ def plot_dig_errors(records, path: Path) -> str:
     bx.set_ylabel("dig point error (m)")
     bx.set_title("dig point error by depth and mission outcome")
     bx.legend(fontsize=8)
-    return _save_close(plt, fig, path)
+    return fig
 
 
 def _worst_figure_jobs(records, rep: dict, out: Path) -> list[tuple]:

@@ -25,6 +25,15 @@ from arva_es.codegen.layout import MODE_DIG, MODE_STRIP, status_mode  # noqa: E4
 
 _PLOT_HZ = 25.0
 
+# Colour-blind-safe colours (Okabe and Ito), one per thing shaded: the box bands are blues
+# of two shades, the phases their own hues, so no band and no phase share a colour.
+#: Band of the 5x5 m box around p* on the (c)/(f) time axes.
+BOX5_COLOUR = "#56B4E9"
+#: Band of the 1x1 m box around p*.
+BOX1_COLOUR = "#0072B2"
+#: Mission phases shaded on the time axes and drawn on the plane view.
+PHASE_COLOURS = {MODE_STRIP: "#CC79A7", MODE_DIG: "#E69F00"}
+
 
 def _plane_grid(geo, xy_all: np.ndarray, n: int = 120):
     lo = np.minimum(xy_all.min(axis=0), geo.p_star_plane) - 8.0
@@ -32,6 +41,31 @@ def _plane_grid(geo, xy_all: np.ndarray, n: int = 120):
     gx, gy = np.meshgrid(np.linspace(lo[0], hi[0], n), np.linspace(lo[1], hi[1], n))
     y = geo.conditioned_on_plane(np.stack([gx, gy], axis=-1))
     return gx, gy, y
+
+
+def es_loiter_centre(time_s, plane, mode, period_s) -> tuple[np.ndarray, np.ndarray]:
+    """The loiter centre of every stretch outside DIG (SEEK resumes after a DIG is cancelled),
+    one NaN row between stretches so a line breaks there.
+
+    Returns
+    -------
+    t_centre : (m,) array
+    centre : (m, 2) array
+    """
+    outside = np.asarray(mode) != MODE_DIG
+    edges = np.flatnonzero(np.diff(np.concatenate([[False], outside, [False]]).astype(np.int8)))
+    ts, cs = [], []
+    for start, stop in zip(edges[::2], edges[1::2]):
+        tc, centre = loiter_centre(time_s[start:stop], plane[start:stop], period_s)
+        if len(tc):
+            if ts:
+                ts.append(np.array([np.nan]))
+                cs.append(np.full((1, 2), np.nan))
+            ts.append(tc)
+            cs.append(centre)
+    if not ts:
+        return np.empty(0), np.empty((0, 2))
+    return np.concatenate(ts), np.vstack(cs)
 
 
 def _draw_dig_point(g, a3d, geo, track) -> None:
@@ -58,6 +92,19 @@ def save_paper_figure(result, path, title: str = "") -> Path:
     pathlib.Path
         The written file.
     """
+    fig = paper_figure(result, title)
+    path = Path(path)
+    try:
+        with atomic_file(path) as tmp:
+            fig.savefig(tmp, dpi=90)
+    finally:
+        plt.close(fig)
+    return path
+
+
+def paper_figure(result, title: str = ""):
+    """The nine-panel figure of ``result`` (a matplotlib Figure; the caller closes it); each
+    panel's title starts with its letter, "(a)" .. "(i)"."""
     d = result.design
     geo = d.geometry
     step = max(1, int(round(1.0 / (_PLOT_HZ * result.dt))))
@@ -67,10 +114,7 @@ def save_paper_figure(result, path, title: str = "") -> Path:
     plane = geo.ned_to_plane(pos)[:, :2]
     ref_plane = result.ref_plane[::step]
     mode = status_mode(result.outputs["status"][::step])
-    es_part = mode != MODE_DIG
-    if not es_part.all():                 # the loiter centre of the ES part (before DIG)
-        es_part[int(np.argmin(es_part)):] = False
-    tc, centre = loiter_centre(t[es_part], plane[es_part], d.es.period_s)
+    tc, centre = es_loiter_centre(t, plane, mode, d.es.period_s)
     p_star, proj = np.asarray(geo.p_star_plane), np.asarray(geo.victim_projection_plane)
     gx, gy, ymap = _plane_grid(geo, np.vstack([plane, p_star[None], proj[None]]))
     levels = np.quantile(ymap, np.linspace(0.02, 0.9, 12))
@@ -120,7 +164,8 @@ def save_paper_figure(result, path, title: str = "") -> Path:
     g = ax["g"]
     g.contour(gx, gy, ymap, levels=levels, colors="0.7", linewidths=0.6)
     g.plot(plane[:, 0], plane[:, 1], color="C0", lw=0.4, alpha=0.7, label="drone")
-    for m_, colour, label in ((MODE_STRIP, "C4", "strip search"), (MODE_DIG, "C2", "DIG: to the dig point")):
+    for m_, label in ((MODE_STRIP, "strip search"), (MODE_DIG, "DIG: to the dig point")):
+        colour = PHASE_COLOURS[m_]
         sel = mode == m_
         if sel.any():
             g.plot(np.where(sel, plane[:, 0], np.nan), np.where(sel, plane[:, 1], np.nan), color=colour,
@@ -128,10 +173,10 @@ def save_paper_figure(result, path, title: str = "") -> Path:
     if np.any(mode == MODE_STRIP):
         mis = d.config.mission
         (x0, y0), (x1, y1) = mis.area_min_m, mis.area_max_m
-        g.plot([x0, x1, x1, x0, x0], [y0, y0, y1, y1, y0], color="C4", lw=0.8, ls=":",
+        g.plot([x0, x1, x1, x0, x0], [y0, y0, y1, y1, y0], color=PHASE_COLOURS[MODE_STRIP], lw=0.8, ls=":",
                label="area of interest")
     if len(centre):
-        g.plot(centre[:, 0], centre[:, 1], color="C1", lw=1.5, label="loiter centre (1 ES period)")
+        g.plot(centre[:, 0], centre[:, 1], color="k", lw=1.5, label="loiter centre (1 ES period)")
     g.plot(*p_star, "*", color="C3", ms=12, label="p* (optimum on the plane)")
     g.plot(*proj, "x", color="k", ms=9, label="victim projection")
     _draw_dig_point(g, ax["a"], geo, result.extra.get("locate"))
@@ -155,17 +200,17 @@ def save_paper_figure(result, path, title: str = "") -> Path:
     # (c, f) optimum seeking on the plane with the 1x1 and 5x5 m bands
     for key, i, name in (("c", 0, "x_p"), ("f", 1, "y_p")):
         p_ = ax[key]
-        p_.axhspan(p_star[i] - 2.5, p_star[i] + 2.5, color="C2", alpha=0.12, label="5x5 m box")
-        p_.axhspan(p_star[i] - 0.5, p_star[i] + 0.5, color="C2", alpha=0.35, label="1x1 m box")
+        p_.axhspan(p_star[i] - 2.5, p_star[i] + 2.5, color=BOX5_COLOUR, alpha=0.18, label="5x5 m box")
+        p_.axhspan(p_star[i] - 0.5, p_star[i] + 0.5, color=BOX1_COLOUR, alpha=0.35, label="1x1 m box")
         p_.plot(t, plane[:, i], color="C0", lw=0.5, label="drone")
         p_.plot(t, ref_plane[:, i], color="C1", lw=0.4, alpha=0.6, label="ES reference")
         if len(centre):
             p_.plot(tc, centre[:, i], color="k", lw=1.4, label="loiter centre")
         p_.axhline(p_star[i], color="C3", lw=0.8, label="p*")
-        for m_, colour, label in ((MODE_STRIP, "C4", "STRIP"), (MODE_DIG, "C2", "DIG")):
+        for m_, label in ((MODE_STRIP, "STRIP phase"), (MODE_DIG, "DIG phase")):
             sel = mode == m_
             if sel.any():
-                p_.fill_between(t, 0, 1, where=sel, color=colour, alpha=0.12, transform=p_.get_xaxis_transform(),
+                p_.fill_between(t, 0, 1, where=sel, color=PHASE_COLOURS[m_], alpha=0.2, transform=p_.get_xaxis_transform(),
                                 label=label)
         p_.set_xlabel("time (s)")
         p_.set_ylabel(f"{name} (m)")
@@ -187,10 +232,4 @@ def save_paper_figure(result, path, title: str = "") -> Path:
 
     if title:
         fig.suptitle(title)
-    path = Path(path)
-    try:
-        with atomic_file(path) as tmp:
-            fig.savefig(tmp, dpi=90)
-    finally:
-        plt.close(fig)
-    return path
+    return fig
