@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
-from concurrent.futures import ProcessPoolExecutor
+import sys
 
 import numpy as np
 
@@ -24,7 +24,9 @@ from arva_es.design import compute_design, parse_config
 from arva_es.design.config import DEFAULT_CONFIG_PATH
 from arva_es.design.config_text import with_values
 from arva_es.design.geometry import SearchGeometry, argmin_on_plane
+from arva_es.errors import InputError
 from arva_es.host_sim.judging.outcome import WRONG_M, confident_fit, dig_outcome
+from arva_es.pool import cap_jobs, executor
 
 AUTHORS_EMI = 2.397e-7
 NOISE = {"noise_position_m": 0.02, "noise_velocity_mps": 0.05,
@@ -99,29 +101,37 @@ def one_run(args) -> dict:
     return out
 
 
+#: The design of the runs, computed once in the parent; forked workers inherit it.
 _DESIGN = None
-
-
-def _init():
-    global _DESIGN
-    _DESIGN = noisy_design()
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=200)
     ap.add_argument("--duration", type=float, default=300.0)
-    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--jobs", type=int, default=2,
+                    help="worker processes, capped at the cores and the runs (default %(default)s)")
     ap.add_argument("--json", metavar="PATH", default=None)
     ap.add_argument("--depths", type=float, nargs=2, default=DEPTHS_M, metavar=("MIN", "MAX"),
                     help="burial depth range, m (default %(default)s; e.g. 1 5 for shallow burials)")
     a = ap.parse_args(argv)
     if not 0.0 < a.depths[0] <= a.depths[1]:
         ap.error("--depths needs 0 < MIN <= MAX")
+    if a.runs < 1:
+        ap.error("--runs must be >= 1")
+    try:
+        jobs, note = cap_jobs(a.jobs, a.runs)
+    except InputError as exc:
+        ap.error(str(exc))
+    if note:
+        print(note, file=sys.stderr)
+    global _DESIGN
     from arva_es.host_sim.controllers.sil import build_library
-    build_library(noisy_design())                  # build once before the workers start
-    with ProcessPoolExecutor(a.jobs, initializer=_init) as pool:
-        runs = list(pool.map(one_run, [(s, a.duration, tuple(a.depths)) for s in range(a.runs)]))
+    _DESIGN = noisy_design()
+    build_library(_DESIGN)                         # build once before the workers start
+    with executor(jobs, None) as map_unordered:   # the campaign's pool: workers die with this process
+        runs = list(map_unordered(one_run, (((s, a.duration, tuple(a.depths)),) for s in range(a.runs))))
+    runs.sort(key=lambda r: r["seed"])             # printed in run order, whichever finished first
     for r in runs:
         print(json.dumps(r, sort_keys=True))
     err = np.array([r.get("dig_point_error_m", np.inf) for r in runs])

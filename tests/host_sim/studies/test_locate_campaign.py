@@ -42,3 +42,43 @@ def test_depth_range_keeps_the_rest_of_the_scenario(paper_design):
     assert DEPTHS_M[0] <= full[2] <= DEPTHS_M[1] and 1.0 <= shallow[2] <= 5.0
     assert np.allclose(full[1], shallow[1]) and np.allclose(full[0].moment_dir, shallow[0].moment_dir)
     assert full[2] == scenario(paper_design, 5, DEPTHS_M)[2]
+
+
+def _fake_run(args) -> dict:
+    """A run that reports its seed and its worker's parent-death signal (Linux prctl), the
+    later seeds finishing first."""
+    import ctypes
+    import os
+    import signal
+    import sys
+    import time
+    seed, duration, _ = args
+    time.sleep(0.2 * (3 - seed))
+    sig = ctypes.c_int(-1)
+    if sys.platform.startswith("linux"):
+        ctypes.CDLL(None, use_errno=True).prctl(2, ctypes.byref(sig), 0, 0, 0)   # PR_GET_PDEATHSIG
+    return {"seed": seed, "pid": os.getpid(), "death_signal": sig.value, "parent_signal": int(signal.SIGKILL),
+            "dig_point_error_m": 0.1 * seed, "p_star_offset_m": 1.0, "t_dig_s": 30.0 + seed,
+            "confident_max_error_m": None, "confident_outside": 0, "confident_fits": 1, "dig_outcome": "found",
+            "phase_final": "dig", "t_dig_entry_s": 40.0}
+
+
+def test_main_flies_on_the_campaign_pool_in_run_order(monkeypatch, capsys, paper_design):
+    """The study's runs go to arva_es.pool's workers (they die with their parent), capped at
+    the cores and the runs, and print in run order whichever finishes first."""
+    import json
+    import sys
+    from arva_es.host_sim.studies import locate_campaign as lc
+    monkeypatch.setattr(lc, "noisy_design", lambda: paper_design)
+    monkeypatch.setattr("arva_es.host_sim.controllers.sil.build_library", lambda design: None)
+    monkeypatch.setattr(lc, "one_run", _fake_run)
+    monkeypatch.setattr("arva_es.pool.cores", lambda: 2)
+    assert lc.main(["--runs", "3", "--duration", "1", "--jobs", "8"]) == 0
+    out, err = capsys.readouterr()
+    lines = [json.loads(x) for x in out.splitlines()]
+    runs, summary = lines[:-1], lines[-1]
+    assert [r["seed"] for r in runs] == [0, 1, 2]
+    assert len({r["pid"] for r in runs}) <= 2 and "--jobs 8 capped at 2" in err
+    if sys.platform.startswith("linux"):
+        assert all(r["death_signal"] == r["parent_signal"] for r in runs)
+    assert summary["runs"] == 3 and summary["t_dig_median_s"] == 31.0
