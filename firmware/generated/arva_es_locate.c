@@ -53,27 +53,30 @@ void arva_es_locate_init(arva_es_locate_state_t *s)
 /* x limited to [-lim, lim]; a NaN step is no step (0), so no NaN reaches a parameter. */
 static arva_es_real_t clamp_abs(arva_es_real_t x, arva_es_real_t lim)
 {
+    arva_es_real_t c = x;
     if (x > lim) {
-        return lim;
+        c = lim;
+    } else if (x < -lim) {
+        c = -lim;
+    } else if (!(x <= lim)) {
+        c = ZERO;
+    } else {
+        /* inside [-lim, lim]: unchanged */
     }
-    if (x < -lim) {
-        return -lim;
-    }
-    if (!(x <= lim)) {
-        return ZERO;
-    }
-    return x;
+    return c;
 }
 
 static arva_es_real_t wrap_pi(arva_es_real_t x)
 {
+    arva_es_real_t w = x;
     if (x >= ARVA_ES_LOCATE_PI) {
-        return x - ARVA_ES_LOCATE_TWO_PI;
+        w = x - ARVA_ES_LOCATE_TWO_PI;
+    } else if (x < -ARVA_ES_LOCATE_PI) {
+        w = x + ARVA_ES_LOCATE_TWO_PI;
+    } else {
+        /* inside [-pi, pi), or NaN: unchanged */
     }
-    if (x < -ARVA_ES_LOCATE_PI) {
-        return x + ARVA_ES_LOCATE_TWO_PI;
-    }
-    return x;
+    return w;
 }
 
 /* m = axis(az, el), ma = d m / d az, me = d m / d el */
@@ -104,11 +107,15 @@ static void axis_vectors(const arva_es_real_t th[NP], arva_es_real_t m[3], arva_
  */
 static arva_es_real_t givens(arva_es_real_t a, arva_es_real_t b, arva_es_real_t *c, arva_es_real_t *s)
 {
-    const arva_es_real_t s2 = a * a + b * b;
+    const arva_es_real_t s2 = (a * a) + (b * b);
     arva_es_real_t rr;
-    if (bits32((float)s2) - ROT_SUM_MIN_BITS > ROT_SUM_SPAN_BITS) {
+    arva_es_real_t r;
+    if ((bits32((float)s2) - ROT_SUM_MIN_BITS) > ROT_SUM_SPAN_BITS) {
         /* not in [ROT_SUM_MIN, ROT_SUM_MAX]: underflowed, overflowed or NaN */
-        arva_es_real_t up, down, as, bs;
+        arva_es_real_t up;
+        arva_es_real_t down;
+        arva_es_real_t as;
+        arva_es_real_t bs;
         if (s2 < ARVA_ES_LOCATE_ROT_SUM_MIN) {
             up = ARVA_ES_LOCATE_ROT_UP;
             down = ARVA_ES_LOCATE_ROT_DOWN;
@@ -118,35 +125,40 @@ static arva_es_real_t givens(arva_es_real_t a, arva_es_real_t b, arva_es_real_t 
         }
         as = a * up;
         bs = b * up;
-        rr = ARVA_ES_SQRT(as * as + bs * bs);
+        rr = ARVA_ES_SQRT((as * as) + (bs * bs));
         *c = as / rr;
         *s = bs / rr;
-        return rr * down;
+        r = rr * down;
+    } else {
+        rr = ARVA_ES_SQRT(s2);
+        *c = a / rr;
+        *s = b / rr;
+        r = rr;
     }
-    rr = ARVA_ES_SQRT(s2);
-    *c = a / rr;
-    *s = b / rr;
-    return rr;
+    return r;
 }
 
 /* Rotate the row v[0..6] (6 Jacobian entries, residual) into R (upper, row-major) and z. */
 static void givens_row(arva_es_real_t r[NP * NP], arva_es_real_t z[NP], arva_es_real_t v[NP + 1],
                        int32_t j0)
 {
-    int32_t j, k;
+    int32_t j;
+    int32_t k;
     for (j = j0; j < NP; ++j) {
         const arva_es_real_t b = v[j];
-        if (b > ZERO || b < ZERO) {  /* b != 0 without == on floats (PX4: -Wfloat-equal); NaN skips */
-            arva_es_real_t c, sn, t;
-            r[j * NP + j] = givens(r[j * NP + j], b, &c, &sn);
+        if ((b > ZERO) || (b < ZERO)) {  /* b != 0 without == on floats (PX4: -Wfloat-equal); NaN skips */
+            arva_es_real_t c;
+            arva_es_real_t sn;
+            arva_es_real_t t;
+            r[(j * NP) + j] = givens(r[(j * NP) + j], b, &c, &sn);
             for (k = j + 1; k < NP; ++k) {
-                t = r[j * NP + k];
-                r[j * NP + k] = c * t + sn * v[k];
-                v[k] = c * v[k] - sn * t;
+                t = r[(j * NP) + k];
+                r[(j * NP) + k] = (c * t) + (sn * v[k]);
+                v[k] = (c * v[k]) - (sn * t);
             }
             t = z[j];
-            z[j] = c * t + sn * v[NP];
-            v[NP] = c * v[NP] - sn * t;
+            z[j] = (c * t) + (sn * v[NP]);
+            v[NP] = (c * v[NP]) - (sn * t);
         }
     }
 }
@@ -154,12 +166,13 @@ static void givens_row(arva_es_real_t r[NP * NP], arva_es_real_t z[NP], arva_es_
 static void archive_offer(arva_es_locate_state_t *s, const arva_es_real_t p[3], arva_es_real_t y,
                           arva_es_real_t w, uint32_t *bits)
 {
-    int32_t i, k;
+    int32_t i;
+    int32_t k;
     for (i = 0; i < s->arch_count; ++i) {
         const arva_es_real_t dx = s->arch_p[3 * i] - p[0];
-        const arva_es_real_t dy = s->arch_p[3 * i + 1] - p[1];
-        const arva_es_real_t dz = s->arch_p[3 * i + 2] - p[2];
-        if ((dx * dx + dy * dy) + dz * dz < ARVA_ES_LOCATE_SPACING2) {
+        const arva_es_real_t dy = s->arch_p[(3 * i) + 1] - p[1];
+        const arva_es_real_t dz = s->arch_p[(3 * i) + 2] - p[2];
+        if ((((dx * dx) + (dy * dy)) + (dz * dz)) < ARVA_ES_LOCATE_SPACING2) {
             return;
         }
     }
@@ -178,8 +191,8 @@ static void archive_offer(arva_es_locate_state_t *s, const arva_es_real_t p[3], 
         }
     }
     s->arch_p[3 * k] = p[0];
-    s->arch_p[3 * k + 1] = p[1];
-    s->arch_p[3 * k + 2] = p[2];
+    s->arch_p[(3 * k) + 1] = p[1];
+    s->arch_p[(3 * k) + 2] = p[2];
     s->arch_y[k] = y;
     s->arch_w[k] = w;
     *bits |= ARVA_ES_LOCATE_PUSH_ARCHIVED;
@@ -189,24 +202,30 @@ uint32_t arva_es_locate_push(arva_es_locate_state_t *s, const float pos_ned_m[3]
 {
     uint32_t bits = ARVA_ES_LOCATE_PUSH_ACCEPTED;
     const arva_es_real_t h = (arva_es_real_t)field_strength;
-    arva_es_real_t d[3], pp[3], p[3];
-    arva_es_real_t y, qn, e, w;
-    int32_t i, k;
-    if (!(h >= ARVA_ES_LOCATE_MIN_FIELD && h <= ARVA_ES_LOCATE_MAX_FIELD)) {   /* NaN too */
+    arva_es_real_t d[3];
+    arva_es_real_t pp[3];
+    arva_es_real_t p[3];
+    arva_es_real_t y;
+    arva_es_real_t qn;
+    arva_es_real_t e;
+    arva_es_real_t w;
+    int32_t i;
+    int32_t k;
+    if (!((h >= ARVA_ES_LOCATE_MIN_FIELD) && (h <= ARVA_ES_LOCATE_MAX_FIELD))) {   /* NaN too */
         return ARVA_ES_LOCATE_PUSH_REJECTED_FIELD;
     }
     for (i = 0; i < 3; ++i) {
         const arva_es_real_t x = (arva_es_real_t)pos_ned_m[i];
-        if (!(x >= -ARVA_ES_LOCATE_POS_LIMIT && x <= ARVA_ES_LOCATE_POS_LIMIT)) {
+        if (!((x >= -ARVA_ES_LOCATE_POS_LIMIT) && (x <= ARVA_ES_LOCATE_POS_LIMIT))) {
             return ARVA_ES_LOCATE_PUSH_REJECTED_POSITION;
         }
     }
     d[0] = (arva_es_real_t)pos_ned_m[0] - ARVA_ES_LOCATE_O_P_0;
     d[1] = (arva_es_real_t)pos_ned_m[1] - ARVA_ES_LOCATE_O_P_1;
     d[2] = (arva_es_real_t)pos_ned_m[2] - ARVA_ES_LOCATE_O_P_2;
-    pp[0] = (ARVA_ES_LOCATE_R_P_0_0 * d[0] + ARVA_ES_LOCATE_R_P_1_0 * d[1]) + ARVA_ES_LOCATE_R_P_2_0 * d[2];
-    pp[1] = (ARVA_ES_LOCATE_R_P_0_1 * d[0] + ARVA_ES_LOCATE_R_P_1_1 * d[1]) + ARVA_ES_LOCATE_R_P_2_1 * d[2];
-    pp[2] = (ARVA_ES_LOCATE_R_P_0_2 * d[0] + ARVA_ES_LOCATE_R_P_1_2 * d[1]) + ARVA_ES_LOCATE_R_P_2_2 * d[2];
+    pp[0] = ((ARVA_ES_LOCATE_R_P_0_0 * d[0]) + (ARVA_ES_LOCATE_R_P_1_0 * d[1])) + (ARVA_ES_LOCATE_R_P_2_0 * d[2]);
+    pp[1] = ((ARVA_ES_LOCATE_R_P_0_1 * d[0]) + (ARVA_ES_LOCATE_R_P_1_1 * d[1])) + (ARVA_ES_LOCATE_R_P_2_1 * d[2]);
+    pp[2] = ((ARVA_ES_LOCATE_R_P_0_2 * d[0]) + (ARVA_ES_LOCATE_R_P_1_2 * d[1])) + (ARVA_ES_LOCATE_R_P_2_2 * d[2]);
     if (s->anchor_set == 0) {
         for (i = 0; i < 3; ++i) {
             s->anchor[i] = pp[i];
@@ -218,15 +237,15 @@ uint32_t arva_es_locate_push(arva_es_locate_state_t *s, const float pos_ned_m[3]
     }
     y = ONE / arva_es_cbrtf(h);
     qn = ARVA_ES_LOCATE_FIELD_NOISE / h;
-    e = y * ARVA_ES_SQRT(qn * qn + ARVA_ES_LOCATE_REL2);                 /* 3 sigma_y of EMI + model error */
-    w = THREE / ARVA_ES_SQRT(e * e + ARVA_ES_LOCATE_POS_VAR9);          /* + position noise */
+    e = y * ARVA_ES_SQRT((qn * qn) + ARVA_ES_LOCATE_REL2);                 /* 3 sigma_y of EMI + model error */
+    w = THREE / ARVA_ES_SQRT((e * e) + ARVA_ES_LOCATE_POS_VAR9);          /* + position noise */
     if (s->ring_count > 0) {
         /* a hover repeats one spot: store one sample in RING_HOLD unless it moved */
         const arva_es_real_t dx = p[0] - s->ring_last[0];
         const arva_es_real_t dy = p[1] - s->ring_last[1];
         const arva_es_real_t dz = p[2] - s->ring_last[2];
-        if ((dx * dx + dy * dy) + dz * dz < ARVA_ES_LOCATE_RING_SPACING2
-            && s->ring_thinned + 1 < ARVA_ES_LOCATE_RING_HOLD) {
+        if (((((dx * dx) + (dy * dy)) + (dz * dz)) < ARVA_ES_LOCATE_RING_SPACING2)
+            && ((s->ring_thinned + 1) < ARVA_ES_LOCATE_RING_HOLD)) {
             s->ring_thinned = s->ring_thinned + 1;
             return bits | ARVA_ES_LOCATE_PUSH_THINNED;
         }
@@ -241,10 +260,13 @@ uint32_t arva_es_locate_push(arva_es_locate_state_t *s, const float pos_ned_m[3]
     } else {
         k = s->ring_head;
         archive_offer(s, &s->ring_p[3 * k], s->ring_y[k], s->ring_w[k], &bits);
-        s->ring_head = (k + 1 < ARVA_ES_LOCATE_RECENT) ? k + 1 : 0;
+        s->ring_head = k + 1;
+        if (s->ring_head >= ARVA_ES_LOCATE_RECENT) {
+            s->ring_head = 0;
+        }
     }
     for (i = 0; i < 3; ++i) {
-        s->ring_p[3 * k + i] = p[i];
+        s->ring_p[(3 * k) + i] = p[i];
     }
     s->ring_y[k] = y;
     s->ring_w[k] = w;
@@ -257,7 +279,7 @@ static void clear_candidate(arva_es_locate_state_t *s)
     int32_t i;
     s->row = 0;
     s->cand_cost = ZERO;
-    for (i = 0; i < NP * NP; ++i) {
+    for (i = 0; i < (NP * NP); ++i) {
         s->cand_rmat[i] = ZERO;
     }
     for (i = 0; i < NP; ++i) {
@@ -287,7 +309,12 @@ static void begin_start(arva_es_locate_state_t *s, int32_t st)
     } else {
         const int32_t a = (st - 1) % 3;
         const int32_t dd = (st - 1) / 3;
-        arva_es_real_t depth = ZERO, az = ZERO, el = ZERO, mz, g, f;
+        arva_es_real_t depth = ZERO;
+        arva_es_real_t az = ZERO;
+        arva_es_real_t el = ZERO;
+        arva_es_real_t mz;
+        arva_es_real_t g;
+        arva_es_real_t f;
         if (dd == 0) {
             depth = ARVA_ES_LOCATE_DEPTH_0;
         }
@@ -325,20 +352,24 @@ static void begin_start(arva_es_locate_state_t *s, int32_t st)
 
 static uint32_t begin_cycle(arva_es_locate_state_t *s)
 {
-    int32_t i, n = 0, best = 0;
-    for (i = 0; i < s->ring_count; ++i, ++n) {
+    int32_t i;
+    int32_t n = 0;
+    int32_t best = 0;
+    for (i = 0; i < s->ring_count; ++i) {
         s->fit_p[3 * n] = s->ring_p[3 * i];
-        s->fit_p[3 * n + 1] = s->ring_p[3 * i + 1];
-        s->fit_p[3 * n + 2] = s->ring_p[3 * i + 2];
+        s->fit_p[(3 * n) + 1] = s->ring_p[(3 * i) + 1];
+        s->fit_p[(3 * n) + 2] = s->ring_p[(3 * i) + 2];
         s->fit_y[n] = s->ring_y[i];
         s->fit_w[n] = s->ring_w[i];
+        ++n;
     }
-    for (i = 0; i < s->arch_count; ++i, ++n) {
+    for (i = 0; i < s->arch_count; ++i) {
         s->fit_p[3 * n] = s->arch_p[3 * i];
-        s->fit_p[3 * n + 1] = s->arch_p[3 * i + 1];
-        s->fit_p[3 * n + 2] = s->arch_p[3 * i + 2];
+        s->fit_p[(3 * n) + 1] = s->arch_p[(3 * i) + 1];
+        s->fit_p[(3 * n) + 2] = s->arch_p[(3 * i) + 2];
         s->fit_y[n] = s->arch_y[i];
         s->fit_w[n] = s->arch_w[i];
+        ++n;
     }
     s->n_fit = n;
     for (i = 1; i < n; ++i) {
@@ -347,8 +378,8 @@ static uint32_t begin_cycle(arva_es_locate_state_t *s)
         }
     }
     s->seed[0] = s->fit_p[3 * best];
-    s->seed[1] = s->fit_p[3 * best + 1];
-    s->seed[2] = s->fit_p[3 * best + 2];
+    s->seed[1] = s->fit_p[(3 * best) + 1];
+    s->seed[2] = s->fit_p[(3 * best) + 2];
     s->seed[3] = s->fit_y[best];
     for (i = 0; i < ARVA_ES_LOCATE_N_STARTS; ++i) {
         s->start_ok[i] = 0;
@@ -363,9 +394,13 @@ static uint32_t begin_cycle(arva_es_locate_state_t *s)
 /* Rows [row, row + ROWS_PER_STEP) of the candidate pass: residuals, cost, QR of the Jacobian. */
 static void pass_rows(arva_es_locate_state_t *s)
 {
-    arva_es_real_t m[3], ma[3], me[3], v[NP + 1];
+    arva_es_real_t m[3];
+    arva_es_real_t ma[3];
+    arva_es_real_t me[3];
+    arva_es_real_t v[NP + 1];
     const arva_es_real_t *th = s->cand;
-    int32_t i, end = s->row + ARVA_ES_LOCATE_ROWS_PER_STEP;
+    int32_t i;
+    int32_t end = s->row + ARVA_ES_LOCATE_ROWS_PER_STEP;
     if (end > s->n_fit) {
         end = s->n_fit;
     }
@@ -373,28 +408,28 @@ static void pass_rows(arva_es_locate_state_t *s)
     for (i = s->row; i < end; ++i) {
         const arva_es_real_t w = s->fit_w[i];
         const arva_es_real_t dx = s->fit_p[3 * i] - th[0];
-        const arva_es_real_t dy = s->fit_p[3 * i + 1] - th[1];
-        const arva_es_real_t dz = s->fit_p[3 * i + 2] - th[2];
-        const arva_es_real_t r2 = (dx * dx + dy * dy) + dz * dz;
+        const arva_es_real_t dy = s->fit_p[(3 * i) + 1] - th[1];
+        const arva_es_real_t dz = s->fit_p[(3 * i) + 2] - th[2];
+        const arva_es_real_t r2 = ((dx * dx) + (dy * dy)) + (dz * dz);
         const arva_es_real_t r = ARVA_ES_SQRT(r2);
-        const arva_es_real_t k = (dx * m[0] + dy * m[1]) + dz * m[2];
+        const arva_es_real_t k = ((dx * m[0]) + (dy * m[1])) + (dz * m[2]);
         const arva_es_real_t kr = k / r2;
         const arva_es_real_t g = ONE + THREE * (k * kr);
         const arva_es_real_t s6 = ONE / arva_es_cbrtf(ARVA_ES_SQRT(g));
         const arva_es_real_t f = r * s6;
-        const arva_es_real_t res = w * (th[5] * f - s->fit_y[i]);
+        const arva_es_real_t res = w * ((th[5] * f) - s->fit_y[i]);
         const arva_es_real_t q = k / (r * g);
         const arva_es_real_t ir = ONE / r;
         const arva_es_real_t wcs = (w * th[5]) * s6;
         const arva_es_real_t wcsq = wcs * q;
-        v[0] = -(wcs * (dx * ir - q * (m[0] - kr * dx)));
-        v[1] = -(wcs * (dy * ir - q * (m[1] - kr * dy)));
-        v[2] = -(wcs * (dz * ir - q * (m[2] - kr * dz)));
-        v[3] = -(wcsq * ((dx * ma[0] + dy * ma[1]) + dz * ma[2]));
-        v[4] = -(wcsq * ((dx * me[0] + dy * me[1]) + dz * me[2]));
+        v[0] = -(wcs * ((dx * ir) - (q * (m[0] - (kr * dx)))));
+        v[1] = -(wcs * ((dy * ir) - (q * (m[1] - (kr * dy)))));
+        v[2] = -(wcs * ((dz * ir) - (q * (m[2] - (kr * dz)))));
+        v[3] = -(wcsq * (((dx * ma[0]) + (dy * ma[1])) + (dz * ma[2])));
+        v[4] = -(wcsq * (((dx * me[0]) + (dy * me[1])) + (dz * me[2])));
         v[5] = w * f;
         v[6] = res;
-        s->cand_cost = s->cand_cost + res * res;
+        s->cand_cost = s->cand_cost + (res * res);
         givens_row(s->cand_rmat, s->cand_rz, v, 0);
     }
     s->row = end;
@@ -403,10 +438,15 @@ static void pass_rows(arva_es_locate_state_t *s)
 /* The damped Gauss-Newton step from the accepted factor: min |[R; sqrt(lam) D] d + [z; 0]|. */
 static void lm_step(arva_es_locate_state_t *s)
 {
-    arva_es_real_t a[NP * NP], b[NP], v[NP + 1], dl[NP];
+    arva_es_real_t a[NP * NP];
+    arva_es_real_t b[NP];
+    arva_es_real_t v[NP + 1];
+    arva_es_real_t dl[NP];
     const arva_es_real_t sl = ARVA_ES_SQRT(s->lam);
-    int32_t i, j, k;
-    for (i = 0; i < NP * NP; ++i) {
+    int32_t i;
+    int32_t j;
+    int32_t k;
+    for (i = 0; i < (NP * NP); ++i) {
         a[i] = s->rmat[i];
     }
     for (i = 0; i < NP; ++i) {
@@ -414,9 +454,10 @@ static void lm_step(arva_es_locate_state_t *s)
         dl[i] = ZERO;
     }
     for (j = 0; j < NP; ++j) {
-        arva_es_real_t c2 = ZERO, cn;
+        arva_es_real_t c2 = ZERO;
+        arva_es_real_t cn;
         for (i = 0; i <= j; ++i) {
-            c2 = c2 + s->rmat[i * NP + j] * s->rmat[i * NP + j];
+            c2 = c2 + (s->rmat[(i * NP) + j] * s->rmat[(i * NP) + j]);
         }
         cn = ARVA_ES_SQRT(c2);
         if (cn < ARVA_ES_LOCATE_COLUMN_FLOOR) {
@@ -431,9 +472,9 @@ static void lm_step(arva_es_locate_state_t *s)
     for (i = NP - 1; i >= 0; --i) {
         arva_es_real_t acc = b[i];
         for (k = i + 1; k < NP; ++k) {
-            acc = acc + a[i * NP + k] * dl[k];
+            acc = acc + (a[(i * NP) + k] * dl[k]);
         }
-        dl[i] = -(acc / a[i * NP + i]);
+        dl[i] = -(acc / a[(i * NP) + i]);
     }
     for (i = 0; i < 3; ++i) {
         s->cand[i] = s->theta[i] + clamp_abs(dl[i], ARVA_ES_LOCATE_MAX_STEP_M);
@@ -447,9 +488,26 @@ static void lm_step(arva_es_locate_state_t *s)
 /* Fill the estimate from the best fit of the cycle. */
 static void publish(arva_es_locate_state_t *s, arva_es_locate_estimate_t *e)
 {
-    arva_es_real_t t[3], u[NP * NP], m[3], ma[3], me[3];
-    arva_es_real_t vf, sxx, sxy, syy, szz, hd, lmax, radius, c, lim, amb;
-    int32_t i, j, k;
+    arva_es_real_t t[3];
+    arva_es_real_t u[NP * NP];
+    arva_es_real_t m[3];
+    arva_es_real_t ma[3];
+    arva_es_real_t me[3];
+    arva_es_real_t vf;
+    arva_es_real_t sxx;
+    arva_es_real_t sxy;
+    arva_es_real_t syy;
+    arva_es_real_t szz;
+    arva_es_real_t hd;
+    arva_es_real_t lmax;
+    arva_es_real_t radius;
+    arva_es_real_t c;
+    arva_es_real_t lim;
+    arva_es_real_t amb;
+    int32_t i;
+    int32_t j;
+    int32_t k;
+    int32_t dof; /* degrees of freedom of the fit: n_fit > NP */
     for (i = 0; i < 3; ++i) {
         t[i] = s->anchor[i] + s->best[i];
     }
@@ -458,14 +516,14 @@ static void publish(arva_es_locate_state_t *s, arva_es_locate_estimate_t *e)
     for (i = 0; i < 3; ++i) {
         e->transmitter_plane_m[i] = (float)t[i];
     }
-    e->transmitter_ned_m[0] = (float)(((ARVA_ES_LOCATE_R_P_0_0 * t[0] + ARVA_ES_LOCATE_R_P_0_1 * t[1]) + ARVA_ES_LOCATE_R_P_0_2 * t[2]) + ARVA_ES_LOCATE_O_P_0);
-    e->transmitter_ned_m[1] = (float)(((ARVA_ES_LOCATE_R_P_1_0 * t[0] + ARVA_ES_LOCATE_R_P_1_1 * t[1]) + ARVA_ES_LOCATE_R_P_1_2 * t[2]) + ARVA_ES_LOCATE_O_P_1);
-    e->transmitter_ned_m[2] = (float)(((ARVA_ES_LOCATE_R_P_2_0 * t[0] + ARVA_ES_LOCATE_R_P_2_1 * t[1]) + ARVA_ES_LOCATE_R_P_2_2 * t[2]) + ARVA_ES_LOCATE_O_P_2);
+    e->transmitter_ned_m[0] = (float)((((ARVA_ES_LOCATE_R_P_0_0 * t[0]) + (ARVA_ES_LOCATE_R_P_0_1 * t[1])) + (ARVA_ES_LOCATE_R_P_0_2 * t[2])) + ARVA_ES_LOCATE_O_P_0);
+    e->transmitter_ned_m[1] = (float)((((ARVA_ES_LOCATE_R_P_1_0 * t[0]) + (ARVA_ES_LOCATE_R_P_1_1 * t[1])) + (ARVA_ES_LOCATE_R_P_1_2 * t[2])) + ARVA_ES_LOCATE_O_P_1);
+    e->transmitter_ned_m[2] = (float)((((ARVA_ES_LOCATE_R_P_2_0 * t[0]) + (ARVA_ES_LOCATE_R_P_2_1 * t[1])) + (ARVA_ES_LOCATE_R_P_2_2 * t[2])) + ARVA_ES_LOCATE_O_P_2);
     e->dig_plane_m[0] = (float)t[0];
     e->dig_plane_m[1] = (float)t[1];
-    e->dig_ned_m[0] = (float)((ARVA_ES_LOCATE_R_P_0_0 * t[0] + ARVA_ES_LOCATE_R_P_0_1 * t[1]) + ARVA_ES_LOCATE_O_P_0);
-    e->dig_ned_m[1] = (float)((ARVA_ES_LOCATE_R_P_1_0 * t[0] + ARVA_ES_LOCATE_R_P_1_1 * t[1]) + ARVA_ES_LOCATE_O_P_1);
-    e->dig_ned_m[2] = (float)((ARVA_ES_LOCATE_R_P_2_0 * t[0] + ARVA_ES_LOCATE_R_P_2_1 * t[1]) + ARVA_ES_LOCATE_O_P_2);
+    e->dig_ned_m[0] = (float)(((ARVA_ES_LOCATE_R_P_0_0 * t[0]) + (ARVA_ES_LOCATE_R_P_0_1 * t[1])) + ARVA_ES_LOCATE_O_P_0);
+    e->dig_ned_m[1] = (float)(((ARVA_ES_LOCATE_R_P_1_0 * t[0]) + (ARVA_ES_LOCATE_R_P_1_1 * t[1])) + ARVA_ES_LOCATE_O_P_1);
+    e->dig_ned_m[2] = (float)(((ARVA_ES_LOCATE_R_P_2_0 * t[0]) + (ARVA_ES_LOCATE_R_P_2_1 * t[1])) + ARVA_ES_LOCATE_O_P_2);
     e->depth_m = (float)t[2];
     axis_vectors(s->best, m, ma, me);
     for (i = 0; i < 3; ++i) {
@@ -474,23 +532,24 @@ static void publish(arva_es_locate_state_t *s, arva_es_locate_estimate_t *e)
     c = s->best[5];
     e->strength = (float)(ARVA_ES_LOCATE_FOUR_PI / ((c * c) * c));
     e->cost = (float)s->best_cost;
-    vf = s->best_cost / (arva_es_real_t)(s->n_fit - NP);
+    dof = s->n_fit - NP;
+    vf = s->best_cost / (arva_es_real_t)dof;
     if (!(vf > ONE)) {
         vf = ONE;
     }
     e->variance_factor = (float)vf;
     /* U = R^-1 (upper triangular), column by column */
-    for (i = 0; i < NP * NP; ++i) {
+    for (i = 0; i < (NP * NP); ++i) {
         u[i] = ZERO;
     }
     for (j = 0; j < NP; ++j) {
-        u[j * NP + j] = ONE / s->best_rmat[j * NP + j];
+        u[(j * NP) + j] = ONE / s->best_rmat[(j * NP) + j];
         for (i = j - 1; i >= 0; --i) {
             arva_es_real_t acc = ZERO;
             for (k = i + 1; k <= j; ++k) {
-                acc = acc + s->best_rmat[i * NP + k] * u[k * NP + j];
+                acc = acc + (s->best_rmat[(i * NP) + k] * u[(k * NP) + j]);
             }
-            u[i * NP + j] = -(acc / s->best_rmat[i * NP + i]);
+            u[(i * NP) + j] = -(acc / s->best_rmat[(i * NP) + i]);
         }
     }
     sxx = ZERO;
@@ -498,25 +557,25 @@ static void publish(arva_es_locate_state_t *s, arva_es_locate_estimate_t *e)
     syy = ZERO;
     szz = ZERO;
     for (k = 0; k < NP; ++k) {
-        sxx = sxx + u[k] * u[k];
-        sxy = sxy + u[k] * u[NP + k];
-        syy = syy + u[NP + k] * u[NP + k];
-        szz = szz + u[2 * NP + k] * u[2 * NP + k];
+        sxx = sxx + (u[k] * u[k]);
+        sxy = sxy + (u[k] * u[NP + k]);
+        syy = syy + (u[NP + k] * u[NP + k]);
+        szz = szz + (u[(2 * NP) + k] * u[(2 * NP) + k]);
     }
     sxx = vf * sxx;
     sxy = vf * sxy;
     syy = vf * syy;
     szz = vf * szz;
     hd = HALF * (sxx - syy);
-    lmax = HALF * (sxx + syy) + ARVA_ES_SQRT(hd * hd + sxy * sxy);
+    lmax = (HALF * (sxx + syy)) + ARVA_ES_SQRT((hd * hd) + (sxy * sxy));
     /* every other start's minimum inside the joint 99 % likelihood region widens the radius */
-    lim = s->best_cost + ARVA_ES_LOCATE_CHI2_99_6DOF * vf;
+    lim = s->best_cost + (ARVA_ES_LOCATE_CHI2_99_6DOF * vf);
     amb = ZERO;
     for (j = 0; j < ARVA_ES_LOCATE_N_STARTS; ++j) {
-        if (s->start_ok[j] != 0 && s->start_cost[j] <= lim) {
+        if ((s->start_ok[j] != 0) && (s->start_cost[j] <= lim)) {
             const arva_es_real_t dx = s->start_xy[2 * j] - s->best[0];
-            const arva_es_real_t dy = s->start_xy[2 * j + 1] - s->best[1];
-            const arva_es_real_t d = ARVA_ES_SQRT(dx * dx + dy * dy);
+            const arva_es_real_t dy = s->start_xy[(2 * j) + 1] - s->best[1];
+            const arva_es_real_t d = ARVA_ES_SQRT((dx * dx) + (dy * dy));
             if (d > amb) {
                 amb = d;
             }
@@ -525,7 +584,7 @@ static void publish(arva_es_locate_state_t *s, arva_es_locate_estimate_t *e)
     radius = ARVA_ES_LOCATE_CHI2_95_2DOF_SQRT * ARVA_ES_SQRT(lmax) + amb;
     e->radius_m = (float)radius;
     e->depth_sigma_m = (float)ARVA_ES_SQRT(szz);
-    if (!(finite32((float)radius) && finite32(e->depth_sigma_m) && vf <= ARVA_ES_LOCATE_MAX_VF)) {
+    if (!(finite32((float)radius) && finite32(e->depth_sigma_m) && (vf <= ARVA_ES_LOCATE_MAX_VF))) {
         e->radius_m = (float)ARVA_ES_LOCATE_RADIUS_UNKNOWN;
         e->depth_sigma_m = (float)ARVA_ES_LOCATE_RADIUS_UNKNOWN;
     }
@@ -540,7 +599,7 @@ static uint32_t end_start(arva_es_locate_state_t *s, arva_es_locate_estimate_t *
 {
     uint32_t bits = ARVA_ES_LOCATE_STEP_START_DONE;
     int32_t ok;
-    if (s->have_acc != 0 && !(s->anchor[2] + s->theta[2] > ZERO) && s->mirrored == 0) {
+    if ((s->have_acc != 0) && !((s->anchor[2] + s->theta[2]) > ZERO) && (s->mirrored == 0)) {
         /* above the plane: |h| of the mirror image through the plane of the samples is
            (nearly) the same; iterate once more from there, below the plane */
         const arva_es_real_t tz = s->anchor[2] + s->theta[2];
@@ -554,23 +613,26 @@ static uint32_t end_start(arva_es_locate_state_t *s, arva_es_locate_estimate_t *
         restart_iteration(s);
         return 0u;
     }
-    ok = (s->have_acc != 0 && s->anchor[2] + s->theta[2] > ZERO) ? 1 : 0;
+    ok = 0;
+    if ((s->have_acc != 0) && ((s->anchor[2] + s->theta[2]) > ZERO)) {
+        ok = 1;
+    }
     s->start_ok[s->start] = ok;
     s->start_xy[2 * s->start] = s->theta[0];
-    s->start_xy[2 * s->start + 1] = s->theta[1];
+    s->start_xy[(2 * s->start) + 1] = s->theta[1];
     s->start_cost[s->start] = s->cost;
-    if (ok != 0 && (s->have_best == 0 || s->cost < s->best_cost)) {
+    if ((ok != 0) && ((s->have_best == 0) || (s->cost < s->best_cost))) {
         int32_t i;
         for (i = 0; i < NP; ++i) {
             s->best[i] = s->theta[i];
         }
-        for (i = 0; i < NP * NP; ++i) {
+        for (i = 0; i < (NP * NP); ++i) {
             s->best_rmat[i] = s->rmat[i];
         }
         s->best_cost = s->cost;
         s->have_best = 1;
     }
-    if (s->start + 1 < ARVA_ES_LOCATE_N_STARTS) {
+    if ((s->start + 1) < ARVA_ES_LOCATE_N_STARTS) {
         begin_start(s, s->start + 1);
         return bits;
     }
@@ -587,7 +649,7 @@ uint32_t arva_es_locate_step(arva_es_locate_state_t *s, arva_es_locate_estimate_
 {
     int32_t converged = 0;
     if (s->phase == ARVA_ES_LOCATE_PHASE_IDLE) {
-        if (s->ring_count + s->arch_count < ARVA_ES_LOCATE_MIN_SAMPLES) {
+        if ((s->ring_count + s->arch_count) < ARVA_ES_LOCATE_MIN_SAMPLES) {
             return ARVA_ES_LOCATE_STEP_WAITING;
         }
         return begin_cycle(s);
@@ -597,14 +659,16 @@ uint32_t arva_es_locate_step(arva_es_locate_state_t *s, arva_es_locate_estimate_
         return ARVA_ES_LOCATE_STEP_ROWS;
     }
     /* the pass is complete: accept or reject the candidate */
-    if (finite32((float)s->cand_cost) && (s->have_acc == 0 || s->cand_cost < s->cost)) {
+    if (finite32((float)s->cand_cost) && ((s->have_acc == 0) || (s->cand_cost < s->cost))) {
         int32_t i;
-        converged = (s->have_acc != 0)
-                    && (s->cost - s->cand_cost <= ARVA_ES_LOCATE_CONVERGED_REL * s->cand_cost);
+        if ((s->have_acc != 0)
+            && ((s->cost - s->cand_cost) <= (ARVA_ES_LOCATE_CONVERGED_REL * s->cand_cost))) {
+            converged = 1;
+        }
         for (i = 0; i < NP; ++i) {
             s->theta[i] = s->cand[i];
         }
-        for (i = 0; i < NP * NP; ++i) {
+        for (i = 0; i < (NP * NP); ++i) {
             s->rmat[i] = s->cand_rmat[i];
         }
         for (i = 0; i < NP; ++i) {
@@ -620,8 +684,8 @@ uint32_t arva_es_locate_step(arva_es_locate_state_t *s, arva_es_locate_estimate_
         s->lam = s->lam * ARVA_ES_LOCATE_LAMBDA_UP;
     }
     s->iter = s->iter + 1;
-    if (s->have_acc == 0 || converged != 0 || s->iter >= ARVA_ES_LOCATE_MAX_ITER
-        || s->lam > ARVA_ES_LOCATE_LAMBDA_MAX) {
+    if ((s->have_acc == 0) || (converged != 0) || (s->iter >= ARVA_ES_LOCATE_MAX_ITER)
+        || (s->lam > ARVA_ES_LOCATE_LAMBDA_MAX)) {
         return ARVA_ES_LOCATE_STEP_ITERATION | end_start(s, e);
     }
     lm_step(s);

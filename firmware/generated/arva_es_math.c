@@ -58,31 +58,32 @@ static float arva_es_f32(uint32_t i)
 static int32_t arva_es_reduce(arva_es_real_t x, arva_es_real_t *r)
 {
     const arva_es_real_t kr = x * ARVA_ES_TWO_OVER_PI;
-    arva_es_real_t half, kf;
-    int32_t k;
-    if (!(kr >= -ARVA_ES_TWO_POW_31 && kr < ARVA_ES_TWO_POW_31)) {
+    int32_t k = 0;
+    if ((kr >= -ARVA_ES_TWO_POW_31) && (kr < ARVA_ES_TWO_POW_31)) {
+        const arva_es_real_t half = (kr >= (arva_es_real_t)0.0f) ? (arva_es_real_t)0.5f : (arva_es_real_t)-0.5f;
+        const arva_es_real_t kh = kr + half;
+        arva_es_real_t kf;
+        k = (int32_t)kh;
+        kf = (arva_es_real_t)k;
+        *r = (((x - (kf * ARVA_ES_PIO2_1)) - (kf * ARVA_ES_PIO2_2)) - (kf * ARVA_ES_PIO2_3))
+             - (kf * ARVA_ES_PIO2_4);
+    } else {
         *r = (arva_es_real_t)arva_es_f32(ARVA_ES_NAN_BITS);
-        return 0;
     }
-    half = (kr >= (arva_es_real_t)0.0f) ? (arva_es_real_t)0.5f : (arva_es_real_t)-0.5f;
-    k = (int32_t)(kr + half);
-    kf = (arva_es_real_t)k;
-    *r = (((x - kf * ARVA_ES_PIO2_1) - kf * ARVA_ES_PIO2_2) - kf * ARVA_ES_PIO2_3)
-         - kf * ARVA_ES_PIO2_4;
     return k;
 }
 
 static arva_es_real_t arva_es_sin_poly(arva_es_real_t r)
 {
     const arva_es_real_t z = r * r;
-    return r + (r * z) * (ARVA_ES_S1 + z * (ARVA_ES_S2 + z * ARVA_ES_S3));
+    return r + ((r * z) * (ARVA_ES_S1 + (z * (ARVA_ES_S2 + (z * ARVA_ES_S3)))));
 }
 
 static arva_es_real_t arva_es_cos_poly(arva_es_real_t r)
 {
     const arva_es_real_t z = r * r;
-    return ((arva_es_real_t)1.0f - (arva_es_real_t)0.5f * z)
-           + (z * z) * (ARVA_ES_C1 + z * (ARVA_ES_C2 + z * ARVA_ES_C3));
+    return ((arva_es_real_t)1.0f - ((arva_es_real_t)0.5f * z))
+           + ((z * z) * (ARVA_ES_C1 + (z * (ARVA_ES_C2 + (z * ARVA_ES_C3)))));
 }
 
 arva_es_real_t arva_es_sinf(arva_es_real_t x)
@@ -98,18 +99,18 @@ arva_es_real_t arva_es_cosf(arva_es_real_t x)
     arva_es_real_t r;
     const uint32_t q = (uint32_t)arva_es_reduce(x, &r) & 3u;
     const arva_es_real_t v = ((q & 1u) == 0u) ? arva_es_cos_poly(r) : arva_es_sin_poly(r);
-    return (q == 1u || q == 2u) ? -v : v;   /* q = 0: C, 1: -S, 2: -C, 3: S */
+    return ((q == 1u) || (q == 2u)) ? -v : v;   /* q = 0: C, 1: -S, 2: -C, 3: S */
 }
 
 arva_es_real_t arva_es_cbrtf(arva_es_real_t x)
 {
     /* first guess from the bit pattern (of the binary32 x also in the double build) */
-    arva_es_real_t y = (arva_es_real_t)arva_es_f32(arva_es_u32((float)x) / 3u + ARVA_ES_CBRT_MAGIC);
+    arva_es_real_t y = (arva_es_real_t)arva_es_f32((arva_es_u32((float)x) / 3u) + ARVA_ES_CBRT_MAGIC);
     int32_t n;
     for (n = 0; n < 2; ++n) {   /* Halley */
         const arva_es_real_t t = (y * y) * y;
         y = (y * ((x + x) + t)) / ((x + t) + t);
     }
     /* Newton correction */
-    return y + (x / (y * y) - y) * ARVA_ES_ONE_THIRD;
+    return y + (((x / (y * y)) - y) * ARVA_ES_ONE_THIRD);
 }

@@ -28,6 +28,7 @@ typedef ARVA_ES_REAL arva_es_real_t;
 #define ARVA_ES_CAT_(a, b) a##b
 #define ARVA_ES_CAT(a, b) ARVA_ES_CAT_(a, b)
 #define ARVA_ES_REAL_IS_DOUBLE_double 1
+#define ARVA_ES_REAL_IS_DOUBLE_float 0
 /** 1 in the double cost-comparison build, 0 in the flown float build. */
 #if ARVA_ES_CAT(ARVA_ES_REAL_IS_DOUBLE_, ARVA_ES_REAL)
 #define ARVA_ES_REAL_IS_DOUBLE 1

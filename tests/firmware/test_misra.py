@@ -186,6 +186,7 @@ def test_a_new_violation_is_caught(analysed):
     found, texts = analysed
     records = load_deviations()
     name, line_no, _ = next(v for v in sorted(found) if v[0] == "arva_es.c")
-    extra = set(found) | {(name, line_no, "21.3")}
-    unrecorded, _, _ = classify(extra, texts, records)
-    assert len(unrecorded) == 1 and "rule 21.3" in unrecorded[0]
+    before, _, _ = classify(found, texts, records)
+    after, _, _ = classify(set(found) | {(name, line_no, "21.3")}, texts, records)
+    assert [d for d in after if d not in before] == [d for d in after if "rule 21.3" in d]
+    assert len(after) == len(before) + 1
