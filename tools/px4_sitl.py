@@ -315,12 +315,12 @@ def mission_figures(design, data: dict, t_entry_s: float, truth_t, truth_ned,
     return out
 
 
-def locate_fault_figures(data: dict, t_entry_s: float, dig_radius_m: float) -> dict:
+def locate_fault_figures(data: dict, t_entry_s: float, dig_threshold_m: float) -> dict:
     """The injected localisation stop as the module saw it: the gap in ``arva_dig_point``
     (longer than two heartbeats), and from ``arva_search_status`` how long after the last
     message before it the dig input went STALE and DIG was left, how long after the first
     message after it with a fit confident enough to enter DIG (radius at most
-    ``dig_radius_m``, the library's entry rule: the release hysteresis was lost with DIG)
+    ``dig_threshold_m``, the library's entry rule: the release hysteresis was lost with DIG)
     DIG was entered again, and whether the input was STALE anywhere else."""
     from arva_es.codegen.px4 import DIG_INPUTS, DIG_POINT_HZ, DIG_POINT_PHASES
 
@@ -343,7 +343,7 @@ def locate_fault_figures(data: dict, t_entry_s: float, dig_radius_m: float) -> d
     first = lambda mask: float(t[mask][0]) if mask.any() else None  # noqa: E731
     t_stale = first(after & stale)
     t_left = first(after & ~dig)
-    confident = (t_dp >= resumed) & (np.asarray(dp["confidence_radius"], np.float32) <= np.float32(dig_radius_m))
+    confident = (t_dp >= resumed) & (np.asarray(dp["confidence_radius"], np.float32) <= np.float32(dig_threshold_m))
     t_confident = float(t_dp[confident][0]) if confident.any() else None
     t_back = None if t_confident is None else first((t >= t_confident) & dig)
     out.update(locate_gap_s=float(resumed - last),
@@ -442,7 +442,7 @@ def dig_point_figures(design, data: dict, t_entry_s: float, duration_s: float | 
     m = locate_metrics(design, track)
     keep = dig["timestamp"] * 1e-6 - t_entry_s <= (np.inf if duration_s is None else duration_s)
     return {"dig_point_error_m": m["dig_point_error_m"], "t_dig_s": m["t_dig_s"],
-            "depth_error_m": m["depth_error_m"], "dig_radius_m": m["dig_radius_m"],
+            "depth_error_m": m["depth_error_m"], "final_radius_m": m["final_radius_m"],
             "dig_fits": m["dig_estimates"],
             "dig_samples_received": int(dig["samples_received"][keep][-1]) if keep.any() else 0,
             "dig_samples_missed": int(dig["samples_missed"][keep][-1]) if keep.any() else 0,
@@ -527,7 +527,7 @@ def cmd_fly(args) -> int:
               f"dig point, which is {_m(r['dig_target_error_m'])} from the victim's projection "
               f"(mean hover {_m(r['dig_hover_error_m'])} from it); last fit {_m(r['dig_point_error_m'])} "
               f"(t_dig {_fmt(r['t_dig_s'])}, depth error {_num(r['depth_error_m'])} m, radius "
-              f"{_num(r['dig_radius_m']).lstrip('+')} m, {r['dig_fits']} fits, {r['dig_samples_received']} samples, "
+              f"{_num(r['final_radius_m']).lstrip('+')} m, {r['dig_fits']} fits, {r['dig_samples_received']} samples, "
               f"{r['dig_samples_missed']} missed); before DIG: t_box5 {_fmt(r['t_box5_s'])}, t_box1 "
               f"{_fmt(r['t_box1_s'])}, centre error {r['final_centre_error_m']:.2f} m; "
               + ("" if fault is None else

@@ -186,7 +186,7 @@ def judge_mission(result, design, es_outcome: str | None, lost: bool) -> dict:
     held = dig_outcome(result, truth)
     wrong = held["dig_outcome"] == "confidently_wrong"
     mission = {key: loc[key] for key in ("dig_point_error_m", "t_dig_s", "t_dig_after_first_sample_s",
-                                        "depth_error_m", "dig_radius_m", "dig_point_plane_m", "dig_estimates")}
+                                        "depth_error_m", "final_radius_m", "dig_point_plane_m", "dig_estimates")}
     mission.update({key: _num(mm[key]) for key in ("t_signal_s", "t_dig_entry_s", "dig_hover_error_m")})
     in_dig = mm["phase_final"] == "dig"
     held_end = _num(float(np.linalg.norm(result.outputs["dig_plane_m"][-1].astype(float) - truth))) if in_dig else None
@@ -207,7 +207,7 @@ def judge_mission(result, design, es_outcome: str | None, lost: bool) -> dict:
                   + ("undefined" if hover is None else f"{hover:.2f} m from it"))
     else:
         outcome = "withheld"
-        radius = mission["dig_radius_m"]
+        radius = mission["final_radius_m"]
         reason = ("no dig point published" if err is None else
                   f"does not end in DIG; last dig point {err:.2f} m off, 95 % radius "
                   + describe_radius(radius))

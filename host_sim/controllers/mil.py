@@ -148,7 +148,7 @@ class MILController:
         self.strip_x0, self.strip_x1 = f32(mis.area_min_m[0]), f32(mis.area_max_m[0])
         self.strip_y0, self.strip_dy = f32(mis.area_min_m[1]), f32(dy)
         self.strip_step = f32(mis.strip_speed_mps * es.ts)
-        self.dig_radius = f32(mis.dig_radius_m)
+        self.dig_threshold = f32(mis.dig_radius_m)
         self.dig_release_radius = f32(mis.dig_release_radius_m)
         self.dig_max_offset2 = f32(mis.dig_max_offset_m ** 2)
         self.dig_over2 = f32(DIG_OVER_M ** 2)
@@ -401,7 +401,7 @@ class MILController:
                 mx = x[_IN["dig_plane_m[0]"]] - s[_DIG_TARGET[0]]
                 my = x[_IN["dig_plane_m[1]"]] - s[_DIG_TARGET[1]]
                 if mx * mx + my * my <= self.dig_release_radius * self.dig_release_radius:
-                    if self._dig_confident(x, self.dig_radius):
+                    if self._dig_confident(x, self.dig_threshold):
                         s[_DIG_TARGET[0]] = x[_IN["dig_plane_m[0]"]]
                         s[_DIG_TARGET[1]] = x[_IN["dig_plane_m[1]"]]
                     return 0
@@ -412,7 +412,7 @@ class MILController:
             return STATUS_DIG_REFUSED
         if not offered:
             return 0
-        if si[_MODE] in (MODE_SEEK, MODE_HOLD) and self._dig_confident(x, self.dig_radius):
+        if si[_MODE] in (MODE_SEEK, MODE_HOLD) and self._dig_confident(x, self.dig_threshold):
             s[_DIG_TARGET[0]] = x[_IN["dig_plane_m[0]"]]
             s[_DIG_TARGET[1]] = x[_IN["dig_plane_m[1]"]]
             si[_MODE] = MODE_DIG

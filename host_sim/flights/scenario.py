@@ -88,7 +88,7 @@ def format_report(metrics: dict) -> str:
               f" (p* is {metrics['p_star_offset_m']:.2f} m from it)",
               f"dig point (localisation) to victim projection: {num('dig_point_error_m', 'm')}, "
               f"found within 0.5 m at {num('t_dig_s', 's')}, depth error {num('depth_error_m', 'm')}, "
-              f"95 % radius {describe_radius(metrics.get('dig_radius_m'))}",
+              f"95 % radius {describe_radius(metrics.get('final_radius_m'))}",
               "mission: " + ", ".join(f"{p['phase']} {p['start_s']:.1f}-{p['end_s']:.1f} s"
                                       for p in metrics.get("phases", [])),
               f"first valid signal at {num('t_signal_s', 's')}, DIG entered at {num('t_dig_entry_s', 's')}, "

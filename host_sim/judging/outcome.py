@@ -43,17 +43,18 @@ def dig_outcome(run, victim_xy) -> dict:
     return {"dig_outcome": outcome, "max_held_error_m": worst}
 
 
-def confident_fit(track, victim_xy, dig_radius_m: float) -> dict:
-    """The published fits confident enough for DIG (95 % radius at most ``dig_radius_m``):
-    how many, how many of them miss the projection by more than their own radius
-    (``confident_outside``, expected ~5 % of them if the radius is honest), and the largest
-    miss among them (``confident_max_error_m``; above :data:`WRONG_M` the fit itself was
-    confidently wrong, whether or not the controller acted on it)."""
+def confident_fit(track, victim_xy, dig_threshold_m: float) -> dict:
+    """The published fits confident enough for DIG (95 % radius at most ``dig_threshold_m``,
+    the configuration's ``mission.dig_radius_m``): how many, how many of them miss the
+    projection by more than their own radius (``confident_outside``, expected ~5 % of them
+    if the radius is honest), and the largest miss among them (``confident_max_error_m``;
+    above :data:`WRONG_M` the fit itself was confidently wrong, whether or not the
+    controller acted on it)."""
     est = track.estimates
     if not len(est):
         return {"confident_fits": 0, "confident_outside": 0, "confident_max_error_m": None}
     err = np.linalg.norm(est["dig_plane_m"].astype(float) - victim_xy, axis=1)
     rad = est["radius_m"].astype(float)
-    conf = rad <= dig_radius_m
+    conf = rad <= dig_threshold_m
     return {"confident_fits": int(conf.sum()), "confident_outside": int(np.sum(err[conf] > rad[conf])),
             "confident_max_error_m": float(err[conf].max()) if conf.any() else None}

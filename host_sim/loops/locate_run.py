@@ -103,7 +103,7 @@ def describe_radius(radius_m: float | None) -> str:
     Parameters
     ----------
     radius_m : float or None
-        ``dig_radius_m`` of the metrics (None: no estimate).
+        ``final_radius_m`` of the metrics (None: no estimate).
 
     Returns
     -------
@@ -146,14 +146,14 @@ def locate_metrics(design, track: LocateTrack) -> dict:
     ``dig_point_error_m``: distance on the plane from the last published dig point to the
     transmitter's projection; ``t_dig_s``: first publication time after which every published
     dig point stays within :data:`DIG_TOLERANCE_M` of it (None if the last one is outside);
-    ``depth_error_m``: published minus true burial depth; ``dig_radius_m``: the last 95 %
-    confidence radius; ``t_dig_after_first_sample_s``: t_dig_s counted from the first
+    ``depth_error_m``: published minus true burial depth; ``final_radius_m``: the last
+    estimate's 95 % confidence radius (the DIG threshold is ``mission.dig_radius_m``); ``t_dig_after_first_sample_s``: t_dig_s counted from the first
     accepted sample.
     """
     geo = design.geometry
     truth = np.asarray(geo.victim_projection_plane, dtype=float)
     out = {"dig_point_error_m": None, "t_dig_s": None, "t_dig_after_first_sample_s": None,
-           "depth_error_m": None, "dig_radius_m": None, "dig_point_plane_m": None,
+           "depth_error_m": None, "final_radius_m": None, "dig_point_plane_m": None,
            "dig_estimates": int(len(track.estimates)), "locate_calls": track.calls,
            "p_star_to_projection_m": geo.p_star_offset_m}
     if not len(track.estimates):
@@ -162,7 +162,7 @@ def locate_metrics(design, track: LocateTrack) -> dict:
     last = track.estimates[-1]
     out["dig_point_error_m"] = _finite(err[-1])
     out["depth_error_m"] = _finite(float(last["depth_m"]) - float(geo.victim_plane[2]))
-    out["dig_radius_m"] = _finite(float(last["radius_m"]))
+    out["final_radius_m"] = _finite(float(last["radius_m"]))
     out["dig_point_plane_m"] = [float(v) for v in last["dig_plane_m"]]
     if err[-1] <= DIG_TOLERANCE_M:
         outside = np.nonzero(err > DIG_TOLERANCE_M)[0]

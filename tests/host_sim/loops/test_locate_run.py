@@ -19,7 +19,7 @@ def test_sim_json_reports_the_dig_point(tmp_path, capsys, paper_design):
     assert m["t_dig_s"] is not None and m["t_dig_s"] <= 150
     assert m["t_dig_after_first_sample_s"] <= m["t_dig_s"]
     assert abs(m["depth_error_m"]) <= 0.5
-    assert m["dig_point_error_m"] <= m["dig_radius_m"]
+    assert m["dig_point_error_m"] <= m["final_radius_m"]
     assert (tmp_path / "paper_figure.png").stat().st_size > 50_000
 
 

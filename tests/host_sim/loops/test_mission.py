@@ -157,7 +157,7 @@ def test_paper_mission_reaches_the_dig_point(paper_design):
     assert m["t_signal_s"] == 0.0 and m["phases"][0]["phase"] == "seek"
     assert m["t_dig_entry_s"] is not None and m["t_dig_entry_s"] <= 120.0, m["phases"]
     assert m["phase_final"] == "dig" and m["dig_hover_error_m"] < 0.5, m
-    assert m["dig_point_error_m"] < 0.5 and m["dig_radius_m"] <= paper_design.config.mission.dig_release_radius_m
+    assert m["dig_point_error_m"] < 0.5 and m["final_radius_m"] <= paper_design.config.mission.dig_release_radius_m
     assert np.any(result.outputs["status"] & STATUS_DIG_OVER)
     # the ES figures are those of the ES phase: it had settled around p* before DIG
     assert m["t_box5_s"] is not None and m["t_box5_s"] < m["t_dig_entry_s"]
