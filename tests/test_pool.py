@@ -4,15 +4,14 @@ with their parent."""
 from __future__ import annotations
 
 import os
-import signal
 import subprocess
 import sys
-import time
 
 import pytest
 
 from arva_es.errors import InputError
 from arva_es.pool import cap_jobs, check_scheduler, cores
+from tests.processes import alive, kill_parent_and_check_workers_die
 
 
 def test_jobs_are_capped_at_the_cores_and_the_runs_left():
@@ -52,29 +51,11 @@ time.sleep(600)
 """
 
 
-def _alive(pid: int) -> bool:
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            return f.read().split(")")[-1].split()[0] != "Z"      # a zombie has died
-    except FileNotFoundError:
-        return False
-
-
 @pytest.mark.skipif(not os.path.isdir("/proc"), reason="reads /proc to see the workers")
 def test_workers_die_when_their_parent_is_killed():
     proc = subprocess.Popen([sys.executable, "-c", PARENT], stdout=subprocess.PIPE, text=True)
+    workers = [int(p) for p in proc.stdout.readline().split()]
     try:
-        workers = [int(p) for p in proc.stdout.readline().split()]
-        assert len(workers) == 2 and all(_alive(p) for p in workers)
-        os.kill(proc.pid, signal.SIGKILL)
-        proc.wait()
-        deadline = time.monotonic() + 10
-        while time.monotonic() < deadline and any(_alive(p) for p in workers):
-            time.sleep(0.05)
-        assert not any(_alive(p) for p in workers), "workers outlived their parent"
+        assert len(workers) == 2 and all(alive(p) for p in workers)
     finally:
-        if proc.poll() is None:
-            proc.kill()
-        for p in locals().get("workers", []):
-            if _alive(p):
-                os.kill(p, signal.SIGKILL)
+        kill_parent_and_check_workers_die(proc, workers, "workers")

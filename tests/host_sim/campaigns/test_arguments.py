@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import os
-import signal
 import subprocess
 import sys
 import time
@@ -14,6 +13,7 @@ from pathlib import Path
 import pytest
 
 from arva_es import cli
+from tests.processes import children, kill_parent_and_check_workers_die
 from arva_es.design.config import DEFAULT_CONFIG_PATH
 
 #: A small campaign without faults (short runs, nominal starts).
@@ -181,20 +181,6 @@ def test_jobs_are_capped_at_the_runs_left_and_the_cap_is_said(tmp_path, capsys):
     assert len((out / "records.jsonl").read_text().splitlines()) == 2
 
 
-def _children(pid: int) -> list[int]:
-    kids = []
-    for d in os.listdir("/proc"):
-        if d.isdigit():
-            try:
-                with open(f"/proc/{d}/stat") as f:
-                    fields = f.read().rsplit(")", 1)[1].split()
-            except OSError:
-                continue
-            if int(fields[1]) == pid and fields[0] != "Z":
-                kids.append(int(d))
-    return kids
-
-
 @pytest.mark.slow
 @pytest.mark.skipif(not os.path.isdir("/proc"), reason="reads /proc to find the workers")
 def test_campaign_workers_die_when_the_campaign_is_killed(tmp_path):
@@ -211,26 +197,10 @@ def test_campaign_workers_die_when_the_campaign_is_killed(tmp_path):
         while time.monotonic() < deadline and proc.poll() is None and not (out / "records.jsonl").exists():
             time.sleep(0.05)
         while time.monotonic() < deadline and proc.poll() is None and len(workers) < 2:
-            workers = _children(proc.pid)
+            workers = children(proc.pid)
             time.sleep(0.05)
         assert proc.poll() is None and workers, "the campaign ended before it could be killed"
-        os.kill(proc.pid, signal.SIGKILL)
-        proc.wait()
-        deadline = time.monotonic() + 10
-        while time.monotonic() < deadline and any(_alive(w) for w in workers):
-            time.sleep(0.05)
-        assert not any(_alive(w) for w in workers), "campaign workers outlived it"
     finally:
-        if proc.poll() is None:
-            proc.kill()
-        for w in workers:
-            if _alive(w):
-                os.kill(w, signal.SIGKILL)
+        kill_parent_and_check_workers_die(proc, workers, "campaign workers")
 
 
-def _alive(pid: int) -> bool:
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
-    except OSError:
-        return False
