@@ -64,9 +64,9 @@ def test_no_qualified_emi_means_no_knee(tuned):
     assert heading_knee(0.4, tuned.arva.lowpass, 7e-7, 1e3) ** 0.25 > 3.0 * y_range
 
 
-@pytest.mark.parametrize("name", ["paper.toml", "tuned.toml"])
-def test_shipped_configurations_pass_es_noise(name):
-    d = compute_design(parse_config(_text(name)))
+@pytest.mark.parametrize("name", ["paper_design", "tuned_design"])
+def test_shipped_configurations_pass_es_noise(name, request):
+    d = request.getfixturevalue(name)                # the shipped designs, computed once per run
     c = _check(d)
     assert c.ok, c.detail
 

@@ -9,7 +9,7 @@ import re
 import numpy as np
 import pytest
 
-from arva_es.design import compute_design, load_config, parse_config
+from arva_es.design import compute_design, parse_config
 from arva_es.design.config import DEFAULT_CONFIG_PATH
 from arva_es.design.recovery import (ENVELOPE_DISTANCE_M, TILT_OVERSHOOT_RAD, envelope_cases,
                                      simulate_recovery)
@@ -33,9 +33,8 @@ def check(design, name="recovery"):
 
 
 @pytest.mark.parametrize("config", ["paper.toml", "tuned.toml"])
-def test_shipped_configurations_recover_every_case(paper_design, config):
-    d = paper_design if config == "paper.toml" else compute_design(
-        load_config(DEFAULT_CONFIG_PATH.with_name(config)))
+def test_shipped_configurations_recover_every_case(paper_design, tuned_design, config):
+    d = paper_design if config == "paper.toml" else tuned_design
     assert check(d).ok, check(d).detail
     r = simulate_recovery(d)
     assert r.ok.all()

@@ -3,7 +3,7 @@
 import tomllib
 from importlib import resources
 
-from arva_es.design import compute_design, parse_config
+from arva_es.design import parse_config
 
 #: The values the tuning changed (docs/design-notes/tuning.md).
 TUNED_ES = {"alpha_max": 5.0, "kappa": 0.4, "alpha_near": 1.5, "alpha_filter_lambda_s": 4.0}
@@ -28,10 +28,10 @@ def tomli_w_free_dump(raw: dict) -> str:
     return tomlkit.dumps(raw)
 
 
-def test_tuned_design_passes_and_keeps_a_small_orbit():
+def test_tuned_design_passes_and_keeps_a_small_orbit(tuned_design):
     """The settled orbit is small (its orbit-averaged offset stays inside the 1x1 m box) and the
     large one not much larger (the deep victims, whose small orbit would be too noisy, keep it:
     at 2.77 m only the deepest victims of the default campaign end off p*)."""
-    d = compute_design(parse_config(_text("tuned.toml"), source="configs/tuned.toml"))
+    d = tuned_design
     assert d.ok, [c.name for c in d.failed]
     assert d.es.scheduled and d.es.radius_near_m < 2.0 and d.es.radius_m < 3.0

@@ -716,12 +716,10 @@ def test_orbit_end_compares_the_loiter_centre_with_the_last_orbits(schedule_desi
 
 
 
-def test_orbit_end_counts_settled_orbits_with_hysteresis():
+def test_orbit_end_counts_settled_orbits_with_hysteresis(tuned_design):
     """configs/tuned.toml: a centre move <= SETTLE (0.5 m) counts, one above RELEASE (2 m)
     resets the count, one in between keeps it."""
-    from arva_es.design import compute_design, parse_config
-    from tests.conftest import schedule_config_text
-    tuned = compute_design(parse_config(schedule_config_text()))
+    tuned = tuned_design
     es = tuned.es
     assert (es.settle_step_m, es.release_step_m, es.settle_orbits) == (0.5, 2.0, 2)
     m = _seek(tuned)

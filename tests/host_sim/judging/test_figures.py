@@ -116,8 +116,7 @@ def test_histogram_count_axes_show_whole_runs(n):
     for fig, count_axes in ((histograms_figure(_records(n)), slice(None)),
                             (dig_errors_figure(_records(n)), slice(0, 1))):
         try:
-            fig.canvas.draw()
-            for ax in fig.axes[count_axes]:
+            for ax in fig.axes[count_axes]:         # the locator's ticks within the autoscaled limits
                 lo, hi = ax.get_ylim()
                 ticks = [v for v in ax.get_yticks() if lo <= v <= hi]
                 assert len(ticks) >= 2 and all(float(v).is_integer() for v in ticks), ticks

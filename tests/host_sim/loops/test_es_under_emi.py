@@ -13,6 +13,11 @@ from tests.conftest import require_module, require_tool
 from arva_es.host_sim.campaigns.run import design_of, fly, judge
 from arva_es.host_sim.campaigns.spec import parse_spec, sample_run
 
+#: Four 150 s flights of two designs: the full suite flies them; the fast tier checks the same
+#: law on the check's prediction (tests/design/test_es_noise.py, the random walk without the
+#: limit and the close-in with it).
+pytestmark = pytest.mark.slow
+
 #: Runs of the far spec that diverged with kappa 0.4 unlimited (campaign, 600 s).
 RUNS = (13, 41)
 DURATION_S = 150.0
