@@ -34,7 +34,8 @@ def _require_api():
     for mod in ("em", "genmsg", "yaml", "cerberus", "jinja2"):
         require_module(mod)
     if not px4_api.available():
-        msg = f"PX4 API snapshot not found at {px4_api.PX4_API} (set ARVA_ES_PX4_API)"
+        msg = (f"PX4 API snapshot not found at {px4_api.PX4_API}: place the project's px4-api folder "
+               "beside the checkout (../shared/px4-api) or set ARVA_ES_PX4_API to it (README, \"PX4\")")
         if in_ci():
             pytest.fail(msg + ": required in CI", pytrace=False)
         pytest.skip(msg)
