@@ -1,7 +1,8 @@
 """The report of a campaign: success rate with its Wilson interval, distributions, failure classes, plots.
 
 Written into the campaign folder as ``report.json`` (everything), ``report.txt`` (the short
-summary the command prints), ``histograms.png`` (t_box5, t_box1, final error),
+summary the command prints), ``histograms.png`` (the reported ES figures of
+:data:`~arva_es.host_sim.judging.metrics.CAMPAIGN_METRICS`: t_box5, t_box1, final error),
 ``victim_map.png`` (victims on the search plane coloured by outcome), ``dig_errors.png``
 (the dig-point errors: histogram, and against burial depth by mission outcome) and
 ``worst_run.png`` / ``worst_mission_run.png`` (the nine-panel figures of the worst run by
@@ -21,11 +22,12 @@ import numpy as np
 
 from arva_es.files import atomic_file, write_text_atomic
 
+from arva_es.host_sim.judging.metrics import reported_metrics
+
 from .run import FAILURES, MISSION_OUTCOMES, OUTCOMES
 
 #: Two-sided 95 % normal quantile.
 Z95 = 1.959963984540054
-METRICS = (("t_box5_s", "t_box5", "s"), ("t_box1_s", "t_box1", "s"), ("final_centre_error_m", "final error", "m"))
 #: Mission figures: record key, label, unit, and whether the distribution is of |value|.
 MISSION_METRICS = (("dig_point_error_m", "dig point error", "m", False), ("t_dig_s", "t_dig", "s", False),
                    ("depth_error_m", "|depth error|", "m", True), ("t_dig_entry_s", "DIG entry", "s", False),
@@ -122,11 +124,11 @@ def summarize(records: dict[int, dict], out: Path) -> dict:
     return {"runs": n, "successes": ok, "success_rate": ok / n if n else None,
             "success_wilson95": [lo, hi],
             "outcomes": {c: sum(r["outcome"] == c for r in recs) for c in OUTCOMES},
-            "distributions": {key: distribution((r.get("metrics") or {}).get(key) for r in recs)
-                              for key, _, _ in METRICS},
-            "distributions_successful": {key: distribution((r.get("metrics") or {}).get(key)
-                                                           for r in recs if r["outcome"] == "success")
-                                         for key, _, _ in METRICS},
+            "distributions": {c.key: distribution((r.get("metrics") or {}).get(c.key) for r in recs)
+                              for c in reported_metrics()},
+            "distributions_successful": {c.key: distribution((r.get("metrics") or {}).get(c.key)
+                                                             for r in recs if r["outcome"] == "success")
+                                         for c in reported_metrics()},
             "failure_classes": classes,
             **summarize_mission(recs, out),
             "worst_run": (sorted((r for r in recs if r["outcome"] in FAILURES), key=_severity)
@@ -143,7 +145,7 @@ def summary_text(rep: dict) -> str:
              f"config {rep['config_hash']}",
              f"success {rep['successes']}/{rep['runs']} = {100 * (rep['success_rate'] or 0):.1f} % "
              f"(Wilson 95 %: {100 * lo:.1f}-{100 * hi:.1f} %)",
-             *_table(rep["distributions"], METRICS, rep["failure_classes"], f)]
+             *_table(rep["distributions"], _rows(reported_metrics()), rep["failure_classes"], f)]
     lines += _mission_text(rep, f)
     for name in ("report_json", "histograms", "victim_map", "dig_errors", "worst_run_figure",
                  "worst_mission_run_figure"):
@@ -165,6 +167,11 @@ def _mission_text(rep: dict, f) -> list[str]:
              f"{rep['es_only_reflights']}",
              *_table(rep["mission_distributions"], MISSION_METRICS, rep["mission_classes"], f)]
     return lines
+
+
+def _rows(metrics) -> tuple[tuple[str, str, str], ...]:
+    """``(key, label, unit)`` of campaign metrics, the rows :func:`_table` takes."""
+    return tuple((c.key, c.label, c.unit) for c in metrics)
 
 
 def _table(distributions: dict, metrics, classes: dict, f) -> list[str]:
@@ -192,12 +199,13 @@ def plot_histograms(records, path: Path) -> str:
 
 
 def histograms_figure(records):
-    """The t_box5, t_box1 and final error histograms of ``records`` (a Figure; the caller closes it)."""
+    """A histogram per reported ES figure of ``records`` (a Figure; the caller closes it)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2), constrained_layout=True)
-    for ax, (key, label, unit) in zip(axes, METRICS):
+    shown = _rows(reported_metrics())
+    fig, axes = plt.subplots(1, len(shown), figsize=(5 * len(shown), 4.2), constrained_layout=True, squeeze=False)
+    for ax, (key, label, unit) in zip(axes[0], shown):
         v = [r["metrics"].get(key) for r in records.values() if r.get("metrics")]
         defined = [x for x in v if x is not None]
         if defined:

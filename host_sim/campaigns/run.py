@@ -62,8 +62,8 @@ from arva_es.design.geometry import search_geometry
 
 from .spec import CampaignSpec, RunScenario, parse_spec, sample_run
 from arva_es.host_sim.loops.locate_run import describe_radius
-from arva_es.host_sim.judging.metrics import (es_loiter_centre, es_metrics, loiter_centre, max_tilt_rad,
-                                              mission_metrics, time_inside_box, vehicle_lost)
+from arva_es.host_sim.judging.metrics import (CAMPAIGN_METRICS, es_loiter_centre, es_metrics, loiter_centre,
+                                              max_tilt_rad, mission_metrics, time_inside_box, vehicle_lost)
 
 OUTCOMES = ("success", "flip", "divergence", "never_converges", "converges_off_p_star", "design_refused")
 FAILURES = OUTCOMES[1:]
@@ -152,13 +152,11 @@ def judge(result, design, loss: tuple[bool, str] | None = None) -> dict:
         reason = f"still moving ({moved:.2f} m in the last {SETTLED_S:g} s), {final:.2f} m from p*"
     # "lost" is for judge_mission; fly_and_judge takes it out of the record
     return {"outcome": outcome, "reason": reason, "lost": bool(lost),
-            "metrics": {"t_box5_s": m.get("t_box5_s"), "t_box1_s": m.get("t_box1_s"),
-                        "final_centre_error_m": final, "start_error_m": start_err,
+            "metrics": {**{c.key: _num(m.get(c.key)) for c in CAMPAIGN_METRICS},
+                        "start_error_m": start_err,
                         "p_star_plane_m": [float(x) for x in geo.p_star_plane],
                         "p_star_offset_m": geo.p_star_offset_m,
                         "max_tilt_deg": _num(math.degrees(max_tilt)),
-                        "max_speed_mps": _num(m.get("max_speed_mps")),
-                        "max_tracking_error_m": _num(m.get("max_tracking_error_m")),
                         "flown_s": result.steps * result.dt}}
 
 

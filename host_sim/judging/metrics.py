@@ -8,6 +8,7 @@ centre stays inside the square box of that side around p* until the end of the r
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -124,6 +125,35 @@ def es_loiter_centre(result, mission: dict) -> tuple[np.ndarray, np.ndarray]:
     ``mission`` (:func:`mission_metrics` of the run), the whole run if there is none."""
     es_end = result.steps if mission["t_dig_entry_s"] is None else int(round(mission["t_dig_entry_s"] / result.dt))
     return loiter_centre(result.time_s[:es_end], result.pos_plane[:es_end, :2], result.design.es.period_s)
+
+
+@dataclass(frozen=True)
+class CampaignMetric:
+    """An ES figure of :func:`es_metrics` that a campaign records per run; ``reported``: the
+    campaign report gives its distribution (all runs and successful ones), a row of the
+    summary table and a histogram."""
+
+    key: str
+    label: str
+    unit: str
+    reported: bool = False
+
+
+#: The ES figures a campaign record holds (host_sim/campaigns/run.py) and reports
+#: (host_sim/campaigns/report.py), declared once: a new figure is computed in
+#: :func:`es_metrics` and named here.
+CAMPAIGN_METRICS = (
+    CampaignMetric("t_box5_s", "t_box5", "s", reported=True),
+    CampaignMetric("t_box1_s", "t_box1", "s", reported=True),
+    CampaignMetric("final_centre_error_m", "final error", "m", reported=True),
+    CampaignMetric("max_speed_mps", "max speed", "m/s"),
+    CampaignMetric("max_tracking_error_m", "max tracking error", "m"),
+)
+
+
+def reported_metrics() -> tuple[CampaignMetric, ...]:
+    """The :data:`CAMPAIGN_METRICS` a campaign report shows, in their order."""
+    return tuple(m for m in CAMPAIGN_METRICS if m.reported)
 
 
 def es_metrics(result, mission: dict | None = None) -> dict:

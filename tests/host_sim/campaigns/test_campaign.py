@@ -171,6 +171,9 @@ def test_local_campaign_writes_records_and_report(local_campaign):
     assert rep["mission_distributions"]["dig_point_error_m"]["max"] == max(r["mission"]["dig_point_error_m"]
                                                                             for r in recs)
     assert "mission (localisation in the loop, 8 runs)" in (out / "report.txt").read_text()
+    from arva_es.host_sim.judging.metrics import CAMPAIGN_METRICS, reported_metrics
+    assert all({c.key for c in CAMPAIGN_METRICS} <= set(r["metrics"]) for r in recs)
+    assert set(rep["distributions"]) == {c.key for c in reported_metrics()}
 
 
 @pytest.mark.slow
@@ -369,6 +372,34 @@ def test_mission_report_from_records(tmp_path):
     text = summary_text({**rep, "out": str(tmp_path), "wall_s": 1.0, "jobs": 1, "scheduler": "local processes",
                          "config_hash": "x"})
     assert "confidently wrong: 2" in text and "--run 2" in text
+
+
+def test_a_campaign_metric_is_declared_once(monkeypatch, tmp_path):
+    """A reported figure named in CAMPAIGN_METRICS gets a distribution, a row of the summary and
+    a histogram with nothing else to edit (judge records every CAMPAIGN_METRICS key: checked on
+    the flown campaign, test_local_campaign_writes_records_and_report)."""
+    import matplotlib.pyplot as plt
+    from arva_es.host_sim.campaigns import report
+    from arva_es.host_sim.judging import metrics
+    extra = metrics.CampaignMetric("max_speed_mps", "max speed", "m/s", reported=True)
+    table = tuple(c for c in metrics.CAMPAIGN_METRICS if c.key != extra.key) + (extra,)
+    monkeypatch.setattr(metrics, "CAMPAIGN_METRICS", table)
+    records = {i: {"run": i, "outcome": "success", "reason": "r", "es_flight": "mission",
+                   "metrics": {"t_box5_s": 50.0 + i, "t_box1_s": 80.0 + i, "final_centre_error_m": 0.1,
+                               "max_speed_mps": 3.0 + i},
+                   "mission_outcome": "not_flown", "mission_reason": "off", "mission": {}}
+               for i in range(3)}
+    rep = report.summarize(records, tmp_path)
+    assert rep["distributions"]["max_speed_mps"] == {"n": 3, "median": 4.0, "p90": 4.8, "max": 5.0}
+    text = report.summary_text({**rep, "out": str(tmp_path), "wall_s": 1.0, "jobs": 1,
+                                "scheduler": "local processes", "config_hash": "x"})
+    assert any(line.startswith("max speed") and "5.00 m/s" in line for line in text.splitlines())
+    fig = report.histograms_figure(records)
+    try:
+        assert [ax.get_xlabel() for ax in fig.axes] == ["t_box5 (s)", "t_box1 (s)", "final error (m)",
+                                                       "max speed (m/s)"]
+    finally:
+        plt.close(fig)
 
 
 #: Default-campaign runs whose samples lure a fit into a confident wrong dig point unless the
