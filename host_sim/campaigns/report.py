@@ -8,8 +8,15 @@ summary the command prints), ``histograms.png`` (the reported ES figures of
 ``worst_run.png`` / ``worst_mission_run.png`` (the nine-panel figures of the worst run by
 ES class and by mission outcome, flown again).
 
-The ES outcome classes and the mission outcome classes (host_sim/campaigns/run.py) are
-reported side by side; "success" is the ES class only.
+The headline is the mission (host_sim/judging/outcome.py, in true coordinates): found with
+its Wilson interval, time to find, dig error, confidently wrong, withheld, vehicle lost and
+the calibration of the 95 % radius; the ES figures (convergence of the loiter centre to p*,
+"success" is that ES class only) follow as the secondary figure.
+
+Time to find over all runs: a run not found by the deadline counts as longer than any found
+one, so its median and p90 are nearest-rank quantiles (the ``ceil(q n)``-th shortest of the
+``n`` runs, no interpolation); where that rank falls on a run not found, the figure is
+``> deadline`` (``None`` in report.json, with ``beyond_deadline`` true).
 """
 
 from __future__ import annotations
@@ -23,6 +30,7 @@ import numpy as np
 from arva_es.files import atomic_file, write_text_atomic
 
 from arva_es.host_sim.judging.metrics import reported_metrics
+from arva_es.host_sim.judging.outcome import FIND_DEADLINE_S, FOUND_M, WRONG_M
 
 from .run import FAILURES, MISSION_OUTCOMES, OUTCOMES
 
@@ -33,8 +41,8 @@ MISSION_METRICS = (("dig_point_error_m", "dig point error", "m", False), ("t_dig
                    ("depth_error_m", "|depth error|", "m", True), ("t_dig_entry_s", "DIG entry", "s", False),
                    ("dig_hover_error_m", "hover error", "m", False))
 #: Mission outcomes that are reported with their worst example.
-MISSION_PROBLEMS = ("confidently_wrong", "lost", "off", "withheld")
-MISSION_COLOURS = {"found": "tab:green", "off": "tab:orange", "withheld": "tab:gray", "lost": "tab:purple",
+MISSION_PROBLEMS = ("confidently_wrong", "lost", "off", "late", "withheld")
+MISSION_COLOURS = {"found": "tab:green", "late": "tab:olive", "off": "tab:orange", "withheld": "tab:gray", "lost": "tab:purple",
                    "confidently_wrong": "tab:red", "not_flown": "black"}
 COLOURS = {"success": "tab:green", "flip": "tab:red", "divergence": "tab:purple",
            "never_converges": "tab:orange", "converges_off_p_star": "tab:blue", "design_refused": "black"}
@@ -93,20 +101,54 @@ def _mission_value(rec: dict, key: str, absolute: bool):
     return None if v is None else abs(v) if absolute else v
 
 
-def summarize_mission(recs: list[dict], out: Path) -> dict:
-    """The mission part of the report: outcome counts, dig-point distributions, worst examples."""
+def rank_quantile(times, q: float, n: int) -> float | None:
+    """Nearest-rank ``q`` quantile of ``n`` runs of which ``times`` (found runs) are known and
+    the others count as longer: the ``ceil(q n)``-th shortest, None if that is a run not found."""
+    if n == 0:
+        return None
+    rank = max(1, math.ceil(q * n - 1e-9))
+    t = sorted(times)
+    return float(t[rank - 1]) if rank <= len(t) else None
+
+
+def _time_to_find(flown: list[dict], deadline_s: float) -> dict:
+    """Median and p90 of the time to find over every flown run (see the module docstring)."""
+    found = [r["mission"]["time_to_find_s"] for r in flown if r["mission_outcome"] == "found"]
+    n = len(flown)
+    med, p90 = rank_quantile(found, 0.5, n), rank_quantile(found, 0.9, n)
+    return {"runs": n, "found": len(found), "deadline_s": deadline_s, "median": med, "p90": p90,
+            "median_beyond_deadline": n > 0 and med is None, "p90_beyond_deadline": n > 0 and p90 is None,
+            "found_only": distribution(found)}
+
+
+def summarize_mission(recs: list[dict], out: Path, deadline_s: float = FIND_DEADLINE_S) -> dict:
+    """The mission part of the report: the headline (found, time to find, dig error, wrong,
+    withheld, lost, calibration), outcome counts, dig-point distributions, worst examples."""
     flown = [r for r in recs if r.get("mission_outcome", "not_flown") != "not_flown"]
     n = len(flown)
     classes = worst_by_class(flown, MISSION_PROBLEMS, "mission_outcome", "mission_reason", _mission_severity, out)
     with_point = sum((r["mission"].get("dig_estimates") or 0) > 0 for r in flown)
     in_dig = sum(r["mission"].get("phase_final") == "dig" for r in flown)
     wrong = sum(bool(r["mission"].get("confidently_wrong")) for r in flown)
+    found = sum(r["mission_outcome"] == "found" for r in flown)
+    conf = sum(r["mission"].get("confident_fits") or 0 for r in flown)
+    outside = sum(r["mission"].get("confident_outside") or 0 for r in flown)
     return {"runs_with_localisation": n,
+            "find_deadline_s": deadline_s,
             "mission_outcomes": {c: sum(r.get("mission_outcome", "not_flown") == c for r in recs)
                                  for c in MISSION_OUTCOMES},
+            "found_count": found,
+            "found_fraction": found / n if n else None,
+            "found_wilson95": list(wilson_interval(found, n)),
+            "time_to_find_s": _time_to_find(flown, deadline_s),
+            "dig_error_m": distribution(_mission_value(r, "held_dig_error_m", False) for r in flown),
+            "dig_error_estimator_frame_m": distribution(_mission_value(r, "held_dig_error_estimator_frame_m", False)
+                                                        for r in flown),
+            "frame_errors": sum((r["mission"].get("frame_offset_m") or 0.0) > 0.0 for r in flown),
+            "calibration": {"confident_estimates": conf, "outside_radius": outside,
+                            "outside_fraction": outside / conf if conf else None},
             "dig_point_fraction": with_point / n if n else None,
             "ends_in_dig_fraction": in_dig / n if n else None,
-            "found_fraction": sum(r["mission_outcome"] == "found" for r in flown) / n if n else None,
             "confidently_wrong_count": wrong,
             "mission_distributions": {key: distribution(_mission_value(r, key, ab) for r in flown)
                                       for key, _, _, ab in MISSION_METRICS},
@@ -114,8 +156,9 @@ def summarize_mission(recs: list[dict], out: Path) -> dict:
             "es_only_reflights": sum(r.get("es_flight") == "es_only" for r in recs)}
 
 
-def summarize(records: dict[int, dict], out: Path) -> dict:
-    """The report dictionary of ``records`` (run id -> record) of the campaign in ``out``."""
+def summarize(records: dict[int, dict], out: Path, deadline_s: float = FIND_DEADLINE_S) -> dict:
+    """The report dictionary of ``records`` (run id -> record) of the campaign in ``out``;
+    ``deadline_s``: the spec's ``campaign.find_deadline_s``."""
     recs = [records[i] for i in sorted(records)]
     n = len(recs)
     ok = sum(r["outcome"] == "success" for r in recs)
@@ -130,7 +173,7 @@ def summarize(records: dict[int, dict], out: Path) -> dict:
                                                              for r in recs if r["outcome"] == "success")
                                          for c in reported_metrics()},
             "failure_classes": classes,
-            **summarize_mission(recs, out),
+            **summarize_mission(recs, out, deadline_s),
             "worst_run": (sorted((r for r in recs if r["outcome"] in FAILURES), key=_severity)
                           or sorted(recs, key=_severity) or [{"run": None}])[0]["run"]}
 
@@ -142,10 +185,11 @@ def summary_text(rep: dict) -> str:
     where = (f"the Dask cluster at {rep['scheduler']}" if "://" in rep["scheduler"]
              else f"{rep['jobs']} job(s) ({rep['scheduler']})")
     lines = [f"campaign {rep['out']}: {rep['runs']} runs in {rep['wall_s']:.1f} s wall on {where}, "
-             f"config {rep['config_hash']}",
-             f"success {rep['successes']}/{rep['runs']} = {100 * (rep['success_rate'] or 0):.1f} % "
-             f"(Wilson 95 %: {100 * lo:.1f}-{100 * hi:.1f} %)",
-             *_table(rep["distributions"], _rows(reported_metrics()), rep["failure_classes"], f)]
+             f"config {rep['config_hash']}"]
+    lines += _mission_headline(rep, f)
+    lines += [f"ES (secondary: the loiter centre to p*, up to DIG): success {rep['successes']}/{rep['runs']} = "
+              f"{100 * (rep['success_rate'] or 0):.1f} % (Wilson 95 %: {100 * lo:.1f}-{100 * hi:.1f} %)",
+              *_table(rep["distributions"], _rows(reported_metrics()), rep["failure_classes"], f)]
     lines += _mission_text(rep, f)
     for name in ("report_json", "histograms", "victim_map", "dig_errors", "worst_run_figure",
                  "worst_mission_run_figure"):
@@ -154,17 +198,46 @@ def summary_text(rep: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _mission_headline(rep: dict, f) -> list[str]:
+    """The headline lines: the mission as a rescuer judges it (true coordinates)."""
+    n = rep["runs_with_localisation"]
+    if not n:
+        return []
+    lo, hi = rep["found_wilson95"]
+    deadline = rep["find_deadline_s"]
+    ttf = rep["time_to_find_s"]
+    beyond = f"> {deadline:g} s"
+    med = beyond if ttf["median_beyond_deadline"] else f(ttf["median"], "s")
+    p90 = beyond if ttf["p90_beyond_deadline"] else f(ttf["p90"], "s")
+    dig, raw = rep["dig_error_m"], rep["dig_error_estimator_frame_m"]
+    cal = rep["calibration"]
+    outcomes = rep["mission_outcomes"]
+    share = "-" if cal["outside_fraction"] is None else f"{100 * cal['outside_fraction']:.1f} %"
+    return [f"found {rep['found_count']}/{n} = {100 * rep['found_fraction']:.1f} % (Wilson 95 %: "
+            f"{100 * lo:.1f}-{100 * hi:.1f} %): holding in DIG over a dig point within {FOUND_M:g} m of the "
+            f"transmitter's projection (true coordinates) by {deadline:g} s after the first signal, to the end",
+            f"time to find (first signal to the held point that stays found), all {n} runs, a run not found "
+            f"counting as {beyond} (nearest rank): median {med}, p90 {p90}",
+            f"dig error (held point at the end, {dig['n']} runs ending in DIG): median {f(dig['median'], 'm')}, "
+            f"p90 {f(dig['p90'], 'm')}, max {f(dig['max'], 'm')}; in the estimator's frame: median "
+            f"{f(raw['median'], 'm')}, p90 {f(raw['p90'], 'm')}, max {f(raw['max'], 'm')} "
+            f"({rep['frame_errors']} runs with an estimator frame off the true one)",
+            f"confidently wrong (held a dig point > {WRONG_M:g} m off): {outcomes['confidently_wrong']}; "
+            f"withheld: {outcomes['withheld']}; vehicle lost: {outcomes['lost']}; "
+            f"late: {outcomes['late']}; off: {outcomes['off']}",
+            f"calibration: {cal['outside_radius']} of {cal['confident_estimates']} confident estimates "
+            f"({share}) outside their own 95 % radius (expected about 5 %)"]
+
+
 def _mission_text(rep: dict, f) -> list[str]:
     n = rep["runs_with_localisation"]
     if not n:
         return ["mission: localisation off (campaign.localisation = false): no dig point, no DIG"]
     pct = lambda x: f"{100 * x:.1f} %"   # noqa: E731
     counts = ", ".join(f"{c} {k}" for c, k in rep["mission_outcomes"].items() if k)
-    lines = [f"mission (localisation in the loop, {n} runs): {counts}",
+    lines = [f"mission details (localisation in the loop, {n} runs): {counts}",
              f"dig point published in {pct(rep['dig_point_fraction'])}, ends in DIG in "
-             f"{pct(rep['ends_in_dig_fraction'])}, found (DIG within 0.5 m) in {pct(rep['found_fraction'])}; "
-             f"confidently wrong: {rep['confidently_wrong_count']}; ES judged on an ES-only re-flight: "
-             f"{rep['es_only_reflights']}",
+             f"{pct(rep['ends_in_dig_fraction'])}; ES judged on an ES-only re-flight: {rep['es_only_reflights']}",
              *_table(rep["mission_distributions"], MISSION_METRICS, rep["mission_classes"], f)]
     return lines
 
@@ -334,7 +407,8 @@ def write_report(out: Path, records: dict[int, dict], design, config_text: str, 
     campaign's serial tail.
     """
     out = Path(out)
-    rep = summarize(records, out)
+    from .run import spec_of
+    rep = summarize(records, out, spec_of(spec_text).find_deadline_s)
     rep.update({"out": str(out), "wall_s": wall_s, "jobs": jobs, "scheduler": scheduler,
                 "config_hash": design.config_hash, "report_json": str(out / "report.json")})
     if figures and records:

@@ -30,8 +30,9 @@ never does.  A mission that enters DIG before its ES part reached the 1x1 m box 
 qualify the ES: such a run is flown a second time with the localisation off and judged on
 that flight (``es_flight = "es_only"``; see :func:`fly_and_judge`).
 
-The mission outcome (``mission_outcome``) is judged separately, from the dig point, in this
-order:
+The mission outcome (``mission_outcome``) is judged separately, from the dig points the
+firmware held in DIG, in true coordinates (host_sim/judging/outcome.py: a position step
+moves the estimator's frame, and the vehicle holds over ``published - offset``), in this order:
 
 ``not_flown``
     design refused, or the spec turned the localisation off.
@@ -42,9 +43,13 @@ order:
 ``lost``
     the vehicle was lost (ES class ``flip``, or ``divergence`` by loss).
 ``found``
-    the run ends in DIG over a dig point within 0.5 m of the projection.
+    the vehicle holds in DIG over a dig point within
+    :data:`~arva_es.host_sim.judging.outcome.FOUND_M` of the projection to the end of the run,
+    and was over it by ``campaign.find_deadline_s`` after the first signal.
+``late``
+    the same, but over it only after the deadline (or not yet at the end).
 ``off``
-    the run ends in DIG over a dig point farther away (but never held one beyond WRONG_M).
+    the run ends in DIG over a dig point farther than FOUND_M (but never held one beyond WRONG_M).
 ``withheld``
     the run does not end in DIG (no confident dig point, or it was withdrawn).
 """
@@ -62,12 +67,13 @@ from arva_es.design.geometry import search_geometry
 
 from .spec import CampaignSpec, RunScenario, parse_spec, sample_run
 from arva_es.host_sim.loops.locate_run import describe_radius
+from arva_es.host_sim.judging.outcome import FIND_DEADLINE_S
 from arva_es.host_sim.judging.metrics import (CAMPAIGN_METRICS, es_loiter_centre, es_metrics, loiter_centre,
                                               max_tilt_rad, mission_metrics, time_inside_box, vehicle_lost)
 
 OUTCOMES = ("success", "flip", "divergence", "never_converges", "converges_off_p_star", "design_refused")
 FAILURES = OUTCOMES[1:]
-MISSION_OUTCOMES = ("found", "off", "withheld", "lost", "confidently_wrong", "not_flown")
+MISSION_OUTCOMES = ("found", "late", "off", "withheld", "lost", "confidently_wrong", "not_flown")
 #: "Settled": the loiter centre moved less than SETTLED_M over the last SETTLED_S of the run.
 SETTLED_M, SETTLED_S = 1.0, 60.0
 
@@ -160,49 +166,67 @@ def judge(result, design, loss: tuple[bool, str] | None = None) -> dict:
                         "flown_s": result.steps * result.dt}}
 
 
-def judge_mission(result, design, es_outcome: str | None, lost: bool) -> dict:
-    """Mission outcome and dig-point metrics of a flown run (see the module docstring).
+def judge_mission(result, design, es_outcome: str | None, lost: bool,
+                  deadline_s: float = FIND_DEADLINE_S) -> dict:
+    """Mission outcome and dig-point metrics of a flown run (see the module docstring), in
+    true coordinates (host_sim/judging/outcome.py).
 
     ``es_outcome``: the run's ES class, or None if it was not judged on this flight (only a
-    ``flip`` counts here, and a flip is always ``lost``).
+    ``flip`` counts here, and a flip is always ``lost``).  ``deadline_s``: the spec's
+    ``campaign.find_deadline_s``.
 
-    ``dig_point_error_m``, ``t_dig_s``, ``depth_error_m`` as
-    :func:`~arva_es.host_sim.loops.locate_run.locate_metrics` (from the published estimates);
-    ``confidently_wrong`` and ``max_held_error_m`` from the dig points the firmware held in
-    DIG, ``held_dig_error_m`` the one it holds at the end (if the run ends in DIG); ``t_signal_s``, ``t_dig_entry_s``, ``dig_hover_error_m``, ``phase_final`` as
+    ``found``, ``time_to_find_s``, ``max_held_error_m``, ``held_dig_error_m`` (the held dig
+    point at the end, if the run ends in DIG), their ``*_estimator_frame_m`` twins and
+    ``frame_offset_m`` as :func:`~arva_es.host_sim.judging.outcome.dig_outcome`;
+    ``confident_fits``, ``confident_outside`` (calibration) as
+    :func:`~arva_es.host_sim.judging.outcome.confident_fit`; ``dig_point_error_m``,
+    ``t_dig_s``, ``depth_error_m`` as :func:`~arva_es.host_sim.loops.locate_run.locate_metrics`
+    (from the published estimates, true coordinates); ``t_signal_s``, ``t_dig_entry_s``,
+    ``dig_hover_error_m``, ``phase_final`` as
     :func:`~arva_es.host_sim.judging.metrics.mission_metrics`.
     """
-    from arva_es.host_sim.judging.outcome import WRONG_M, dig_outcome
+    from arva_es.host_sim.judging.outcome import FOUND_M, WRONG_M, confident_fit, dig_outcome, frame_offset_plane
     from arva_es.host_sim.loops.locate_run import locate_metrics
     track = result.extra.get("locate")
     if track is None:
         return {"mission_outcome": "not_flown", "mission_reason": "localisation off in the campaign spec",
                 "mission": {}}
-    truth = np.asarray(design.geometry.victim_projection_plane, dtype=float)
-    loc = locate_metrics(design, track)
+    geo = design.geometry
+    truth = np.asarray(geo.victim_projection_plane, dtype=float)
+    est_offset = frame_offset_plane(result.faults, geo, track.time_s)
+    loc = locate_metrics(design, track, est_offset)
     mm = mission_metrics(result, truth)
-    held = dig_outcome(result, truth)
+    held = dig_outcome(result, truth, deadline_s)
     wrong = held["dig_outcome"] == "confidently_wrong"
     mission = {key: loc[key] for key in ("dig_point_error_m", "t_dig_s", "t_dig_after_first_sample_s",
                                         "depth_error_m", "final_radius_m", "dig_point_plane_m", "dig_estimates")}
     mission.update({key: _num(mm[key]) for key in ("t_signal_s", "t_dig_entry_s", "dig_hover_error_m")})
-    in_dig = mm["phase_final"] == "dig"
-    held_end = _num(float(np.linalg.norm(result.outputs["dig_plane_m"][-1].astype(float) - truth))) if in_dig else None
     if mission["dig_point_plane_m"] is not None:          # records are strict JSON: no NaN
         mission["dig_point_plane_m"] = [_num(v) for v in mission["dig_point_plane_m"]]
-    mission.update(phase_final=mm["phase_final"], confidently_wrong=wrong,
-                   max_held_error_m=_num(held["max_held_error_m"]), held_dig_error_m=held_end)
+    mission.update(phase_final=mm["phase_final"], confidently_wrong=wrong, found=held["found"],
+                   **{key: _num(held[key]) for key in (
+                       "time_to_find_s", "max_held_error_m", "max_held_error_estimator_frame_m",
+                       "held_dig_error_m", "held_dig_error_estimator_frame_m", "frame_offset_m")},
+                   **confident_fit(track, truth, design.config.mission.dig_radius_m, est_offset))
+    mission["confident_max_error_m"] = _num(mission["confident_max_error_m"])
     err = mission["dig_point_error_m"]
+    frame = mission["frame_offset_m"]
+    in_frame = "" if not frame or held["max_held_error_estimator_frame_m"] is None else (f" (estimator frame {frame:.2f} m off the true one: "
+                                     f"{held['max_held_error_estimator_frame_m']:.2f} m in published coordinates)")
     if wrong:
         outcome, reason = "confidently_wrong", (f"held a dig point {held['max_held_error_m']:.2f} m from the "
-                                                f"transmitter's projection in DIG (limit {WRONG_M:g} m)")
+                                                f"transmitter's projection in DIG (limit {WRONG_M:g} m){in_frame}")
     elif lost or es_outcome == "flip":
         outcome, reason = "lost", f"vehicle lost ({es_outcome})"
-    elif held["dig_outcome"] in ("found", "off"):
+    elif held["dig_outcome"] in ("found", "late", "off"):
         outcome = held["dig_outcome"]
-        hover = mission["dig_hover_error_m"]
-        reason = (f"ends in DIG over a dig point {held_end:.2f} m from the projection, hover "
-                  + ("undefined" if hover is None else f"{hover:.2f} m from it"))
+        hover, ttf, end = mission["dig_hover_error_m"], held["time_to_find_s"], held["held_dig_error_m"]
+        when = ("" if outcome == "off" else
+                f"; not yet over it at the end" if ttf is None else
+                f"; {ttf:.1f} s after the first signal" + (f" (deadline {deadline_s:g} s)" if outcome == "late" else ""))
+        reason = (f"ends in DIG over a dig point {end:.2f} m from the projection"
+                  + (f" (limit {FOUND_M:g} m)" if outcome == "off" else "") + when + ", hover "
+                  + ("undefined" if hover is None else f"{hover:.2f} m from it") + in_frame)
     else:
         outcome = "withheld"
         radius = mission["final_radius_m"]
@@ -266,11 +290,11 @@ def fly_and_judge(design, spec: CampaignSpec, scenario: RunScenario, reuse_buffe
             es_only, es_flight = es_only_flight(result), "es_only"
             es = judge(es_only, d)
             es.pop("lost")
-            mission = judge_mission(result, d, None, False)
+            mission = judge_mission(result, d, None, False, spec.find_deadline_s)
         else:
             es_only, es_flight = None, "mission"
             es = judge(result, d, loss)
-            mission = judge_mission(result, d, es["outcome"], es.pop("lost"))
+            mission = judge_mission(result, d, es["outcome"], es.pop("lost"), spec.find_deadline_s)
     finally:
         result.extra.pop("es_only", None)               # its arrays go with it unless judged on
     return {**es, "es_flight": es_flight, **mission, "digest": record_digest(result, es_only)}, result, es_only

@@ -316,9 +316,10 @@ def refly(campaign: Path, run: int, out: Path, *, figures: bool = True, as_json:
     print(f"run {run}, ES judged on {flight}: {judged['outcome']} ({judged['reason']}); "
           f"t_box5 {_fmt(m.get('t_box5_s'), ' s', 1)}, t_box1 {_fmt(m.get('t_box1_s'), ' s', 1)}, "
           f"final centre error {_fmt(m.get('final_centre_error_m'), ' m')}")
-    print(f"mission flight: {judged['mission_outcome']} ({judged['mission_reason']}); dig point error "
-          f"{_fmt(mi.get('dig_point_error_m'), ' m')}, t_dig {_fmt(mi.get('t_dig_s'), ' s', 1)}, "
-          f"DIG entry {_fmt(mi.get('t_dig_entry_s'), ' s', 1)}")
+    print(f"mission flight: {judged['mission_outcome']} ({judged['mission_reason']}); time to find "
+          f"{_fmt(mi.get('time_to_find_s'), ' s', 1)}, held dig point error {_fmt(mi.get('held_dig_error_m'), ' m')} "
+          f"(estimator frame {_fmt(mi.get('held_dig_error_estimator_frame_m'), ' m')}), last estimate error "
+          f"{_fmt(mi.get('dig_point_error_m'), ' m')}, DIG entry {_fmt(mi.get('t_dig_entry_s'), ' s', 1)}")
     print(f"same bits as the campaign record: {'yes' if same else 'NO'}")
     print(f"metrics: {out / 'metrics.json'}"
           + (f"\nfigure (mission flight): {summary['figure']}" if "figure" in summary else ""))

@@ -27,6 +27,7 @@ from arva_es.errors import ConfigError
 from arva_es.files import read_small_text
 
 from arva_es.host_sim.plant.faults import KINDS, OUTLIER_VARIANTS, RECOVERY_DELAY_S, Fault, FaultScenario
+from arva_es.host_sim.judging.outcome import FIND_DEADLINE_S
 
 #: The campaign spec shipped with the toolkit.
 DEFAULT_SPEC_PATH = resources.files("arva_es.configs") / "campaign-default.toml"
@@ -109,6 +110,7 @@ class CampaignSpec:
     emi_scale: Dist
     faults: tuple[FaultSpec, ...] = ()
     localisation: bool = True
+    find_deadline_s: float = FIND_DEADLINE_S
     source: str = field(default="", compare=False)
     text: str = field(default="", compare=False)
 
@@ -223,6 +225,10 @@ def parse_spec(text: str, source: str = "<string>") -> CampaignSpec:
     localisation = c.get("localisation", True, required=False)
     if not isinstance(localisation, bool):
         raise CampaignSpecError(f"campaign.localisation: expected true or false, got {localisation!r}")
+    deadline = _dist(c.get("find_deadline_s", FIND_DEADLINE_S, required=False), "campaign.find_deadline_s",
+                     1.0, 3600.0)
+    if deadline.kind != "const":
+        raise CampaignSpecError("campaign.find_deadline_s: expected a number (every run has the same deadline)")
     c.finish()
     v = _Table(top.get("victim"), "victim")
     victim = (v.dist("distance_m", 0.5, 500.0), v.dist("bearing_rad", -10.0, 10.0), v.dist("depth_m", None, 100.0))
@@ -289,7 +295,8 @@ def parse_spec(text: str, source: str = "<string>") -> CampaignSpec:
                         transmitter_sin_elevation=tx[1], start_offset_ned_m=start[0],
                         start_velocity_ned_mps=start[1], wind_speed_mps=wind[0], wind_direction_rad=wind[1],
                         wind_vertical_mps=wind[2], estimator_sigma=sigma, estimator_scale=est_scale,
-                        emi_scale=emi, faults=tuple(faults), localisation=localisation, source=source,
+                        emi_scale=emi, faults=tuple(faults), localisation=localisation,
+                        find_deadline_s=deadline.args[0], source=source,
                         text=text)
 
 

@@ -16,6 +16,8 @@ from arva_es.files import write_text_atomic
 from arva_es.host_sim.loops.closed_loop import SimResult, simulate
 from arva_es.host_sim.loops.locate_run import LocateFeed, describe_radius, locate_metrics
 from arva_es.host_sim.judging.metrics import compute_metrics, paper_comparison
+from arva_es.host_sim.judging.outcome import (FIND_DEADLINE_S, FOUND_M, WRONG_M, confident_fit, dig_outcome,
+                                              frame_offset_plane)
 
 
 def make_controller(design, mode: str):
@@ -62,7 +64,7 @@ def run_scenario(design, mode: str, duration_s: float, seed: int, out_dir: Path 
                       on_tick=None if progress is None else tell)
     metrics = compute_metrics(result)
     metrics["mode"] = mode
-    metrics.update(locate_metrics(design, result.extra["locate"]))
+    metrics.update(mission_verdict(design, result))
     if out_dir is not None:
         out_dir = Path(out_dir)
         if figures:
@@ -74,22 +76,46 @@ def run_scenario(design, mode: str, duration_s: float, seed: int, out_dir: Path 
     return result, metrics
 
 
+def mission_verdict(design, result, deadline_s: float = FIND_DEADLINE_S) -> dict:
+    """The mission figures of a flown run, in true coordinates (host_sim/judging/outcome.py):
+    the dig-point outcome (found, time to find, held-point errors in true coordinates and in
+    the estimator's frame), the calibration of the confident estimates, and the figures of
+    the published estimates (:func:`~arva_es.host_sim.loops.locate_run.locate_metrics`)."""
+    track = result.extra["locate"]
+    proj = np.asarray(design.geometry.victim_projection_plane, dtype=float)
+    offset = frame_offset_plane(result.faults, design.geometry, track.time_s)
+    return {**locate_metrics(design, track, offset), **dig_outcome(result, proj, deadline_s),
+            **confident_fit(track, proj, design.config.mission.dig_radius_m, offset),
+            "find_deadline_s": deadline_s}
+
+
 def format_report(metrics: dict) -> str:
-    """Human summary of a run next to the paper's reported results."""
+    """Human summary of a run: the mission first, then the ES next to the paper's results."""
     def num(key, unit):
         v = metrics.get(key)
         return "n/a" if v is None else f"{v:.3f} {unit}"
     lines = [f"mode {metrics['mode']}, seed {metrics['seed']}, {metrics['duration_s']:.0f} s simulated, "
              f"{metrics['steps']} ticks in {metrics['wall_s']:.2f} s wall "
              f"(real-time factor {metrics['realtime_factor']:.0f}), config {metrics['config_hash']}"]
-    lines += paper_comparison(metrics)
+    if "dig_outcome" in metrics:
+        conf = metrics["confident_fits"]
+        lines += [f"mission: {metrics['dig_outcome']} (found = holding in DIG over a dig point within "
+                  f"{FOUND_M:g} m of the transmitter's projection, true coordinates, by "
+                  f"{metrics['find_deadline_s']:g} s after the first signal)",
+                  f"time to find (first signal to the held point that stays found): {num('time_to_find_s', 's')}",
+                  f"dig error (held point at the end): {num('held_dig_error_m', 'm')}; in the estimator's frame "
+                  f"{num('held_dig_error_estimator_frame_m', 'm')} (frame offset {num('frame_offset_m', 'm')}); "
+                  f"largest held {num('max_held_error_m', 'm')} (confidently wrong beyond {WRONG_M:g} m)",
+                  f"calibration: {metrics['confident_outside']} of {conf} confident estimates outside their own "
+                  "95 % radius"]
+    lines += ["ES (secondary):"] + paper_comparison(metrics)
     lines += [f"ES loiter centre (before DIG) to p*:  {num('final_centre_error_m', 'm')}",
               f"final loiter centre to victim projection: {num('victim_projection_error_m', 'm')}"
               f" (p* is {metrics['p_star_offset_m']:.2f} m from it)",
               f"dig point (localisation) to victim projection: {num('dig_point_error_m', 'm')}, "
               f"found within 0.5 m at {num('t_dig_s', 's')}, depth error {num('depth_error_m', 'm')}, "
               f"95 % radius {describe_radius(metrics.get('final_radius_m'))}",
-              "mission: " + ", ".join(f"{p['phase']} {p['start_s']:.1f}-{p['end_s']:.1f} s"
+              "phases: " + ", ".join(f"{p['phase']} {p['start_s']:.1f}-{p['end_s']:.1f} s"
                                       for p in metrics.get("phases", [])),
               f"first valid signal at {num('t_signal_s', 's')}, DIG entered at {num('t_dig_entry_s', 's')}, "
               f"hover over the dig point {num('dig_hover_error_m', 'm')} from the victim projection",

@@ -140,7 +140,7 @@ def _finite(x) -> float | None:
     return float(x) if x is not None and math.isfinite(x) else None
 
 
-def locate_metrics(design, track: LocateTrack) -> dict:
+def locate_metrics(design, track: LocateTrack, frame_offset=None) -> dict:
     """Dig-point figures of a run (JSON-ready; None where there is no estimate).
 
     ``dig_point_error_m``: distance on the plane from the last published dig point to the
@@ -149,6 +149,10 @@ def locate_metrics(design, track: LocateTrack) -> dict:
     ``depth_error_m``: published minus true burial depth; ``final_radius_m``: the last
     estimate's 95 % confidence radius (the DIG threshold is ``mission.dig_radius_m``); ``t_dig_after_first_sample_s``: t_dig_s counted from the first
     accepted sample.
+
+    ``frame_offset``: (n, 2) offset of the estimator's frame from the true one at each
+    estimate's publication (judging/outcome.py's ``frame_offset_plane``): the errors are then
+    in true coordinates (``dig_plane_m - offset``); ``dig_point_plane_m`` stays as published.
     """
     geo = design.geometry
     truth = np.asarray(geo.victim_projection_plane, dtype=float)
@@ -158,7 +162,8 @@ def locate_metrics(design, track: LocateTrack) -> dict:
            "p_star_to_projection_m": geo.p_star_offset_m}
     if not len(track.estimates):
         return out
-    err = np.linalg.norm(track.estimates["dig_plane_m"].astype(float) - truth, axis=1)
+    dig = track.estimates["dig_plane_m"].astype(float)
+    err = np.linalg.norm(dig - (0.0 if frame_offset is None else frame_offset) - truth, axis=1)
     last = track.estimates[-1]
     out["dig_point_error_m"] = _finite(err[-1])
     out["depth_error_m"] = _finite(float(last["depth_m"]) - float(geo.victim_plane[2]))

@@ -86,9 +86,9 @@ def one_run(args) -> dict:
     out = {"seed": seed, "depth_m": depth, "estimates": int(len(track.estimates)),
            "p_star_offset_m": float(np.linalg.norm(p_star - victim_xy))}
     mm = mission_metrics(run, victim_xy)
+    out.update(dig_outcome(run, victim_xy))
     out.update(t_signal_s=mm["t_signal_s"], t_dig_entry_s=mm["t_dig_entry_s"],
-               phase_final=mm["phase_final"], dig_hover_error_m=mm["dig_hover_error_m"],
-               **dig_outcome(run, victim_xy))
+               phase_final=mm["phase_final"], dig_hover_error_m=mm["dig_hover_error_m"])
     out.update(confident_fit(track, victim_xy, design.config.mission.dig_radius_m))
     if len(track.estimates):
         e = track.estimates[-1]

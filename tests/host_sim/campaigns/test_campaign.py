@@ -170,7 +170,16 @@ def test_local_campaign_writes_records_and_report(local_campaign):
     assert rep["mission_distributions"]["dig_point_error_m"]["n"] == 8
     assert rep["mission_distributions"]["dig_point_error_m"]["max"] == max(r["mission"]["dig_point_error_m"]
                                                                             for r in recs)
-    assert "mission (localisation in the loop, 8 runs)" in (out / "report.txt").read_text()
+    text = (out / "report.txt").read_text()
+    assert "mission details (localisation in the loop, 8 runs)" in text
+    found = sum(r["mission_outcome"] == "found" for r in recs)
+    assert rep["found_count"] == found and f"found {found}/8 = " in text.splitlines()[1]
+    for r in recs:
+        m = r["mission"]
+        assert m["found"] == (r["mission_outcome"] == "found")
+        assert (m["time_to_find_s"] is not None and m["time_to_find_s"] <= 300.0) if m["found"] else True
+        assert m["frame_offset_m"] == 0.0 and m["held_dig_error_m"] == m["held_dig_error_estimator_frame_m"]
+    assert rep["calibration"]["confident_estimates"] == sum(r["mission"]["confident_fits"] for r in recs)
     from arva_es.host_sim.judging.metrics import CAMPAIGN_METRICS, reported_metrics
     assert all({c.key for c in CAMPAIGN_METRICS} <= set(r["metrics"]) for r in recs)
     assert set(rep["distributions"]) == {c.key for c in reported_metrics()}
@@ -234,7 +243,7 @@ def _straightforward_record(run: int, design, spec) -> dict:
     mission, d = fly(design, spec, scenario)
     es = judge(mission, d)
     lost = es.pop("lost")
-    verdict = judge_mission(mission, d, es["outcome"], lost)
+    verdict = judge_mission(mission, d, es["outcome"], lost, spec.find_deadline_s)
     es_only, flight = None, "mission"
     if not lost and es["metrics"]["t_box1_s"] is None and verdict["mission"].get("t_dig_entry_s") is not None:
         es_only, _ = fly(design, spec, scenario, localisation=False)
@@ -338,40 +347,64 @@ def test_resume_after_kill_loses_and_duplicates_nothing(local_campaign, tmp_path
 
 def test_mission_report_from_records(tmp_path):
     """The mission part of the report: counts and fractions over the runs that flew the
-    localisation, distributions of |depth error|, the worst confidently wrong run (largest held
-    error) with its reproduce command; the ES success rate is untouched by the mission."""
-    from arva_es.host_sim.campaigns.report import summarize, summary_text
+    localisation, the headline (found with its Wilson interval, time to find over all runs with
+    a run not found counted beyond the deadline, dig error in both frames, calibration), the
+    worst confidently wrong run (largest held error) with its reproduce command; the ES success
+    rate is untouched by the mission."""
+    from arva_es.host_sim.campaigns.report import summarize, summary_text, wilson_interval
 
-    def rec(run, outcome, mission_outcome, err, held=None, depth=0.1, phase="seek", estimates=3):
+    def rec(run, outcome, mission_outcome, err, held=None, depth=0.1, phase="seek", estimates=3, ttf=None,
+            end=None, raw=None, conf=(0, 0)):
         mission = {"dig_point_error_m": err, "t_dig_s": 50.0 + run if err is not None and err <= 0.5 else None,
                    "depth_error_m": depth, "t_dig_entry_s": 40.0 if phase == "dig" else None,
                    "dig_hover_error_m": 0.1 if phase == "dig" else None, "dig_estimates": estimates,
                    "phase_final": phase, "confidently_wrong": mission_outcome == "confidently_wrong",
-                   "max_held_error_m": held}
+                   "max_held_error_m": held, "found": mission_outcome == "found", "time_to_find_s": ttf,
+                   "held_dig_error_m": end, "held_dig_error_estimator_frame_m": end if raw is None else raw,
+                   "frame_offset_m": 0.0 if raw is None else 3.0, "confident_fits": conf[0],
+                   "confident_outside": conf[1]}
         return {"run": run, "outcome": outcome, "reason": "r", "metrics": {"final_centre_error_m": 0.1},
                 "es_flight": "mission", "mission_outcome": mission_outcome, "mission_reason": f"m{run}",
                 "mission": mission}
-    records = {0: rec(0, "success", "found", 0.1, held=0.2, phase="dig"),
-               1: rec(1, "success", "confidently_wrong", 0.3, held=2.0, depth=-1.5),
-               2: rec(2, "success", "confidently_wrong", 0.2, held=4.0, phase="dig"),
+    records = {0: rec(0, "success", "found", 0.1, held=0.2, phase="dig", ttf=60.0, end=0.1, conf=(40, 2)),
+               1: rec(1, "success", "confidently_wrong", 0.3, held=2.0, depth=-1.5, conf=(10, 8)),
+               2: rec(2, "success", "confidently_wrong", 0.2, held=4.0, phase="dig", end=4.0, raw=1.0),
                3: rec(3, "never_converges", "withheld", None, estimates=0, depth=None),
                4: {"run": 4, "outcome": "design_refused", "reason": "d", "metrics": {}, "es_flight": None,
-                   "mission_outcome": "not_flown", "mission_reason": "design refused", "mission": {}}}
-    rep = summarize(records, tmp_path)
-    assert rep["successes"] == 3 and rep["runs"] == 5
-    assert rep["runs_with_localisation"] == 4 and rep["confidently_wrong_count"] == 2
-    assert rep["mission_outcomes"] == {"found": 1, "off": 0, "withheld": 1, "lost": 0, "confidently_wrong": 2,
-                                       "not_flown": 1}
-    assert (rep["dig_point_fraction"], rep["ends_in_dig_fraction"], rep["found_fraction"]) == (0.75, 0.5, 0.25)
+                   "mission_outcome": "not_flown", "mission_reason": "design refused", "mission": {}},
+               5: rec(5, "success", "found", 0.05, held=0.1, phase="dig", ttf=20.0, end=0.05),
+               6: rec(6, "success", "late", 0.3, held=0.3, phase="dig", ttf=400.0, end=0.3)}
+    rep = summarize(records, tmp_path, deadline_s=300.0)
+    assert rep["successes"] == 5 and rep["runs"] == 7
+    assert rep["runs_with_localisation"] == 6 and rep["confidently_wrong_count"] == 2
+    assert rep["mission_outcomes"] == {"found": 2, "late": 1, "off": 0, "withheld": 1, "lost": 0,
+                                       "confidently_wrong": 2, "not_flown": 1}
+    assert (rep["dig_point_fraction"], rep["ends_in_dig_fraction"]) == (5 / 6, 4 / 6)
+    assert (rep["found_count"], rep["found_fraction"]) == (2, 2 / 6)
+    assert rep["found_wilson95"] == list(wilson_interval(2, 6))
+    # 6 runs, 2 found (20 s, 60 s): the 3rd shortest (median) and the 6th (p90) are runs not found
+    ttf = rep["time_to_find_s"]
+    assert (ttf["runs"], ttf["found"], ttf["median"], ttf["p90"]) == (6, 2, None, None)
+    assert ttf["median_beyond_deadline"] and ttf["p90_beyond_deadline"]
+    assert rep["dig_error_m"]["n"] == 4 and rep["dig_error_m"]["max"] == 4.0
+    assert rep["dig_error_estimator_frame_m"]["max"] == 1.0 and rep["frame_errors"] == 1
+    assert rep["calibration"] == {"confident_estimates": 50, "outside_radius": 10, "outside_fraction": 0.2}
     cw = rep["mission_classes"]["confidently_wrong"]
     assert (cw["count"], cw["worst_run"], cw["worst_reason"]) == (2, 2, "m2")
     assert cw["reproduce"] == f"arva-es sim --campaign {tmp_path} --run 2"
     depth = rep["mission_distributions"]["depth_error_m"]
-    assert (depth["n"], depth["max"]) == (3, 1.5)
-    assert rep["mission_distributions"]["dig_point_error_m"]["median"] == pytest.approx(0.2)
+    assert (depth["n"], depth["max"]) == (5, 1.5)
     text = summary_text({**rep, "out": str(tmp_path), "wall_s": 1.0, "jobs": 1, "scheduler": "local processes",
                          "config_hash": "x"})
-    assert "confidently wrong: 2" in text and "--run 2" in text
+    assert "found 2/6 = 33.3 %" in text and "median > 300 s, p90 > 300 s" in text
+    assert "confidently wrong (held a dig point > 1 m off): 2; withheld: 1; vehicle lost: 0" in text
+    assert "10 of 50 confident estimates (20.0 %) outside" in text and "--run 2" in text
+    assert text.index("found 2/6") < text.index("ES (secondary")
+    # with more found runs the quantiles are the nearest-rank found times
+    more = {i: rec(i, "success", "found", 0.1, phase="dig", ttf=10.0 * (i + 1), end=0.1) for i in range(9)}
+    more[9] = rec(9, "success", "withheld", None)
+    ttf = summarize(more, tmp_path)["time_to_find_s"]
+    assert (ttf["median"], ttf["p90"], ttf["p90_beyond_deadline"]) == (50.0, 90.0, False)
 
 
 def test_a_campaign_metric_is_declared_once(monkeypatch, tmp_path):
