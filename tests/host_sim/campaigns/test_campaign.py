@@ -95,6 +95,47 @@ def test_default_spec_is_valid_and_runs_are_reproducible(paper_design):
         assert 6.0 <= depth <= 16.0
 
 
+def test_wide_spec_is_wider_than_the_default_along_every_axis():
+    """configs/campaign-wide.toml parses, and every range holds the default's (at least one
+    end strictly beyond it where the comments say so); every fault kind is drawn with p >= 0.2,
+    each at least as long and as large as the default's entry of that kind."""
+    from arva_es.configs import __file__ as configs_init
+    from arva_es.host_sim.campaigns.spec import load_spec
+    from arva_es.host_sim.plant.faults import KINDS
+    default, wide = load_spec(), load_spec(Path(configs_init).parent / "campaign-wide.toml")
+    assert (wide.duration_s, wide.find_deadline_s, wide.localisation) == (600.0, 300.0, True)
+
+    def holds(w, d, strictly: bool = True):
+        (wl, wh), (dl, dh) = w.bounds, d.bounds
+        assert wl <= dl and wh >= dh, (w, d)
+        assert not strictly or (wl < dl or wh > dh), (w, d)
+    for name in ("victim_distance_m", "victim_depth_m", "wind_speed_mps", "wind_vertical_mps", "estimator_scale",
+                 "emi_scale"):
+        holds(getattr(wide, name), getattr(default, name))
+    for name in ("victim_bearing_rad", "transmitter_azimuth_rad", "transmitter_sin_elevation", "wind_direction_rad"):
+        holds(getattr(wide, name), getattr(default, name), strictly=False)     # already every direction
+    for w, d in zip(wide.start_offset_ned_m + wide.start_velocity_ned_mps,
+                    default.start_offset_ned_m + default.start_velocity_ned_mps):
+        holds(w, d)
+    assert wide.victim_distance_m.bounds == (10.0, 60.0) and wide.victim_depth_m.bounds == (4.0, 16.0)
+    assert wide.wind_speed_mps.bounds[1] == 10.0 and wide.estimator_scale.bounds[1] == 3.0
+    # EMI up to the level the receiver is qualified for (a multiple of the flown level)
+    from arva_es.design import load_config
+    cfg = load_config()
+    assert wide.emi_scale.bounds[1] * cfg.sim.arva_noise_max == pytest.approx(cfg.arva.qualified_noise_max, rel=1e-3)
+    assert sorted(f.kind for f in wide.faults) == sorted(KINDS)
+    assert all(f.probability >= 0.2 for f in wide.faults)
+    by_kind = {f.kind: f for f in default.faults}
+    for f in wide.faults:
+        d = by_kind.get(f.kind)
+        if d is None:
+            continue
+        assert f.probability > d.probability, f.kind
+        assert f.duration_s.bounds[1] >= d.duration_s.bounds[1] and f.magnitude.bounds[1] >= d.magnitude.bounds[1]
+        assert (f.duration_s.bounds[1] > d.duration_s.bounds[1] or f.magnitude.bounds[1] > d.magnitude.bounds[1]
+                or f.magnitude.bounds[0] < d.magnitude.bounds[0]), f"{f.kind}: neither longer nor larger"
+
+
 @pytest.mark.parametrize("edit, message", [
     (("runs = 8", "runs = 0"), r"campaign\.runs: value 0 is out of range; allowed \[1, 1000000\]"),
     (("depth_m = {", "depht_m = {"), r"victim\.depth_m: missing \(is 'victim\.depht_m' a misspelling"),
