@@ -14,10 +14,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from arva_es.design.config import strip_lines
-from arva_es.design.design import INPUT_LIMITS
+from arva_es.design.design import INPUT_LIMITS, STALE_TICKS
 from arva_es.design.firmware_spec import DIG_OVER_M
 from arva_es.design.loop_structure import LOOP_ORDER, LOOPS
-from arva_es.design.vehicle import rotor_lag_gains
 
 
 def c_float(value: float) -> str:
@@ -125,47 +124,6 @@ def mission_constants(design) -> list[Constant]:
     ]
 
 
-def rotor_constants(design) -> list[Constant]:
-    """The mixer (rows T, tau_x, tau_y, tau_z; a column per rotor), its inverse, the rotor
-    thrust limit and the per-tick lag gains ``1 - exp(-Ts / tau)`` spinning up and down: the
-    controller's model of what the rotors deliver of its commands (CONTROLLER.md, "Blind ticks")."""
-    m = np.asarray(design.mixer, dtype=float)
-    m_inv = np.linalg.inv(m)
-    lag_up, lag_down = rotor_lag_gains(design.config.vehicle, design.rates.ts_llc)
-    out = [_real("rotors", f"MIX_{r}_{c}", m[r, c], f"mixer [{r}][{c}]: row T, tau_x, tau_y, tau_z per N of rotor {c}")
-           for r in range(4) for c in range(4)]
-    out += [_real("rotors", f"MIX_INV_{r}_{c}", m_inv[r, c], f"inverse mixer [{r}][{c}]: rotor {r} per unit of "
-                  "[T, tau_x, tau_y, tau_z]") for r in range(4) for c in range(4)]
-    out += [_real("rotors", "ROTOR_MAX", design.limits.rotor_max_n, "largest rotor thrust, N"),
-            _real("rotors", "LAG_UP", lag_up,
-                  "rotor lag per tick spinning up, 1 - exp(-Ts / tau_up)"),
-            _real("rotors", "LAG_DOWN", lag_down,
-                  "rotor lag per tick spinning down, 1 - exp(-Ts / tau_down)")]
-    return out
-
-
-def model_terms(n: int) -> list[tuple[int, int]]:
-    """The (row, column) pairs above the diagonal, row by row: the terms of the hover model
-    the blind-tick predictor multiplies (CONTROLLER.md, "Blind ticks")."""
-    return [(r, c) for r in range(n) for c in range(r + 1, n)]
-
-
-def _model_constants(grp, up, name, loop) -> list[Constant]:
-    """The loop's discrete hover model (ZOH, the one its gain was designed on) for the blind-tick
-    predictor.  The predictor adds each state unscaled and skips the zeros below the diagonal,
-    so the model must be a chain of integrators: unit diagonal, zero below (the hover
-    linearisation without drag is)."""
-    a, b = np.asarray(loop.a_d, dtype=float), np.asarray(loop.b_d, dtype=float)[:, 0]
-    n = a.shape[0]
-    if np.any(np.diag(a) != 1.0) or np.any(np.tril(a, -1) != 0.0):
-        raise ValueError(f"{name} loop: the discrete hover model is not a chain of integrators "
-                         "(unit diagonal, zero below); the blind-tick predictor assumes one")
-    out = [_real(grp, f"{up}_AD_{r}_{c}", a[r, c], f"{name} loop hover model A_d[{r}][{c}]")
-           for r, c in model_terms(n)]
-    out += [_real(grp, f"{up}_BD_{r}", b[r], f"{name} loop hover model B_d[{r}]") for r in range(n)]
-    return out
-
-
 def design_constants(design) -> list[Constant]:
     """Every constant of arva_es_config.h, in the order it is printed.
 
@@ -252,17 +210,13 @@ def design_constants(design) -> list[Constant]:
               "largest roll or pitch rate the cascade commands, rad/s"),
         _real("llc", "HOVER_THRUST", lim.hover_thrust_n,
               "hover thrust M g, N (vertical loop offset and the safe output)"),
-        _real("llc", "HOVER_HALF", 0.5 * lim.hover_thrust_n,
-              "HOVER_THRUST / 2: the blind-tick predictor's thrust trim per rad^2 of tilt, N"),
-        _int("llc", "BLIND_TICKS", rates.blind_ticks,
-             "blind ticks (the rate triple repeating) over which the predicted position and "
-             "velocity are flown; beyond, only the predicted attitude"),
+        _int("llc", "STALE_TICKS", STALE_TICKS,
+             "repeats of the same nonzero rate triple after which the inputs count as frozen"),
         _real("llc", "INPUT_LIMIT_POSITION", INPUT_LIMITS["position"], "input check |position|, m"),
         _real("llc", "INPUT_LIMIT_VELOCITY", INPUT_LIMITS["velocity"], "input check |velocity|, m/s"),
         _real("llc", "INPUT_LIMIT_ANGLE", INPUT_LIMITS["angle"], "input check |angle|, rad"),
         _real("llc", "INPUT_LIMIT_RATE", INPUT_LIMITS["rate"], "input check |rate|, rad/s"),
     ]
-    out += rotor_constants(design)
     for lp in LOOPS:
         name = lp.name
         loop = design.loops[name]
@@ -287,7 +241,6 @@ def design_constants(design) -> list[Constant]:
                                  "reference acceleration (feed-forward), rad/(m/s^2)"))
                 out.append(_real(grp, f"{up}_GR", ax.gr, f"{name} cascade: tilt error to tilt-rate "
                                  "command, KN[2]/KN[3], 1/s"))
-        out += _model_constants(grp, up, name, loop)
         if lp.has_internal_model:
             dphi, gd = loop.im_delta, loop.im_g_d
             for r in range(lp.im_order):

@@ -31,7 +31,7 @@ from arva_es.files import check_output_dir, replace_folder
 
 from . import layout, locate, mathlib
 from .constants import (Constant, c_float, design_constants, f32_decimal, loop_has_internal_model,
-                        loop_sizes, model_terms)
+                        loop_sizes)
 from .layout import INPUT_FIELDS, OUTPUT_FIELDS, STATE_FIELDS, STATUS_SAT_SHIFT
 
 GENERATOR = "arva-es codegen"
@@ -66,7 +66,6 @@ GROUP_TITLES = {
     "plane": "search plane: p_ned = R_P [x_p, y_p, 0] + O_P",
     "shaper": "reference shaper: speed, acceleration and jerk limits of the tracked reference",
     "llc": "low-level controller: protections",
-    "rotors": "rotors as the vehicle makes them (mixer, clipping, lag): the blind-tick predictor's actuators",
     **{f"loop:{lp.name}": lp.title for lp in LOOPS},
 }
 
@@ -151,21 +150,13 @@ def _math_constants() -> list[Constant]:
     return out
 
 
-#: The input words the state's ``nav`` copies, in its order (codegen/layout.py).
-NAV_FIELDS = ("pos_ned_m", "vel_ned_mps", "euler_rad", "rates_body_rps")
-
-
 def _loop_context(lp) -> dict:
     """What the templates know of one loop, from its declaration (design/loop_structure.py):
     sizes, its place, and per state role its index in z (``z``) and input word (``word``)."""
     return {"name": lp.name, "upper": lp.name.upper(), "n": lp.n_state, "n_plant": lp.n_plant,
             "has_im": lp.has_internal_model, "im_order": lp.im_order, "index": lp.index,
             "actuator": lp.actuator, "axis": lp.states[0].axis, "output": lp.output_word,
-            "z": lp.role_index, "word": {s.role: s.word for s in lp.states},
-            "words": [s.word for s in lp.states], "roles": [s.role for s in lp.states],
-            "model_terms": model_terms(lp.n_plant),
-            "mixer_row": ("T", "tau_x", "tau_y", "tau_z").index(lp.input),
-            "nav": {s.role: NAV_FIELDS.index(s.field) * 3 + s.axis for s in lp.states}}
+            "z": lp.role_index, "word": {s.role: s.word for s in lp.states}}
 
 
 def _context(design) -> dict:
@@ -177,8 +168,7 @@ def _context(design) -> dict:
     loops = [_loop_context(lp) for lp in LOOPS]
     # the loops with the full cascade share one C function: one layout of z for all of them
     lateral = [lp for lp in loops if set(lp["z"]) == {"position", "velocity", "angle", "rate"}]
-    if (len({(lp["n_plant"], tuple(sorted(lp["z"].items()))) for lp in lateral}) != 1
-            or lateral[0]["roles"] != ["position", "velocity", "angle", "rate"]):
+    if len({(lp["n_plant"], tuple(sorted(lp["z"].items()))) for lp in lateral}) != 1:
         raise ValueError("the lateral loops (position, velocity, angle, rate) must share one "
                          "state order; arva_es_lateral() serves them all")
     # loops whose internal models have the same binary32 constants share one update function
@@ -228,8 +218,6 @@ def _context(design) -> dict:
         "im_function_of": im_function_of,
         "lateral": lateral[0],
         "n_loops": len(loops),
-        "n_rotors": int(np.asarray(design.mixer).shape[1]),
-        "n_axes": 3,
         "status_sat_shift": STATUS_SAT_SHIFT,
         "status_defines": layout.status_defines(),
         "mode_defines": layout.mode_defines(),

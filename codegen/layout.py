@@ -70,8 +70,7 @@ STATE_FIELDS = (
     Field("have_y", "i32", 1, "nonzero once a valid ARVA sample was taken"),
     Field("since_y", "i32", 1, "ES steps since the last valid sample, saturated at SINCE_MAX"),
     Field("shaping", "i32", 1, "nonzero while the reference shaper follows the ES target"),
-    Field("stale", "i32", 1, "blind ticks in a row (the same nonzero rate triple while the model "
-          "predicts motion), saturated at BLIND_TICKS + 1"),
+    Field("stale", "i32", 1, "consecutive ticks with the same nonzero rate triple, saturated"),
     Field("ref_plane", "real", 2, "ES reference at the start of the ES interval (x_p, y_p), m"),
     Field("delta", "real", 2, "ES reference increment over the interval, interpolated per tick, m"),
     Field("phase", "real", 1, "dither phase omega t, wrapped to [-pi, pi), rad"),
@@ -96,12 +95,6 @@ STATE_FIELDS = (
     Field("sh_vel", "real", 3, "shaped reference velocity, plane axes, m/s"),
     Field("sh_acc", "real", 3, "shaped reference acceleration, plane axes, m/s^2"),
     Field("last_rates", "real", 3, "body rates of the last tick, for the stale-input check"),
-    Field("have_nav", "i32", 1, "nonzero when nav holds a whole vehicle state (the last tick's law "
-          "had every group, measured or predicted)"),
-    Field("nav", "f32", 12, "the vehicle state the law flies on: pos, vel, euler, rates as in the "
-          "input (measured, or predicted on a blind tick)"),
-    Field("rotor", "f32", 4, "the rotor thrusts the commands make (inverse mixer, clipped, rotor lag; "
-          "every tick), N, for the predictor"),
     # one internal-model state per loop that has one, then one saturation word per loop
     # (design/loop_structure.py)
     *(Field(f"xi_{lp.name}", "real", lp.im_order, f"{lp.name} loop internal-model state")
@@ -201,8 +194,6 @@ STATUS_ARVA_GATED = _status("ARVA_GATED", 15, 1, "a flagged sample was outside t
 STATUS_DIG_OVER = _status("DIG_OVER", 16, 1, "DIG and the shaped reference is over the dig point")
 STATUS_DIG_REFUSED = _status("DIG_REFUSED", 17, 1, "an offered dig estimate was not confident: not\n"
                              "entered, or DIG left")
-STATUS_BLIND = _status("BLIND", 18, 1, "the estimator output repeated: the low-level law\n"
-                       "flew on its own prediction of the state")
 STATUS_MODE_MASK = ((1 << STATUS_MODE_BITS) - 1) << STATUS_MODE_SHIFT
 #: The single-bit flags by name (the shifted fields are decoded by :func:`decode_status`).
 STATUS_FLAGS = {f.name.lower(): 1 << f.first for f in STATUS_FIELDS if f.width == 1}

@@ -17,7 +17,7 @@ import math
 import numpy as np
 
 from .checks import Check
-from .vehicle import allocator_torque_per_unit, rotor_lag_gains
+from .vehicle import allocator_torque_per_unit
 from .config import strip_lines
 from .firmware_spec import DIG_OVER_M
 
@@ -86,17 +86,6 @@ def firmware_values(d) -> dict[str, float]:
                 "mission.dig_max_offset2": mis.dig_max_offset_m ** 2, "mission.dig_over2": DIG_OVER_M ** 2})
     arrays = {"geometry.plane_rotation": geo.plane_rotation,
               "geometry.plane_origin": geo.plane_origin}
-    # the blind-tick predictor (codegen/constants.py): rotors, half the hover thrust, hover models
-    out["limits.hover_thrust_n/2"] = 0.5 * lim.hover_thrust_n
-    lag_up, lag_down = rotor_lag_gains(d.config.vehicle, d.rates.ts_llc)
-    out["rotor.lag_up"], out["rotor.lag_down"] = lag_up, lag_down
-    arrays["mixer"] = d.mixer
-    arrays["mixer_inv"] = np.linalg.inv(np.asarray(d.mixer, dtype=float))
-    for name, loop in d.loops.items():
-        a_d = np.asarray(loop.a_d, dtype=float)
-        for r, c in zip(*np.triu_indices(a_d.shape[0], 1)):
-            out[f"loops.{name}.a_d[{r},{c}]"] = float(a_d[r, c])
-        arrays[f"loops.{name}.b_d"] = loop.b_d
     for name, loop in d.loops.items():
         out[f"loops.{name}.u_min"] = loop.u_min
         out[f"loops.{name}.u_max"] = loop.u_max

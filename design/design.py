@@ -27,10 +27,9 @@ from .vehicle import ActuatorLimits, actuator_limits, mixer_matrix
 
 __all__ = ["CBRT_DOMAIN", "Check", "Design", "INPUT_LIMITS", "TRIG_RANGE", "compute_design"]
 
-#: How long the low-level law flies on its own prediction while the estimator output is frozen
-#: (the body-rate triple repeating), s: the position and velocity it predicts are trusted this
-#: long; the attitude prediction carries on beyond it (firmware/CONTROLLER.md, "Blind ticks").
-BLIND_MAX_S = 1.0
+#: Repeats of one nonzero body-rate triple after which the inputs count as frozen (a gyro
+#: with noise never repeats itself; 3 ticks = 12 ms at 250 Hz).
+STALE_TICKS = 3
 
 #: Margins of the ARVA gate over the flight part and the EMI part of the largest change of y.
 GATE_MARGIN_FLIGHT = 1.5
@@ -62,11 +61,6 @@ class Rates:
     @property
     def ticks_per_arva(self) -> int:
         return self.llc_hz // self.arva_hz
-
-    @property
-    def blind_ticks(self) -> int:
-        """Ticks of :data:`BLIND_MAX_S`: the horizon of the predicted position and velocity."""
-        return int(round(BLIND_MAX_S * self.llc_hz))
 
 
 @dataclass(frozen=True)

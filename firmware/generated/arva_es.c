@@ -28,13 +28,6 @@
 #else
 #define ARVA_ES_HOT static inline
 #endif
-/* The blind-tick predictor runs only while the estimator output is frozen: out of line and
- * optimised for size, so that the flash and the 250 Hz path do not pay for it. */
-#if defined(__GNUC__)
-#define ARVA_ES_COLD static __attribute__((noinline, cold))
-#else
-#define ARVA_ES_COLD static
-#endif
 
 /* |x|: one exact instruction (VABS.F32, ANDPS); NaN stays NaN, so |x| <= L is false for it. */
 #if ARVA_ES_REAL_IS_DOUBLE
@@ -78,47 +71,6 @@ static const arva_es_real_t arva_es_vertical_kn[5] = {
     ARVA_ES_VERTICAL_KN_2,
     ARVA_ES_VERTICAL_KN_3,
     ARVA_ES_VERTICAL_KN_4
-};
-
-/* The loops' discrete hover models (A_d above the diagonal row by row, B_d) for the blind-tick
- * predictor. */
-static const arva_es_real_t arva_es_roll_ad[6] = {
-    ARVA_ES_ROLL_AD_0_1, ARVA_ES_ROLL_AD_0_2, ARVA_ES_ROLL_AD_0_3, ARVA_ES_ROLL_AD_1_2, ARVA_ES_ROLL_AD_1_3, ARVA_ES_ROLL_AD_2_3
-};
-static const arva_es_real_t arva_es_roll_bd[4] = {
-    ARVA_ES_ROLL_BD_0, ARVA_ES_ROLL_BD_1, ARVA_ES_ROLL_BD_2, ARVA_ES_ROLL_BD_3
-};
-static const arva_es_real_t arva_es_pitch_ad[6] = {
-    ARVA_ES_PITCH_AD_0_1, ARVA_ES_PITCH_AD_0_2, ARVA_ES_PITCH_AD_0_3, ARVA_ES_PITCH_AD_1_2, ARVA_ES_PITCH_AD_1_3, ARVA_ES_PITCH_AD_2_3
-};
-static const arva_es_real_t arva_es_pitch_bd[4] = {
-    ARVA_ES_PITCH_BD_0, ARVA_ES_PITCH_BD_1, ARVA_ES_PITCH_BD_2, ARVA_ES_PITCH_BD_3
-};
-static const arva_es_real_t arva_es_yaw_ad[1] = {
-    ARVA_ES_YAW_AD_0_1
-};
-static const arva_es_real_t arva_es_yaw_bd[2] = {
-    ARVA_ES_YAW_BD_0, ARVA_ES_YAW_BD_1
-};
-static const arva_es_real_t arva_es_vertical_ad[1] = {
-    ARVA_ES_VERTICAL_AD_0_1
-};
-static const arva_es_real_t arva_es_vertical_bd[2] = {
-    ARVA_ES_VERTICAL_BD_0, ARVA_ES_VERTICAL_BD_1
-};
-
-/* The mixer (rows T, tau_x, tau_y, tau_z; a column per rotor) and its inverse. */
-static const arva_es_real_t arva_es_mix[4][4] = {
-    {ARVA_ES_MIX_0_0, ARVA_ES_MIX_0_1, ARVA_ES_MIX_0_2, ARVA_ES_MIX_0_3},
-    {ARVA_ES_MIX_1_0, ARVA_ES_MIX_1_1, ARVA_ES_MIX_1_2, ARVA_ES_MIX_1_3},
-    {ARVA_ES_MIX_2_0, ARVA_ES_MIX_2_1, ARVA_ES_MIX_2_2, ARVA_ES_MIX_2_3},
-    {ARVA_ES_MIX_3_0, ARVA_ES_MIX_3_1, ARVA_ES_MIX_3_2, ARVA_ES_MIX_3_3}
-};
-static const arva_es_real_t arva_es_mix_inv[4][4] = {
-    {ARVA_ES_MIX_INV_0_0, ARVA_ES_MIX_INV_0_1, ARVA_ES_MIX_INV_0_2, ARVA_ES_MIX_INV_0_3},
-    {ARVA_ES_MIX_INV_1_0, ARVA_ES_MIX_INV_1_1, ARVA_ES_MIX_INV_1_2, ARVA_ES_MIX_INV_1_3},
-    {ARVA_ES_MIX_INV_2_0, ARVA_ES_MIX_INV_2_1, ARVA_ES_MIX_INV_2_2, ARVA_ES_MIX_INV_2_3},
-    {ARVA_ES_MIX_INV_3_0, ARVA_ES_MIX_INV_3_1, ARVA_ES_MIX_INV_3_2, ARVA_ES_MIX_INV_3_3}
 };
 
 static const arva_es_real_t arva_es_r_p[3][3] = {
@@ -201,19 +153,6 @@ void arva_es_reset(arva_es_state_t *state)
         int32_t i;
         for (i = 0; i < 3; ++i) {
             state->last_rates[i] = ARVA_ES_R(0.0f);
-        }
-    }
-    state->have_nav = 0;
-    {
-        int32_t i;
-        for (i = 0; i < 12; ++i) {
-            state->nav[i] = 0.0f;
-        }
-    }
-    {
-        int32_t i;
-        for (i = 0; i < 4; ++i) {
-            state->rotor[i] = 0.0f;
         }
     }
     {
@@ -695,177 +634,34 @@ ARVA_ES_HOT uint32_t arva_es_limit3(arva_es_real_t x[3], arva_es_real_t lim)
     return limited;
 }
 
-/* One tick of a lateral loop's hover model, [p, v, a, w] = A_d [p, v, a, w] + B_d u, with the
- * angle taken from its trim in the rows it accelerates (the internal model's tilt: the wind
- * and drag it balances). */
-ARVA_ES_COLD void arva_es_predict_lateral(const arva_es_real_t ad[6], const arva_es_real_t bd[4], float *p,
-                                    float *v, float *a, float *w, arva_es_real_t u, arva_es_real_t trim)
-{
-    const arva_es_real_t p0 = (arva_es_real_t)*p;
-    const arva_es_real_t v0 = (arva_es_real_t)*v;
-    const arva_es_real_t a0 = (arva_es_real_t)*a;
-    const arva_es_real_t w0 = (arva_es_real_t)*w;
-    const arva_es_real_t d = a0 - trim;
-    const arva_es_real_t p1 = (((p0 + (ad[0] * v0)) + (ad[1] * d)) + (ad[2] * w0)) + (bd[0] * u);
-    const arva_es_real_t v1 = ((v0 + (ad[3] * d)) + (ad[4] * w0)) + (bd[1] * u);
-    const arva_es_real_t a1 = (a0 + (ad[5] * w0)) + (bd[2] * u);
-    const arva_es_real_t w1 = w0 + (bd[3] * u);
-    *p = (float)p1;
-    *v = (float)v1;
-    *a = (float)a1;
-    *w = (float)w1;
-}
-
-/* One tick of a two-state loop's hover model, [x, x'] = A_d [x, x'] + B_d u. */
-ARVA_ES_COLD void arva_es_predict_pair(const arva_es_real_t ad[1], const arva_es_real_t bd[2], float *x,
-                                 float *xd, arva_es_real_t u)
-{
-    const arva_es_real_t x0 = (arva_es_real_t)*x;
-    const arva_es_real_t v0 = (arva_es_real_t)*xd;
-    const arva_es_real_t x1 = (x0 + (ad[0] * v0)) + (bd[0] * u);
-    const arva_es_real_t v1 = v0 + (bd[1] * u);
-    *x = (float)x1;
-    *xd = (float)v1;
-}
-
-/* nav one tick on under what the rotors deliver: each loop's hover model; the lateral loops'
- * trim is their internal model's tilt, the thrust's the hover thrust over the tilt's cosine
- * (CONTROLLER.md, "Blind ticks"). */
-ARVA_ES_COLD void arva_es_predict(arva_es_state_t *state)
-{
-    arva_es_real_t del[4];
-    arva_es_real_t tilt2;
-    float *x = state->nav;
-    int32_t i;
-    /* what the rotors deliver: [T, tau_x, tau_y, tau_z] */
-    for (i = 0; i < 4; ++i) {
-        del[i] = (((arva_es_mix[i][0] * (arva_es_real_t)state->rotor[0]) + (arva_es_mix[i][1] * (arva_es_real_t)state->rotor[1]))
-                  + (arva_es_mix[i][2] * (arva_es_real_t)state->rotor[2])) + (arva_es_mix[i][3] * (arva_es_real_t)state->rotor[3]);
-    }
-    /* squared tilt: the thrust that holds the height is about HOVER_THRUST (1 + tilt^2 / 2) */
-    tilt2 = (arva_es_real_t)x[6] * (arva_es_real_t)x[6] + (arva_es_real_t)x[7] * (arva_es_real_t)x[7];
-    arva_es_predict_lateral(arva_es_roll_ad, arva_es_roll_bd,
-&x[1], &x[4], &x[6], &x[9], del[1],
-                            arva_es_im_part(arva_es_roll_ki, state->xi_roll));
-    arva_es_predict_lateral(arva_es_pitch_ad, arva_es_pitch_bd,
-&x[0], &x[3], &x[7], &x[10], del[2],
-                            arva_es_im_part(arva_es_pitch_ki, state->xi_pitch));
-    arva_es_predict_pair(arva_es_yaw_ad, arva_es_yaw_bd, &x[8], &x[11],
-                         del[3]);
-    arva_es_predict_pair(arva_es_vertical_ad, arva_es_vertical_bd, &x[2], &x[5],
-                         (del[0] - ARVA_ES_HOVER_THRUST) - ARVA_ES_HOVER_HALF * tilt2);
-}
-
-/* The rotor thrusts this tick's actuator words make: the inverse mixer, clipped to [0,
- * ROTOR_MAX], through the rotor lag (faster spinning up); a word outside [0, ROTOR_MAX]
- * (corrupted) restarts at its command. */
-ARVA_ES_HOT void arva_es_rotor_step(arva_es_state_t *state, const arva_es_output_t *output)
-{
-    const arva_es_real_t w0 = (arva_es_real_t)output->thrust_n;
-    const arva_es_real_t w1 = (arva_es_real_t)output->torque_nm[0];
-    const arva_es_real_t w2 = (arva_es_real_t)output->torque_nm[1];
-    const arva_es_real_t w3 = (arva_es_real_t)output->torque_nm[2];
-    int32_t r;
-    for (r = 0; r < 4; ++r) {
-        arva_es_real_t t = (((arva_es_mix_inv[r][0] * w0) + (arva_es_mix_inv[r][1] * w1)) + (arva_es_mix_inv[r][2] * w2))
-                           + (arva_es_mix_inv[r][3] * w3);
-        arva_es_real_t f = (arva_es_real_t)state->rotor[r];
-        if (t > ARVA_ES_ROTOR_MAX) {
-            t = ARVA_ES_ROTOR_MAX;
-        } else if (t < ARVA_ES_R(0.0f)) {
-            t = ARVA_ES_R(0.0f);
-        } else {
-            /* inside the rotor range */
-        }
-        if (!((f >= ARVA_ES_R(0.0f)) && (f <= ARVA_ES_ROTOR_MAX))) {
-            f = t;
-        }
-        state->rotor[r] = (float)(f + ((t > f) ? ARVA_ES_LAG_UP : ARVA_ES_LAG_DOWN) * (t - f));
-    }
-}
-
-/* The 12 navigation words of the input (pos, vel, euler, rates) into nav (the state the law
- * flies on when it is measured). */
-ARVA_ES_HOT void arva_es_take_nav(arva_es_state_t *state, const arva_es_input_t *input)
-{
-    int32_t i;
-    for (i = 0; i < 3; ++i) {
-        state->nav[i] = input->pos_ned_m[i];
-        state->nav[3 + i] = input->vel_ned_mps[i];
-        state->nav[6 + i] = input->euler_rad[i];
-        state->nav[9 + i] = input->rates_body_rps[i];
-    }
-}
-
-/* a and b differ as floats (false for NaN). */
-static bool arva_es_differs(float a, float b)
-{
-    return (a < b) || (a > b);
-}
-
-/* The model predicts motion: a word of the prediction (nav) differs from the measurement. */
-ARVA_ES_COLD bool arva_es_moved(const arva_es_state_t *state, const arva_es_input_t *input)
-{
-    int32_t i;
-    bool moved = false;
-    for (i = 0; i < 3; ++i) {
-        moved = moved || arva_es_differs(input->pos_ned_m[i], state->nav[i])
-                || arva_es_differs(input->vel_ned_mps[i], state->nav[3 + i])
-                || arva_es_differs(input->euler_rad[i], state->nav[6 + i])
-                || arva_es_differs(input->rates_body_rps[i], state->nav[9 + i]);
-    }
-    return moved;
-}
-
-/* A gyro never repeats a nonzero triple exactly: a repeated one while the model predicts
- * motion means the estimator output is frozen, and the law flies on the prediction (a blind
- * tick; stale counts it), the position and velocity for BLIND_TICKS ticks, the attitude
- * beyond.  Leaves in nav the state the law flies on (measured or predicted) and returns the
- * groups to use (CONTROLLER.md, "Blind ticks"). */
-ARVA_ES_HOT uint32_t arva_es_blind_groups(arva_es_state_t *state, const arva_es_input_t *input, uint32_t groups)
+/* A gyro never repeats a nonzero triple exactly: after STALE_TICKS repeats the estimator
+ * output is taken as frozen and every group as invalid.  Returns the groups to use. */
+ARVA_ES_HOT uint32_t arva_es_fresh_groups(arva_es_state_t *state, const arva_es_input_t *input,
+                                          uint32_t groups)
 {
     const arva_es_real_t r0 = (arva_es_real_t)input->rates_body_rps[0];
     const arva_es_real_t r1 = (arva_es_real_t)input->rates_body_rps[1];
     const arva_es_real_t r2 = (arva_es_real_t)input->rates_body_rps[2];
     /* equality written without == (-Wfloat-equal in PX4); NaN counts as equal, and NaN rates
-     * make the rate group invalid (no blind tick) */
+     * make the rate group invalid anyway */
     const bool same = !(r0 < state->last_rates[0]) && !(r0 > state->last_rates[0])
                          && !(r1 < state->last_rates[1]) && !(r1 > state->last_rates[1])
                          && !(r2 < state->last_rates[2]) && !(r2 > state->last_rates[2]);
     const bool zero = !(r0 < ARVA_ES_R(0.0f)) && !(r0 > ARVA_ES_R(0.0f)) && !(r1 < ARVA_ES_R(0.0f))
                          && !(r1 > ARVA_ES_R(0.0f)) && !(r2 < ARVA_ES_R(0.0f)) && !(r2 > ARVA_ES_R(0.0f));
+    if (same && !zero) {
+        if ((state->stale >= 0) && (state->stale < ARVA_ES_STALE_TICKS)) {
+            state->stale = state->stale + 1;
+        } else {
+            state->stale = ARVA_ES_STALE_TICKS;
+        }
+    } else {
+        state->stale = 0;
+    }
     state->last_rates[0] = r0;
     state->last_rates[1] = r1;
     state->last_rates[2] = r2;
-    bool blind = false;
-    uint32_t used = groups;
-    if (same && !zero && (groups == ARVA_ES_GROUP_ALL) && (state->have_nav != 0)) {
-        arva_es_predict(state); /* nav: the last tick's state, one tick on */
-        blind = (state->stale > 0) || arva_es_moved(state, input);
-    }
-    if (blind) {
-        used = arva_es_group_valid(&state->nav[0], ARVA_ES_INPUT_LIMIT_POSITION, ARVA_ES_GROUP_POSITION)
-               | arva_es_group_valid(&state->nav[3], ARVA_ES_INPUT_LIMIT_VELOCITY, ARVA_ES_GROUP_VELOCITY)
-               | arva_es_group_valid(&state->nav[6], ARVA_ES_INPUT_LIMIT_ANGLE, ARVA_ES_GROUP_ANGLE)
-               | arva_es_group_valid(&state->nav[9], ARVA_ES_INPUT_LIMIT_RATE, ARVA_ES_GROUP_RATE);
-        if ((state->stale >= 0) && (state->stale <= ARVA_ES_BLIND_TICKS)) {
-            state->stale = state->stale + 1;
-        } else {
-            state->stale = ARVA_ES_BLIND_TICKS + 1;
-        }
-    } else {
-        arva_es_take_nav(state, input);
-        state->stale = 0;
-    }
-    if (used == ARVA_ES_GROUP_ALL) {
-        state->have_nav = 1;
-    } else {
-        state->have_nav = 0;
-    }
-    if (state->stale > ARVA_ES_BLIND_TICKS) {
-        used = used & (ARVA_ES_GROUP_ANGLE | ARVA_ES_GROUP_RATE); /* beyond the horizon: attitude only */
-    }
-    return used;
+    return (state->stale >= ARVA_ES_STALE_TICKS) ? 0u : groups;
 }
 
 ARVA_ES_HOT void arva_es_zero_im(arva_es_real_t x[3])
@@ -877,13 +673,9 @@ ARVA_ES_HOT void arva_es_zero_im(arva_es_real_t x[3])
 
 /* The low-level step with the input groups already known (arva_es_input_groups()); the
  * velocity and acceleration references are the shaper's, in NED axes. */
-static void arva_es_shaper_start(arva_es_state_t *state, const arva_es_input_t *input);
-
 static uint32_t arva_es_llc(arva_es_state_t *state, const arva_es_input_t *input, uint32_t valid,
-                            const arva_es_real_t ref_in[3], arva_es_output_t *output)
+                            const arva_es_real_t ref_ned[3], arva_es_output_t *output)
 {
-    const bool was_blind = state->stale != 0;
-    arva_es_real_t ref_ned[3];
     arva_es_real_t ref_vel[3];
     arva_es_real_t ref_acc[3];
     uint32_t groups;
@@ -892,22 +684,9 @@ static uint32_t arva_es_llc(arva_es_state_t *state, const arva_es_input_t *input
     uint32_t sat[4];
     uint32_t bits = 0u;
 
-    ref_ned[0] = ref_in[0];
-    ref_ned[1] = ref_in[1];
-    ref_ned[2] = ref_in[2];
-    groups = arva_es_blind_groups(state, input, valid); /* state->nav: the state the law flies on */
-    if (state->stale != 0) {
-        bits = ARVA_ES_STATUS_BLIND;
-    } else if (was_blind && ((valid & ARVA_ES_GROUP_NAV) == ARVA_ES_GROUP_NAV)) {
-        /* the blind stretch is over: the reference rejoins from the vehicle, as after an outage
-         * (the prediction's error is not flown as a step) */
-        arva_es_shaper_start(state, input);
-        arva_es_point_to_ned(state->sh_pos, ref_ned);
-    } else {
-        /* measured, and the reference as the tick shaped it */
-    }
     arva_es_rotate_to_ned(state->sh_vel, ref_vel);
     arva_es_rotate_to_ned(state->sh_acc, ref_acc);
+    groups = arva_es_fresh_groups(state, input, valid);
     ref_ok = arva_es_plausible(ref_ned[0], ARVA_ES_INPUT_LIMIT_POSITION)
              && arva_es_plausible(ref_ned[1], ARVA_ES_INPUT_LIMIT_POSITION)
              && arva_es_plausible(ref_ned[2], ARVA_ES_INPUT_LIMIT_POSITION)
@@ -926,9 +705,9 @@ static uint32_t arva_es_llc(arva_es_state_t *state, const arva_es_input_t *input
         arva_es_real_t vc[3];
         arva_es_real_t tc[2];
         uint32_t lim;
-        e[0] = arva_es_clamp_error((arva_es_real_t)state->nav[0] - ref_ned[0]);
-        e[1] = arva_es_clamp_error((arva_es_real_t)state->nav[1] - ref_ned[1]);
-        e[2] = arva_es_clamp_error((arva_es_real_t)state->nav[2] - ref_ned[2]);
+        e[0] = arva_es_clamp_error((arva_es_real_t)input->pos_ned_m[0] - ref_ned[0]);
+        e[1] = arva_es_clamp_error((arva_es_real_t)input->pos_ned_m[1] - ref_ned[1]);
+        e[2] = arva_es_clamp_error((arva_es_real_t)input->pos_ned_m[2] - ref_ned[2]);
         /* velocity command: the reference's velocity plus the position loop, |vc| <= V_MAX */
         vc[0] = ref_vel[0] - (e[0] * ARVA_ES_PITCH_KPV);
         vc[1] = ref_vel[1] - (e[1] * ARVA_ES_ROLL_KPV);
@@ -940,22 +719,22 @@ static uint32_t arva_es_llc(arva_es_state_t *state, const arva_es_input_t *input
         /* tilt command (roll, pitch): the reference's acceleration, the velocity loop and
          * the internal model (orbit and wind), |tc| <= MAX_TILT */
         tc[0] = ((ref_acc[1] * ARVA_ES_ROLL_AFF)
-                 + ((vc[1] - (arva_es_real_t)state->nav[4]) * ARVA_ES_ROLL_GT))
+                 + ((vc[1] - (arva_es_real_t)input->vel_ned_mps[1]) * ARVA_ES_ROLL_GT))
                 + arva_es_im_part(arva_es_roll_ki, state->xi_roll);
         tc[1] = ((ref_acc[0] * ARVA_ES_PITCH_AFF)
-                 + ((vc[0] - (arva_es_real_t)state->nav[3]) * ARVA_ES_PITCH_GT))
+                 + ((vc[0] - (arva_es_real_t)input->vel_ned_mps[0]) * ARVA_ES_PITCH_GT))
                 + arva_es_im_part(arva_es_pitch_ki, state->xi_pitch);
         lim = arva_es_limit2(tc, ARVA_ES_MAX_TILT) << 1u;
         sat[0] = sat[0] | lim
-                 | arva_es_attitude(tc[0], (arva_es_real_t)state->nav[6],
-                                    (arva_es_real_t)state->nav[9], ARVA_ES_ROLL_GR,
+                 | arva_es_attitude(tc[0], (arva_es_real_t)input->euler_rad[0],
+                                    (arva_es_real_t)input->rates_body_rps[0], ARVA_ES_ROLL_GR,
                                     arva_es_roll_kn[3], ARVA_ES_ROLL_U_MAX, &u[0]);
         sat[1] = sat[1] | lim
-                 | arva_es_attitude(tc[1], (arva_es_real_t)state->nav[7],
-                                    (arva_es_real_t)state->nav[10], ARVA_ES_PITCH_GR,
+                 | arva_es_attitude(tc[1], (arva_es_real_t)input->euler_rad[1],
+                                    (arva_es_real_t)input->rates_body_rps[1], ARVA_ES_PITCH_GR,
                                     arva_es_pitch_kn[3], ARVA_ES_PITCH_U_MAX, &u[1]);
         /* thrust: vertical velocity loop plus the internal model, about hover */
-        u[3] = (((arva_es_real_t)state->nav[5] - vc[2]) * arva_es_vertical_kn[1])
+        u[3] = (((arva_es_real_t)input->vel_ned_mps[2] - vc[2]) * arva_es_vertical_kn[1])
                + arva_es_im_part(&arva_es_vertical_kn[2], state->xi_vertical);
         u[3] = u[3] + ARVA_ES_HOVER_THRUST;
         if (u[3] > ARVA_ES_VERTICAL_U_MAX) {
@@ -967,31 +746,30 @@ static uint32_t arva_es_llc(arva_es_state_t *state, const arva_es_input_t *input
         } else {
             /* inside the thrust range (NaN: arva_es_safe_clamp below) */
         }
-        /* anti-windup: an internal model moves only while its loop is inside every limit, and
-         * not on a blind tick (the predicted error would teach it nothing) */
-        if ((sat[0] == 0u) && (state->stale == 0)) {
+        /* anti-windup: an internal model moves only while its loop is inside every limit */
+        if (sat[0] == 0u) {
             arva_es_roll_internal_model(state->xi_roll, e[1]);
         }
-        if ((sat[1] == 0u) && (state->stale == 0)) {
+        if (sat[1] == 0u) {
             arva_es_roll_internal_model(state->xi_pitch, e[0]);
         }
-        if ((sat[3] == 0u) && (state->stale == 0)) {
+        if (sat[3] == 0u) {
             arva_es_roll_internal_model(state->xi_vertical, e[2]);
         }
     } else {
         /* fallback: hover thrust; level the vehicle with the attitude part of the roll and
          * pitch laws if angles and rates are valid, else damp the rates if they are, else
          * no torque.  The internal models do not move. */
-        bits |= ARVA_ES_STATUS_INPUT_INVALID | ((~groups & ARVA_ES_GROUP_ALL) << ARVA_ES_STATUS_GROUP_SHIFT)
-                | (ref_ok ? 0u : ARVA_ES_STATUS_REF_INVALID);
+        bits = ARVA_ES_STATUS_INPUT_INVALID | ((~groups & ARVA_ES_GROUP_ALL) << ARVA_ES_STATUS_GROUP_SHIFT)
+               | (ref_ok ? 0u : ARVA_ES_STATUS_REF_INVALID);
         u[3] = ARVA_ES_HOVER_THRUST;
         if ((groups & ARVA_ES_GROUP_RATE) != 0u) {
             const bool ang_ok = (groups & ARVA_ES_GROUP_ANGLE) != 0u;
-            u[0] = arva_es_roll_kn[3] * (arva_es_real_t)state->nav[9];
-            u[1] = arva_es_pitch_kn[3] * (arva_es_real_t)state->nav[10];
+            u[0] = arva_es_roll_kn[3] * (arva_es_real_t)input->rates_body_rps[0];
+            u[1] = arva_es_pitch_kn[3] * (arva_es_real_t)input->rates_body_rps[1];
             if (ang_ok) {
-                u[0] = arva_es_roll_kn[2] * (arva_es_real_t)state->nav[6] + u[0];
-                u[1] = arva_es_pitch_kn[2] * (arva_es_real_t)state->nav[7] + u[1];
+                u[0] = arva_es_roll_kn[2] * (arva_es_real_t)input->euler_rad[0] + u[0];
+                u[1] = arva_es_pitch_kn[2] * (arva_es_real_t)input->euler_rad[1] + u[1];
             }
             sat[0] = arva_es_clip(&u[0], ARVA_ES_ROLL_U_MAX) << 2u;
             sat[1] = arva_es_clip(&u[1], ARVA_ES_PITCH_U_MAX) << 2u;
@@ -1002,9 +780,9 @@ static uint32_t arva_es_llc(arva_es_state_t *state, const arva_es_input_t *input
     }
     /* yaw: [wrap(yaw), rate_r], no internal model; rate damping alone without the angle */
     if ((groups & ARVA_ES_GROUP_RATE) != 0u) {
-        u[2] = arva_es_yaw_kn[1] * (arva_es_real_t)state->nav[11];
+        u[2] = arva_es_yaw_kn[1] * (arva_es_real_t)input->rates_body_rps[2];
         if ((groups & ARVA_ES_GROUP_ANGLE) != 0u) {
-            u[2] = arva_es_yaw_kn[0] * arva_es_wrap_angle((arva_es_real_t)state->nav[8]) + u[2];
+            u[2] = arva_es_yaw_kn[0] * arva_es_wrap_angle((arva_es_real_t)input->euler_rad[2]) + u[2];
         }
         sat[2] = arva_es_clip(&u[2], ARVA_ES_YAW_U_MAX) << 2u;
     } else {
@@ -1037,7 +815,6 @@ static uint32_t arva_es_llc(arva_es_state_t *state, const arva_es_input_t *input
     bits |= arva_es_sat_bit(sat[2], 2u);
     state->sat[3] = (int32_t)sat[3];
     bits |= arva_es_sat_bit(sat[3], 3u);
-    arva_es_rotor_step(state, output);
     return bits;
 }
 

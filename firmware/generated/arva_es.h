@@ -102,8 +102,6 @@ extern "C" {
 #define ARVA_ES_STATUS_DIG_OVER ((uint32_t)1u << 16)     /**< DIG and the shaped reference is over the dig point */
 #define ARVA_ES_STATUS_DIG_REFUSED ((uint32_t)1u << 17)  /**< an offered dig estimate was not confident: not
                                                               entered, or DIG left */
-#define ARVA_ES_STATUS_BLIND ((uint32_t)1u << 18)        /**< the estimator output repeated: the low-level law
-                                                              flew on its own prediction of the state */
 
 /** Input groups (arva_es_input_groups(), status bits 10..13 when invalid). */
 #define ARVA_ES_GROUP_POSITION ((uint32_t)1u << 0)
@@ -144,7 +142,7 @@ typedef struct {
     int32_t have_y; /**< nonzero once a valid ARVA sample was taken */
     int32_t since_y; /**< ES steps since the last valid sample, saturated at SINCE_MAX */
     int32_t shaping; /**< nonzero while the reference shaper follows the ES target */
-    int32_t stale; /**< blind ticks in a row (the same nonzero rate triple while the model predicts motion), saturated at BLIND_TICKS + 1 */
+    int32_t stale; /**< consecutive ticks with the same nonzero rate triple, saturated */
     arva_es_real_t ref_plane[2]; /**< ES reference at the start of the ES interval (x_p, y_p), m */
     arva_es_real_t delta[2]; /**< ES reference increment over the interval, interpolated per tick, m */
     arva_es_real_t phase; /**< dither phase omega t, wrapped to [-pi, pi), rad */
@@ -166,9 +164,6 @@ typedef struct {
     arva_es_real_t sh_vel[3]; /**< shaped reference velocity, plane axes, m/s */
     arva_es_real_t sh_acc[3]; /**< shaped reference acceleration, plane axes, m/s^2 */
     arva_es_real_t last_rates[3]; /**< body rates of the last tick, for the stale-input check */
-    int32_t have_nav; /**< nonzero when nav holds a whole vehicle state (the last tick's law had every group, measured or predicted) */
-    float nav[12]; /**< the vehicle state the law flies on: pos, vel, euler, rates as in the input (measured, or predicted on a blind tick) */
-    float rotor[4]; /**< the rotor thrusts the commands make (inverse mixer, clipped, rotor lag; every tick), N, for the predictor */
     arva_es_real_t xi_roll[3]; /**< roll loop internal-model state */
     arva_es_real_t xi_pitch[3]; /**< pitch loop internal-model state */
     arva_es_real_t xi_vertical[3]; /**< vertical loop internal-model state */

@@ -98,49 +98,11 @@
 #define ARVA_ES_MAX_TILT ((arva_es_real_t)6.10899985e-01f) /* 0.6109: largest tilt vector |(roll, pitch)| the cascade commands, rad */
 #define ARVA_ES_MAX_TILT_RATE ((arva_es_real_t)2.50000000e+00f) /* 2.5: largest roll or pitch rate the cascade commands, rad/s */
 #define ARVA_ES_HOVER_THRUST ((arva_es_real_t)1.47150002e+01f) /* 14.715: hover thrust M g, N (vertical loop offset and the safe output) */
-#define ARVA_ES_HOVER_HALF ((arva_es_real_t)7.35750008e+00f) /* 7.3575: HOVER_THRUST / 2: the blind-tick predictor's thrust trim per rad^2 of tilt, N */
-#define ARVA_ES_BLIND_TICKS 250 /* blind ticks (the rate triple repeating) over which the predicted position and velocity are flown; beyond, only the predicted attitude */
+#define ARVA_ES_STALE_TICKS 3 /* repeats of the same nonzero rate triple after which the inputs count as frozen */
 #define ARVA_ES_INPUT_LIMIT_POSITION ((arva_es_real_t)1.00000000e+05f) /* 100000.0: input check |position|, m */
 #define ARVA_ES_INPUT_LIMIT_VELOCITY ((arva_es_real_t)1.00000000e+02f) /* 100.0: input check |velocity|, m/s */
 #define ARVA_ES_INPUT_LIMIT_ANGLE ((arva_es_real_t)6.28318548e+00f) /* 6.2831855: input check |angle|, rad */
 #define ARVA_ES_INPUT_LIMIT_RATE ((arva_es_real_t)5.00000000e+01f) /* 50.0: input check |rate|, rad/s */
-
-/* --- rotors as the vehicle makes them (mixer, clipping, lag): the blind-tick predictor's actuators --- */
-#define ARVA_ES_MIX_0_0 ((arva_es_real_t)1.00000000e+00f) /* 1.0: mixer [0][0]: row T, tau_x, tau_y, tau_z per N of rotor 0 */
-#define ARVA_ES_MIX_0_1 ((arva_es_real_t)1.00000000e+00f) /* 1.0: mixer [0][1]: row T, tau_x, tau_y, tau_z per N of rotor 1 */
-#define ARVA_ES_MIX_0_2 ((arva_es_real_t)1.00000000e+00f) /* 1.0: mixer [0][2]: row T, tau_x, tau_y, tau_z per N of rotor 2 */
-#define ARVA_ES_MIX_0_3 ((arva_es_real_t)1.00000000e+00f) /* 1.0: mixer [0][3]: row T, tau_x, tau_y, tau_z per N of rotor 3 */
-#define ARVA_ES_MIX_1_0 ((arva_es_real_t)-2.19999999e-01f) /* -0.22: mixer [1][0]: row T, tau_x, tau_y, tau_z per N of rotor 0 */
-#define ARVA_ES_MIX_1_1 ((arva_es_real_t)2.00000003e-01f) /* 0.2: mixer [1][1]: row T, tau_x, tau_y, tau_z per N of rotor 1 */
-#define ARVA_ES_MIX_1_2 ((arva_es_real_t)2.19999999e-01f) /* 0.22: mixer [1][2]: row T, tau_x, tau_y, tau_z per N of rotor 2 */
-#define ARVA_ES_MIX_1_3 ((arva_es_real_t)-2.00000003e-01f) /* -0.2: mixer [1][3]: row T, tau_x, tau_y, tau_z per N of rotor 3 */
-#define ARVA_ES_MIX_2_0 ((arva_es_real_t)1.29999995e-01f) /* 0.13: mixer [2][0]: row T, tau_x, tau_y, tau_z per N of rotor 0 */
-#define ARVA_ES_MIX_2_1 ((arva_es_real_t)-1.29999995e-01f) /* -0.13: mixer [2][1]: row T, tau_x, tau_y, tau_z per N of rotor 1 */
-#define ARVA_ES_MIX_2_2 ((arva_es_real_t)1.29999995e-01f) /* 0.13: mixer [2][2]: row T, tau_x, tau_y, tau_z per N of rotor 2 */
-#define ARVA_ES_MIX_2_3 ((arva_es_real_t)-1.29999995e-01f) /* -0.13: mixer [2][3]: row T, tau_x, tau_y, tau_z per N of rotor 3 */
-#define ARVA_ES_MIX_3_0 ((arva_es_real_t)5.99999987e-02f) /* 0.06: mixer [3][0]: row T, tau_x, tau_y, tau_z per N of rotor 0 */
-#define ARVA_ES_MIX_3_1 ((arva_es_real_t)5.99999987e-02f) /* 0.06: mixer [3][1]: row T, tau_x, tau_y, tau_z per N of rotor 1 */
-#define ARVA_ES_MIX_3_2 ((arva_es_real_t)-5.99999987e-02f) /* -0.06: mixer [3][2]: row T, tau_x, tau_y, tau_z per N of rotor 2 */
-#define ARVA_ES_MIX_3_3 ((arva_es_real_t)-5.99999987e-02f) /* -0.06: mixer [3][3]: row T, tau_x, tau_y, tau_z per N of rotor 3 */
-#define ARVA_ES_MIX_INV_0_0 ((arva_es_real_t)2.50000000e-01f) /* 0.25: inverse mixer [0][0]: rotor 0 per unit of [T, tau_x, tau_y, tau_z] */
-#define ARVA_ES_MIX_INV_0_1 ((arva_es_real_t)-1.19047618e+00f) /* -1.1904762: inverse mixer [0][1]: rotor 0 per unit of [T, tau_x, tau_y, tau_z] */
-#define ARVA_ES_MIX_INV_0_2 ((arva_es_real_t)1.92307687e+00f) /* 1.9230769: inverse mixer [0][2]: rotor 0 per unit of [T, tau_x, tau_y, tau_z] */
-#define ARVA_ES_MIX_INV_0_3 ((arva_es_real_t)3.96825385e+00f) /* 3.9682539: inverse mixer [0][3]: rotor 0 per unit of [T, tau_x, tau_y, tau_z] */
-#define ARVA_ES_MIX_INV_1_0 ((arva_es_real_t)2.50000000e-01f) /* 0.25: inverse mixer [1][0]: rotor 1 per unit of [T, tau_x, tau_y, tau_z] */
-#define ARVA_ES_MIX_INV_1_1 ((arva_es_real_t)1.19047618e+00f) /* 1.1904762: inverse mixer [1][1]: rotor 1 per unit of [T, tau_x, tau_y, tau_z] */
-#define ARVA_ES_MIX_INV_1_2 ((arva_es_real_t)-1.92307687e+00f) /* -1.9230769: inverse mixer [1][2]: rotor 1 per unit of [T, tau_x, tau_y, tau_z] */
-#define ARVA_ES_MIX_INV_1_3 ((arva_es_real_t)4.36507940e+00f) /* 4.3650794: inverse mixer [1][3]: rotor 1 per unit of [T, tau_x, tau_y, tau_z] */
-#define ARVA_ES_MIX_INV_2_0 ((arva_es_real_t)2.50000000e-01f) /* 0.25: inverse mixer [2][0]: rotor 2 per unit of [T, tau_x, tau_y, tau_z] */
-#define ARVA_ES_MIX_INV_2_1 ((arva_es_real_t)1.19047618e+00f) /* 1.1904762: inverse mixer [2][1]: rotor 2 per unit of [T, tau_x, tau_y, tau_z] */
-#define ARVA_ES_MIX_INV_2_2 ((arva_es_real_t)1.92307687e+00f) /* 1.9230769: inverse mixer [2][2]: rotor 2 per unit of [T, tau_x, tau_y, tau_z] */
-#define ARVA_ES_MIX_INV_2_3 ((arva_es_real_t)-3.96825385e+00f) /* -3.9682539: inverse mixer [2][3]: rotor 2 per unit of [T, tau_x, tau_y, tau_z] */
-#define ARVA_ES_MIX_INV_3_0 ((arva_es_real_t)2.50000000e-01f) /* 0.25: inverse mixer [3][0]: rotor 3 per unit of [T, tau_x, tau_y, tau_z] */
-#define ARVA_ES_MIX_INV_3_1 ((arva_es_real_t)-1.19047618e+00f) /* -1.1904762: inverse mixer [3][1]: rotor 3 per unit of [T, tau_x, tau_y, tau_z] */
-#define ARVA_ES_MIX_INV_3_2 ((arva_es_real_t)-1.92307687e+00f) /* -1.9230769: inverse mixer [3][2]: rotor 3 per unit of [T, tau_x, tau_y, tau_z] */
-#define ARVA_ES_MIX_INV_3_3 ((arva_es_real_t)-4.36507940e+00f) /* -4.3650794: inverse mixer [3][3]: rotor 3 per unit of [T, tau_x, tau_y, tau_z] */
-#define ARVA_ES_ROTOR_MAX ((arva_es_real_t)7.06640005e+00f) /* 7.0664: largest rotor thrust, N */
-#define ARVA_ES_LAG_UP ((arva_es_real_t)2.73850977e-01f) /* 0.27385098: rotor lag per tick spinning up, 1 - exp(-Ts / tau_up) */
-#define ARVA_ES_LAG_DOWN ((arva_es_real_t)1.47856206e-01f) /* 0.1478562: rotor lag per tick spinning down, 1 - exp(-Ts / tau_down) */
 
 /* --- roll loop (torque x, N m): z = [e_y, v_y, phi, phi_dot, eta1, eta2, eta3] --- */
 #define ARVA_ES_ROLL_KN_0 ((arva_es_real_t)-1.85219021e+01f) /* -18.521902: roll loop -K[0] (state e_y) */
@@ -159,16 +121,6 @@
 #define ARVA_ES_ROLL_GT ((arva_es_real_t)6.07583940e-01f) /* 0.60758394: roll cascade: velocity error to tilt command, KN[1]/KN[2], rad/(m/s) */
 #define ARVA_ES_ROLL_AFF ((arva_es_real_t)1.01936802e-01f) /* 0.1019368: roll cascade: tilt per m/s^2 of reference acceleration (feed-forward), rad/(m/s^2) */
 #define ARVA_ES_ROLL_GR ((arva_es_real_t)1.12384415e+01f) /* 11.238441: roll cascade: tilt error to tilt-rate command, KN[2]/KN[3], 1/s */
-#define ARVA_ES_ROLL_AD_0_1 ((arva_es_real_t)4.00000019e-03f) /* 0.004: roll loop hover model A_d[0][1] */
-#define ARVA_ES_ROLL_AD_0_2 ((arva_es_real_t)7.84799995e-05f) /* 7.848e-05: roll loop hover model A_d[0][2] */
-#define ARVA_ES_ROLL_AD_0_3 ((arva_es_real_t)1.04640002e-07f) /* 1.0464e-07: roll loop hover model A_d[0][3] */
-#define ARVA_ES_ROLL_AD_1_2 ((arva_es_real_t)3.92399989e-02f) /* 0.03924: roll loop hover model A_d[1][2] */
-#define ARVA_ES_ROLL_AD_1_3 ((arva_es_real_t)7.84799995e-05f) /* 7.848e-05: roll loop hover model A_d[1][3] */
-#define ARVA_ES_ROLL_AD_2_3 ((arva_es_real_t)4.00000019e-03f) /* 0.004: roll loop hover model A_d[2][3] */
-#define ARVA_ES_ROLL_BD_0 ((arva_es_real_t)3.59278962e-09f) /* 3.5927896e-09: roll loop hover model B_d[0] */
-#define ARVA_ES_ROLL_BD_1 ((arva_es_real_t)3.59278965e-06f) /* 3.5927897e-06: roll loop hover model B_d[1] */
-#define ARVA_ES_ROLL_BD_2 ((arva_es_real_t)2.74678110e-04f) /* 0.0002746781: roll loop hover model B_d[2] */
-#define ARVA_ES_ROLL_BD_3 ((arva_es_real_t)1.37339056e-01f) /* 0.13733906: roll loop hover model B_d[3] */
 #define ARVA_ES_ROLL_DPHI_0_0 ((arva_es_real_t)0.00000000e+00f) /* 0.0: roll internal model Phi_d - I, [0][0] */
 #define ARVA_ES_ROLL_DPHI_0_1 ((arva_es_real_t)3.99999553e-03f) /* 0.0039999955: roll internal model Phi_d - I, [0][1] */
 #define ARVA_ES_ROLL_DPHI_0_2 ((arva_es_real_t)7.99999543e-06f) /* 7.999995e-06: roll internal model Phi_d - I, [0][2] */
@@ -199,16 +151,6 @@
 #define ARVA_ES_PITCH_GT ((arva_es_real_t)-6.07583940e-01f) /* -0.60758394: pitch cascade: velocity error to tilt command, KN[1]/KN[2], rad/(m/s) */
 #define ARVA_ES_PITCH_AFF ((arva_es_real_t)-1.01936802e-01f) /* -0.1019368: pitch cascade: tilt per m/s^2 of reference acceleration (feed-forward), rad/(m/s^2) */
 #define ARVA_ES_PITCH_GR ((arva_es_real_t)1.12384415e+01f) /* 11.238441: pitch cascade: tilt error to tilt-rate command, KN[2]/KN[3], 1/s */
-#define ARVA_ES_PITCH_AD_0_1 ((arva_es_real_t)4.00000019e-03f) /* 0.004: pitch loop hover model A_d[0][1] */
-#define ARVA_ES_PITCH_AD_0_2 ((arva_es_real_t)-7.84799995e-05f) /* -7.848e-05: pitch loop hover model A_d[0][2] */
-#define ARVA_ES_PITCH_AD_0_3 ((arva_es_real_t)-1.04640002e-07f) /* -1.0464e-07: pitch loop hover model A_d[0][3] */
-#define ARVA_ES_PITCH_AD_1_2 ((arva_es_real_t)-3.92399989e-02f) /* -0.03924: pitch loop hover model A_d[1][2] */
-#define ARVA_ES_PITCH_AD_1_3 ((arva_es_real_t)-7.84799995e-05f) /* -7.848e-05: pitch loop hover model A_d[1][3] */
-#define ARVA_ES_PITCH_AD_2_3 ((arva_es_real_t)4.00000019e-03f) /* 0.004: pitch loop hover model A_d[2][3] */
-#define ARVA_ES_PITCH_BD_0 ((arva_es_real_t)-3.59278962e-09f) /* -3.5927896e-09: pitch loop hover model B_d[0] */
-#define ARVA_ES_PITCH_BD_1 ((arva_es_real_t)-3.59278965e-06f) /* -3.5927897e-06: pitch loop hover model B_d[1] */
-#define ARVA_ES_PITCH_BD_2 ((arva_es_real_t)2.74678110e-04f) /* 0.0002746781: pitch loop hover model B_d[2] */
-#define ARVA_ES_PITCH_BD_3 ((arva_es_real_t)1.37339056e-01f) /* 0.13733906: pitch loop hover model B_d[3] */
 #define ARVA_ES_PITCH_DPHI_0_0 ((arva_es_real_t)0.00000000e+00f) /* 0.0: pitch internal model Phi_d - I, [0][0] */
 #define ARVA_ES_PITCH_DPHI_0_1 ((arva_es_real_t)3.99999553e-03f) /* 0.0039999955: pitch internal model Phi_d - I, [0][1] */
 #define ARVA_ES_PITCH_DPHI_0_2 ((arva_es_real_t)7.99999543e-06f) /* 7.999995e-06: pitch internal model Phi_d - I, [0][2] */
@@ -227,9 +169,6 @@
 #define ARVA_ES_YAW_KN_1 ((arva_es_real_t)-4.53168958e-01f) /* -0.45316896: yaw loop -K[1] (state psi_dot) */
 #define ARVA_ES_YAW_U_MIN ((arva_es_real_t)-6.98471844e-01f) /* -0.69847184: yaw loop lower saturation of tau_z */
 #define ARVA_ES_YAW_U_MAX ((arva_es_real_t)6.98471844e-01f) /* 0.69847184: yaw loop upper saturation of tau_z */
-#define ARVA_ES_YAW_AD_0_1 ((arva_es_real_t)4.00000019e-03f) /* 0.004: yaw loop hover model A_d[0][1] */
-#define ARVA_ES_YAW_BD_0 ((arva_es_real_t)1.44861930e-04f) /* 0.00014486193: yaw loop hover model B_d[0] */
-#define ARVA_ES_YAW_BD_1 ((arva_es_real_t)7.24309608e-02f) /* 0.07243096: yaw loop hover model B_d[1] */
 
 /* --- vertical loop (thrust, N): z = [e_z, v_z, eta1, eta2, eta3] --- */
 #define ARVA_ES_VERTICAL_KN_0 ((arva_es_real_t)7.88709183e+01f) /* 78.87092: vertical loop -K[0] (state e_z) */
@@ -240,9 +179,6 @@
 #define ARVA_ES_VERTICAL_U_MIN ((arva_es_real_t)2.82656002e+00f) /* 2.82656: vertical loop lower saturation of T */
 #define ARVA_ES_VERTICAL_U_MAX ((arva_es_real_t)2.54390392e+01f) /* 25.43904: vertical loop upper saturation of T */
 #define ARVA_ES_VERTICAL_KPV ((arva_es_real_t)4.34100151e+00f) /* 4.3410015: vertical cascade: position error to velocity command, KN[0]/KN[1], 1/s */
-#define ARVA_ES_VERTICAL_AD_0_1 ((arva_es_real_t)4.00000019e-03f) /* 0.004: vertical loop hover model A_d[0][1] */
-#define ARVA_ES_VERTICAL_BD_0 ((arva_es_real_t)-5.33333332e-06f) /* -5.3333333e-06: vertical loop hover model B_d[0] */
-#define ARVA_ES_VERTICAL_BD_1 ((arva_es_real_t)-2.66666664e-03f) /* -0.0026666666: vertical loop hover model B_d[1] */
 #define ARVA_ES_VERTICAL_DPHI_0_0 ((arva_es_real_t)0.00000000e+00f) /* 0.0: vertical internal model Phi_d - I, [0][0] */
 #define ARVA_ES_VERTICAL_DPHI_0_1 ((arva_es_real_t)3.99999553e-03f) /* 0.0039999955: vertical internal model Phi_d - I, [0][1] */
 #define ARVA_ES_VERTICAL_DPHI_0_2 ((arva_es_real_t)7.99999543e-06f) /* 7.999995e-06: vertical internal model Phi_d - I, [0][2] */

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from arva_es.design.config import strip_lines
-from arva_es.design.design import BLIND_MAX_S, INPUT_LIMITS, TRIG_RANGE
+from arva_es.design.design import INPUT_LIMITS, STALE_TICKS, TRIG_RANGE
 from arva_es.design.firmware_spec import DIG_OVER_M
 
 from .float32 import HALF, ONE, ZERO, cbrtf, cosf, from_u32, isfinite32, sinf, u32
@@ -36,7 +36,6 @@ from .protocol import (
     STATE_DTYPE,
     STATUS_ARVA_ACCEPTED,
     STATUS_ARVA_REJECTED,
-    STATUS_BLIND,
     STATUS_DIG_OVER,
     STATUS_DIG_REFUSED,
     STATUS_ES_RAN,
@@ -75,12 +74,6 @@ _SAT = tuple(_WORDS[f"sat[{i}]"] for i in range(len(LOOP_ORDER)))
 _SHAPING = _WORDS["shaping"]
 _STALE = _WORDS["stale"]
 _LAST_RATES = tuple(_WORDS[f"last_rates[{i}]"] for i in range(3))
-_HAVE_NAV = _WORDS["have_nav"]
-_NAV = tuple(_WORDS[f"nav[{i}]"] for i in range(12))
-_ROTOR = tuple(_WORDS[f"rotor[{i}]"] for i in range(4))
-#: Per loop (in loop order): the words of ``nav`` (0..11: pos, vel, euler, rates) its plant states
-#: are measured from, in the loop's state order (CONTROLLER.md, "The loops").
-_LOOP_NAV = {"roll": (1, 4, 6, 9), "pitch": (0, 3, 7, 10), "yaw": (8, 11), "vertical": (2, 5)}
 _SH_POS, _SH_VEL, _SH_ACC = (tuple(_WORDS[f"{n}[{i}]"] for i in range(3))
                              for n in ("sh_pos", "sh_vel", "sh_acc"))
 
@@ -108,9 +101,6 @@ class _Loop:
         self.u_min = f32(loop.u_min)
         self.u_max = f32(loop.u_max)
         self.offset = f32(offset)
-        a, b = np.asarray(loop.a_d, dtype=float), np.asarray(loop.b_d, dtype=float).ravel()
-        self.ad = {(r, c): f32(a[r, c]) for r in range(a.shape[0]) for c in range(r + 1, a.shape[0])}
-        self.bd = tuple(f32(v) for v in b)
         if loop.has_internal_model:
             self.dphi = tuple(tuple(f32(v) for v in row) for row in np.asarray(loop.im_delta))
             self.gd = tuple(f32(v) for v in np.asarray(loop.im_g_d).ravel())
@@ -172,15 +162,6 @@ class MILController:
         self.o_p = tuple(f32(v) for v in np.asarray(geo.plane_origin))
         self.max_pos_err = f32(design.config.llc.max_position_error_m)
         self.hover_thrust = f32(design.limits.hover_thrust_n)
-        self.hover_half = f32(0.5 * design.limits.hover_thrust_n)
-        veh, ts = design.config.vehicle, design.rates.ts_llc
-        mix = np.asarray(design.mixer, dtype=float)         # rows T, tau_x, tau_y, tau_z
-        self.mix = tuple(tuple(f32(v) for v in row) for row in mix)
-        self.mix_inv = tuple(tuple(f32(v) for v in row) for row in np.linalg.inv(mix))
-        self.rotor_max = f32(design.limits.rotor_max_n)
-        self.lag_up = f32(1.0 - np.exp(-ts / veh.motor_tau_up_s))
-        self.lag_down = f32(1.0 - np.exp(-ts / veh.motor_tau_down_s))
-        self.blind_ticks = int(round(BLIND_MAX_S * design.rates.llc_hz))
         self.input_limits = tuple(f32(INPUT_LIMITS[g])
                                   for g in ("position", "velocity", "angle", "rate"))
         self.gate_step = f32(arva.gate_step)
@@ -253,7 +234,7 @@ class MILController:
             else:
                 si[_SHAPING] = 0
         ref_ned = self.plane3_to_ned(tuple(s[w] for w in _SH_POS))
-        status |= self._llc(x, ref_ned, of)
+        status |= self._llc(x, ref_ned, self._rotate_to_ned(_SH_VEL), self._rotate_to_ned(_SH_ACC), of)
         of[_OUT["ref_ned_m[0]"]], of[_OUT["ref_ned_m[1]"]], of[_OUT["ref_ned_m[2]"]] = ref_ned
         of[_OUT["ref_plane_m[0]"]], of[_OUT["ref_plane_m[1]"]] = s[_SH_POS[0]], s[_SH_POS[1]]
         of[_OUT["dig_plane_m[0]"]], of[_OUT["dig_plane_m[1]"]] = s[_DIG_TARGET[0]], s[_DIG_TARGET[1]]
@@ -525,7 +506,7 @@ class MILController:
         """
         out = np.zeros(1, OUTPUT_DTYPE)
         x = np.asarray(inp, dtype=INPUT_DTYPE).reshape(1).view(np.float32)
-        status = self._llc(x, tuple(f32(v) for v in ref_ned), out.view(np.float32))
+        status = self._llc(x, tuple(f32(v) for v in ref_ned), self._rotate_to_ned(_SH_VEL), self._rotate_to_ned(_SH_ACC), out.view(np.float32))
         return status, out.reshape(())
 
     # ------------------------------------------------------------------ shaper
@@ -614,73 +595,27 @@ class MILController:
             return lo
         return u if u >= lo else fb
 
-    def _predict(self) -> list:
-        """The state one tick on from ``nav`` under what the ``rotor`` words deliver (CONTROLLER.md,
-        "Blind ticks"): 12 float32 values in the input's order."""
-        s = self._f
-        p = [s[w] for w in _NAV]
-        f = [s[w] for w in _ROTOR]
-        m = self.mix
-        delivered = [((m[i][0] * f[0] + m[i][1] * f[1]) + m[i][2] * f[2]) + m[i][3] * f[3] for i in range(4)]
-        tilt2 = p[6] * p[6] + p[7] * p[7]
-        for name in LOOP_ORDER:
-            lp, idx = self.loops[name], _LOOP_NAV[name]
-            a, b = lp.ad, lp.bd
-            u = delivered[{"roll": 1, "pitch": 2, "yaw": 3, "vertical": 0}[name]]   # T, tau_x, tau_y, tau_z
-            if name in ("roll", "pitch"):
-                x0, x1, x2, x3 = (p[i] for i in idx)
-                d = x2 - self._im_part(self.ki[name], name)
-                p[idx[0]] = (((x0 + a[0, 1] * x1) + a[0, 2] * d) + a[0, 3] * x3) + b[0] * u
-                p[idx[1]] = ((x1 + a[1, 2] * d) + a[1, 3] * x3) + b[1] * u
-                p[idx[2]] = (x2 + a[2, 3] * x3) + b[2] * u
-                p[idx[3]] = x3 + b[3] * u
-            else:
-                if name == "vertical":
-                    u = (u - self.hover_thrust) - self.hover_half * tilt2
-                x0, x1 = (p[i] for i in idx)
-                p[idx[0]] = (x0 + a[0, 1] * x1) + b[0] * u
-                p[idx[1]] = x1 + b[1] * u
-        return p
-
-    def _blind_groups(self, x) -> tuple[int, list | None]:
-        """Blind-tick detection (``arva_es_blind_groups``): the groups the law uses and, on a blind
-        tick, the predicted state it flies on (else None)."""
+    def _fresh_groups(self, x) -> int:
         s, si = self._f, self._i
-        valid = self.input_groups(x)
         r = (x[9], x[10], x[11])
         same = all(not (r[i] < s[_LAST_RATES[i]]) and not (r[i] > s[_LAST_RATES[i]]) for i in range(3))
         zero = all(not (v < ZERO) and not (v > ZERO) for v in r)
+        if same and not zero:
+            st = si[_STALE]
+            si[_STALE] = st + 1 if (0 <= st < STALE_TICKS) else STALE_TICKS
+        else:
+            si[_STALE] = 0
         for i in range(3):
             s[_LAST_RATES[i]] = r[i]
-        if same and not zero and valid == GROUP_ALL and si[_HAVE_NAV] != 0:
-            pred = self._predict()
-            if si[_STALE] > 0 or any((x[i] < pred[i]) or (x[i] > pred[i]) for i in range(12)):
-                g = self.input_groups(pred)
-                st = si[_STALE]
-                si[_STALE] = st + 1 if 0 <= st <= self.blind_ticks else self.blind_ticks + 1
-                si[_HAVE_NAV] = 1 if g == GROUP_ALL else 0
-                return (g & (GROUP_ANGLE | GROUP_RATE) if si[_STALE] > self.blind_ticks else g), pred
-        si[_STALE] = 0
-        si[_HAVE_NAV] = 1 if valid == GROUP_ALL else 0
-        return valid, None
+        return 0 if si[_STALE] >= STALE_TICKS else self.input_groups(x)
 
-    def _llc(self, x, ref_ned, of) -> int:
-        was_blind = self._i[_STALE] != 0
-        measured_nav = (self.input_groups(x) & GROUP_NAV) == GROUP_NAV
-        groups, pred = self._blind_groups(x)
-        bits = 0
-        if pred is not None:
-            x = pred
-            bits = STATUS_BLIND
-        elif was_blind and measured_nav:
-            self._shaper_start(x)       # the blind stretch is over: the reference rejoins from the vehicle
-            ref_ned = self.plane3_to_ned(tuple(self._f[w] for w in _SH_POS))
-        ref_vel, ref_acc = self._rotate_to_ned(_SH_VEL), self._rotate_to_ned(_SH_ACC)
-        blind = self._i[_STALE] != 0
+    def _llc(self, x, ref_ned, ref_vel, ref_acc, of) -> int:
+        groups = self._fresh_groups(x)
         lp, lv = self.input_limits[0], self.input_limits[1]
         ref_ok = all(-lp <= r <= lp for r in ref_ned) and all(-lv <= r <= lv for r in ref_vel)
         sat = [0, 0, 0, 0]
         u = [ZERO] * 4
+        bits = 0
         L = self.loops
         if groups == GROUP_ALL and ref_ok:
             lim, nlim = self.max_pos_err, -self.max_pos_err
@@ -710,11 +645,11 @@ class MILController:
                 w, sat[3] = L["vertical"].u_min, sat[3] | 4
             u[3] = w
             for idx, name, ei in ((0, "roll", e[1]), (1, "pitch", e[0]), (3, "vertical", e[2])):
-                if sat[idx] == 0 and not blind:
+                if sat[idx] == 0:
                     self._im_update(name, ei)
         else:
-            bits |= (STATUS_INPUT_INVALID | ((~groups & GROUP_ALL) << STATUS_GROUP_SHIFT)
-                     | (0 if ref_ok else STATUS_REF_INVALID))
+            bits = (STATUS_INPUT_INVALID | ((~groups & GROUP_ALL) << STATUS_GROUP_SHIFT)
+                    | (0 if ref_ok else STATUS_REF_INVALID))
             u[3] = self.hover_thrust
             if groups & GROUP_RATE:
                 u[0] = L["roll"].kn[3] * x[9]
@@ -750,20 +685,6 @@ class MILController:
             self._i[_SAT[i]] = sat[i]
             if sat[i]:
                 bits |= 1 << (STATUS_SAT_SHIFT + i)
-        for i in range(12):             # what the next tick's predictor starts from
-            s[_NAV[i]] = x[i]
-        w = [of[_OUT[n]] for n in ("thrust_n", "torque_nm[0]", "torque_nm[1]", "torque_nm[2]")]
-        mi = self.mix_inv
-        for r in range(4):              # the rotors these words make: mixer, clipping, lag
-            t = ((mi[r][0] * w[0] + mi[r][1] * w[1]) + mi[r][2] * w[2]) + mi[r][3] * w[3]
-            if t > self.rotor_max:
-                t = self.rotor_max
-            elif t < ZERO:
-                t = ZERO
-            fr = s[_ROTOR[r]]
-            if not (ZERO <= fr <= self.rotor_max):
-                fr = t
-            s[_ROTOR[r]] = fr + (self.lag_up if t > fr else self.lag_down) * (t - fr)
         return bits
 
 

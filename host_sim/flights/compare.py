@@ -229,8 +229,7 @@ def synthetic_inputs(design, n_ticks: int, seed: int = 0) -> np.ndarray:
     position, 1 Hz ARVA samples (NaN, Inf, zero, negative, too small, too large and the
     exact window edges among them), a signal loss long enough for HOLD followed by recovery
     to SEEK, position offsets and rates that saturate every loop, yaw beyond +-pi (wrap),
-    invalid inputs (NaN, Inf, beyond the plausibility limits) in every group, frozen estimator
-    output (blind ticks, one freeze beyond the horizon where the sequence is long enough), and dig
+    invalid inputs (NaN, Inf, beyond the plausibility limits) in every group, and dig
     estimates that enter, follow and leave DIG (NaN, Inf, negative, far, unconfident,
     withdrawn) from SEEK and from HOLD.  The
     sequence is computed once; every implementation then receives the same records.
@@ -301,13 +300,6 @@ def synthetic_inputs(design, n_ticks: int, seed: int = 0) -> np.ndarray:
         at(k, name, i, v)
         at(k + 1, name, i, v)
 
-    # frozen estimator output (the 12 navigation words of the tick before, repeated): a short
-    # freeze, and one longer than the blind-tick horizon where the sequence is long enough
-    frozen = np.zeros(n, bool)
-    frozen[int(0.12 * n):int(0.12 * n) + 25] = True
-    k0, long_freeze = int(0.60 * n), design.rates.blind_ticks + 30
-    if k0 + long_freeze < int(0.85 * n):
-        frozen[k0:k0 + long_freeze] = True
     dig = _dig_offers(t / t[-1])
     anchors: dict[int, tuple] = {}
     follow = MILController(design)
@@ -318,9 +310,6 @@ def synthetic_inputs(design, n_ticks: int, seed: int = 0) -> np.ndarray:
         seq["vel_ned_mps"][k] = dvel[k] + (ref - ref_hist[k - 1]) * fs if k > 0 else dvel[k]
         for name, i, v in overrides.get(k, ()):
             seq[name][k, i] = v
-        if frozen[k]:
-            for name in ("pos_ned_m", "vel_ned_mps", "euler_rad", "rates_body_rps"):
-                seq[name][k] = seq[name][k - 1]
         if dig[k] is not None:                               # a dig estimate near the reference
             group, valid, offset, radius = dig[k]
             if group not in anchors:

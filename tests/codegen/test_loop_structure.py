@@ -30,10 +30,9 @@ def test_generated_c_sizes_are_the_declared_ones():
             assert f"_internal_model(arva_es_real_t xi[{lp.im_order}], arva_es_real_t e)" in c
         assert f"output->{lp.output_word} = (float)arva_es_safe_clamp(u[{lp.index}]" in c
     assert f"arva_es_real_t u[{len(LOOPS)}];" in c and f"int32_t sat[{len(LOOPS)}];" in c
-    for lp in LOOPS:      # the law reads each measured state from nav, the input's copy
+    for lp in LOOPS:
         for s in lp.states[1:]:
-            k = generator.NAV_FIELDS.index(s.field) * 3 + s.axis
-            assert f"(arva_es_real_t)state->nav[{k}]" in c, s.word
+            assert f"input->{s.word}" in c, s.word
     h = (GENERATED / "arva_es_config.h").read_text()
     for lp in LOOPS:
         assert f"/* --- {lp.title} --- */" in h

@@ -33,11 +33,7 @@ def _far_spec():
                        text, flags=re.M)
     text, n2 = re.subn(r"^emi_scale = \{ uniform = \[0\.5, 3\.0\] \}", "emi_scale = { uniform = [2.0, 3.0] }",
                        text, flags=re.M)
-    # no freezes: these are ES-under-EMI experiments without faults (with the default spec's
-    # freeze probability of 0.15 run 41 draws one, at 164 s); a zero probability keeps every
-    # other draw of the runs as it was
-    text, n3 = re.subn(r'(kind = "frozen_measurements"\nprobability = )[0-9.]+', r"\g<1>0.0", text)
-    assert n1 == n2 == n3 == 1
+    assert n1 == n2 == 1
     return dataclasses.replace(parse_spec(text), duration_s=DURATION_S)
 
 
