@@ -145,6 +145,8 @@ def summarize_mission(recs: list[dict], out: Path, deadline_s: float = FIND_DEAD
             "dig_error_estimator_frame_m": distribution(_mission_value(r, "held_dig_error_estimator_frame_m", False)
                                                         for r in flown),
             "frame_errors": sum((r["mission"].get("frame_offset_m") or 0.0) > 0.0 for r in flown),
+            "confidently_wrong_estimator_frame": sum(
+                (r["mission"].get("max_held_error_estimator_frame_m") or 0.0) > WRONG_M for r in flown),
             "calibration": {"confident_estimates": conf, "outside_radius": outside,
                             "outside_fraction": outside / conf if conf else None},
             "dig_point_fraction": with_point / n if n else None,
@@ -222,7 +224,8 @@ def _mission_headline(rep: dict, f) -> list[str]:
             f"p90 {f(dig['p90'], 'm')}, max {f(dig['max'], 'm')}; in the estimator's frame: median "
             f"{f(raw['median'], 'm')}, p90 {f(raw['p90'], 'm')}, max {f(raw['max'], 'm')} "
             f"({rep['frame_errors']} runs with an estimator frame off the true one)",
-            f"confidently wrong (held a dig point > {WRONG_M:g} m off): {outcomes['confidently_wrong']}; "
+            f"confidently wrong (held a dig point > {WRONG_M:g} m off): {outcomes['confidently_wrong']} "
+            f"(in the estimator's frame: {rep['confidently_wrong_estimator_frame']}); "
             f"withheld: {outcomes['withheld']}; vehicle lost: {outcomes['lost']}; "
             f"late: {outcomes['late']}; off: {outcomes['off']}",
             f"calibration: {cal['outside_radius']} of {cal['confident_estimates']} confident estimates "

@@ -211,11 +211,17 @@ def judge_mission(result, design, es_outcome: str | None, lost: bool,
     mission["confident_max_error_m"] = _num(mission["confident_max_error_m"])
     err = mission["dig_point_error_m"]
     frame = mission["frame_offset_m"]
-    in_frame = "" if not frame or held["max_held_error_estimator_frame_m"] is None else (f" (estimator frame {frame:.2f} m off the true one: "
-                                     f"{held['max_held_error_estimator_frame_m']:.2f} m in published coordinates)")
+
+    def in_frame(key):
+        """The frame error beside a true-coordinate figure, when the estimator's frame moved."""
+        raw = held[key]
+        return "" if not frame or raw is None else (f" (estimator frame {frame:.2f} m off the true one: "
+                                                    f"{raw:.2f} m in published coordinates)")
+
     if wrong:
         outcome, reason = "confidently_wrong", (f"held a dig point {held['max_held_error_m']:.2f} m from the "
-                                                f"transmitter's projection in DIG (limit {WRONG_M:g} m){in_frame}")
+                                                f"transmitter's projection in DIG (limit {WRONG_M:g} m)"
+                                                + in_frame("max_held_error_estimator_frame_m"))
     elif lost or es_outcome == "flip":
         outcome, reason = "lost", f"vehicle lost ({es_outcome})"
     elif held["dig_outcome"] in ("found", "late", "off"):
@@ -226,7 +232,8 @@ def judge_mission(result, design, es_outcome: str | None, lost: bool,
                 f"; {ttf:.1f} s after the first signal" + (f" (deadline {deadline_s:g} s)" if outcome == "late" else ""))
         reason = (f"ends in DIG over a dig point {end:.2f} m from the projection"
                   + (f" (limit {FOUND_M:g} m)" if outcome == "off" else "") + when + ", hover "
-                  + ("undefined" if hover is None else f"{hover:.2f} m from it") + in_frame)
+                  + ("undefined" if hover is None else f"{hover:.2f} m from it")
+                  + in_frame("held_dig_error_estimator_frame_m"))
     else:
         outcome = "withheld"
         radius = mission["final_radius_m"]

@@ -400,7 +400,8 @@ def test_mission_report_from_records(tmp_path):
                    "depth_error_m": depth, "t_dig_entry_s": 40.0 if phase == "dig" else None,
                    "dig_hover_error_m": 0.1 if phase == "dig" else None, "dig_estimates": estimates,
                    "phase_final": phase, "confidently_wrong": mission_outcome == "confidently_wrong",
-                   "max_held_error_m": held, "found": mission_outcome == "found", "time_to_find_s": ttf,
+                   "max_held_error_m": held, "max_held_error_estimator_frame_m": held if raw is None else raw,
+                   "found": mission_outcome == "found", "time_to_find_s": ttf,
                    "held_dig_error_m": end, "held_dig_error_estimator_frame_m": end if raw is None else raw,
                    "frame_offset_m": 0.0 if raw is None else 3.0, "confident_fits": conf[0],
                    "confident_outside": conf[1]}
@@ -438,7 +439,9 @@ def test_mission_report_from_records(tmp_path):
     text = summary_text({**rep, "out": str(tmp_path), "wall_s": 1.0, "jobs": 1, "scheduler": "local processes",
                          "config_hash": "x"})
     assert "found 2/6 = 33.3 %" in text and "median > 300 s, p90 > 300 s" in text
-    assert "confidently wrong (held a dig point > 1 m off): 2; withheld: 1; vehicle lost: 0" in text
+    assert rep["confidently_wrong_estimator_frame"] == 1      # run 2's 4 m is 1 m in the published frame
+    assert "confidently wrong (held a dig point > 1 m off): 2 (in the estimator's frame: 1); withheld: 1; " \
+           "vehicle lost: 0" in text
     assert "10 of 50 confident estimates (20.0 %) outside" in text and "--run 2" in text
     assert text.index("found 2/6") < text.index("ES (secondary")
     # with more found runs the quantiles are the nearest-rank found times
