@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-HELP = "search the ES tuning for the fastest search a campaign flies safely"
+HELP = "search the ES tuning for the fastest find (median time to find) a campaign flies safely"
 
 
 def add_arguments(parser) -> None:
@@ -12,7 +12,7 @@ def add_arguments(parser) -> None:
                         help="campaign spec each trial flies (default: the packaged campaign-default.toml)")
     parser.add_argument("--trials", type=int, required=True, metavar="N", help="tunings tried, at most 10000 (the first: --config's)")
     parser.add_argument("--runs", type=int, default=200, metavar="R", help="campaign runs per trial")
-    parser.add_argument("--min-success", type=float, default=0.99, metavar="P", help="feasible if success >= P")
+    parser.add_argument("--min-success", type=float, default=0.99, metavar="P", help="feasible if found >= P and no run confidently wrong")
     parser.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the optimiser")
     parser.add_argument("--jobs", type=int, default=None, metavar="J", help="worker processes (default: all cores)")
     parser.add_argument("--scheduler", metavar="ADDRESS", default=None,

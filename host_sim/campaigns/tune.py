@@ -1,24 +1,33 @@
-"""``arva-es tune``: search the ES tuning for the fastest search that a campaign still flies safely.
+"""``arva-es tune``: search the ES tuning for the fastest find that a campaign still flies safely.
 
 Each trial (optuna's multivariate TPE sampler, seeded) writes a configuration with new ES
 parameters (:data:`SPACE`: the orbit alpha_max, the gain kappa*alpha, omega, the alpha-filter
 lambda, the ARVA low-pass cutoff, and the orbit schedule's alpha_near/alpha_max,
 settle_step_m and settle_orbits), computes its design, and flies a campaign of ``--runs``
 runs of the spec in ``--out/trial-NNN`` (records and report as ``arva-es campaign`` writes
-them).  The objective is the median t_box1 (a run
-that never reaches the box counts as the campaign duration); a trial whose design fails its
-checks, or whose campaign success is below ``--min-success``, is infeasible and is ranked
-behind every feasible one (by its success rate).  The best configuration is written to
-``--out/tuned.toml``, with a header that says what was tuned, on which spec and how many
-runs, and the result with its Wilson lower bound; every trial goes to ``--out/tune.json``
-and one line per trial to stderr.  Feasibility judged on few runs is flagged: a trial whose
-success passes ``--min-success`` while the Wilson 95 % lower bound does not may be luck.
+them).  The objective is the mission's: the median time to find over all runs (a run not
+found counts as the campaign duration); a trial whose design fails its checks, that held a
+confidently wrong dig point in any run, or whose found rate is below ``--min-success``, is
+infeasible and is ranked behind every feasible one (by its found rate).  The best
+configuration is written to ``--out/tuned.toml``, with a header that says what was tuned, on
+which spec and how many runs, and the result with its Wilson lower bound; every trial goes to
+``--out/tune.json`` and one line per trial to stderr, with the found rate's Wilson 95 % lower
+bound against the target.  Feasibility judged on few runs is flagged: a trial whose found
+rate passes ``--min-success`` while the Wilson lower bound does not may be luck.
+
+Poor trials stop early (successive halving over the runs, :data:`RUNG_FRACTIONS`): a trial
+flies a quarter of its runs, then half, then all; after each rung it stops when it cannot
+become feasible any more (:func:`hopeless`: a confidently wrong run, or too few runs left to
+reach the target) or when optuna's ``SuccessiveHalvingPruner`` does not place it in the
+better half of the trials at that rung.  A stopped trial is told to optuna as pruned, keeps
+the records it flew (``arva-es campaign --out TRIAL --resume`` completes it) and is never the
+result: only trials that flew every run are compared.
 """
 
 from __future__ import annotations
 
 import json
-import statistics
+import math
 import sys
 import time
 from pathlib import Path
@@ -53,7 +62,7 @@ SPACE = (("alpha_max", 1.0, 40.0, True), ("kappa_alpha", 0.2, 5.0, True), ("omeg
 #: Significant digits of a written value: a configuration a person can read, the same for the
 #: starting values (kappa * alpha / alpha gives the paper's 0.07 back, not 0.07000000000000001).
 DIGITS = 4
-#: Objective of an infeasible trial: behind every feasible one (t_box1 <= duration), then by success.
+#: Objective of an infeasible trial: behind every feasible one (time to find <= duration), then by found rate.
 INFEASIBLE = 1e6
 #: Most trials a tuning runs (each is a campaign).
 MAX_TRIALS = 10_000
@@ -105,54 +114,89 @@ def suggest(trial) -> dict[str, float]:
                    else trial.suggest_float(name, lo, hi, log=log)) for name, lo, hi, log in SPACE}
 
 
-def trial_value(records: dict, duration_s: float, min_success: float) -> tuple[float, dict]:
-    """Objective and summary of one trial's campaign records."""
+def trial_value(records: dict, duration_s: float, min_found: float) -> tuple[float, dict]:
+    """Objective and summary of one trial's campaign records: the mission.
+
+    The objective is the median time to find over all runs (nearest rank, a run not found
+    counting as the run duration, so that every trial has a finite value); a trial is
+    feasible when its found rate is at least ``min_found``, no run was confidently wrong and
+    the design passed its checks.  The summary carries the Wilson 95 % lower bound of the
+    found rate, the figure to hold against the target.
+    """
     n = len(records)
-    ok = sum(r["outcome"] == "success" for r in records.values())
+    found = sum(r.get("mission_outcome") == "found" for r in records.values())
+    wrong = sum(r.get("mission_outcome") == "confidently_wrong" for r in records.values())
     refused = any(r["outcome"] == "design_refused" for r in records.values())
-    t1 = [r["metrics"].get("t_box1_s") if r.get("metrics") else None for r in records.values()]
-    median = statistics.median(duration_s if t is None else t for t in t1) if n else None
-    success = ok / n if n else 0.0
-    feasible = not refused and success >= min_success
-    value = median if feasible else INFEASIBLE * (2.0 - success)
-    lo, _ = wilson_interval(ok, n)
-    return value, {"runs": n, "successes": ok, "success_rate": success, "success_wilson95_low": lo,
-                   "median_t_box1_s": median, "feasible": feasible, "design_refused": refused,
-                   "few_runs": feasible and lo < min_success}
+    times = sorted(t if r.get("mission_outcome") == "found" and (t := (r.get("mission") or {}).get("time_to_find_s"))
+                   is not None else duration_s for r in records.values())
+    median = times[max(1, math.ceil(0.5 * n - 1e-9)) - 1] if n else None
+    rate = found / n if n else 0.0
+    feasible = not refused and wrong == 0 and rate >= min_found
+    value = median if feasible else INFEASIBLE * (2.0 - rate) + wrong
+    lo, _ = wilson_interval(found, n)
+    return value, {"runs": n, "found": found, "found_rate": rate, "found_wilson95_low": lo,
+                   "confidently_wrong": wrong, "median_time_to_find_s": median, "feasible": feasible,
+                   "design_refused": refused, "few_runs": feasible and lo < min_found}
 
 
-def trial_line(i: int, trials: int, summary: dict, values: dict, min_success: float) -> str:
-    """The line printed for a trial: its values, success with the Wilson lower bound, median
-    t_box1, and a caveat when feasibility rests on too few runs."""
+#: Rungs of the successive halving, as fractions of ``--runs``: a trial flies the first
+#: quarter of its runs, then half, then all, and may be stopped after each rung.
+RUNG_FRACTIONS = (0.25, 0.5, 1.0)
+
+
+def rungs(runs: int) -> list[int]:
+    """The run counts after which a trial of ``runs`` runs is judged (each rung flies more runs)."""
+    return sorted({max(1, math.ceil(runs * f)) for f in RUNG_FRACTIONS})
+
+
+def hopeless(summary: dict, runs: int, min_found: float) -> str | None:
+    """Why a trial cannot become feasible whatever its remaining runs do (None if it still can):
+    a refused design, a confidently wrong run, or too few runs left to reach ``min_found``."""
+    if summary["design_refused"]:
+        return "design refused"
+    if summary["confidently_wrong"]:
+        return f"{summary['confidently_wrong']} confidently wrong"
+    if (summary["found"] + runs - summary["runs"]) < min_found * runs:
+        return f"found < {min_found:g} even if every run left is found"
+    return None
+
+
+def trial_line(i: int, trials: int, summary: dict, values: dict, min_found: float) -> str:
+    """The line printed for a trial: its values, found with the Wilson lower bound against the
+    target, confidently wrong, the median time to find, and a caveat when feasibility rests
+    on too few runs."""
     s = summary
-    median = "never" if s["median_t_box1_s"] is None else f"{s['median_t_box1_s']:.1f} s"
+    median = "-" if s["median_time_to_find_s"] is None else f"{s['median_time_to_find_s']:.1f} s"
     verdict = ("design refused" if s["design_refused"] else "feasible" if s["feasible"]
-               else f"infeasible (success < {min_success:g})")
-    if s["few_runs"]:
+               else f"infeasible ({s['confidently_wrong']} confidently wrong)" if s["confidently_wrong"]
+               else f"infeasible (found < {min_found:g})")
+    if s.get("stopped"):
+        verdict = f"stopped after {s['runs']} runs ({s['stopped']})"
+    elif s["few_runs"]:
         verdict += (f" on {s['runs']} runs only: the Wilson 95 % lower bound "
-                    f"{100 * s['success_wilson95_low']:.1f} % is below {100 * min_success:g} %; "
+                    f"{100 * s['found_wilson95_low']:.1f} % is below {100 * min_found:g} %; "
                     "confirm with more --runs")
     shown = ", ".join(f"{k} {v:g}" for k, v in values.items())
-    return (f"trial {i + 1}/{trials}: {shown} -> success {s['successes']}/{s['runs']} "
-            f"({100 * s['success_rate']:.1f} %, Wilson 95 % lower bound {100 * s['success_wilson95_low']:.1f} %), "
-            f"median t_box1 {median}; {verdict}")
+    return (f"trial {i + 1}/{trials}: {shown} -> found {s['found']}/{s['runs']}, Wilson 95 % lower bound "
+            f"{100 * s['found_wilson95_low']:.1f} % (target {100 * min_found:g} %), confidently wrong "
+            f"{s['confidently_wrong']}, median time to find {median}; {verdict}")
 
 
 def tuned_header(best: dict, trials: int, config_source: str, spec, min_success: float) -> str:
     """The comment block heading ``tuned.toml``: what was tuned, on what, and the result."""
     import textwrap
-    median = "never" if best["median_t_box1_s"] is None else f"{best['median_t_box1_s']:.1f} s"
+    median = "-" if best["median_time_to_find_s"] is None else f"{best['median_time_to_find_s']:.1f} s"
     space = ", ".join(f"{name} in [{lo:g}, {hi:g}]" for name, lo, hi, _ in SPACE)
     paragraphs = [
-        "Written by `arva-es tune`: the ES tuning with the lowest median time to the 1x1 m box "
-        "around p* (t_box1) among the tunings whose campaign succeeded in at least "
-        f"{100 * min_success:g} % of the runs.",
+        "Written by `arva-es tune`: the ES tuning with the lowest median time to find (first signal to "
+        "the held dig point that stays within 0.5 m, over all runs) among the tunings whose campaign "
+        f"found the victim in at least {100 * min_success:g} % of the runs and was never confidently wrong.",
         f"Started from {config_source}; each of {trials} trial(s) flew {best['runs']} runs of the "
         f"campaign spec {spec.source or 'the packaged default'} ({spec.duration_s:g} s runs).",
         f"Searched (kappa as kappa_alpha / alpha_max, alpha_near as a ratio of alpha_max): {space}.",
         f"Result, trial {best['trial'] + 1}: " + ", ".join(f"{k} = {v:g}" for k, v in best["values"].items())
-        + f"; success {best['successes']}/{best['runs']} ({100 * best['success_rate']:.1f} %, Wilson 95 % "
-        f"lower bound {100 * best['success_wilson95_low']:.1f} %), median t_box1 {median}.",
+        + f"; found {best['found']}/{best['runs']} (Wilson 95 % lower bound {100 * best['found_wilson95_low']:.1f} %, "
+        f"target {100 * min_success:g} %), confidently wrong {best['confidently_wrong']}, median time to find {median}.",
     ]
     if best["few_runs"]:
         paragraphs.append(f"Few runs: the lower bound is below {100 * min_success:g} %; fly a larger campaign "
@@ -220,7 +264,10 @@ def tune(out: Path, *, trials: int, config: str | None = None, spec: str | None 
     with warnings.catch_warnings():              # multivariate TPE is flagged experimental
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
         sampler = optuna.samplers.TPESampler(seed=seed, multivariate=True)
-    study = optuna.create_study(direction="minimize", sampler=sampler)
+    # successive halving over the runs: at each rung a trial goes on only while it ranks in the
+    # better half of the trials that reached that rung, and while it can still be feasible
+    pruner = optuna.pruners.SuccessiveHalvingPruner(min_resource=rungs(runs)[0], reduction_factor=2)
+    study = optuna.create_study(direction="minimize", sampler=sampler, pruner=pruner)
     study.enqueue_trial(start_params(config_text))   # the starting tuning is trial 0
     done = []
     for i in range(trials):
@@ -234,19 +281,33 @@ def tune(out: Path, *, trials: int, config: str | None = None, spec: str | None 
             from arva_es.host_sim.loops.compiled_loop import load_module
             load_module(design)
         t0 = time.perf_counter()
+        stopped = None
         with executor(jobs, scheduler) as map_unordered:     # contacted before anything is written
             write_json_atomic(folder / MANIFEST, {"config_source": f"tune trial {i}", "spec_source": parsed.source,
                                                   "config_text": text, "spec_text": spec_text, "runs": runs})
-            records = fly_campaign(folder, text, spec_text, runs, map_unordered, quiet,
-                                   label=f"trial {i + 1}/{trials}")
-        value, summary = trial_value(records, parsed.duration_s, min_success)
-        study.tell(trial, value)
+            for n in rungs(runs):
+                records = fly_campaign(folder, text, spec_text, n, map_unordered, quiet,
+                                       label=f"trial {i + 1}/{trials}")
+                value, summary = trial_value(records, parsed.duration_s, min_success)
+                if n == runs:
+                    break
+                trial.report(value, n)
+                stopped = hopeless(summary, runs, min_success) or (
+                    "successive halving: not in the better half at this rung" if trial.should_prune() else None)
+                if stopped:
+                    break
+        if stopped:
+            study.tell(trial, state=optuna.trial.TrialState.PRUNED)
+        else:
+            study.tell(trial, value)
+        summary["stopped"] = stopped
         done.append({"trial": i, "params": params, "values": values, "objective": value, **summary,
                      "folder": str(folder), "wall_s": time.perf_counter() - t0})
         print(trial_line(i, trials, summary, values, min_success), file=sys.stderr, flush=True)
-    best = min(done, key=lambda t: t["objective"])
+    complete = [t for t in done if not t["stopped"]] or done    # a stopped trial flew fewer runs
+    best = min(complete, key=lambda t: t["objective"])
     result = {"best": best, "trials": done, "min_success": min_success, "runs_per_trial": runs}
-    if best["feasible"]:
+    if best["feasible"] and not best["stopped"]:
         header = tuned_header(best, trials, config_source, parsed, min_success)
         write_text_atomic(out / "tuned.toml", tuned_text(config_text, best["values"], header))
         from .report import write_report
@@ -262,4 +323,4 @@ def tune(out: Path, *, trials: int, config: str | None = None, spec: str | None 
     else:
         print("best " + trial_line(best["trial"], trials, best, best["values"], min_success))
         print(f"tuned configuration: {result.get('tuned_config', 'none (no feasible trial)')}")
-    return 0 if best["feasible"] else 1
+    return 0 if best["feasible"] and not best["stopped"] else 1
