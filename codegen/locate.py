@@ -207,8 +207,6 @@ def constants(design) -> list[Constant]:
         _real("MIN_FIELD", arva.min_field, "smallest accepted field (as arva.min_field)"),
         _real("MAX_FIELD", arva.max_field, "largest accepted field (as arva.max_field)"),
         _real("POS_LIMIT", INPUT_LIMITS["position"], "largest accepted |position component|, m"),
-        _real("PI", math.pi, "binary32(pi), angle wrap"),
-        _real("TWO_PI", 2.0 * math.pi, "binary32(2 pi), angle wrap"),
     ]
     for name, (value, doc) in LM.items():
         out.append(_real(name, value, doc))

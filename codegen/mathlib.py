@@ -102,6 +102,9 @@ C2 = np.float32(-1.388731625493765e-3)
 C3 = np.float32(2.443315711809948e-5)
 
 TWO_OVER_PI = np.float32(2.0 / math.pi)
+#: The angle wrap into [-pi, pi) of arva_es_wrap_pi (controller and localisation).
+WRAP_PI = np.float32(math.pi)
+WRAP_TWO_PI = np.float32(2.0 * math.pi)
 ONE_THIRD = np.float32(1.0 / 3.0)
 #: fdlibm s_cbrtf.c B1: first-guess offset added to ``bits(x) / 3``.
 CBRT_MAGIC = 709958130
@@ -142,6 +145,8 @@ def constants() -> list[tuple[str, np.float32 | int, str]]:
         ("PIO2_3", PIO2_3, "pi/2 piece 3: remainder rounded to 12 significant bits"),
         ("PIO2_4", PIO2_4, "pi/2 piece 4: binary32 rounding of the rest"),
         ("TWO_OVER_PI", TWO_OVER_PI, "binary32(2/pi)"),
+        ("WRAP_PI", WRAP_PI, "binary32(pi), angle wrap"),
+        ("WRAP_TWO_PI", WRAP_TWO_PI, "binary32(2 pi), angle wrap"),
         ("S1", S1, "sine coefficient of r^3 (Cephes sinf)"),
         ("S2", S2, "sine coefficient of r^5 (Cephes sinf)"),
         ("S3", S3, "sine coefficient of r^7 (Cephes sinf)"),

@@ -570,19 +570,6 @@ ARVA_ES_HOT uint32_t arva_es_attitude(arva_es_real_t tc, arva_es_real_t ang, arv
     return sat | (arva_es_clip(u, u_max) << 2u);
 }
 
-ARVA_ES_HOT arva_es_real_t arva_es_wrap_angle(arva_es_real_t a)
-{
-    arva_es_real_t w = a;
-    if (a >= ARVA_ES_PI) {
-        w = a - ARVA_ES_TWO_PI;
-    } else if (a < -ARVA_ES_PI) {
-        w = a + ARVA_ES_TWO_PI;
-    } else {
-        /* inside [-pi, pi), or NaN: unchanged */
-    }
-    return w;
-}
-
 ARVA_ES_HOT arva_es_real_t arva_es_clamp_error(arva_es_real_t e)
 {
     arva_es_real_t c = e;
@@ -782,7 +769,7 @@ static uint32_t arva_es_llc(arva_es_state_t *state, const arva_es_input_t *input
     if ((groups & ARVA_ES_GROUP_RATE) != 0u) {
         u[2] = arva_es_yaw_kn[1] * (arva_es_real_t)input->rates_body_rps[2];
         if ((groups & ARVA_ES_GROUP_ANGLE) != 0u) {
-            u[2] = arva_es_yaw_kn[0] * arva_es_wrap_angle((arva_es_real_t)input->euler_rad[2]) + u[2];
+            u[2] = arva_es_yaw_kn[0] * arva_es_wrap_pi((arva_es_real_t)input->euler_rad[2]) + u[2];
         }
         sat[2] = arva_es_clip(&u[2], ARVA_ES_YAW_U_MAX) << 2u;
     } else {

@@ -66,19 +66,6 @@ static arva_es_real_t clamp_abs(arva_es_real_t x, arva_es_real_t lim)
     return c;
 }
 
-static arva_es_real_t wrap_pi(arva_es_real_t x)
-{
-    arva_es_real_t w = x;
-    if (x >= ARVA_ES_LOCATE_PI) {
-        w = x - ARVA_ES_LOCATE_TWO_PI;
-    } else if (x < -ARVA_ES_LOCATE_PI) {
-        w = x + ARVA_ES_LOCATE_TWO_PI;
-    } else {
-        /* inside [-pi, pi), or NaN: unchanged */
-    }
-    return w;
-}
-
 /* m = axis(az, el), ma = d m / d az, me = d m / d el */
 static void axis_vectors(const arva_es_real_t th[NP], arva_es_real_t m[3], arva_es_real_t ma[3],
                          arva_es_real_t me[3])
@@ -479,8 +466,8 @@ static void lm_step(arva_es_locate_state_t *s)
     for (i = 0; i < 3; ++i) {
         s->cand[i] = s->theta[i] + clamp_abs(dl[i], ARVA_ES_LOCATE_MAX_STEP_M);
     }
-    s->cand[3] = wrap_pi(s->theta[3] + clamp_abs(dl[3], ARVA_ES_LOCATE_MAX_STEP_RAD));
-    s->cand[4] = wrap_pi(s->theta[4] + clamp_abs(dl[4], ARVA_ES_LOCATE_MAX_STEP_RAD));
+    s->cand[3] = arva_es_wrap_pi(s->theta[3] + clamp_abs(dl[3], ARVA_ES_LOCATE_MAX_STEP_RAD));
+    s->cand[4] = arva_es_wrap_pi(s->theta[4] + clamp_abs(dl[4], ARVA_ES_LOCATE_MAX_STEP_RAD));
     s->cand[5] = s->theta[5] + clamp_abs(dl[5], ARVA_ES_LOCATE_MAX_STEP_SCALE * s->theta[5]);
     clear_candidate(s);
 }

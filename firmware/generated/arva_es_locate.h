@@ -63,8 +63,6 @@ extern "C" {
 #define ARVA_ES_LOCATE_MIN_FIELD 9.99999972e-10f /**< 1e-09: smallest accepted field (as arva.min_field) */
 #define ARVA_ES_LOCATE_MAX_FIELD 1.00000000e+00f /**< 1.0: largest accepted field (as arva.max_field) */
 #define ARVA_ES_LOCATE_POS_LIMIT 1.00000000e+05f /**< 100000.0: largest accepted |position component|, m */
-#define ARVA_ES_LOCATE_PI 3.14159274e+00f /**< 3.1415927: binary32(pi), angle wrap */
-#define ARVA_ES_LOCATE_TWO_PI 6.28318548e+00f /**< 6.2831855: binary32(2 pi), angle wrap */
 #define ARVA_ES_LOCATE_LAMBDA_START 9.99999978e-03f /**< 0.01: initial damping (relative to the column norms of the weighted Jacobian) */
 #define ARVA_ES_LOCATE_LAMBDA_DOWN 1.00000001e-01f /**< 0.1: damping factor after an accepted step */
 #define ARVA_ES_LOCATE_LAMBDA_UP 1.00000000e+01f /**< 10.0: damping factor after a rejected step */

@@ -19,6 +19,8 @@
 #define ARVA_ES_PIO2_3 ((arva_es_real_t)-4.37139533e-08f) /* -4.3713953e-08: pi/2 piece 3: remainder rounded to 12 significant bits */
 #define ARVA_ES_PIO2_4 ((arva_es_real_t)2.56334407e-12f) /* 2.563344e-12: pi/2 piece 4: binary32 rounding of the rest */
 #define ARVA_ES_TWO_OVER_PI ((arva_es_real_t)6.36619747e-01f) /* 0.63661975: binary32(2/pi) */
+#define ARVA_ES_WRAP_PI ((arva_es_real_t)3.14159274e+00f) /* 3.1415927: binary32(pi), angle wrap */
+#define ARVA_ES_WRAP_TWO_PI ((arva_es_real_t)6.28318548e+00f) /* 6.2831855: binary32(2 pi), angle wrap */
 #define ARVA_ES_S1 ((arva_es_real_t)-1.66666552e-01f) /* -0.16666655: sine coefficient of r^3 (Cephes sinf) */
 #define ARVA_ES_S2 ((arva_es_real_t)8.33216123e-03f) /* 0.008332161: sine coefficient of r^5 (Cephes sinf) */
 #define ARVA_ES_S3 ((arva_es_real_t)-1.95152956e-04f) /* -0.00019515296: sine coefficient of r^7 (Cephes sinf) */
@@ -113,4 +115,17 @@ arva_es_real_t arva_es_cbrtf(arva_es_real_t x)
     }
     /* Newton correction */
     return y + (((x / (y * y)) - y) * ARVA_ES_ONE_THIRD);
+}
+
+arva_es_real_t arva_es_wrap_pi(arva_es_real_t x)
+{
+    arva_es_real_t w = x;
+    if (x >= ARVA_ES_WRAP_PI) {
+        w = x - ARVA_ES_WRAP_TWO_PI;
+    } else if (x < -ARVA_ES_WRAP_PI) {
+        w = x + ARVA_ES_WRAP_TWO_PI;
+    } else {
+        /* inside [-pi, pi), or NaN: unchanged */
+    }
+    return w;
 }

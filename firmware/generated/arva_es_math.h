@@ -76,6 +76,13 @@ arva_es_real_t arva_es_sinf(arva_es_real_t x);
 arva_es_real_t arva_es_cosf(arva_es_real_t x);
 
 /**
+ * x wrapped into [-pi, pi) by at most one turn (binary32 pi and 2 pi): the controller's yaw
+ * error and the localisation's axis angles, whose arguments lie within one turn of the
+ * interval.  NaN, and a value more than a turn outside, come back unchanged.
+ */
+arva_es_real_t arva_es_wrap_pi(arva_es_real_t x);
+
+/**
  * Cube root of x: bit-pattern first guess, two Halley steps and a Newton correction.
  * Precondition 1e-30 <= x <= 1e+27 (ARVA_ES_CBRT_MIN, ARVA_ES_CBRT_MAX; the
  * controller calls it only on field strengths inside [ARVA_ES_MIN_FIELD, ARVA_ES_MAX_FIELD],

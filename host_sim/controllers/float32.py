@@ -87,3 +87,15 @@ def cosf(x: np.float32) -> np.float32:
     """Cosine of a binary32, as :func:`sinf`."""
     s, c, q = _reduce(f32(x))
     return (c, -s, -c, s)[q]
+
+
+_WRAP_PI, _WRAP_TWO_PI = f32(mathlib.WRAP_PI), f32(mathlib.WRAP_TWO_PI)
+
+
+def wrap_pi(x: np.float32) -> np.float32:
+    """``x`` wrapped into [-pi, pi) by at most one turn; NaN unchanged (``arva_es_wrap_pi``)."""
+    if x >= _WRAP_PI:
+        return x - _WRAP_TWO_PI
+    if x < -_WRAP_PI:
+        return x + _WRAP_TWO_PI
+    return x

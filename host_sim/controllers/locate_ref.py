@@ -15,7 +15,7 @@ import numpy as np
 from arva_es.codegen import locate as spec
 from arva_es.codegen import mathlib
 
-from .float32 import cbrtf, cosf, sinf
+from .float32 import cbrtf, cosf, sinf, wrap_pi
 
 f32 = np.float32
 NP = spec.N_PARAMS
@@ -332,17 +332,10 @@ class LocateReference:
         cand = s["cand"]
         for i in range(3):
             cand[i] = th[i] + _clamp(dl[i], k["MAX_STEP_M"])
-        cand[3] = self._wrap(th[3] + _clamp(dl[3], k["MAX_STEP_RAD"]))
-        cand[4] = self._wrap(th[4] + _clamp(dl[4], k["MAX_STEP_RAD"]))
+        cand[3] = wrap_pi(th[3] + _clamp(dl[3], k["MAX_STEP_RAD"]))
+        cand[4] = wrap_pi(th[4] + _clamp(dl[4], k["MAX_STEP_RAD"]))
         cand[5] = th[5] + _clamp(dl[5], k["MAX_STEP_SCALE"] * th[5])
         self._clear_candidate()
-
-    def _wrap(self, x):
-        if x >= self.k["PI"]:
-            return x - self.k["TWO_PI"]
-        if x < -self.k["PI"]:
-            return x + self.k["TWO_PI"]
-        return x
 
     def _end_start(self, estimate) -> int:
         s, k = self.s, self.k

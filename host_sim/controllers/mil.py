@@ -18,7 +18,7 @@ from arva_es.design.config import strip_lines
 from arva_es.design.design import INPUT_LIMITS, STALE_TICKS, TRIG_RANGE
 from arva_es.design.firmware_spec import DIG_OVER_M
 
-from .float32 import HALF, ONE, ZERO, cbrtf, cosf, from_u32, isfinite32, sinf, u32
+from .float32 import HALF, ONE, ZERO, cbrtf, cosf, from_u32, isfinite32, sinf, u32, wrap_pi
 from .protocol import (
     GROUP_ALL,
     GROUP_ANGLE,
@@ -663,12 +663,7 @@ class MILController:
         if groups & GROUP_RATE:
             u[2] = L["yaw"].kn[1] * x[11]
             if groups & GROUP_ANGLE:
-                yaw = x[8]
-                if yaw >= self.pi:
-                    yaw = yaw - self.two_pi
-                elif yaw < -self.pi:
-                    yaw = yaw + self.two_pi
-                u[2] = L["yaw"].kn[0] * yaw + u[2]
+                u[2] = L["yaw"].kn[0] * wrap_pi(x[8]) + u[2]
             u[2], c2 = self._clip(u[2], L["yaw"].u_max)
             sat[2] = c2 << 2
         of[_OUT["torque_nm[0]"]] = self._safe_clamp(u[0], L["roll"].u_min, L["roll"].u_max, ZERO)

@@ -14,7 +14,7 @@ from .helpers import GENERATED
 
 LIBRARY_SOURCES = ("arva_es_math.c", "arva_es.c")
 #: Our own cross-file references: defined in the other object of the library.
-OWN = {"arva_es_sinf", "arva_es_cosf", "arva_es_cbrtf"}
+OWN = {"arva_es_sinf", "arva_es_cosf", "arva_es_cbrtf", "arva_es_wrap_pi"}   # arva_es_math.c
 
 
 def _compile(source, **kw):
