@@ -127,15 +127,17 @@ def trial_value(records: dict, duration_s: float, min_found: float) -> tuple[flo
     found = sum(r.get("mission_outcome") == "found" for r in records.values())
     wrong = sum(r.get("mission_outcome") == "confidently_wrong" for r in records.values())
     refused = any(r["outcome"] == "design_refused" for r in records.values())
-    times = sorted(t if r.get("mission_outcome") == "found" and (t := (r.get("mission") or {}).get("time_to_find_s"))
-                   is not None else duration_s for r in records.values())
-    median = times[max(1, math.ceil(0.5 * n - 1e-9)) - 1] if n else None
+    found_times = sorted(t for r in records.values() if r.get("mission_outcome") == "found"
+                         and (t := (r.get("mission") or {}).get("time_to_find_s")) is not None)
+    rank = max(1, math.ceil(0.5 * n - 1e-9))
+    median = (found_times[rank - 1] if rank <= len(found_times) else duration_s) if n else None
     rate = found / n if n else 0.0
     feasible = not refused and wrong == 0 and rate >= min_found
     value = median if feasible else INFEASIBLE * (2.0 - rate) + wrong
     lo, _ = wilson_interval(found, n)
     return value, {"runs": n, "found": found, "found_rate": rate, "found_wilson95_low": lo,
-                   "confidently_wrong": wrong, "median_time_to_find_s": median, "feasible": feasible,
+                   "confidently_wrong": wrong, "median_time_to_find_s": median,
+                   "median_run_found": n > 0 and rank <= len(found_times), "feasible": feasible,
                    "design_refused": refused, "few_runs": feasible and lo < min_found}
 
 
@@ -166,7 +168,8 @@ def trial_line(i: int, trials: int, summary: dict, values: dict, min_found: floa
     target, confidently wrong, the median time to find, and a caveat when feasibility rests
     on too few runs."""
     s = summary
-    median = "-" if s["median_time_to_find_s"] is None else f"{s['median_time_to_find_s']:.1f} s"
+    median = ("-" if s["median_time_to_find_s"] is None else f"{s['median_time_to_find_s']:.1f} s"
+              if s["median_run_found"] else f"not found (counted as {s['median_time_to_find_s']:g} s)")
     verdict = ("design refused" if s["design_refused"] else "feasible" if s["feasible"]
                else f"infeasible ({s['confidently_wrong']} confidently wrong)" if s["confidently_wrong"]
                else f"infeasible (found < {min_found:g})")
@@ -185,7 +188,8 @@ def trial_line(i: int, trials: int, summary: dict, values: dict, min_found: floa
 def tuned_header(best: dict, trials: int, config_source: str, spec, min_success: float) -> str:
     """The comment block heading ``tuned.toml``: what was tuned, on what, and the result."""
     import textwrap
-    median = "-" if best["median_time_to_find_s"] is None else f"{best['median_time_to_find_s']:.1f} s"
+    median = ("-" if best["median_time_to_find_s"] is None else f"{best['median_time_to_find_s']:.1f} s"
+              if best["median_run_found"] else "beyond the run (the median run is not found)")
     space = ", ".join(f"{name} in [{lo:g}, {hi:g}]" for name, lo, hi, _ in SPACE)
     paragraphs = [
         "Written by `arva-es tune`: the ES tuning with the lowest median time to find (first signal to "

@@ -62,6 +62,8 @@ def test_a_trial_feasible_on_few_runs_says_so():
     assert trial_line(0, 3, s, {"alpha_max": 5.0}, 0.5).endswith("; feasible")
     _, s = trial_value({0: _mission("confidently_wrong")}, 600.0, 0.0)
     assert trial_line(0, 1, s, {}, 0.0).endswith("; infeasible (1 confidently wrong)")
+    _, s = trial_value({0: _mission("withheld"), 1: _mission("found", 40.0), 2: _mission("off")}, 600.0, 0.0)
+    assert "median time to find not found (counted as 600 s);" in trial_line(0, 1, s, {}, 0.0)
 
 
 @pytest.mark.slow
