@@ -126,9 +126,27 @@ def test_module_yaml_follows_px4_schema(files, paper_design):
             assert d["min"] <= d["default"] <= d["max"], name
     assert defs["ARVA_SIG_TOUT"]["min"] == pytest.approx(5.0)      # never below the library's
     assert defs["ARVA_ALPHA_MAX"]["default"] == paper_design.es.alpha_max
+    # a verification parameter offers the configuration's own range, not a single value
+    assert (defs["ARVA_ALPHA_MAX"]["min"], defs["ARVA_ALPHA_MAX"]["max"]) == (0.01, 1000.0)
+    # the module is started at boot only when ARVA_EN is set
+    assert defs["ARVA_EN"].get("reboot_required") is True
+    assert [n for n, d in defs.items() if d.get("reboot_required")] == ["ARVA_EN"]
     assert defs["ARVA_PLN_PITCH"]["default"] == pytest.approx(0.6162)
     assert defs["ARVA_OUT_MODE"]["values"] == {0: "Full control (thrust and torque setpoints)",
                                                1: "Reference only (trajectory setpoint)"}
+
+
+def test_fault_injection_command_is_compiled_into_sitl_builds_only(files):
+    """``locate stop`` silences the localisation: a test fault, absent from a flight build."""
+    src = files["arva_search.cpp"]
+    guarded = re.findall(r"#if defined\(CONFIG_ARCH_BOARD_PX4_SITL\)\n(.*?)#(?:else|endif)", src, re.S)
+    assert len(guarded) == 2, "the command's handler and its usage line are each guarded"
+    assert 'strcmp(argv[1], "stop")' in guarded[0] and "_locate.stop()" in guarded[0]
+    assert 'PRINT_MODULE_USAGE_COMMAND_DESCR("locate"' in guarded[1]
+    outside = src
+    for block in guarded:
+        outside = outside.replace(block, "")
+    assert 'strcmp(argv[1], "stop")' not in outside and '"locate"' not in outside
 
 
 def test_module_uses_descriptor_api(files):
