@@ -21,6 +21,7 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
+from arva_es.design.config import schema_range
 from arva_es.design.vehicle import allocator_torque_per_unit
 from arva_es.errors import InputError, require_passing
 from arva_es.files import check_output_dir, replace_folder
@@ -276,8 +277,8 @@ def module_spec(design, name: str = DEFAULT_NAME) -> ModuleSpec:
         sig_timeout_max_s=max(600.0, 2.0 * lib_timeout + 5.0),
         rotors=rotors, moment_constant=cfg.vehicle.moment_constant,
         max_age_us=dict(MAX_AGE_US), plane_tol_rad=PLANE_TOL_RAD, plane_tol_m=PLANE_TOL_M,
-        alpha_tol=ALPHA_TOL, alpha_param_min=_schema_range("es", "alpha_max")[0],
-        alpha_param_max=_schema_range("es", "alpha_max")[1],
+        alpha_tol=ALPHA_TOL, alpha_param_min=schema_range("es.alpha_max")[0],
+        alpha_param_max=schema_range("es.alpha_max")[1],
         request_id=int(design.config_hash[:8], 16) if design.config_hash else 0x41525641,
         min_height_default_m=MIN_HEIGHT_DEFAULT_M, es_omega=design.es.omega, supported_px4=SUPPORTED_PX4,
         px4_commit=PX4_COMMIT, messages=dict(PX4_MESSAGES), locate_work_hz=work_hz,
@@ -287,16 +288,6 @@ def module_spec(design, name: str = DEFAULT_NAME) -> ModuleSpec:
         dig_point_phases=DIG_POINT_PHASES, dig_inputs=DIG_INPUTS,
         status_input_invalid_bit=STATUS_INPUT_INVALID.bit_length() - 1,
         status_mode_shift=STATUS_MODE_SHIFT, status_mode_mask=(1 << STATUS_MODE_BITS) - 1)
-
-
-def _schema_range(table: str, key: str) -> tuple[float, float]:
-    """The range the configuration schema allows for ``table.key`` (a parameter offers the same)."""
-    import dataclasses
-    import typing
-    from arva_es.design.config import Config
-    tp = typing.get_type_hints(Config)[table]
-    meta = next(f.metadata for f in dataclasses.fields(tp) if f.name == key)
-    return float(meta["lo"]), float(meta["hi"])
 
 
 #: Template -> output path (``{name}`` is the module name).

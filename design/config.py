@@ -15,6 +15,7 @@ import math
 from importlib import resources
 from dataclasses import dataclass, field
 from pathlib import Path
+import typing
 from typing import Any, get_args, get_origin
 
 from arva_es.errors import ConfigError
@@ -397,6 +398,18 @@ def _mission_checks(cfg: Config) -> None:
     if mis.dig_release_radius_m < mis.dig_radius_m:
         raise ConfigError(f"mission.dig_release_radius_m: value {mis.dig_release_radius_m!r} must be at "
                           f"least mission.dig_radius_m = {mis.dig_radius_m!r} (hysteresis)")
+
+
+def schema_tables() -> dict[str, type]:
+    """The tables of the configuration schema by name (``es`` -> :class:`ES`, ...)."""
+    return {name: tp for name, tp in typing.get_type_hints(Config).items() if dataclasses.is_dataclass(tp)}
+
+
+def schema_range(dotted: str) -> tuple[float, float]:
+    """The range the schema allows for ``table.key`` (``es.alpha_max`` -> (0.01, 1000.0))."""
+    table, key = dotted.split(".", 1)
+    meta = next(f.metadata for f in dataclasses.fields(schema_tables()[table]) if f.name == key)
+    return float(meta["lo"]), float(meta["hi"])
 
 
 def values_hash(obj: Any) -> str:

@@ -9,7 +9,6 @@ result is validated before it is returned.
 from __future__ import annotations
 
 import dataclasses
-import typing
 from collections.abc import Mapping
 from typing import Any
 
@@ -17,7 +16,7 @@ import tomlkit
 
 from arva_es.errors import ConfigError
 
-from .config import Config, parse_config
+from .config import parse_config, schema_tables
 
 
 def key_path(name: str) -> str:
@@ -32,8 +31,8 @@ def key_path(name: str) -> str:
     """
     if "." in name:
         return name
-    hits = [f"{table}.{name}" for table, tp in typing.get_type_hints(Config).items()
-            if dataclasses.is_dataclass(tp) and name in {f.name for f in dataclasses.fields(tp)}]
+    hits = [f"{table}.{name}" for table, tp in schema_tables().items()
+            if name in {f.name for f in dataclasses.fields(tp)}]
     if len(hits) != 1:
         found = f" ({', '.join(hits)})" if hits else ""
         raise ConfigError(f"{name}: {'more than one' if hits else 'no'} configuration key of that "

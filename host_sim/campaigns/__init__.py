@@ -1,1 +1,1 @@
-"""campaigns"""
+"""Campaigns: the spec, one run, the runner, the report and the tuner."""

@@ -1,1 +1,1 @@
-"""controllers"""
+"""The controller implementations behind one protocol: the numpy float32 references (controller, localisation, math routines) and the host builds of the generated C."""

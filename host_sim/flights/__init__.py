@@ -1,1 +1,1 @@
-"""flights"""
+"""Single flights: the paper scenario (arva-es sim / run) and the MIL = SIL = PIL comparison."""

@@ -1,1 +1,1 @@
-"""judging"""
+"""How a flown run is judged: its metrics, the mission outcome and the figures."""

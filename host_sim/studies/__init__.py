@@ -1,1 +1,1 @@
-"""studies"""
+"""Studies built on campaigns: the localisation over random scenarios, the orbit bias, the benchmark."""
