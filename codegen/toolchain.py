@@ -30,6 +30,7 @@ HOST_CFLAGS: tuple[str, ...] = FP_FLAGS + ("-O2",)
 ARM_CC = "arm-none-eabi-gcc"
 ARM_NM = "arm-none-eabi-nm"
 ARM_SIZE = "arm-none-eabi-size"
+ARM_LD = "arm-none-eabi-ld"
 #: Cortex-M4F with the single-precision FPU, hard-float ABI.
 ARM_ARCH_FLAGS: tuple[str, ...] = ("-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16",
                                    "-mfloat-abi=hard")

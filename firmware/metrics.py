@@ -11,14 +11,16 @@ flies the host build in closed loop, host_sim), so that firmware imports nothing
 from __future__ import annotations
 
 import subprocess
+import tempfile
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from arva_es.codegen.generator import generate_sources
 from arva_es.codegen.layout import (OUTPUT_DTYPE, STATUS_ARVA_ACCEPTED, STATUS_ARVA_REJECTED,
                                     STATUS_ES_RAN, STATUS_INPUT_INVALID)
-from arva_es.codegen.toolchain import ARM_SIZE
+from arva_es.codegen.toolchain import ARM_LD, ARM_SIZE
 
 from .build import OPT_LEVELS, FirmwareImage, build_image, find_tool
 from .pil import PILController
@@ -102,21 +104,42 @@ def replay_counts(design, inputs: np.ndarray, opt: str, real: str = "float",
 #: Library objects that are not the controller: the localisation unit reports its own
 #: footprint (firmware/locate_metrics.py), so the controller's budget does not carry it.
 NOT_CONTROLLER = ("arva_es_locate",)
+#: The controller functions a flight build calls (the PX4 module's glue:
+#: codegen/templates/px4; tests/firmware/test_metrics.py reads the generated module and checks
+#: that it calls exactly these).  The other public functions of arva_es.h (the ES step, the
+#: sample step, the plane transforms) exist for host-side tests and are not in the flown image.
+FLIGHT_ENTRY_POINTS = ("arva_es_init", "arva_es_reset", "arva_es_tick")
 
 
-def footprint(image: FirmwareImage) -> dict[str, int]:
-    """Flash (text + rodata + data initialisers) and static RAM (data + bss) of the
-    controller's library objects (all but :data:`NOT_CONTROLLER`), from ``arm-none-eabi-size``
-    (Berkeley format: text includes rodata)."""
-    size = find_tool(ARM_SIZE)
-    objects = [p for p in image.library_objects if p.stem not in NOT_CONTROLLER]
-    res = subprocess.run([size, *map(str, objects)], capture_output=True, text=True, check=True)
+def _size(paths) -> tuple[int, int, int]:
+    """Summed text (with rodata), data and bss of ``paths`` (``arm-none-eabi-size``, Berkeley)."""
+    res = subprocess.run([find_tool(ARM_SIZE), *map(str, paths)], capture_output=True,
+                         text=True, check=True)
     text = data = bss = 0
     for line in res.stdout.splitlines()[1:]:
         cols = line.split()
         if len(cols) >= 3 and cols[0].isdigit():
             text, data, bss = text + int(cols[0]), data + int(cols[1]), bss + int(cols[2])
-    return {"flash_bytes": text + data, "ram_bytes": data + bss}
+    return text, data, bss
+
+
+def footprint(image: FirmwareImage) -> dict[str, int]:
+    """Flash (text + rodata + data initialisers) and static RAM (data + bss) the controller
+    costs in a flight build: its library objects (all but :data:`NOT_CONTROLLER`) linked
+    with ``--gc-sections`` from :data:`FLIGHT_ENTRY_POINTS` (the objects are compiled with
+    ``-ffunction-sections -fdata-sections``), so that what the linker of a flight image
+    discards is not counted; ``object_flash_bytes`` is the unlinked sum of the objects."""
+    objects = [p for p in image.library_objects if p.stem not in NOT_CONTROLLER]
+    undefined = [arg for name in FLIGHT_ENTRY_POINTS for arg in ("-u", name)]
+    with tempfile.TemporaryDirectory() as tmp:
+        linked = Path(tmp) / "controller.o"
+        subprocess.run([find_tool(ARM_LD), "-r", "--gc-sections", *undefined,
+                        *map(str, objects), "-o", str(linked)],
+                       capture_output=True, text=True, check=True)
+        text, data, bss = _size([linked])
+    obj_text, obj_data, _ = _size(objects)
+    return {"flash_bytes": text + data, "ram_bytes": data + bss,
+            "object_flash_bytes": obj_text + obj_data}
 
 
 def stack_depth(image: FirmwareImage):
@@ -220,8 +243,8 @@ def format_report(m: dict) -> str:
             lines.append(f"  {name:12s} mean {s['mean']!s:>8}  max {s['max']!s:>6}  "
                          f"({s['ticks']} ticks)  target max <= {TARGETS[name]} "
                          f"{_verdict(b[name])}")
-        lines.append(f"  flash {e['flash_bytes']} B (<= {TARGETS['flash_bytes']} "
-                     f"{_verdict(b['flash_bytes'])}), static RAM {e['ram_bytes']} B "
+        lines.append(f"  flash {e['flash_bytes']} B linked (<= {TARGETS['flash_bytes']} "
+                     f"{_verdict(b['flash_bytes'])}; objects {e['object_flash_bytes']} B), static RAM {e['ram_bytes']} B "
                      f"(<= {TARGETS['ram_bytes']} {_verdict(b['ram_bytes'])}), stack "
                      f"{e['stack_bytes']} B (<= {TARGETS['stack_bytes']} "
                      f"{_verdict(b['stack_bytes'])}; {' > '.join(e['stack_path'])})")

@@ -83,3 +83,32 @@ def test_budget_check_judges_the_worst_tick_at_each_level():
     assert not fm.within_budget(m)              # one level over is over
     m["Os"]["budget"] = ok
     assert fm.within_budget(m)
+
+
+def test_flight_entry_points_are_what_the_px4_module_calls(paper_design):
+    """The linked footprint counts what is reachable from FLIGHT_ENTRY_POINTS: that list must be
+    exactly the controller functions the generated PX4 module calls (a new call in the glue
+    would otherwise be flown but not counted)."""
+    import re
+    from pathlib import PurePath
+    from arva_es.codegen.generator import generate_sources
+    from arva_es.codegen.px4 import render_module
+    from arva_es.firmware import metrics as fm
+    library = set(generate_sources(paper_design))
+    glue = {p: t for p, t in render_module(paper_design).items() if PurePath(p).name not in library}
+    assert any(p.endswith(".cpp") for p in glue)
+    sources = "\n".join(glue.values())
+    called = set(re.findall(r"\b(arva_es_\w+)\s*\(", sources))
+    controller = {f for f in called if not f.startswith("arva_es_locate")}
+    assert controller == set(fm.FLIGHT_ENTRY_POINTS)
+
+
+def test_linked_footprint_drops_what_the_flight_build_does_not_call(paper_design):
+    """Linked from the flight entry points, the controller is smaller than its objects (the
+    host-side entry points such as the plane transforms are not kept) but keeps the tick."""
+    require_tool("arm-none-eabi-gcc", "the footprint needs the ARM build")
+    from arva_es.firmware import metrics as fm
+    from arva_es.firmware.build import build_design_image
+    image = build_design_image(paper_design, opt="O2")
+    fp = fm.footprint(image)
+    assert 1000 < fp["flash_bytes"] < fp["object_flash_bytes"]
