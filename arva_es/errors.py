@@ -33,6 +33,11 @@ class OutputPathError(InputError):
     """An output folder cannot be written safely (a file, read-only, the working folder, ...)."""
 
 
+class LogError(InputError):
+    """A flight log cannot be replayed: not a ULog file, truncated, corrupt, or without the
+    module's topics (another vehicle's log, or the logger was not told to record them)."""
+
+
 class ToolMissing(ArvaEsError, RuntimeError):
     """An external tool (compiler, emulator) the command needs is not installed."""
 

@@ -174,11 +174,18 @@ class Sitl:
         self.console.close()
 
 
-#: Topics logged besides PX4's default set ("name interval_ms instance").
-LOGGED_TOPICS = ("vehicle_local_position_groundtruth 0 0", "arva_measurement 0 0",
-                 "arva_locate_sample 0 0", "arva_dig_point 0 0", "arva_search_status 0 0",
-                 "trajectory_setpoint 0 0", "vehicle_thrust_setpoint 0 0", "vehicle_torque_setpoint 0 0",
+#: Topics logged besides PX4's default set and the module's own ("name interval_ms instance"):
+#: the module's come from its replay profile (every tick: the flight is replayed).
+LOGGED_TOPICS = ("vehicle_local_position_groundtruth 0 0", "trajectory_setpoint 0 0",
+                 "vehicle_thrust_setpoint 0 0", "vehicle_torque_setpoint 0 0",
                  "vehicle_control_mode 0 0", "setpoint_config_reply 0 0")
+
+
+def logger_topics(design) -> str:
+    """The SITL check's ``etc/logging/logger_topics.txt``: the module's replay profile
+    (``logging/logger_topics_replay.txt`` of the module folder) and :data:`LOGGED_TOPICS`."""
+    from arva_es.codegen.px4 import logger_topics as module_topics
+    return module_topics(design, True) + "".join(f"{line}\n" for line in LOGGED_TOPICS)
 
 
 #: The localisation's work item is stopped at LOCATE_FAULT[0] s after the entry into Search for
@@ -197,7 +204,7 @@ def fly(design, build: Path, work: Path, mode: str, duration_s: float, speed: fl
         shutil.rmtree(work)
     work.mkdir(parents=True)
     logging_dir = build / "etc" / "logging"
-    write_if_changed(logging_dir / "logger_topics.txt", "\n".join(LOGGED_TOPICS) + "\n")
+    write_if_changed(logging_dir / "logger_topics.txt", logger_topics(design))
     start_d = float(design.config.scenario.start_ned_m[2])
     sitl = Sitl(build, work, speed)
     try:
@@ -243,7 +250,9 @@ def fly(design, build: Path, work: Path, mode: str, duration_s: float, speed: fl
     logs = sorted(work.rglob("*.ulg"))
     if not logs:
         raise RuntimeError(f"no ULog in {work}")
-    return logs[-1]
+    kept = work.parent / f"{mode}.ulg"          # the flight's log, kept beside the working folders
+    shutil.copyfile(logs[-1], kept)
+    return kept
 
 
 def _try_takeoff(sitl: Sitl) -> bool:
@@ -477,6 +486,7 @@ def cmd_fly(args) -> int:
     from arva_es.host_sim.loops.locate_run import DIG_TOLERANCE_M
 
     from arva_es.codegen.px4 import DIG_POINT_MAX_AGE_S
+    from arva_es.errors import ArvaEsError
 
     design = compute_design(load_config(args.config))
     build, runs = Path(args.build), Path(args.runs)
@@ -496,6 +506,13 @@ def cmd_fly(args) -> int:
             print(f"px4_sitl_check: {mode}: FAILED to fly: {exc}", file=sys.stderr)
             failed += 1
             continue
+        try:
+            replayed = replay_log(design, ulog)
+        except ArvaEsError as exc:
+            print(f"px4_sitl_check: {mode}: the ULog does not replay: {type(exc).__name__}: {exc}",
+                  file=sys.stderr)
+            replayed = None
+        r["replay"] = None if replayed is None else replayed.as_dict()
         r["wall_s"] = round(time.monotonic() - t_wall, 1)
         results[mode] = r
         checks = {
@@ -507,7 +524,8 @@ def cmd_fly(args) -> int:
                 r["dig_target_error_m"] is not None and r["dig_target_error_m"] <= DIG_TOLERANCE_M),
             f"last fit within {DIG_TOLERANCE_M:g} m": (r["dig_point_error_m"] is not None
                                                       and r["dig_point_error_m"] <= DIG_TOLERANCE_M),
-            "no sample missed": r["dig_samples_missed"] == 0}
+            "no sample missed": r["dig_samples_missed"] == 0,
+            "every tick replayed with 0 mismatched words": replayed is not None and replayed.ok}
         if fault is not None:
             stale, left, back = r["stale_after_s"], r["dig_left_after_s"], r["dig_back_after_s"]
             checks.update({
@@ -535,12 +553,25 @@ def cmd_fly(args) -> int:
                  f"{_s2(r['stale_after_s'])}, DIG left after {_s2(r['dig_left_after_s'])}, a confident "
                  f"fit {_s2(r['confident_after_s'])} after the restart, DIG {_s2(r['dig_back_after_s'])} "
                  "after it  ")
-              + f"({r['flown_s']:.0f} s flown, {r['wall_s']:.0f} s wall)  "
+              + ("replay: not read  " if replayed is None else
+                 f"replay: {replayed.mismatched_words} of {replayed.compared_words} words differ over "
+                 f"{replayed.compared_ticks} of {replayed.logged_ticks} ticks ({replayed.entries} entries, "
+                 f"{replayed.unchecked_ticks} unchecked)  ")
+              + f"({r['flown_s']:.0f} s flown, {r['wall_s']:.0f} s wall; log {ulog})  "
               + ("passed" if ok else "FAILED: not " + ", not ".join(k for k, v in checks.items() if not v)))
     (runs / "results.json").parent.mkdir(parents=True, exist_ok=True)
     (runs / "results.json").write_text(json.dumps(results, indent=1) + "\n")
     print(f"px4_sitl_check: {passed} passed, {failed} failed")
     return 0 if failed == 0 else 1
+
+
+def replay_log(design, ulog: Path):
+    """``arva-es replay`` of the flight's ULog: every logged tick through the host build of the
+    library, every output word against the logged one (host_sim/flights/replay.py)."""
+    from arva_es.host_sim.flights import replay
+    from arva_es.host_sim.flights.ulog import read_flight_log
+
+    return replay.replay_ticks(design, read_flight_log(ulog))
 
 
 def cmd_analyse(args) -> int:

@@ -13,13 +13,15 @@
 #   PX4_DIR-ccache/   compiler cache (if ccache is installed)
 #   PX4_DIR-runs/     working folders and ULogs of the flights
 # Exit status 0 only if every mode converged (loiter centre in the 1x1 m box around p*
-# within the paper's 300 s) and found the dig point (the module's last arva_dig_point within
-# 0.5 m of the simulated victim's projection, no sample lost on the way to the fit); the
-# last line is "px4_sitl_check: N passed, M failed".
+# within the paper's 300 s), found the dig point (the module's last arva_dig_point within
+# 0.5 m of the simulated victim's projection, no sample lost on the way to the fit) and its
+# ULog (kept as PX4_DIR-runs/MODE.ulg, every tick of the module logged) replays through the
+# host build of the library with 0 mismatched output words over every tick; the last line
+# is "px4_sitl_check: N passed, M failed".
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 repo="$(cd "$here/.." && pwd)"
-[ $# -ge 1 ] || { sed -n 2,18p "$0" >&2; exit 2; }
+[ $# -ge 1 ] || { sed -n 2,20p "$0" >&2; exit 2; }
 px4_dir="$(realpath -m "$1")"; shift
 modes="reference full"; duration=300; speed=4; config="$repo/configs/paper.toml"
 while [ $# -gt 0 ]; do

@@ -13,7 +13,8 @@ import importlib
 from types import ModuleType
 
 #: The commands, in the order ``arva-es --help`` lists them.
-NAMES = ("design", "generate", "sim", "compare", "firmware-metrics", "px4", "run", "campaign", "tune")
+NAMES = ("design", "generate", "sim", "compare", "firmware-metrics", "px4", "replay", "run", "campaign",
+         "tune")
 
 
 def load(name: str) -> ModuleType:

@@ -105,12 +105,31 @@ def test_localisation_messages_through_px4_generator(build):
                                  src.read_text()).group(1))
              for name, src in build["topic_sources"].items()}
     assert queue == {"arva_measurement": 1, "arva_locate_sample": px4.LOCATE_QUEUE_LENGTH,
-                     "arva_dig_point": 1, "arva_search_status": 1}
+                     "arva_dig_point": 1, "arva_search_status": 1, "arva_tick": px4.TICK_QUEUE_LENGTH}
     # every field the module writes exists in the generated struct
     cpp = build["files"][MODULE][MODULE + "_locate.cpp"] + build["files"][MODULE][MODULE + ".cpp"]
     for var, header in (("msg", dig), ("sample", sample), ("status", status)):
         for field in set(re.findall(rf"\b{var}\.(\w+)(?:\[i\])? =", cpp)):
             assert re.search(rf"\b{field}(\[\d+\])?;", header), (var, field)
+
+
+def test_tick_message_through_px4_generator(build):
+    """PX4's generator lays arva_tick out with every word of the library's input and output
+    structs (codegen/layout.py), of the C type the library has, and the module's copies name
+    fields that exist."""
+    from arva_es.codegen.layout import C_TYPES, INPUT_FIELDS, OUTPUT_FIELDS
+
+    header = (build["topics"] / "arva_tick.h").read_text()
+    assert "struct __EXPORT arva_tick_s" in header
+    for field in ("uint64_t timestamp;", "uint32_t config_id;", "uint32_t tick;"):
+        assert field in header, field
+    for prefix, fields in (("in_", INPUT_FIELDS), ("out_", OUTPUT_FIELDS)):
+        for f in fields:
+            decl = f"{C_TYPES[f.kind]} {prefix}{f.declarator};"
+            assert decl in header, decl
+    cpp = build["files"][MODULE][MODULE + ".cpp"]
+    for field in set(re.findall(r"\btick\.(\w+)(?:\[\d\])? =", cpp)):
+        assert re.search(rf"\b{field}(\[\d+\])?;", header), field
 
 
 def test_module_yaml_passes_px4_validator(build, tmp_path):
@@ -167,7 +186,7 @@ def test_module_links_with_its_library(build):
     # the only ARVA symbols left are the topics' metadata, defined by PX4's uorb_msgs library
     assert sorted(s for s in undefined if "arva" in s) == [
         "__orb_arva_dig_point", "__orb_arva_locate_sample", "__orb_arva_measurement",
-        "__orb_arva_search_status"]
+        "__orb_arva_search_status", "__orb_arva_tick"]
 
 
 def test_missing_extern_c_guards_are_caught_by_the_link(build, tmp_path):

@@ -34,6 +34,7 @@ def files(paper_design):
 def test_folder_contents(files):
     expected = {"CMakeLists.txt", "Kconfig", "module.yaml", "README.md", "msg/ArvaMeasurement.msg",
                 "msg/ArvaLocateSample.msg", "msg/ArvaDigPoint.msg", "msg/ArvaSearchStatus.msg",
+                "msg/ArvaTick.msg", "logging/logger_topics.txt", "logging/logger_topics_replay.txt",
                 "arva_px4_design.h", "arva_px4_convert.h", "arva_px4_convert.c",
                 "arva_search.hpp", "arva_search.cpp", "arva_search_locate.hpp", "arva_search_locate.cpp", "lib/arva_es.h", "lib/arva_es.c",
                 "lib/arva_es_config.h", "lib/arva_es_math.h", "lib/arva_es_math.c",
@@ -73,7 +74,7 @@ def test_reproducible_byte_for_byte(paper_design, tmp_path):
     px4.write_module(paper_design, b)
     fa = sorted(p.relative_to(a) for p in a.rglob("*") if p.is_file())
     fb = sorted(p.relative_to(b) for p in b.rglob("*") if p.is_file())
-    assert fa == fb and len(fa) == 22
+    assert fa == fb and len(fa) == 25
     for rel in fa:
         assert (a / rel).read_bytes() == (b / rel).read_bytes(), rel
 
@@ -208,7 +209,7 @@ def test_cli_writes_folder(tmp_path, capsys):
     out = tmp_path / "px4" / "arva_search"
     assert cli.main(["px4", "--out", str(out)]) == 0
     assert (out / "arva_search.cpp").is_file() and (out / "lib" / "arva_es.c").is_file()
-    assert "wrote 22 files" in capsys.readouterr().out
+    assert "wrote 25 files" in capsys.readouterr().out
     assert sorted(p.name for p in out.parent.iterdir()) == ["arva_search"]
 
 
@@ -288,3 +289,60 @@ def test_failure_leaves_previous_folder_intact(paper_design, tmp_path, monkeypat
     after = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
     assert after == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["mod"]   # no temporary left behind
+
+
+def _msg_fields(text: str) -> list[tuple[str, str]]:
+    """(type, name) of a .msg file's fields, constants and comments left out."""
+    out = []
+    for line in text.splitlines():
+        line = line.split("#", 1)[0].strip()
+        if line and "=" not in line:
+            out.append(tuple(line.split()[:2]))
+    return out
+
+
+def test_tick_message_is_the_library_layout(files, paper_design):
+    """arva_tick holds every input and output word of codegen/layout.py, with its C type and
+    count, and the module copies each of them on every tick, right after arva_es_tick."""
+    from arva_es.codegen.layout import INPUT_FIELDS, OUTPUT_FIELDS
+
+    kinds = {"f32": "float32", "i32": "int32", "u32": "uint32"}
+    want = [("uint64", "timestamp"), ("uint32", "config_id"), ("uint32", "tick")]
+    for prefix, fields in (("in_", INPUT_FIELDS), ("out_", OUTPUT_FIELDS)):
+        want += [(kinds[f.kind] + ("" if f.count == 1 else f"[{f.count}]"), prefix + f.name) for f in fields]
+    assert _msg_fields(files["msg/ArvaTick.msg"]) == want
+    assert f"ORB_QUEUE_LENGTH = {px4.TICK_QUEUE_LENGTH}" in files["msg/ArvaTick.msg"]
+    cpp = files["arva_search.cpp"]
+    body = cpp[cpp.index("::publish_tick("):]
+    body = body[:body.index("\n}\n")]
+    for prefix, src, fields in (("in_", "input", INPUT_FIELDS), ("out_", "output", OUTPUT_FIELDS)):
+        for f in fields:
+            for i in range(f.count):
+                idx = "" if f.count == 1 else f"[{i}]"
+                assert f"tick.{prefix}{f.name}{idx} = {src}.{f.name}{idx};" in body, (f.name, i)
+    assert body.count(" = input.") + body.count(" = output.") == sum(
+        f.count for f in INPUT_FIELDS + OUTPUT_FIELDS)
+    assert f"CONFIG_ID = {px4.config_id(paper_design)}u" in files["arva_search.hpp"]
+    assert f"{px4.config_id(paper_design):08x}" == paper_design.config_hash[:8]
+    run = cpp[cpp.index("::Run()"):]
+    assert re.search(r"arva_es_tick\(&_state, &input, &output\);\s+publish_tick\(now, input, output\);"
+                     r"\s+_tick\+\+;", run)
+    assert re.search(r"case ARVA_PX4_START:\s+arva_es_reset\(&_state\);\s+_tick = 0;", run)
+    init = cpp[cpp.index("::init()"):cpp.index("::update_parameters(")]
+    assert init.index("_tick_pub.advertise();") < init.index("ScheduleOnInterval(")
+
+
+def test_logger_topic_lists(files):
+    """Both profiles name every topic of the module's messages; the replay profile logs every
+    tick, the flight profile one every TICK_LOG_MS; every line fits PX4's 80-byte line buffer."""
+    topics = {re.sub(r"(?<!^)(?=[A-Z])", "_", m[:-4]).lower() for m in px4.MESSAGES}
+    assert px4.TICK_TOPIC in topics
+    for name, tick_ms in (("logger_topics.txt", px4.TICK_LOG_MS), ("logger_topics_replay.txt", 0)):
+        text = files["logging/" + name]
+        lines = text.splitlines()
+        assert all(len(line) < 80 for line in lines), name
+        entries = dict(line.split() for line in lines if not line.startswith("#"))
+        assert set(entries) == topics, name
+        assert entries[px4.TICK_TOPIC] == str(tick_ms)
+        assert all(v == "0" for k, v in entries.items() if k != px4.TICK_TOPIC)
+    assert px4.TICK_LOG_MS > 0
