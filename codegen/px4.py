@@ -366,6 +366,52 @@ def module_spec(design, name: str = DEFAULT_NAME) -> ModuleSpec:
         config_id=config_id(design))
 
 
+#: The module's gtest (PX4's ``px4_add_unit_gtest``), rendered when test vectors are given.
+TEST_TEMPLATES = {
+    "ArvaLibraryTest.cpp.j2": "ArvaLibraryTest.cpp",
+    "arva_test_vectors.h.j2": "arva_test_vectors.h",
+}
+
+
+def _words(values) -> str:
+    """One C initialiser row: the binary32/int32 words of ``values`` as unsigned hex literals."""
+    import numpy as np
+    words = np.ascontiguousarray(values).view(np.uint32).ravel()
+    return ", ".join(f"0x{int(w):08x}u" for w in words)
+
+
+def _word_names(fields) -> list[str]:
+    """Names of a struct's words in order: ``name`` or ``name[i]`` for an array field."""
+    return [f.name if f.count == 1 else f"{f.name}[{i}]" for f in fields for i in range(f.count)]
+
+
+def test_vector_context(vectors) -> dict:
+    """The template values of ``arva_test_vectors.h`` from a set of library vectors.
+
+    Parameters
+    ----------
+    vectors
+        An object with ``inputs`` / ``outputs`` (record arrays of the input and output
+        structs, one per tick), ``samples`` (``(n, 4)`` float32: NED position, field),
+        ``calls`` (work calls until the first publication) and ``estimate`` (the published
+        estimate record): ``arva_es.host_sim.controllers.vectors.LibraryVectors``, which the
+        command layer computes (codegen does not fly anything).
+    """
+    from .layout import INPUT_FIELDS, OUTPUT_FIELDS
+    from .locate import ESTIMATE_FIELDS
+    n_in = sum(f.count for f in INPUT_FIELDS)
+    n_out = sum(f.count for f in OUTPUT_FIELDS)
+    n_est = sum(f.count for f in ESTIMATE_FIELDS)
+    if vectors.inputs.dtype.itemsize != 4 * n_in or vectors.outputs.dtype.itemsize != 4 * n_out \
+            or vectors.estimate.dtype.itemsize != 4 * n_est:
+        raise ValueError("test vectors do not have the layout of codegen/layout.py")
+    return {"ticks": len(vectors.inputs), "input_words": n_in, "output_words": n_out,
+            "estimate_words": n_est, "n_samples": len(vectors.samples), "calls": int(vectors.calls),
+            "output_names": _word_names(OUTPUT_FIELDS), "estimate_names": _word_names(ESTIMATE_FIELDS),
+            "inputs": [_words(r) for r in vectors.inputs], "outputs": [_words(r) for r in vectors.outputs],
+            "samples": [_words(r) for r in vectors.samples], "estimate": _words(vectors.estimate)}
+
+
 #: Template -> output path (``{name}`` is the module name).
 TEMPLATES = {
     "CMakeLists.txt.j2": "CMakeLists.txt",
@@ -390,7 +436,7 @@ TEMPLATES = {
 MESSAGES = tuple(out.split("/", 1)[1] for out in TEMPLATES.values() if out.startswith("msg/"))
 
 
-def render_module(design, name: str = DEFAULT_NAME) -> dict[str, str]:
+def render_module(design, name: str = DEFAULT_NAME, vectors=None) -> dict[str, str]:
     """Render the whole module folder in memory.
 
     Parameters
@@ -399,6 +445,10 @@ def render_module(design, name: str = DEFAULT_NAME) -> dict[str, str]:
         A computed design; it must pass its checks (``design.ok``).
     name : str
         Module name (validated by :func:`validate_module_name`).
+    vectors : optional
+        Library test vectors (see :func:`test_vector_context`); given, the folder also holds
+        the gtest ``ArvaLibraryTest.cpp`` with ``arva_test_vectors.h``, and ``CMakeLists.txt``
+        declares it with ``px4_add_unit_gtest``.
 
     Returns
     -------
@@ -421,9 +471,13 @@ def render_module(design, name: str = DEFAULT_NAME) -> dict[str, str]:
     env = make_environment()
     ctx = {"m": spec, "version": version(), "lib_files": sorted(lib),
            "lib_sources": sorted(f for f in lib if f.endswith(".c")),
-           "lib_compile_options": LIB_COMPILE_OPTIONS}
+           "lib_compile_options": LIB_COMPILE_OPTIONS, "gtest": vectors is not None}
     files = {f"lib/{fname}": text for fname, text in lib.items()}
-    for tmpl, out in TEMPLATES.items():
+    templates = dict(TEMPLATES)
+    if vectors is not None:
+        ctx["v"] = test_vector_context(vectors)
+        templates.update(TEST_TEMPLATES)
+    for tmpl, out in templates.items():
         files[out.format(name=name)] = env.get_template(tmpl).render(**ctx)
     files["logging/logger_topics.txt"] = logger_topics(design, False, name)
     files["logging/logger_topics_replay.txt"] = logger_topics(design, True, name)
@@ -494,7 +548,7 @@ def render_sim_receiver(design, name: str = DEFAULT_NAME) -> dict[str, str]:
                        for tmpl, out in SIM_TEMPLATES.items()))
 
 
-def write_module(design, out_dir: str | Path, name: str = DEFAULT_NAME) -> list[Path]:
+def write_module(design, out_dir: str | Path, name: str = DEFAULT_NAME, vectors=None) -> list[Path]:
     """Write the module folder atomically: rendered into a temporary folder, then moved.
 
     An existing ``out_dir`` is replaced only once the new folder is complete; on any error
@@ -507,6 +561,8 @@ def write_module(design, out_dir: str | Path, name: str = DEFAULT_NAME) -> list[
         The module folder to create or replace (e.g. ``PX4-Autopilot/src/modules/arva_search``).
     name : str
         Module name.
+    vectors : optional
+        Library test vectors for the module's gtest (:func:`render_module`).
 
     Returns
     -------
@@ -514,7 +570,7 @@ def write_module(design, out_dir: str | Path, name: str = DEFAULT_NAME) -> list[
         The written files, sorted.
     """
     check_output_dir(out_dir)
-    return sorted(replace_folder(out_dir, render_module(design, name), keep_foreign=False))
+    return sorted(replace_folder(out_dir, render_module(design, name, vectors), keep_foreign=False))
 
 
 def write_sim_receiver(design, out_dir: str | Path, name: str = DEFAULT_NAME) -> list[Path]:

@@ -60,7 +60,9 @@ def cmd_modules(args) -> int:
         return 1
     name = px4.DEFAULT_NAME
     sim = name + px4.SIM_SUFFIX
-    files = {f"src/{name}/{k}": v for k, v in px4.render_module(design, name).items()}
+    from arva_es.host_sim.controllers.vectors import library_vectors
+    module = px4.render_module(design, name, library_vectors(design))
+    files = {f"src/{name}/{k}": v for k, v in module.items()}
     files.update({f"src/{sim}/{k}": v for k, v in px4.render_sim_receiver(design, name).items()})
     for msg in px4.MESSAGES:
         files[f"msg/{msg}"] = files.pop(f"src/{name}/msg/{msg}")

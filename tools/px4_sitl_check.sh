@@ -12,6 +12,8 @@
 #   PX4_DIR-modules/  EXTERNAL_MODULES_LOCATION: arva_search + arva_search_sim + the message
 #   PX4_DIR-ccache/   compiler cache (if ccache is installed)
 #   PX4_DIR-runs/     working folders and ULogs of the flights
+# Before flying, the module's gtest runs with the build's compile commands (tools/px4_gtest.py;
+# it must pass, and fail with a constant changed by hand).
 # Exit status 0 only if every mode converged (loiter centre in the 1x1 m box around p*
 # within the paper's 300 s), found the dig point (the module's last arva_dig_point within
 # 0.5 m of the simulated victim's projection, no sample lost on the way to the fit) and its
@@ -76,6 +78,11 @@ px4_py="$venv/bin/python"
   tail -40 "$px4_dir-build.log" >&2; log "PX4 build failed (log: $px4_dir-build.log)"; exit 1; }
 log "build done in $(( $(date +%s) - start )) s"
 
-# 4. Fly each mode and read its ULog
+# 4. The module's gtest (ArvaLibraryTest.cpp), built with this build's compile commands: PX4's
+#    own `make tests` configuration fetches googletest and fuzztest from the network
+"$py" "$here/px4_gtest.py" --build "$px4_dir/build/px4_sitl_default" \
+  --module-dir "$ext/src/arva_search" --mutate-check >&2 || { log "module gtest failed"; exit 1; }
+
+# 5. Fly each mode and read its ULog
 exec "$py" "$here/px4_sitl.py" fly --config "$config" --build "$px4_dir/build/px4_sitl_default" \
   --runs "$runs" --modes $modes --duration "$duration" --speed "$speed"

@@ -23,8 +23,10 @@ def run(args) -> int:
     sim_out = Path(args.out).resolve().parent / (args.name + px4.SIM_SUFFIX)
     if args.sim_receiver:
         px4.validate_module_name(args.name + px4.SIM_SUFFIX)   # before anything is written
+    from arva_es.host_sim.controllers.vectors import library_vectors
     design = design_of(args.config)
-    paths = px4.write_module(design, args.out, args.name)
+    # the module's gtest checks the library against these host words (ArvaLibraryTest.cpp)
+    paths = px4.write_module(design, args.out, args.name, library_vectors(design))
     print(f"arva-es px4: wrote {len(paths)} files to {Path(args.out).resolve()} "
           f"(module {args.name}, config {design.config_hash})")
     if args.sim_receiver:

@@ -225,3 +225,34 @@ def undefined_symbols(objects: list[Path], work: Path) -> list[str]:
     _run(["ld", "-r", "-o", linked, *objects])
     res = _run(["nm", "-u", linked])
     return [line.split()[-1] for line in res.stdout.splitlines() if line.strip()]
+
+
+def cmake_gtest(cmake_text: str) -> tuple[str, list[str]] | None:
+    """The module's ``px4_add_unit_gtest``: its source and its extra sources (None: none)."""
+    found = re.search(r"px4_add_unit_gtest\(SRC\s+(\S+)(.*?)\)", cmake_text, flags=re.S)
+    if not found:
+        return None
+    extra = re.search(r"EXTRA_SRCS(.*?)(?:INCLUDES|LINKLIBS|COMPILE_FLAGS|$)", found.group(2), flags=re.S)
+    return found.group(1), (extra.group(1).split() if extra else [])
+
+
+def build_gtest(root: Path, module: str, obj_dir: Path) -> Path:
+    """The module's gtest as PX4's ``px4_add_unit_gtest`` builds it: its source with PX4's C++
+    command plus the declared include folder, its extra sources with PX4's C command plus the
+    module's per-source options, linked with googletest (gtest_main); returns the executable."""
+    mdir = root / "src" / "modules" / module
+    cmake = (mdir / "CMakeLists.txt").read_text()
+    declared = cmake_gtest(cmake)
+    if declared is None:
+        raise RuntimeError(f"{mdir / 'CMakeLists.txt'} declares no px4_add_unit_gtest")
+    src, extra_srcs = declared
+    options = cmake_source_options(cmake)
+    objects = []
+    for source, extra in [(src, ["-I", str(mdir / "lib")])] + [(s, options.get(s, [])) for s in extra_srcs]:
+        obj = obj_dir / "gtest" / (source.replace("/", "__") + ".o")
+        obj.parent.mkdir(parents=True, exist_ok=True)
+        _run(compile_command(root, module, source, obj, extra), cwd=obj_dir)
+        objects.append(obj)
+    exe = obj_dir / "gtest" / "unit-ArvaLibrary"
+    _run(["g++", *objects, "-o", exe, "-lgtest_main", "-lgtest", "-pthread"])
+    return exe

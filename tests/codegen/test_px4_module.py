@@ -209,7 +209,10 @@ def test_cli_writes_folder(tmp_path, capsys):
     out = tmp_path / "px4" / "arva_search"
     assert cli.main(["px4", "--out", str(out)]) == 0
     assert (out / "arva_search.cpp").is_file() and (out / "lib" / "arva_es.c").is_file()
-    assert "wrote 25 files" in capsys.readouterr().out
+    written = [p for p in out.rglob("*") if p.is_file()]
+    assert f"wrote {len(written)} files" in capsys.readouterr().out
+    # the command writes the module's gtest with its host vectors
+    assert (out / "ArvaLibraryTest.cpp").is_file() and (out / "arva_test_vectors.h").is_file()
     assert sorted(p.name for p in out.parent.iterdir()) == ["arva_search"]
 
 
