@@ -48,5 +48,7 @@ def test_the_px4_build_uses_the_checks_venv_not_the_users(tmp_path):
     assert f"python3={venv}/bin/python3" in make          # and the PX4 venv is first on PATH
     assert f"EXTERNAL_MODULES_LOCATION={px4}-modules" in make
     helper = (tmp_path / "helper.log").read_text().splitlines()   # the helper: the user's python3
-    assert [line.split()[2] for line in helper if line.startswith("argv:")] == ["modules", "fly"]
+    calls = [(Path(line.split()[1]).name, line.split()[2]) for line in helper if line.startswith("argv:")]
+    # the modules written, the module's gtest built with the build's commands, then the flights
+    assert calls == [("px4_sitl.py", "modules"), ("px4_gtest.py", "--build"), ("px4_sitl.py", "fly")]
     assert not (tmp_path / "px4-venv-python.log").exists()
