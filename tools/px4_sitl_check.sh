@@ -23,7 +23,7 @@
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 repo="$(cd "$here/.." && pwd)"
-[ $# -ge 1 ] || { sed -n 2,20p "$0" >&2; exit 2; }
+[ $# -ge 1 ] || { sed -n 2,22p "$0" >&2; exit 2; }
 px4_dir="$(realpath -m "$1")"; shift
 modes="reference full"; duration=300; speed=4; config="$repo/configs/paper.toml"
 while [ $# -gt 0 ]; do
