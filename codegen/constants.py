@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from arva_es.design.aperture import entry_radius, pattern_steps
 from arva_es.design.config import strip_lines
 from arva_es.design.design import INPUT_LIMITS, STALE_TICKS
 from arva_es.design.firmware_spec import DIG_OVER_M
@@ -121,6 +122,18 @@ def mission_constants(design) -> list[Constant]:
               "squared largest distance of a dig point from the ES reference, m^2"),
         _real("mission", "DIG_OVER2", DIG_OVER_M ** 2,
               "status DIG_OVER: shaped reference within sqrt(this) of the dig point, m^2"),
+        _int("mission", "APERTURE_STEPS", pattern_steps(mis, design.es.ts),
+             "ES steps of one aperture pattern and of the SEEK hold-off after it (0: none)"),
+        _real("mission", "APERTURE_ENTRY_RADIUS", entry_radius(mis),
+              "an unconfident fit with a radius <= this starts the pattern (-1: no pattern), m"),
+        _real("mission", "APERTURE_GAIN", mis.aperture_radius_gain,
+              "pattern orbit radius per metre of the fit's depth"),
+        _real("mission", "APERTURE_R_MIN", mis.aperture_radius_min_m, "smallest pattern orbit radius, m"),
+        _real("mission", "APERTURE_R_MAX", mis.aperture_radius_max_m, "largest pattern orbit radius, m"),
+        _real("mission", "APERTURE_STEP", mis.aperture_speed_mps * design.es.ts,
+              "pattern orbit arc per ES step, m"),
+        _real("mission", "APERTURE_CATCH", design.shaper.v_max * design.es.ts,
+              "largest reference move per ES step towards the pattern's orbit point, m"),
     ]
 
 

@@ -51,6 +51,8 @@ INPUT_FIELDS = (
           "localisation estimate (arva_es_locate_step)"),
     Field("dig_plane_m", "f32", 2, "dig point of the latest localisation estimate (x_p, y_p), m"),
     Field("dig_radius_m", "f32", 1, "95 % confidence radius of that dig point, m"),
+    Field("dig_depth_m", "f32", 1, "burial depth of that estimate below the search plane, m "
+          "(the aperture pattern's radius follows it)"),
 )
 
 OUTPUT_FIELDS = (
@@ -87,6 +89,14 @@ STATE_FIELDS = (
           "(the small orbit while it is there)"),
     Field("strip_wp", "i32", 1, "strip search: index into the back-and-forth waypoint cycle"),
     Field("dig_target", "real", 2, "dig point the reference holds above in DIG (x_p, y_p), m"),
+    Field("aperture", "i32", 1, "aperture pattern: ES steps left of it (> 0), minus the hold-off "
+          "steps left after it (< 0), 0 when it may start"),
+    Field("ap_centre", "real", 2, "aperture pattern: the orbit's centre, the fit's dig point at "
+          "its start (x_p, y_p), m"),
+    Field("ap_radius", "real", 1, "aperture pattern: orbit radius, m"),
+    Field("ap_dir", "real", 2, "aperture pattern: unit vector from the centre to the orbit's "
+          "current point"),
+    Field("ap_rot", "real", 2, "aperture pattern: cosine and sine of the turn per ES step"),
     Field("lp_e", "real", 1, "ARVA low-pass error state"),
     Field("lp_u_prev", "real", 1, "ARVA low-pass previous input"),
     Field("y_f", "real", 1, "filtered conditioned signal 1/cbrt(|h_m|)"),
@@ -194,6 +204,8 @@ STATUS_ARVA_GATED = _status("ARVA_GATED", 15, 1, "a flagged sample was outside t
 STATUS_DIG_OVER = _status("DIG_OVER", 16, 1, "DIG and the shaped reference is over the dig point")
 STATUS_DIG_REFUSED = _status("DIG_REFUSED", 17, 1, "an offered dig estimate was not confident: not\n"
                              "entered, or DIG left")
+STATUS_APERTURE = _status("APERTURE", 18, 1, "SEEK flies the aperture pattern around the fit's\n"
+                          "dig point")
 STATUS_MODE_MASK = ((1 << STATUS_MODE_BITS) - 1) << STATUS_MODE_SHIFT
 #: The single-bit flags by name (the shifted fields are decoded by :func:`decode_status`).
 STATUS_FLAGS = {f.name.lower(): 1 << f.first for f in STATUS_FIELDS if f.width == 1}

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from .aperture import aperture_check
 from .binary32 import rounding_check
 from .checks import Check
 from .firmware_spec import CBRT_DOMAIN, TRIG_RANGE
@@ -184,6 +185,7 @@ def run_checks(d) -> list:
                      f"largest first heading kappa/cbrt(min_field) = {arg_max:.1f} <= {TRIG_RANGE:g} "
                      f"(the ES argument phase + theta is inside [-2 pi, 2 pi))"))
     out.append(es_noise_check(d))
+    out.append(aperture_check(d))
     lo, hi = CBRT_DOMAIN
     out.append(Check("cbrt_domain", lo <= d.arva.min_field and d.arva.max_field <= hi,
                      f"accepted field window [{d.arva.min_field:g}, {d.arva.max_field:g}] inside the "

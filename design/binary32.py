@@ -18,6 +18,7 @@ import numpy as np
 
 from .checks import Check
 from .vehicle import allocator_torque_per_unit
+from .aperture import entry_radius
 from .config import strip_lines
 from .firmware_spec import DIG_OVER_M
 
@@ -83,7 +84,13 @@ def firmware_values(d) -> dict[str, float]:
                 "mission.area_min_m[1]": mis.area_min_m[1], "mission.strip_dy": dy,
                 "mission.strip_step": mis.strip_speed_mps * es.ts, "mission.dig_radius_m": mis.dig_radius_m,
                 "mission.dig_release_radius_m": mis.dig_release_radius_m,
-                "mission.dig_max_offset2": mis.dig_max_offset_m ** 2, "mission.dig_over2": DIG_OVER_M ** 2})
+                "mission.dig_max_offset2": mis.dig_max_offset_m ** 2, "mission.dig_over2": DIG_OVER_M ** 2,
+                "mission.aperture_entry_radius_m": entry_radius(mis),
+                "mission.aperture_radius_gain": mis.aperture_radius_gain,
+                "mission.aperture_radius_min_m": mis.aperture_radius_min_m,
+                "mission.aperture_radius_max_m": mis.aperture_radius_max_m,
+                "mission.aperture_step": mis.aperture_speed_mps * es.ts,
+                "mission.aperture_catch": d.shaper.v_max * es.ts})
     arrays = {"geometry.plane_rotation": geo.plane_rotation,
               "geometry.plane_origin": geo.plane_origin}
     for name, loop in d.loops.items():

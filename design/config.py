@@ -238,6 +238,18 @@ class Mission:
                                      doc="leave the dig point when the radius exceeds this (>= dig_radius_m)")
     dig_max_offset_m: float = _f(0.1, 1000.0, unit="m",
                                  doc="a dig point farther than this from the ES reference is refused")
+    aperture_time_s: float = _f(0.0, 3600.0, unit="s",
+                                doc="longest aperture pattern, and the SEEK time before the next one; 0: no pattern")
+    aperture_entry_radius_m: float = _f(0.01, 1000.0, unit="m",
+                                        doc="an unconfident fit starts the pattern when its radius is at most this")
+    aperture_radius_gain: float = _f(0.05, 10.0,
+                                     doc="pattern orbit radius per metre of the fit's burial depth")
+    aperture_radius_min_m: float = _f(0.1, 500.0, unit="m", doc="smallest pattern orbit radius")
+    aperture_radius_max_m: float = _f(0.1, 500.0, unit="m", doc="largest pattern orbit radius")
+    aperture_speed_mps: float = _f(0.1, 30.0, unit="m/s",
+                                   doc="reference speed along the pattern orbit (< vehicle.v_max_mps)")
+    aperture_design_depth_m: float = _f(0.1, 100.0, unit="m",
+                                        doc="deepest burial the pattern is designed for (design check aperture)")
 
 
 #: Most strip lines an area may need (the waypoint index stays small, the config sane).
@@ -398,6 +410,13 @@ def _mission_checks(cfg: Config) -> None:
     if mis.dig_release_radius_m < mis.dig_radius_m:
         raise ConfigError(f"mission.dig_release_radius_m: value {mis.dig_release_radius_m!r} must be at "
                           f"least mission.dig_radius_m = {mis.dig_radius_m!r} (hysteresis)")
+    if mis.aperture_radius_max_m < mis.aperture_radius_min_m:
+        raise ConfigError(f"mission.aperture_radius_max_m: value {mis.aperture_radius_max_m!r} must be at "
+                          f"least mission.aperture_radius_min_m = {mis.aperture_radius_min_m!r}")
+    if mis.aperture_entry_radius_m < mis.dig_radius_m:
+        raise ConfigError(f"mission.aperture_entry_radius_m: value {mis.aperture_entry_radius_m!r} must be "
+                          f"at least mission.dig_radius_m = {mis.dig_radius_m!r} (a fit confident enough "
+                          "to dig needs no pattern)")
 
 
 def schema_tables() -> dict[str, type]:

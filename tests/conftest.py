@@ -54,6 +54,15 @@ def tuned_design():
     return compute_design(parse_config((resources.files("arva_es.configs") / "tuned.toml").read_text(encoding="utf-8")))
 
 
+@pytest.fixture(scope="session")
+def default_design():
+    """The design of configs/default.toml (the paper's with the aperture pattern on), once per test run."""
+    from importlib import resources
+
+    from arva_es.design import compute_design, parse_config
+    return compute_design(parse_config((resources.files("arva_es.configs") / "default.toml").read_text(encoding="utf-8")))
+
+
 def schedule_config_text(**es_values) -> str:
     """configs/tuned.toml (the shipped orbit schedule) with ``[es]`` values replaced."""
     from importlib import resources

@@ -127,6 +127,26 @@ void arva_es_reset(arva_es_state_t *state)
             state->dig_target[i] = ARVA_ES_R(0.0f);
         }
     }
+    state->aperture = 0;
+    {
+        int32_t i;
+        for (i = 0; i < 2; ++i) {
+            state->ap_centre[i] = ARVA_ES_R(0.0f);
+        }
+    }
+    state->ap_radius = ARVA_ES_R(0.0f);
+    {
+        int32_t i;
+        for (i = 0; i < 2; ++i) {
+            state->ap_dir[i] = ARVA_ES_R(0.0f);
+        }
+    }
+    {
+        int32_t i;
+        for (i = 0; i < 2; ++i) {
+            state->ap_rot[i] = ARVA_ES_R(0.0f);
+        }
+    }
     state->lp_e = ARVA_ES_R(0.0f);
     state->lp_u_prev = ARVA_ES_R(0.0f);
     state->y_f = ARVA_ES_R(0.0f);
@@ -416,6 +436,65 @@ static void arva_es_orbit_end(arva_es_state_t *state, arva_es_real_t speed, arva
     state->centre[1] = cy;
 }
 
+/* Aperture pattern (CONTROLLER.md, "Aperture pattern"): an orbit around the unconfident fit's
+ * dig point of radius APERTURE_GAIN * depth (clamped to [R_MIN, R_MAX]; NaN: R_MIN), entered
+ * from the side the reference is on (direction (1, 0) when it is on the centre), turning by
+ * APERTURE_STEP of arc per ES step, for APERTURE_STEPS steps. */
+static void arva_es_aperture_start(arva_es_state_t *state, const arva_es_input_t *input)
+{
+    const arva_es_real_t cx = (arva_es_real_t)input->dig_plane_m[0];
+    const arva_es_real_t cy = (arva_es_real_t)input->dig_plane_m[1];
+    const arva_es_real_t dx = state->ref_plane[0] - cx;
+    const arva_es_real_t dy = state->ref_plane[1] - cy;
+    const arva_es_real_t d = ARVA_ES_SQRT((dx * dx) + (dy * dy));
+    arva_es_real_t r = ARVA_ES_APERTURE_GAIN * (arva_es_real_t)input->dig_depth_m;
+    arva_es_real_t turn;
+    if (!(r >= ARVA_ES_APERTURE_R_MIN)) {
+        r = ARVA_ES_APERTURE_R_MIN; /* NaN too */
+    } else if (r > ARVA_ES_APERTURE_R_MAX) {
+        r = ARVA_ES_APERTURE_R_MAX;
+    } else {
+        /* inside [R_MIN, R_MAX]: used as it is */
+    }
+    if (d > ARVA_ES_R(0.0f)) {
+        state->ap_dir[0] = dx / d;
+        state->ap_dir[1] = dy / d;
+    } else {
+        state->ap_dir[0] = ARVA_ES_R(1.0f); /* on the centre (or NaN): any side */
+        state->ap_dir[1] = ARVA_ES_R(0.0f);
+    }
+    turn = ARVA_ES_APERTURE_STEP / r;
+    state->ap_rot[0] = arva_es_cosf(turn);
+    state->ap_rot[1] = arva_es_sinf(turn);
+    state->ap_centre[0] = cx;
+    state->ap_centre[1] = cy;
+    state->ap_radius = r;
+    state->aperture = ARVA_ES_APERTURE_STEPS;
+}
+
+/* One ES step of the pattern: the orbit point turns on, the reference goes towards it (at
+ * most APERTURE_CATCH); after the last step the ES starts again from the reference, orbit
+ * from zero, and the next pattern waits APERTURE_STEPS ES steps. */
+static void arva_es_aperture_step(arva_es_state_t *state)
+{
+    const arva_es_real_t ux = state->ap_dir[0];
+    const arva_es_real_t uy = state->ap_dir[1];
+    const arva_es_real_t nx = (ux * state->ap_rot[0]) - (uy * state->ap_rot[1]);
+    const arva_es_real_t ny = (ux * state->ap_rot[1]) + (uy * state->ap_rot[0]);
+    state->ap_dir[0] = nx;
+    state->ap_dir[1] = ny;
+    (void)arva_es_approach(state, state->ap_centre[0] + (state->ap_radius * nx),
+                           state->ap_centre[1] + (state->ap_radius * ny), ARVA_ES_APERTURE_CATCH);
+    state->aperture = state->aperture - 1;
+    if (state->aperture == 0) {
+        state->aperture = -ARVA_ES_APERTURE_STEPS;
+        state->alpha_e = ARVA_ES_R(0.0f);
+        state->alpha_u_prev = ARVA_ES_R(0.0f);
+        state->speed = ARVA_ES_R(0.0f);
+        state->settled = 0;
+    }
+}
+
 uint32_t arva_es_es_step(arva_es_state_t *state)
 {
     arva_es_real_t alpha;
@@ -441,6 +520,14 @@ uint32_t arva_es_es_step(arva_es_state_t *state)
         (void)arva_es_approach(state, state->dig_target[0], state->dig_target[1], ARVA_ES_HOLD_STEP);
         state->since_y = arva_es_since_next(state->since_y);
         return ARVA_ES_STATUS_ES_RAN;
+    }
+    if (state->aperture > 0) {
+        arva_es_aperture_step(state); /* SEEK flying the pattern, through a signal loss too */
+        state->since_y = arva_es_since_next(state->since_y);
+        return ARVA_ES_STATUS_ES_RAN;
+    }
+    if (state->aperture < 0) {
+        state->aperture = state->aperture + 1; /* hold-off after a pattern */
     }
     if ((state->mode == ARVA_ES_MODE_SEEK) && (state->since_y >= ARVA_ES_TIMEOUT_STEPS)) {
         /* signal lost: hold the centre of the current orbit */
@@ -888,6 +975,9 @@ ARVA_ES_HOT void arva_es_finish_output(const arva_es_state_t *state, const arva_
     output->ref_plane_m[1] = (float)state->sh_pos[1];
     output->dig_plane_m[0] = (float)state->dig_target[0];
     output->dig_plane_m[1] = (float)state->dig_target[1];
+    if (state->aperture > 0) {
+        bits |= ARVA_ES_STATUS_APERTURE;
+    }
     if (state->mode == ARVA_ES_MODE_DIG) {
         const arva_es_real_t dx = state->sh_pos[0] - state->dig_target[0];
         const arva_es_real_t dy = state->sh_pos[1] - state->dig_target[1];
@@ -918,6 +1008,9 @@ ARVA_ES_HOT void arva_es_sanitise(arva_es_state_t *state)
     if ((state->settled < 0) || (state->settled > ARVA_ES_SETTLE_ORBITS)) {
         state->settled = 0;
     }
+    if ((state->aperture < -ARVA_ES_APERTURE_STEPS) || (state->aperture > ARVA_ES_APERTURE_STEPS)) {
+        state->aperture = 0;
+    }
     if (!((state->phase >= -ARVA_ES_PI) && (state->phase < ARVA_ES_PI))) {
         state->phase = ARVA_ES_R(0.0f);
     }
@@ -938,7 +1031,8 @@ static bool arva_es_dig_confident(const arva_es_state_t *state, const arva_es_in
 }
 
 /* Mission transitions into and out of DIG, at each ES step before it runs (CONTROLLER.md,
- * "Mission"): SEEK or HOLD -> DIG on a confident dig point; DIG moves to a confident refinement,
+ * "Mission"): SEEK or HOLD -> DIG on a confident dig point, SEEK into the aperture pattern on a
+ * roughly placed one; DIG moves to a confident refinement,
  * holds through a less confident but consistent estimate (within the release radius, of the
  * held point too) and goes back to SEEK, orbit from zero, on anything else. */
 static uint32_t arva_es_mission_update(arva_es_state_t *state, const arva_es_input_t *input)
@@ -970,7 +1064,12 @@ static uint32_t arva_es_mission_update(arva_es_state_t *state, const arva_es_inp
         state->dig_target[0] = (arva_es_real_t)input->dig_plane_m[0];
         state->dig_target[1] = (arva_es_real_t)input->dig_plane_m[1];
         state->mode = ARVA_ES_MODE_DIG;
+        state->aperture = 0;
         return 0u;
+    }
+    if ((state->mode == ARVA_ES_MODE_SEEK) && (state->aperture == 0)
+        && arva_es_dig_confident(state, input, ARVA_ES_APERTURE_ENTRY_RADIUS)) {
+        arva_es_aperture_start(state, input); /* roughly placed, not confident: gather aperture */
     }
     return ARVA_ES_STATUS_DIG_REFUSED;
 }

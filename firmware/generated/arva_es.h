@@ -55,13 +55,18 @@
  *   speed to the estimated loiter centre and stays there; the next valid sample resumes SEEK.
  * - The dig point: the caller runs the localisation unit (arva_es_locate.h) at low priority
  *   and copies its latest published estimate into the input (dig_valid, dig_plane_m,
- *   dig_radius_m).  At each ES step, SEEK or HOLD enters DIG when dig_radius_m <=
+ *   dig_radius_m, dig_depth_m).  At each ES step, SEEK or HOLD enters DIG when dig_radius_m <=
  *   ARVA_ES_DIG_RADIUS and the dig point is within sqrt(ARVA_ES_DIG_MAX_OFFSET2) of the ES
  *   reference: the target flies there and holds (signal loss changes nothing in DIG).  DIG
  *   moves to later estimates as confident as that, holds through ones within
  *   ARVA_ES_DIG_RELEASE_RADIUS (radius, and distance from the held point); an estimate that is
  *   withdrawn (dig_valid 0), NaN, too far, jumps or is less confident than that sends the
  *   search back to SEEK from where it is (ARVA_ES_STATUS_DIG_REFUSED).
+ * - The aperture pattern (CONTROLLER.md, "Aperture pattern"): an unconfident estimate whose
+ *   radius is at most ARVA_ES_APERTURE_ENTRY_RADIUS sends SEEK around its dig point on an
+ *   orbit of radius ARVA_ES_APERTURE_GAIN * dig_depth_m (clamped to ARVA_ES_APERTURE_R_MIN,
+ *   _R_MAX) for ARVA_ES_APERTURE_STEPS ES steps (ARVA_ES_STATUS_APERTURE), then SEEK for as
+ *   long before the next one; a confident estimate enters DIG from it.
  * - The reference the loops track always comes out of the shaper: speed <= ARVA_ES_V_MAX,
  *   acceleration <= ARVA_ES_A_MAX, change of acceleration <= ARVA_ES_JERK_STEP per tick.
  * - Outputs are always finite, even from a corrupted state (a final NaN-safe clamp): thrust
@@ -102,6 +107,8 @@ extern "C" {
 #define ARVA_ES_STATUS_DIG_OVER ((uint32_t)1u << 16)     /**< DIG and the shaped reference is over the dig point */
 #define ARVA_ES_STATUS_DIG_REFUSED ((uint32_t)1u << 17)  /**< an offered dig estimate was not confident: not
                                                               entered, or DIG left */
+#define ARVA_ES_STATUS_APERTURE ((uint32_t)1u << 18)     /**< SEEK flies the aperture pattern around the fit's
+                                                              dig point */
 
 /** Input groups (arva_es_input_groups(), status bits 10..13 when invalid). */
 #define ARVA_ES_GROUP_POSITION ((uint32_t)1u << 0)
@@ -122,6 +129,7 @@ typedef struct {
     int32_t dig_valid; /**< nonzero when dig_plane_m and dig_radius_m hold a published localisation estimate (arva_es_locate_step) */
     float dig_plane_m[2]; /**< dig point of the latest localisation estimate (x_p, y_p), m */
     float dig_radius_m; /**< 95 % confidence radius of that dig point, m */
+    float dig_depth_m; /**< burial depth of that estimate below the search plane, m (the aperture pattern's radius follows it) */
 } arva_es_input_t;
 
 /** Commands and reference of one tick (layout of host_sim OUTPUT_DTYPE). */
@@ -156,6 +164,11 @@ typedef struct {
     int32_t settled; /**< orbit schedule: settled orbits counted, saturated at SETTLE_ORBITS (the small orbit while it is there) */
     int32_t strip_wp; /**< strip search: index into the back-and-forth waypoint cycle */
     arva_es_real_t dig_target[2]; /**< dig point the reference holds above in DIG (x_p, y_p), m */
+    int32_t aperture; /**< aperture pattern: ES steps left of it (> 0), minus the hold-off steps left after it (< 0), 0 when it may start */
+    arva_es_real_t ap_centre[2]; /**< aperture pattern: the orbit's centre, the fit's dig point at its start (x_p, y_p), m */
+    arva_es_real_t ap_radius; /**< aperture pattern: orbit radius, m */
+    arva_es_real_t ap_dir[2]; /**< aperture pattern: unit vector from the centre to the orbit's current point */
+    arva_es_real_t ap_rot[2]; /**< aperture pattern: cosine and sine of the turn per ES step */
     arva_es_real_t lp_e; /**< ARVA low-pass error state */
     arva_es_real_t lp_u_prev; /**< ARVA low-pass previous input */
     arva_es_real_t y_f; /**< filtered conditioned signal 1/cbrt(|h_m|) */

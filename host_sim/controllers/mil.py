@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from arva_es.design.aperture import entry_radius, pattern_steps
 from arva_es.design.config import strip_lines
 from arva_es.design.design import INPUT_LIMITS, STALE_TICKS, TRIG_RANGE
 from arva_es.design.firmware_spec import DIG_OVER_M
@@ -35,6 +36,7 @@ from .protocol import (
     OUTPUT_DTYPE,
     STATE_DTYPE,
     STATUS_ARVA_ACCEPTED,
+    STATUS_APERTURE,
     STATUS_ARVA_REJECTED,
     STATUS_DIG_OVER,
     STATUS_DIG_REFUSED,
@@ -67,6 +69,11 @@ _CENTRE = (_WORDS["centre[0]"], _WORDS["centre[1]"])
 _SETTLED = _WORDS["settled"]
 _STRIP_WP = _WORDS["strip_wp"]
 _DIG_TARGET = (_WORDS["dig_target[0]"], _WORDS["dig_target[1]"])
+_APERTURE = _WORDS["aperture"]
+_AP_CENTRE = (_WORDS["ap_centre[0]"], _WORDS["ap_centre[1]"])
+_AP_RADIUS = _WORDS["ap_radius"]
+_AP_DIR = (_WORDS["ap_dir[0]"], _WORDS["ap_dir[1]"])
+_AP_ROT = (_WORDS["ap_rot[0]"], _WORDS["ap_rot[1]"])
 _DELTA = (_WORDS["delta[0]"], _WORDS["delta[1]"])
 _LP_E, _LP_U_PREV, _Y_F, _Y_RAW = (_WORDS[n] for n in ("lp_e", "lp_u_prev", "y_f", "y_raw"))
 _XI = {name: tuple(_WORDS[f"xi_{name}[{r}]"] for r in range(3)) for name in IM_LOOPS}
@@ -152,6 +159,13 @@ class MILController:
         self.dig_release_radius = f32(mis.dig_release_radius_m)
         self.dig_max_offset2 = f32(mis.dig_max_offset_m ** 2)
         self.dig_over2 = f32(DIG_OVER_M ** 2)
+        self.aperture_steps = pattern_steps(mis, es.ts)
+        self.aperture_entry = f32(entry_radius(mis))
+        self.aperture_gain = f32(mis.aperture_radius_gain)
+        self.aperture_r_min = f32(mis.aperture_radius_min_m)
+        self.aperture_r_max = f32(mis.aperture_radius_max_m)
+        self.aperture_step = f32(mis.aperture_speed_mps * es.ts)
+        self.aperture_catch = f32(design.shaper.v_max * es.ts)
         self.pi = f32(np.pi)
         self.two_pi = f32(2.0 * np.pi)
         self.lp_a = f32(arva.lowpass.a)
@@ -238,6 +252,8 @@ class MILController:
         of[_OUT["ref_ned_m[0]"]], of[_OUT["ref_ned_m[1]"]], of[_OUT["ref_ned_m[2]"]] = ref_ned
         of[_OUT["ref_plane_m[0]"]], of[_OUT["ref_plane_m[1]"]] = s[_SH_POS[0]], s[_SH_POS[1]]
         of[_OUT["dig_plane_m[0]"]], of[_OUT["dig_plane_m[1]"]] = s[_DIG_TARGET[0]], s[_DIG_TARGET[1]]
+        if si[_APERTURE] > 0:
+            status |= STATUS_APERTURE
         if si[_MODE] == MODE_DIG:
             dx = s[_SH_POS[0]] - s[_DIG_TARGET[0]]
             dy = s[_SH_POS[1]] - s[_DIG_TARGET[1]]
@@ -259,6 +275,8 @@ class MILController:
             si[_SINCE_Y] = self.since_max
         if si[_SETTLED] < 0 or si[_SETTLED] > self.settle_orbits:
             si[_SETTLED] = 0
+        if si[_APERTURE] < -self.aperture_steps or si[_APERTURE] > self.aperture_steps:
+            si[_APERTURE] = 0
         if not (s[_PHASE] >= -self.pi and s[_PHASE] < self.pi):
             s[_PHASE] = ZERO
         if not (s[_THETA] >= -self.pi and s[_THETA] < self.pi):
@@ -416,8 +434,54 @@ class MILController:
             s[_DIG_TARGET[0]] = x[_IN["dig_plane_m[0]"]]
             s[_DIG_TARGET[1]] = x[_IN["dig_plane_m[1]"]]
             si[_MODE] = MODE_DIG
+            si[_APERTURE] = 0
             return 0
+        if si[_MODE] == MODE_SEEK and si[_APERTURE] == 0 and self._dig_confident(x, self.aperture_entry):
+            self._aperture_start(x)
         return STATUS_DIG_REFUSED
+
+    def _aperture_start(self, x) -> None:
+        """The aperture pattern's orbit around the fit's dig point (CONTROLLER.md, "Aperture
+        pattern"): radius from the fit's depth, entered from the reference's side."""
+        s, si = self._f, self._i
+        cx, cy = x[_IN["dig_plane_m[0]"]], x[_IN["dig_plane_m[1]"]]
+        dx = s[_REF[0]] - cx
+        dy = s[_REF[1]] - cy
+        d = np.sqrt(dx * dx + dy * dy)
+        with np.errstate(invalid="ignore", over="ignore"):       # a NaN or huge depth, as in C
+            r = self.aperture_gain * x[_IN["dig_depth_m"]]
+        if not r >= self.aperture_r_min:
+            r = self.aperture_r_min
+        elif r > self.aperture_r_max:
+            r = self.aperture_r_max
+        if d > ZERO:
+            s[_AP_DIR[0]] = dx / d
+            s[_AP_DIR[1]] = dy / d
+        else:
+            s[_AP_DIR[0]], s[_AP_DIR[1]] = ONE, ZERO
+        turn = self.aperture_step / r
+        s[_AP_ROT[0]] = cosf(turn)
+        s[_AP_ROT[1]] = sinf(turn)
+        s[_AP_CENTRE[0]], s[_AP_CENTRE[1]] = cx, cy
+        s[_AP_RADIUS] = r
+        si[_APERTURE] = self.aperture_steps
+
+    def _aperture_step(self) -> None:
+        """One ES step of the pattern; after the last one the ES restarts, orbit from zero."""
+        s, si = self._f, self._i
+        ux, uy = s[_AP_DIR[0]], s[_AP_DIR[1]]
+        nx = ux * s[_AP_ROT[0]] - uy * s[_AP_ROT[1]]
+        ny = ux * s[_AP_ROT[1]] + uy * s[_AP_ROT[0]]
+        s[_AP_DIR[0]], s[_AP_DIR[1]] = nx, ny
+        self._approach(s[_AP_CENTRE[0]] + s[_AP_RADIUS] * nx, s[_AP_CENTRE[1]] + s[_AP_RADIUS] * ny,
+                       self.aperture_catch)
+        si[_APERTURE] = si[_APERTURE] - 1
+        if si[_APERTURE] == 0:
+            si[_APERTURE] = -self.aperture_steps
+            s[_ALPHA_E] = ZERO
+            s[_ALPHA_U_PREV] = ZERO
+            s[_SPEED] = ZERO
+            si[_SETTLED] = 0
 
     def es_step(self) -> int:
         """One ES step (``arva_es_es_step``); returns ``STATUS_ES_RAN`` (the bit says the 10 Hz
@@ -437,6 +501,12 @@ class MILController:
             self._approach(s[_DIG_TARGET[0]], s[_DIG_TARGET[1]], self.hold_step)
             si[_SINCE_Y] = min(si[_SINCE_Y] + 1, self.since_max)
             return STATUS_ES_RAN
+        if si[_APERTURE] > 0:
+            self._aperture_step()
+            si[_SINCE_Y] = min(si[_SINCE_Y] + 1, self.since_max)
+            return STATUS_ES_RAN
+        if si[_APERTURE] < 0:
+            si[_APERTURE] = si[_APERTURE] + 1
         if mode == MODE_SEEK and si[_SINCE_Y] >= self.timeout_steps:
             rad = s[_SPEED] / self.omega
             arg = self._trig_arg(s[_ARG])

@@ -101,6 +101,7 @@ static void cl_locate_fill(arva_es_input_t *in, const arva_es_locate_estimate_t 
     for (int i = 0; i < 2; ++i)
         in->dig_plane_m[i] = have ? est->dig_plane_m[i] : 0.0f;
     in->dig_radius_m = have ? est->radius_m : 0.0f;
+    in->dig_depth_m = have ? est->depth_m : 0.0f;
 }
 
 /* LocateFeed.after_tick: push the accepted sample of tick k, step on the work ticks and

@@ -2,7 +2,7 @@
 controller accepted (status ``ARVA_ACCEPTED``) is pushed into the unit with the measured
 position of that tick, the work step runs at ``locate.work_hz``, and the latest published
 estimate is copied into the controller's next inputs (``dig_valid``, ``dig_plane_m``,
-``dig_radius_m``; firmware/CONTROLLER.md, "Mission").  :class:`LocateFeed` is that caller;
+``dig_radius_m``, ``dig_depth_m``; firmware/CONTROLLER.md, "Mission").  :class:`LocateFeed` is that caller;
 the closed loop runs it in the loop, :func:`run_localisation` replays it over a recorded run
 (the same calls in the same order, so it gives the in-loop estimates again).
 """
@@ -84,10 +84,12 @@ class LocateFeed:
             inp["dig_valid"] = 1
             inp["dig_plane_m"] = self.estimate["dig_plane_m"]
             inp["dig_radius_m"] = self.estimate["radius_m"]
+            inp["dig_depth_m"] = self.estimate["depth_m"]
         else:
             inp["dig_valid"] = 0
             inp["dig_plane_m"] = 0.0
             inp["dig_radius_m"] = 0.0
+            inp["dig_depth_m"] = 0.0
 
     def track(self) -> LocateTrack:
         return LocateTrack(np.asarray(self.times), np.asarray(self.published, dtype=ESTIMATE_DTYPE),

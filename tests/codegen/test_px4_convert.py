@@ -47,8 +47,9 @@ int arva_px4_params_match(const float plane_rpy_rad[3], const float plane_origin
                           float compiled_alpha_max, float tol_rad, float tol_m, float tol_alpha);
 arva_px4_action_t arva_px4_supervise(arva_px4_supervisor_t *sup, int mode_selected, int armed);
 typedef struct { uint64_t timestamp_us; int valid; unsigned flight; uint32_t cycle; float dig_plane[2];
-  float confidence_radius; } arva_px4_dig_point_t;
-typedef struct { int32_t dig_valid; float dig_plane_m[2]; float dig_radius_m; uint32_t cycle; } arva_px4_dig_input_t;
+  float confidence_radius; float depth; } arva_px4_dig_point_t;
+typedef struct { int32_t dig_valid; float dig_plane_m[2]; float dig_radius_m; float dig_depth_m; uint32_t cycle; }
+  arva_px4_dig_input_t;
 uint32_t arva_px4_dig_input(const arva_px4_dig_point_t *dp, unsigned flight, uint64_t now_us,
                             uint64_t max_age_us, arva_px4_dig_input_t *out);
 """
@@ -227,7 +228,8 @@ def dig_input(conv, now, flight=3, **fields):
     """arva_px4_dig_input of one arva_dig_point (a fit of flight 3, 1 s old by default)."""
     ffi, lib = conv
     dp = ffi.new("arva_px4_dig_point_t *", {"timestamp_us": 9_000_000, "valid": 1, "flight": 3, "cycle": 17,
-                                            "dig_plane": [12.5, -3.25], "confidence_radius": 0.21, **fields})
+                                            "dig_plane": [12.5, -3.25], "confidence_radius": 0.21, "depth": 13.5,
+                                            **fields})
     out = ffi.new("arva_px4_dig_input_t *", {"dig_valid": 7, "dig_plane_m": [1.0, 2.0], "dig_radius_m": 3.0})
     source = lib.arva_px4_dig_input(dp, flight, now, px4.DIG_POINT_MAX_AGE_S * 1_000_000, out)
     return source, out
@@ -236,8 +238,8 @@ def dig_input(conv, now, flight=3, **fields):
 def test_dig_input_is_the_latest_fit_of_this_flight(conv):
     source, out = dig_input(conv, 10_000_000)
     assert source == DIG_INPUT["FIT"]
-    assert (out.dig_valid, list(out.dig_plane_m), out.dig_radius_m, out.cycle) == (
-        1, [12.5, -3.25], np.float32(0.21), 17)
+    assert (out.dig_valid, list(out.dig_plane_m), out.dig_radius_m, out.dig_depth_m, out.cycle) == (
+        1, [12.5, -3.25], np.float32(0.21), np.float32(13.5), 17)
     # copied as it is: the controller refuses a non-finite or unconfident fit itself
     source, out = dig_input(conv, 10_000_000, dig_plane=[float("nan"), 1.0], confidence_radius=1e30)
     assert source == DIG_INPUT["FIT"] and out.dig_valid == 1 and math.isnan(out.dig_plane_m[0])
@@ -258,7 +260,8 @@ def test_dig_input_withdrawn(conv, now, fields, flight, expected):
     assert source == DIG_INPUT[expected]
     if expected != "FIT":
         assert out.dig_valid == 0 and out.cycle == 0
-        assert all(math.isnan(v) for v in (out.dig_plane_m[0], out.dig_plane_m[1], out.dig_radius_m))
+        assert all(math.isnan(v) for v in (out.dig_plane_m[0], out.dig_plane_m[1], out.dig_radius_m,
+                                           out.dig_depth_m))
 
 
 def test_thrust_normalisation(conv, paper_design):

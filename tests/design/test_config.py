@@ -172,4 +172,4 @@ def test_an_unknown_configuration_lists_the_packaged_ones(given, tmp_path, monke
     assert cli.main(["design", "--config", given]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "ConfigError" in err and given in err
-    assert "(packaged: paper, tuned;" in err
+    assert "(packaged: default, paper, tuned;" in err
