@@ -115,6 +115,14 @@ DIG_INPUTS = (
     ("STALE", 2, f"withdrawn, no arva_dig_point for more than {DIG_POINT_MAX_AGE_S} s: dig_valid 0"),
 )
 
+#: How long the estimates may stay invalid or stale, while the Search mode runs, before the
+#: module's arming check says it cannot run (the commander then takes over with its failsafe).
+#: The commander polls every 300 ms, so without it one bad poll ended the search; 0.6 s asks
+#: for two polls in a row.  Meanwhile the library receives the bad groups as NaN and flies
+#: its defined behaviour for them (firmware/CONTROLLER.md, "Invalid input"); the mode is
+#: never entered on bad estimates.
+ESTIMATOR_HOLD_US = 600_000
+
 #: Depth of the arva_locate_sample queue (the hand-off from the controller's work queue to the
 #: localisation's): at the design's ARVA rate, the seconds the lp_default queue may be starved
 #: without a sample being lost (a loss is counted, arva_dig_point.samples_missed).
@@ -303,6 +311,7 @@ class ModuleSpec:
     dig_point_max_age_s: int
     dig_point_max_age_us: int
     locate_queue_length: int
+    estimator_hold_us: int
     dig_point_phases: tuple
     dig_inputs: tuple
     status_input_invalid_bit: int
@@ -359,6 +368,7 @@ def module_spec(design, name: str = DEFAULT_NAME) -> ModuleSpec:
         locate_period_us=1_000_000 // work_hz, dig_point_hz=DIG_POINT_HZ,
         dig_point_interval_us=1_000_000 // DIG_POINT_HZ, dig_point_max_age_s=DIG_POINT_MAX_AGE_S,
         dig_point_max_age_us=1_000_000 * DIG_POINT_MAX_AGE_S, locate_queue_length=LOCATE_QUEUE_LENGTH,
+        estimator_hold_us=ESTIMATOR_HOLD_US,
         dig_point_phases=DIG_POINT_PHASES, dig_inputs=DIG_INPUTS,
         status_input_invalid_bit=STATUS_INPUT_INVALID.bit_length() - 1,
         status_mode_shift=STATUS_MODE_SHIFT, status_mode_mask=(1 << STATUS_MODE_BITS) - 1,

@@ -46,6 +46,9 @@ int arva_px4_params_match(const float plane_rpy_rad[3], const float plane_origin
                           const float compiled_rpy_rad[3], const float compiled_origin_m[3],
                           float compiled_alpha_max, float tol_rad, float tol_m, float tol_alpha);
 arva_px4_action_t arva_px4_supervise(arva_px4_supervisor_t *sup, int mode_selected, int armed);
+typedef struct { int bad; uint64_t bad_since_us; } arva_px4_estimator_gate_t;
+int arva_px4_estimator_gate(arva_px4_estimator_gate_t *gate, uint32_t convert_flags, int active,
+                            uint64_t now_us, uint64_t hold_us);
 typedef struct { uint64_t timestamp_us; int valid; unsigned flight; uint32_t cycle; float dig_plane[2];
   float confidence_radius; float depth; } arva_px4_dig_point_t;
 typedef struct { int32_t dig_valid; float dig_plane_m[2]; float dig_radius_m; float dig_depth_m; uint32_t cycle; }
@@ -408,3 +411,46 @@ def test_supervisor_transitions(conv):
            ((0, 1), lib.ARVA_PX4_IDLE)]
     for (selected, armed), want in seq:
         assert lib.arva_px4_supervise(sup, selected, armed) == want
+
+
+HOLD_US = 600_000
+
+
+@pytest.mark.parametrize("active", [0, 1])
+def test_estimator_gate_rides_through_a_short_transient_only_in_the_mode(conv, active):
+    """Good estimates: the mode may run.  Bad ones: entering is refused at once; in the mode a
+    stretch shorter than the hold is ridden through and a longer one ends the mode; good
+    estimates again clear the stretch."""
+    ffi, lib = conv
+    gate = ffi.new("arva_px4_estimator_gate_t *")
+    t0 = 10_000_000
+    assert lib.arva_px4_estimator_gate(gate, 0, active, t0, HOLD_US) == 1
+    assert lib.arva_px4_estimator_gate(gate, BAD_POSITION, active, t0 + 4000, HOLD_US) == active
+    assert lib.arva_px4_estimator_gate(gate, BAD_POSITION | BAD_VELOCITY, active, t0 + 4000 + HOLD_US - 1,
+                                       HOLD_US) == active
+    assert lib.arva_px4_estimator_gate(gate, BAD_RATES, active, t0 + 4000 + HOLD_US, HOLD_US) == 0
+    assert lib.arva_px4_estimator_gate(gate, 0, active, t0 + 2 * HOLD_US, HOLD_US) == 1
+    assert gate.bad == 0
+    # a new stretch counts from its own start
+    assert lib.arva_px4_estimator_gate(gate, BAD_ATTITUDE, active, t0 + 3 * HOLD_US, HOLD_US) == active
+    assert lib.arva_px4_estimator_gate(gate, BAD_ATTITUDE, active, t0 + 3 * HOLD_US + HOLD_US // 2,
+                                       HOLD_US) == active
+
+
+def test_estimator_gate_at_time_zero_and_a_clock_going_back(conv):
+    """A stretch may start at t = 0; a clock that goes back is no time elapsed (no wrap)."""
+    ffi, lib = conv
+    gate = ffi.new("arva_px4_estimator_gate_t *")
+    assert lib.arva_px4_estimator_gate(gate, BAD_POSITION, 1, 0, HOLD_US) == 1
+    assert lib.arva_px4_estimator_gate(gate, BAD_POSITION, 1, HOLD_US - 1, HOLD_US) == 1
+    assert lib.arva_px4_estimator_gate(gate, BAD_POSITION, 1, HOLD_US, HOLD_US) == 0
+    gate = ffi.new("arva_px4_estimator_gate_t *")
+    assert lib.arva_px4_estimator_gate(gate, BAD_POSITION, 1, 5_000_000, HOLD_US) == 1
+    assert lib.arva_px4_estimator_gate(gate, BAD_POSITION, 1, 4_000_000, HOLD_US) == 1
+
+
+def test_module_rides_through_transients_and_refuses_arming_into_search(module_files):
+    cpp = module_files["arva_search.cpp"]
+    assert "arva_px4_estimator_gate(&_estimator_gate, _last_convert_flags" in cpp
+    assert "reply.mode_req_prevent_arming = true;" in cpp
+    assert f"#define ARVA_PX4_ESTIMATOR_HOLD_US {HOLD_US}u" in module_files["arva_px4_design.h"]
