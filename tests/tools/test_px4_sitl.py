@@ -180,3 +180,29 @@ def test_locate_fault_figures(tool):
     data["arva_dig_point"] = {"timestamp": (t_entry + np.arange(100.0, 300.0, 1.0)) * 1e6,
                               "confidence_radius": np.full(200, 0.2)}
     assert tool.locate_fault_figures(data, t_entry, 0.35)["locate_gaps"] == 0
+
+
+def test_sitl_logs_every_tick_of_the_module(tool, paper_design):
+    """The SITL check's logger list: the module's replay profile (every message of each of its
+    topics, arva_tick included, so that the flight replays), then the check's own topics;
+    every line fits PX4's 80-byte line buffer."""
+    text = tool.logger_topics(paper_design)
+    lines = [line for line in text.splitlines() if not line.startswith("#")]
+    assert all(len(line) < 80 for line in text.splitlines())
+    entries = {line.split()[0]: line.split()[1:] for line in lines}
+    for topic, _ in px4.LOGGED_TOPICS + ((px4.TICK_TOPIC, 0),):
+        assert entries[topic] == ["0"], topic
+    for line in tool.LOGGED_TOPICS:
+        assert entries[line.split()[0]] == line.split()[1:]
+    assert len(entries) == len(lines)                     # no topic listed twice
+
+
+def test_the_flights_ulog_is_replayed(tool, paper_design, tmp_path):
+    """cmd_fly's replay: arva-es replay's library on the kept ULog (here one written around a
+    host flight's words, tests/host_sim/flights/ulog_helpers.py)."""
+    from arva_es.host_sim.loops.compiled_loop import simulate_compiled
+    from tests.host_sim.flights import ulog_helpers as U
+    result = simulate_compiled(paper_design, 4.0, locate=True)
+    U.write_ulog(tmp_path / "f.ulg", U.module_topics(paper_design), U.flight_topics(paper_design, result))
+    r = tool.replay_log(paper_design, tmp_path / "f.ulg")
+    assert r.ok and r.compared_ticks == result.steps

@@ -29,20 +29,17 @@ def flight(paper_design):
     return simulate_compiled(paper_design, 30.0, locate=True)
 
 
-@pytest.fixture(scope="module")
-def rows(paper_design, flight):
-    return U.flight_rows(paper_design, flight)
+@pytest.fixture
+def data(paper_design, flight):
+    """The module's topics of the flight (a fresh copy per test: tests change them)."""
+    return U.flight_topics(paper_design, flight)
 
 
 @pytest.fixture(scope="module")
-def log_path(paper_design, rows, tmp_path_factory):
+def log_path(paper_design, flight, tmp_path_factory):
     path = tmp_path_factory.mktemp("replay") / "flight.ulg"
-    U.write_ulog(path, U.module_topics(paper_design), rows)
+    U.write_ulog(path, U.module_topics(paper_design), U.flight_topics(paper_design, flight))
     return path
-
-
-def _tick_row(rows, tick):
-    return next(r for r in rows if r[1] == 0 and r[2]["tick"] == tick)
 
 
 def test_an_unchanged_log_replays_with_every_word_equal(paper_design, log_path, flight):
@@ -55,14 +52,14 @@ def test_an_unchanged_log_replays_with_every_word_equal(paper_design, log_path, 
 
 
 @pytest.mark.parametrize("word, index", [("out_thrust_n", None), ("out_ref_plane_m", 1), ("out_status", None)])
-def test_one_changed_bit_is_the_first_mismatch(paper_design, rows, tmp_path, word, index):
-    changed = [list(r) for r in rows]
-    row = _tick_row(changed, 1234)
-    values = np.array(row[2][word], copy=True)
-    flat = values.reshape(-1).view(np.uint32)
-    flat[0 if index is None else index] ^= 1 << 3
-    row[2] = {**row[2], word: values}
-    U.write_ulog(tmp_path / "x.ulg", U.module_topics(paper_design), [tuple(r) for r in changed])
+def test_one_changed_bit_is_the_first_mismatch(paper_design, data, tmp_path, word, index):
+    column = data["arva_tick"][word]
+    bits = column.view(np.uint32)
+    if index is None:
+        bits[1234] ^= 1 << 3
+    else:
+        bits[1234, index] ^= 1 << 3
+    U.write_ulog(tmp_path / "x.ulg", U.module_topics(paper_design), data)
     res = replay.replay_ticks(paper_design, read_flight_log(tmp_path / "x.ulg"))
     assert not res.ok and res.mismatched_words == 1 and res.mismatched_ticks == 1
     m = res.first
@@ -73,35 +70,35 @@ def test_one_changed_bit_is_the_first_mismatch(paper_design, rows, tmp_path, wor
     assert f"output.{name}" in text and "tick 1234" in text and "FAILED" in text
 
 
-def test_a_changed_input_changes_what_the_library_gives(paper_design, rows, tmp_path):
+def test_a_changed_input_changes_what_the_library_gives(paper_design, data, tmp_path):
     """The replay runs the logged inputs: a log whose input word is not what the library got
     shows up in the outputs (here the position, read by the low-level controller at once)."""
-    changed = [list(r) for r in rows]
-    row = _tick_row(changed, 2000)
-    row[2] = {**row[2], "in_pos_ned_m": np.asarray(row[2]["in_pos_ned_m"]) + np.float32(0.5)}
-    U.write_ulog(tmp_path / "x.ulg", U.module_topics(paper_design), [tuple(r) for r in changed])
+    data["arva_tick"]["in_pos_ned_m"][2000] += np.float32(0.5)
+    U.write_ulog(tmp_path / "x.ulg", U.module_topics(paper_design), data)
     res = replay.replay_ticks(paper_design, read_flight_log(tmp_path / "x.ulg"))
     assert res.first is not None and res.first.tick == 2000 and res.mismatched_ticks >= 1
 
 
-def test_a_lost_tick_leaves_the_rest_of_the_entry_unchecked(paper_design, rows, tmp_path):
+def test_a_lost_tick_leaves_the_rest_of_the_entry_unchecked(paper_design, data, tmp_path):
     """Without tick 3000 the state after it is unknown: those ticks are counted, not compared;
     a second entry into Search (tick 0 again) is compared from its reset."""
-    kept = [r for r in rows if not (r[1] == 0 and r[2]["tick"] == 3000)]
-    reentry = [(r[0] + 60_000_000, r[1], dict(r[2])) for r in rows if r[1] == 0 and r[2]["tick"] < 500]
-    U.write_ulog(tmp_path / "gap.ulg", U.module_topics(paper_design), kept + reentry)
+    ticks = data["arva_tick"]
+    n = len(ticks)
+    reentry = ticks[:500].copy()
+    reentry["timestamp"] += np.uint64(60_000_000)
+    data["arva_tick"] = np.concatenate([np.delete(ticks, 3000), reentry])
+    U.write_ulog(tmp_path / "gap.ulg", U.module_topics(paper_design), data)
     log = read_flight_log(tmp_path / "gap.ulg")
     res = replay.replay_ticks(paper_design, log)
-    n = len([r for r in rows if r[1] == 0])
     assert res.entries == 2 and res.gaps == 1
     assert res.unchecked_ticks == n - 3001
     assert res.compared_ticks == 3000 + 500 and res.mismatched_words == 0
     assert not res.ok and "not checked" in replay.format_replay(res)
 
 
-def test_a_log_starting_after_the_entry_is_not_compared(paper_design, rows, tmp_path):
-    late = [r for r in rows if not (r[1] == 0 and r[2]["tick"] < 10)]
-    U.write_ulog(tmp_path / "late.ulg", U.module_topics(paper_design), late)
+def test_a_log_starting_after_the_entry_is_not_compared(paper_design, data, tmp_path):
+    data["arva_tick"] = data["arva_tick"][10:]
+    U.write_ulog(tmp_path / "late.ulg", U.module_topics(paper_design), data)
     res = replay.replay_ticks(paper_design, read_flight_log(tmp_path / "late.ulg"))
     assert res.compared_ticks == 0 and res.unchecked_ticks == res.logged_ticks and not res.ok
 
@@ -120,11 +117,10 @@ def test_the_command_finds_the_flown_configuration(log_path, tmp_path, capsys):
     assert not (out / "replay_figure.png").exists()
 
 
-def test_the_command_fails_on_a_mismatch(paper_design, rows, tmp_path, capsys):
-    changed = [list(r) for r in rows]
-    row = _tick_row(changed, 10)
-    row[2] = {**row[2], "out_thrust_n": np.float32(row[2]["out_thrust_n"]) + np.float32(1.0)}
-    U.write_ulog(tmp_path / "x.ulg", U.module_topics(paper_design), [tuple(r) for r in changed])
+@pytest.mark.slow
+def test_the_command_fails_on_a_mismatch(paper_design, data, tmp_path, capsys):
+    data["arva_tick"]["out_thrust_n"][10] += np.float32(1.0)
+    U.write_ulog(tmp_path / "x.ulg", U.module_topics(paper_design), data)
     assert cli.main(["replay", str(tmp_path / "x.ulg"), "--out", str(tmp_path / "o"), "--no-figure"]) == 1
     text = capsys.readouterr().out
     assert "1 of" in text and "first mismatch" in text and "output.thrust_n" in text
@@ -140,7 +136,7 @@ def mission_log(paper_design, tmp_path_factory):
     result = simulate_compiled(paper_design, 130.0, locate=True)
     assert np.any(status_mode(result.outputs["status"]) == MODE_DIG)
     path = tmp_path_factory.mktemp("mission") / "mission.ulg"
-    U.write_ulog(path, U.module_topics(paper_design), U.flight_rows(paper_design, result))
+    U.write_ulog(path, U.module_topics(paper_design), U.flight_topics(paper_design, result))
     return path, result
 
 

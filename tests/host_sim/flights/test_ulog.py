@@ -11,6 +11,7 @@ from __future__ import annotations
 import struct
 
 import numpy as np
+import numpy.lib.recfunctions  # noqa: F401 - repack_fields
 import pytest
 
 from arva_es import cli
@@ -29,7 +30,7 @@ def flight(paper_design):
 @pytest.fixture(scope="module")
 def log_bytes(paper_design, flight, tmp_path_factory):
     path = tmp_path_factory.mktemp("ulog") / "flight.ulg"
-    return path, U.write_ulog(path, U.module_topics(paper_design), U.flight_rows(paper_design, flight))
+    return path, U.write_ulog(path, U.module_topics(paper_design), U.flight_topics(paper_design, flight))
 
 
 def _boundaries(data: bytes) -> list[int]:
@@ -52,11 +53,9 @@ def test_the_words_read_back_bit_for_bit(log_bytes, flight):
 
 def test_a_nan_payload_survives_the_log(paper_design, flight, tmp_path):
     """The words are compared as bits: a NaN's payload must come back as it went in."""
-    rows = U.flight_rows(paper_design, flight)
-    k = next(i for i, r in enumerate(rows) if r[1] == 0 and r[2]["tick"] == 7)
-    odd = np.uint32(0x7fc0beef).view(np.float32)
-    rows[k][2]["in_pos_ned_m"] = np.array([odd, 1.0, 2.0], np.float32)
-    U.write_ulog(tmp_path / "nan.ulg", U.module_topics(paper_design), rows)
+    data = U.flight_topics(paper_design, flight)
+    data["arva_tick"]["in_pos_ned_m"][7, 0] = np.uint32(0x7fc0beef).view(np.float32)
+    U.write_ulog(tmp_path / "nan.ulg", U.module_topics(paper_design), data)
     log = read_flight_log(tmp_path / "nan.ulg")
     assert log.inputs["pos_ned_m"][7].view(np.uint32)[0] == 0x7fc0beef
 
@@ -105,8 +104,9 @@ def test_a_broken_message_boundary_is_corrupt(log_bytes, tmp_path):
 def test_another_vehicles_log_names_the_missing_topic(tmp_path):
     status = U.Topic("vehicle_status", [("uint64", "timestamp", 1), ("uint8", "nav_state", 1),
                                         ("uint8", "arming_state", 1)])
-    rows = [(1000 * k, 0, {"nav_state": 4, "arming_state": 2}) for k in range(50)]
-    U.write_ulog(tmp_path / "other.ulg", [status], rows)
+    recs = status.records(50)
+    recs["timestamp"], recs["nav_state"], recs["arming_state"] = 1000 * np.arange(50), 4, 2
+    U.write_ulog(tmp_path / "other.ulg", [status], {"vehicle_status": recs})
     with pytest.raises(LogError, match="no arva_tick messages"):
         read_flight_log(tmp_path / "other.ulg")
 
@@ -114,7 +114,9 @@ def test_another_vehicles_log_names_the_missing_topic(tmp_path):
 def test_a_tick_message_of_another_layout_is_refused(paper_design, flight, tmp_path):
     topics = U.module_topics(paper_design)
     topics[0] = U.Topic("arva_tick", [f for f in topics[0].fields if f[1] != "out_status"])
-    U.write_ulog(tmp_path / "old.ulg", topics, U.flight_rows(paper_design, flight)[:200])
+    data = U.flight_topics(paper_design, flight)
+    data["arva_tick"] = np.lib.recfunctions.repack_fields(data["arva_tick"][list(topics[0].dtype.names)])
+    U.write_ulog(tmp_path / "old.ulg", topics, data)
     with pytest.raises(LogError, match="no field out_status"):
         read_flight_log(tmp_path / "old.ulg")
 
@@ -138,8 +140,10 @@ def test_the_command_gives_one_named_line_and_exit_2(log_bytes, tmp_path, capsys
         target.write_bytes(data[:len(data) // 2 + 1] if (len(data) // 2 + 1) not in _boundaries(data)
                            else data[:len(data) // 2 + 2])
     elif make == "foreign":
-        U.write_ulog(target, [U.Topic("sensor_baro", [("uint64", "timestamp", 1), ("float32", "pressure", 1)])],
-                     [(k, 0, {"pressure": 1e5}) for k in range(10)])
+        baro = U.Topic("sensor_baro", [("uint64", "timestamp", 1), ("float32", "pressure", 1)])
+        recs = baro.records(10)
+        recs["timestamp"], recs["pressure"] = np.arange(10), 1e5
+        U.write_ulog(target, [baro], {"sensor_baro": recs})
     out = tmp_path / "out"
     assert cli.main(["replay", str(target), "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip().splitlines()

@@ -1,11 +1,13 @@
 """A minimal ULog writer for the replay tests, from the format's specification (PX4's
 ``docs/en/dev_log/ulog_file_format.md``): file header, flag bits, one format message per
 topic (its fields from the generated ``.msg`` file, in the order PX4's generator lays them
-out: by size, largest first), the subscriptions and the data messages in time order.
+out: timestamp first, then by size, largest first), the subscriptions and the data messages
+in time order.
 
-What it writes is synthetic framing around real words: the tests fill ``arva_tick`` with the
-inputs and outputs of a host flight of the generated library (SIL), the samples with the
-ones that flight's controller accepted, the fits with its localisation's.
+What it writes is synthetic framing around real words: :func:`flight_topics` fills
+``arva_tick`` with the inputs and outputs of a host flight of the generated library (SIL),
+the samples with the ones that flight's controller accepted, the fits with its
+localisation's, the status with its ES steps.
 """
 
 from __future__ import annotations
@@ -15,11 +17,11 @@ import struct
 
 import numpy as np
 
-#: uORB type -> (ULog type, struct code, bytes).
-TYPES = {"float32": ("float", "f", 4), "float64": ("double", "d", 8), "uint64": ("uint64_t", "Q", 8),
-         "int64": ("int64_t", "q", 8), "uint32": ("uint32_t", "I", 4), "int32": ("int32_t", "i", 4),
-         "uint16": ("uint16_t", "H", 2), "int16": ("int16_t", "h", 2), "uint8": ("uint8_t", "B", 1),
-         "int8": ("int8_t", "b", 1), "bool": ("bool", "?", 1)}
+#: uORB type -> (ULog type, numpy type).
+TYPES = {"float32": ("float", "<f4"), "float64": ("double", "<f8"), "uint64": ("uint64_t", "<u8"),
+         "int64": ("int64_t", "<i8"), "uint32": ("uint32_t", "<u4"), "int32": ("int32_t", "<i4"),
+         "uint16": ("uint16_t", "<u2"), "int16": ("int16_t", "<i2"), "uint8": ("uint8_t", "u1"),
+         "int8": ("int8_t", "i1"), "bool": ("bool", "u1")}
 
 
 def msg_fields(text: str) -> list[tuple[str, str, int]]:
@@ -34,59 +36,52 @@ def msg_fields(text: str) -> list[tuple[str, str, int]]:
         m = re.fullmatch(r"(\w+)(?:\[(\d+)\])?", kind)
         fields.append((m.group(1), name, int(m.group(2) or 1)))
     first = [f for f in fields if f[1] == "timestamp"]
-    rest = sorted((f for f in fields if f[1] != "timestamp"), key=lambda f: -TYPES[f[0]][2])
+    rest = sorted((f for f in fields if f[1] != "timestamp"), key=lambda f: -np.dtype(TYPES[f[0]][1]).itemsize)
     return first + rest
 
 
 class Topic:
-    """One topic of the log: its name, fields and struct packing (float32 words packed as
-    their bits, so that every bit, NaN payloads too, is the one given)."""
+    """One topic of the log: its name, fields and the packed numpy record of its payload
+    (numpy copies the words' bytes, so every bit, NaN payloads too, is the one given)."""
 
     def __init__(self, name: str, fields):
         self.name, self.fields = name, list(fields)
-        codes = "".join(f"{n}{'I' if t == 'float32' else TYPES[t][1]}" for t, _, n in self.fields)
-        self.pack = struct.Struct("<" + codes)
+        self.dtype = np.dtype([(n, TYPES[t][1]) if c == 1 else (n, TYPES[t][1], (c,)) for t, n, c in self.fields])
 
     def format_message(self) -> bytes:
         body = ";".join(f"{TYPES[t][0]}{'' if n == 1 else f'[{n}]'} {name}" for t, name, n in self.fields)
         return f"{self.name}:{body};".encode()
 
-    def payload(self, row: dict) -> bytes:
-        out = []
-        for t, name, n in self.fields:
-            values = np.asarray(row.get(name, 0)).reshape(-1)
-            if len(values) != n:
-                raise ValueError(f"{self.name}.{name}: {len(values)} values, {n} expected")
-            for v in values:
-                if t == "float32":
-                    out.append(int(np.asarray(v, np.float32).view(np.uint32)))
-                elif t == "bool":
-                    out.append(bool(v))
-                elif t == "float64":
-                    out.append(float(v))
-                else:
-                    out.append(int(v))
-        return self.pack.pack(*out)
+    def records(self, n: int) -> np.ndarray:
+        return np.zeros(n, self.dtype)
 
 
 def message(kind: bytes, body: bytes) -> bytes:
     return struct.pack("<HB", len(body), kind[0]) + body
 
 
-def write_ulog(path, topics: list[Topic], rows: list[tuple[int, int, dict]], start_us: int = 0) -> bytes:
-    """Write a ULog: ``rows`` are (timestamp, topic index, field values); returns the bytes."""
+def write_ulog(path, topics: list[Topic], data: dict[str, np.ndarray], start_us: int = 0) -> bytes:
+    """Write a ULog of ``data`` (topic name -> records of its Topic's dtype, ``timestamp``
+    filled); messages in time order, ties in topic order; returns the bytes."""
     out = bytearray(b"ULog\x01\x12\x35\x01" + struct.pack("<Q", start_us))
     out += message(b"B", bytes(16) + bytes(24))                  # flag bits: none, no appended data
     for t in topics:
         out += message(b"F", t.format_message())
     for i, t in enumerate(topics):
         out += message(b"A", struct.pack("<BH", 0, i) + t.name.encode())
-    for stamp, i, row in sorted(rows, key=lambda r: r[0]):
-        out += message(b"D", struct.pack("<H", i) + topics[i].payload({**row, "timestamp": stamp}))
-    data = bytes(out)
+    blobs, keys = [], []
+    for i, t in enumerate(topics):
+        recs = np.asarray(data.get(t.name, t.records(0)), t.dtype)
+        framed = np.zeros(len(recs), np.dtype([("size", "<u2"), ("kind", "u1"), ("id", "<u2"), ("payload", t.dtype)]))
+        framed["size"], framed["kind"], framed["id"], framed["payload"] = 2 + t.dtype.itemsize, ord("D"), i, recs
+        blobs.append(framed.view(np.uint8).reshape(len(recs), framed.dtype.itemsize))
+        keys += [(int(ts), i, k) for k, ts in enumerate(recs["timestamp"])]
+    for _, i, k in sorted(keys):
+        out += blobs[i][k].tobytes()
+    data_bytes = bytes(out)
     with open(path, "wb") as fh:
-        fh.write(data)
-    return data
+        fh.write(data_bytes)
+    return data_bytes
 
 
 #: The module's topics a flight log holds, in subscription order.
@@ -101,35 +96,39 @@ def module_topics(design) -> list[Topic]:
     return [Topic(name, msg_fields(files[f"msg/{msg}"])) for name, msg in MODULE_TOPICS]
 
 
-def flight_rows(design, result, entry_us: int = 20_000_000, flight: int = 1) -> list[tuple[int, int, dict]]:
+def flight_topics(design, result, entry_us: int = 20_000_000, flight: int = 1) -> dict[str, np.ndarray]:
     """The module's messages of a host flight (a SimResult flown with the localisation), as the
-    module publishes them: a tick's words every tick from the entry, each accepted sample, each
-    fit, the status on every ES step."""
-    from arva_es.codegen.layout import STATUS_ARVA_ACCEPTED, STATUS_ES_RAN
+    module publishes them: a tick's words every tick from the entry, each accepted sample,
+    each fit, the status on every ES step."""
+    from arva_es.codegen.layout import STATUS_ARVA_ACCEPTED, STATUS_ES_RAN, status_mode
     from arva_es.codegen.px4 import TICK_FIELDS, config_id
 
-    tick_us = 1_000_000 // design.rates.llc_hz
-    cid = config_id(design)
-    rows = []
-    seq = 0
-    for k in range(result.steps):
-        inp, out = result.inputs[k], result.outputs[k]
-        stamp = entry_us + k * tick_us
-        words = {f.msg_name: (inp if f.struct == "input" else out)[f.name] for f in TICK_FIELDS}
-        rows.append((stamp, 0, {"config_id": cid, "tick": k, **words}))
-        if int(out["status"]) & STATUS_ARVA_ACCEPTED:
-            seq += 1
-            rows.append((stamp, 1, {"timestamp_sample": stamp, "sequence": seq, "flight": flight,
-                                    "position": inp["pos_ned_m"], "field_strength": inp["field_strength"]}))
-        if int(out["status"]) & STATUS_ES_RAN:
-            rows.append((stamp, 3, {"phase": 1 + ((int(out["status"]) >> 8) & 3), "status": out["status"],
-                                    "reference": out["ref_ned_m"], "reference_plane": out["ref_plane_m"],
-                                    "dig_target_plane": out["dig_plane_m"], "dig_input": int(inp["dig_valid"])}))
+    topics = {t.name: t for t in module_topics(design)}
+    n = result.steps
+    stamp = entry_us + np.arange(n, dtype=np.uint64) * np.uint64(1_000_000 // design.rates.llc_hz)
+    inp, out = result.inputs, result.outputs
+    tick = topics["arva_tick"].records(n)
+    tick["timestamp"], tick["config_id"], tick["tick"] = stamp, config_id(design), np.arange(n)
+    for f in TICK_FIELDS:
+        tick[f.msg_name] = (inp if f.struct == "input" else out)[f.name]
+    status = out["status"].astype(np.int64)
+    acc = np.flatnonzero(status & STATUS_ARVA_ACCEPTED)
+    sample = topics["arva_locate_sample"].records(len(acc))
+    sample["timestamp"] = sample["timestamp_sample"] = stamp[acc]
+    sample["sequence"], sample["flight"] = np.arange(1, len(acc) + 1), flight
+    sample["position"], sample["field_strength"] = inp["pos_ned_m"][acc], inp["field_strength"][acc]
+    es = np.flatnonzero(status & STATUS_ES_RAN)
+    st = topics["arva_search_status"].records(len(es))
+    st["timestamp"], st["phase"], st["status"] = stamp[es], 1 + status_mode(status[es]), out["status"][es]
+    st["reference"], st["reference_plane"] = out["ref_ned_m"][es], out["ref_plane_m"][es]
+    st["dig_target_plane"], st["dig_input"] = out["dig_plane_m"][es], inp["dig_valid"][es]
     track = result.extra.get("locate")
-    for t, e in zip(track.time_s if track is not None else [], track.estimates if track is not None else []):
-        stamp = entry_us + int(round(t * 1e6))
-        rows.append((stamp, 2, {"timestamp_fit": stamp, "valid": True, "cycle": e["cycle"],
-                                "samples": e["samples"], "flight": flight, "transmitter": e["transmitter_ned_m"],
-                                "dig_point": e["dig_ned_m"], "dig_plane": e["dig_plane_m"], "depth": e["depth_m"],
-                                "confidence_radius": e["radius_m"]}))
-    return rows
+    m = 0 if track is None else len(track.estimates)
+    dig = topics["arva_dig_point"].records(m)
+    if m:
+        e = track.estimates
+        dig["timestamp"] = dig["timestamp_fit"] = entry_us + np.round(track.time_s * 1e6).astype(np.uint64)
+        dig["valid"], dig["cycle"], dig["samples"], dig["flight"] = 1, e["cycle"], e["samples"], flight
+        dig["transmitter"], dig["dig_point"], dig["dig_plane"] = e["transmitter_ned_m"], e["dig_ned_m"], e["dig_plane_m"]
+        dig["depth"], dig["confidence_radius"] = e["depth_m"], e["radius_m"]
+    return {"arva_tick": tick, "arva_locate_sample": sample, "arva_dig_point": dig, "arva_search_status": st}
