@@ -73,11 +73,13 @@ def check_framing(data: bytes, name: str) -> None:
     Raises
     ------
     LogError
-        Not a ULog header; a message whose type is none of the format's (a corrupt section:
+        Not a ULog header; a file cut inside the header; a message whose type is none of the format's (a corrupt section:
         the walk has left the message boundaries); the last message cut short (truncated).
     """
-    if len(data) < HEADER_BYTES or data[:len(ULOG_MAGIC)] != ULOG_MAGIC:
+    if not data or data[:len(ULOG_MAGIC)] != ULOG_MAGIC[:len(data)]:
         raise LogError(f"{name} is not a ULog file (no ULog header)")
+    if len(data) < HEADER_BYTES:
+        raise LogError(f"{name} is truncated: {len(data)} bytes, inside the {HEADER_BYTES}-byte ULog header")
     pos, end = HEADER_BYTES, len(data)
     while pos < end:
         if end - pos < 3:

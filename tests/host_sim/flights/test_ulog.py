@@ -73,7 +73,7 @@ def test_truncated_inside_a_message_is_a_named_error(log_bytes, where, tmp_path)
     assert cut not in starts
     bad = tmp_path / "cut.ulg"
     bad.write_bytes(data[:cut])
-    with pytest.raises(LogError, match="not a ULog file" if where == "header" else "truncated"):
+    with pytest.raises(LogError, match="inside the 16-byte ULog header" if where == "header" else "truncated"):
         read_flight_log(bad)
 
 
@@ -121,7 +121,7 @@ def test_a_tick_message_of_another_layout_is_refused(paper_design, flight, tmp_p
         read_flight_log(tmp_path / "old.ulg")
 
 
-@pytest.mark.parametrize("content", [b"", b"hello, this is not a log\n", b"ULog\x01\x12", bytes(64)])
+@pytest.mark.parametrize("content", [b"", b"hello, this is not a log\n", b"ULog\x02\x12\x35\x01" + bytes(8), bytes(64)])
 def test_not_a_ulog(tmp_path, content):
     (tmp_path / "x.ulg").write_bytes(content)
     with pytest.raises(LogError, match="not a ULog file"):
