@@ -16,7 +16,7 @@ import pytest
 
 from arva_es import cli
 from arva_es.codegen.layout import MODE_DIG, status_mode
-from arva_es.errors import InputError
+from arva_es.errors import InputError, LogError
 from arva_es.host_sim.flights import replay
 from arva_es.host_sim.flights.ulog import read_flight_log
 
@@ -101,6 +101,37 @@ def test_a_log_starting_after_the_entry_is_not_compared(paper_design, data, tmp_
     U.write_ulog(tmp_path / "late.ulg", U.module_topics(paper_design), data)
     res = replay.replay_ticks(paper_design, read_flight_log(tmp_path / "late.ulg"))
     assert res.compared_ticks == 0 and res.unchecked_ticks == res.logged_ticks and not res.ok
+
+
+def test_a_flight_profile_log_is_read_but_not_replayed(paper_design, data, tmp_path):
+    """The flight profile logs one tick every TICK_LOG_MS: only the entry's tick follows a
+    reset, every other one follows a lost tick; the report says to log every tick."""
+    from arva_es.codegen.px4 import TICK_LOG_MS
+    every = TICK_LOG_MS * paper_design.rates.llc_hz // 1000
+    data["arva_tick"] = data["arva_tick"][::every]
+    U.write_ulog(tmp_path / "flight.ulg", U.module_topics(paper_design), data)
+    res = replay.replay_ticks(paper_design, read_flight_log(tmp_path / "flight.ulg"))
+    assert res.compared_ticks == 1 and res.unchecked_ticks == res.logged_ticks - 1 and not res.ok
+    assert res.mismatched_words == 0
+    assert "logger_topics_replay.txt" in replay.format_replay(res)
+
+
+def test_what_if_needs_the_logged_rate_and_samples(paper_design, data, tmp_path):
+    from types import SimpleNamespace
+    log = read_flight_log(_write(paper_design, data, tmp_path / "a.ulg"))
+    faster = SimpleNamespace(rates=SimpleNamespace(llc_hz=2 * paper_design.rates.llc_hz),
+                             config=SimpleNamespace(source="faster.toml"))
+    with pytest.raises(InputError, match="open-loop replay needs the logged ticks"):
+        replay.what_if(paper_design, faster, log)
+    del data["arva_locate_sample"]
+    log = read_flight_log(_write(paper_design, data, tmp_path / "b.ulg"))
+    with pytest.raises(LogError, match="no arva_locate_sample"):
+        replay.what_if(paper_design, paper_design, log)
+
+
+def _write(design, data, path):
+    U.write_ulog(path, U.module_topics(design), data)
+    return path
 
 
 def test_another_configuration_than_the_flown_one_is_refused(tuned_design, log_path):
