@@ -88,6 +88,12 @@ STATE_FIELDS = (
     Field("settled", "i32", 1, "orbit schedule: settled orbits counted, saturated at SETTLE_ORBITS "
           "(the small orbit while it is there)"),
     Field("strip_wp", "i32", 1, "strip search: index into the back-and-forth waypoint cycle"),
+    Field("detect", "i32", 1, "strip search: samples above the detection threshold counted, each "
+          "within the wait of the last (from 1 when none runs; the first signal at DETECT_SAMPLES)"),
+    Field("dwell", "i32", 1, "strip search: ES steps the strips still wait for the next sample above "
+          "the detection threshold (0: flying them)"),
+    Field("faint", "i32", 1, "ES steps in SEEK and HOLD since the last accepted sample above the "
+          "detection threshold, saturated at RESUME_STEPS (the strip search resumes there)"),
     Field("dig_target", "real", 2, "dig point the reference holds above in DIG (x_p, y_p), m"),
     Field("aperture", "i32", 1, "aperture pattern: ES steps left of it (> 0), minus the hold-off "
           "steps left after it (< 0), 0 when it may start"),
@@ -182,7 +188,7 @@ def _mode(name: str, doc: str) -> int:
     return MODES[-1].value
 
 
-MODE_STRIP = _mode("STRIP", "no valid ARVA sample yet: strip search over the area of interest")
+MODE_STRIP = _mode("STRIP", "no first signal yet, or it stayed lost: strip search over the area")
 MODE_SEEK = _mode("SEEK", "extremum seeking")
 MODE_HOLD = _mode("HOLD", "signal lost while seeking: the reference goes to the loiter centre")
 MODE_DIG = _mode("DIG", "confident dig point: the reference goes there and holds above it")
@@ -206,6 +212,10 @@ STATUS_DIG_REFUSED = _status("DIG_REFUSED", 17, 1, "an offered dig estimate was 
                              "entered, or DIG left")
 STATUS_APERTURE = _status("APERTURE", 18, 1, "SEEK flies the aperture pattern around the fit's\n"
                           "dig point")
+STATUS_ARVA_FAINT = _status("ARVA_FAINT", 19, 1, "STRIP: a flagged sample was valid but below the\n"
+                              "detection threshold (within the EMI floor): not used")
+STATUS_ARVA_PENDING = _status("ARVA_PENDING", 20, 1, "STRIP: a flagged sample above the detection\n"
+                                "threshold was counted, not yet used (fewer than DETECT_SAMPLES)")
 STATUS_MODE_MASK = ((1 << STATUS_MODE_BITS) - 1) << STATUS_MODE_SHIFT
 #: The single-bit flags by name (the shifted fields are decoded by :func:`decode_status`).
 STATUS_FLAGS = {f.name.lower(): 1 << f.first for f in STATUS_FIELDS if f.width == 1}

@@ -196,7 +196,7 @@ def logger_topics(design, full_rate: bool, name: str = DEFAULT_NAME) -> str:
 #: otherwise 1 + the library's mission phase (status bits 8..9, codegen/layout.py).
 DIG_POINT_PHASES = (
     ("INACTIVE", 0, "the Search mode is not running"),
-    ("STRIP", 1 + MODE_STRIP, "no valid ARVA sample yet: strip search over the area of interest"),
+    ("STRIP", 1 + MODE_STRIP, "no first signal yet, or it stayed lost: strip search over the area"),
     ("SEEK", 1 + MODE_SEEK, "extremum seeking"),
     ("HOLD", 1 + MODE_HOLD, "signal lost: holding the loiter centre"),
     ("DIG", 1 + MODE_DIG, "confident dig point: flying there and hovering above it"),

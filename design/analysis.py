@@ -9,6 +9,7 @@ import numpy as np
 from .aperture import aperture_check
 from .binary32 import rounding_check
 from .checks import Check
+from .config import strip_lines
 from .firmware_spec import CBRT_DOMAIN, TRIG_RANGE
 from .loop_structure import LOOP_BY_NAME, POSITION_LOOPS
 from .loops import LoopDesign, reference_to_position
@@ -126,6 +127,30 @@ def recovery_check(d) -> Check:
                                     f"'{r.labels[i]}': {why}")
 
 
+def detection_check(d) -> Check:
+    """``detection``: the first-signal threshold stands above the largest reading of EMI alone
+    at the qualified level, and every reading exceeds it within reach of a strip line (half the
+    line spacing across, the scenario's victim depth down) for the weakest (broadside)
+    transmitter orientation; a threshold of 0 is the paper's rule and says what it admits."""
+    cfg, a = d.config, d.arva
+    mis = cfg.mission
+    floor = a.emi_floor
+    if a.detect_field == 0.0:
+        return Check("detection", True,
+                     f"no first-signal threshold (mission.detect_margin = 0, the paper's rule): any valid "
+                     f"sample ends the strip search, EMI alone too (up to {floor:.3g} at the qualified EMI)")
+    sure = (1.0 / (4.0 * math.pi * (a.detect_field + floor))) ** (1.0 / 3.0)
+    _, dy = strip_lines(mis)
+    reach = math.hypot(0.5 * dy, float(d.geometry.victim_plane[2]))
+    ok = a.detect_field > floor and sure >= reach
+    return Check("detection", ok,
+                 f"first-signal threshold {a.detect_field:.3g} (mission.detect_margin {mis.detect_margin:g} x "
+                 f"arva.qualified_noise_max) > EMI floor {floor:.3g} (ball plus bias at the qualified level), "
+                 f"{mis.detect_samples} in a row; every reading exceeds it within {sure:.1f} m of the "
+                 f"transmitter broadside >= {reach:.1f} m (half the strip spacing across, the scenario's "
+                 f"victim depth down)")
+
+
 def run_checks(d) -> list:
     """All pass/fail checks of a :class:`design.design.Design`, each with its numbers.
 
@@ -158,6 +183,7 @@ def run_checks(d) -> list:
     out.append(Check("strip_speed", cfg.mission.strip_speed_mps <= v.v_max_mps,
                      f"strip search speed {cfg.mission.strip_speed_mps:g} m/s <= v_max {v.v_max_mps:g} m/s"
                      " (the shaper could not follow a faster strip target)"))
+    out.append(detection_check(d))
     out.append(Check("acceleration", d.max_ref_accel_mps2 <= v.a_max_mps2,
                      f"worst reference acceleration {d.max_ref_accel_mps2:.3f} m/s^2 "
                      f"(centripetal {d.es.centripetal_mps2:.3f}) <= a_max {v.a_max_mps2:g} m/s^2"))

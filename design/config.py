@@ -221,7 +221,9 @@ class Mission:
 
     The strip search flies parallel lines along x_p over the area of interest (a rectangle
     on the search plane) at most ``strip_spacing_m`` apart, back and forth, until the first
-    valid ARVA sample; DIG is entered when the localisation's confidence radius is at most
+    signal (``detect_samples`` samples above ``detect_margin`` times the qualified EMI, each
+    within ``detect_window_s`` of the one before, the strips waiting for them), and resumes where it was left when the signal stays lost for
+    ``strip_resume_s``; DIG is entered when the localisation's confidence radius is at most
     ``dig_radius_m`` and left when it exceeds ``dig_release_radius_m`` (firmware/CONTROLLER.md,
     "Mission").
     """
@@ -232,6 +234,18 @@ class Mission:
                                          doc="area of interest, largest (x_p, y_p) on the search plane")
     strip_spacing_m: float = _f(1.0, 200.0, unit="m", doc="largest distance between two strip lines")
     strip_speed_mps: float = _f(0.1, 30.0, unit="m/s", doc="reference speed along the strips (<= vehicle.v_max_mps)")
+    detect_margin: float = _f(0.0, 1000.0,
+                              doc="first-signal threshold on |h_m| in units of arva.qualified_noise_max (0: any "
+                                  "valid sample, the paper's rule); above the qualified EMI floor (check detection)")
+    detect_samples: int = _f(1, 60, doc="samples above that threshold that end the strip search, each within "
+                                        "detect_window_s of the one before (1: one reading)")
+    detect_window_s: float = _f(1.0, 600.0, unit="s",
+                                doc="after a sample above the threshold the strips wait this long for the "
+                                    "next; none: the count starts again and the strips go on")
+    strip_resume_s: float = _f(1.0, 86400.0, unit="s",
+                               doc="the strip search resumes where it was left once SEEK and HOLD have had no "
+                                   "sample above the detection threshold for this long (longer than "
+                                   "es.signal_timeout_s; 86400: never within a flight)")
     dig_radius_m: float = _f(0.01, 100.0, unit="m",
                              doc="fly to the dig point once its 95 % confidence radius is at most this")
     dig_release_radius_m: float = _f(0.01, 100.0, unit="m",
@@ -407,6 +421,14 @@ def _mission_checks(cfg: Config) -> None:
     if n > MAX_STRIP_LINES:
         raise ConfigError(f"mission.strip_spacing_m: value {mis.strip_spacing_m!r} gives {n} strip lines "
                           f"over the area; allowed at most {MAX_STRIP_LINES}")
+    if mis.detect_window_s <= 1.0 / cfg.rates.arva_hz:
+        raise ConfigError(f"mission.detect_window_s: value {mis.detect_window_s!r} must be longer than one "
+                          f"ARVA sample interval ({1.0 / cfg.rates.arva_hz:g} s at rates.arva_hz = "
+                          f"{cfg.rates.arva_hz}): the next sample could never come in time")
+    if mis.strip_resume_s <= cfg.es.signal_timeout_s:
+        raise ConfigError(f"mission.strip_resume_s: value {mis.strip_resume_s!r} must be above "
+                          f"es.signal_timeout_s = {cfg.es.signal_timeout_s!r} (a lost signal is held "
+                          f"first, then the strip search resumes)")
     if mis.dig_release_radius_m < mis.dig_radius_m:
         raise ConfigError(f"mission.dig_release_radius_m: value {mis.dig_release_radius_m!r} must be at "
                           f"least mission.dig_radius_m = {mis.dig_radius_m!r} (hysteresis)")

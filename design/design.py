@@ -86,6 +86,12 @@ class ESDesign:
     y4_settle: float = Y4_KNEE_MAX
     #: y^4 beyond which the heading gain falls as KAPPA * y4_knee / y^4 (design/es_noise.py)
     y4_knee: float = Y4_KNEE_MAX
+    #: ES steps in SEEK and HOLD without a sample above the detection threshold after which the
+    #: strip search resumes (mission.strip_resume_s)
+    resume_steps: int = 0
+    #: ES steps the strip search waits for the next sample above the detection threshold
+    #: (mission.detect_window_s)
+    dwell_steps: int = 0
 
     @property
     def omega_ts(self) -> float:
@@ -163,6 +169,10 @@ class ArvaDesign:
     max_field: float
     gate_step: float = 0.0
     gate_noise: float = 0.0
+    #: First-signal threshold on |h_m|, mission.detect_margin * arva.qualified_noise_max (0: any
+    #: valid sample), and the largest |h_m| of EMI alone at the qualified level (:func:`emi_floor`).
+    detect_field: float = 0.0
+    emi_floor: float = 0.0
 
     @property
     def y_max(self) -> float:
@@ -248,6 +258,18 @@ def max_plane_gradient(geometry: SearchGeometry, half_width_m: float = 60.0, n: 
     return float(np.max(np.hypot(gx, gy)))
 
 
+def emi_floor(cfg: Config) -> float:
+    """The largest ``|h_m|`` the receiver reads with no transmitter in range, at the qualified EMI.
+
+    The EMI is the ball of ``arva.qualified_noise_max`` plus the quasi-constant bias, which the
+    campaigns scale with the ball (``sim.arva_bias`` at ``sim.arva_noise_max``): so at the
+    qualified level ``q + |bias| q / noise_max`` (``q + |bias|`` for a noise-free simulation).
+    """
+    q, n = cfg.arva.qualified_noise_max, cfg.sim.arva_noise_max
+    bias = math.sqrt(sum(b * b for b in cfg.sim.arva_bias))
+    return q + bias * (q / n if n > 0.0 else 1.0)
+
+
 def compute_design(cfg: Config) -> Design:
     """Run the whole design for one configuration.
 
@@ -287,7 +309,9 @@ def compute_design(cfg: Config) -> Design:
                   timeout_steps=max(1, int(round(cfg.es.signal_timeout_s * rates.es_hz))),
                   hold_step_m=es_speed * rates.ts_es, alpha_near=cfg.es.alpha_near,
                   settle_step_m=cfg.es.settle_step_m, settle_orbits=cfg.es.settle_orbits,
-                  release_step_m=cfg.es.release_step_m)
+                  release_step_m=cfg.es.release_step_m,
+                  resume_steps=max(1, int(round(cfg.mission.strip_resume_s * rates.es_hz))),
+                  dwell_steps=max(1, int(round(cfg.mission.detect_window_s * rates.es_hz))))
     geometry = search_geometry(cfg.scenario)
     grad = max_plane_gradient(geometry)
     # y can move by |grad y| per metre flown (at most v_max per second; margin 1.5) and by
@@ -295,7 +319,9 @@ def compute_design(cfg: Config) -> Design:
     arva = ArvaDesign(lowpass=lowpass_from_cutoff(cfg.arva.lowpass_cutoff_hz, rates.ts_arva),
                       min_field=cfg.arva.min_field, max_field=cfg.arva.max_field,
                       gate_step=GATE_MARGIN_FLIGHT * grad * v.v_max_mps * rates.ts_es,
-                      gate_noise=GATE_MARGIN_NOISE * 2.0 * cfg.sim.arva_noise_max / 3.0)
+                      gate_noise=GATE_MARGIN_NOISE * 2.0 * cfg.sim.arva_noise_max / 3.0,
+                      detect_field=cfg.mission.detect_margin * cfg.arva.qualified_noise_max,
+                      emi_floor=emi_floor(cfg))
     es = dataclasses.replace(es, y4_knee=heading_knee(es.kappa, arva.lowpass, cfg.arva.qualified_noise_max,
                                                       cfg.arva.heading_noise_max_rad),
                              y4_settle=heading_knee(es.kappa_near, arva.lowpass, cfg.arva.qualified_noise_max,

@@ -87,3 +87,14 @@ def schedule_design():
     return compute_design(parse_config(schedule_config_text(settle_step_m=100.0, release_step_m=100.0,
                                                             settle_orbits=1,
                                                             settle_heading_noise_max_rad=0.3)))
+
+
+@pytest.fixture(scope="session")
+def quick_resume_design():
+    """configs/tuned.toml with the strips resumed 6 s after the signal is lost (instead of 60 s),
+    so that one short flight passes the first signal, the hold and the resume."""
+    from importlib import resources
+    from arva_es.design import compute_design, parse_config
+    from arva_es.design.config_text import with_values
+    text = (resources.files("arva_es.configs") / "tuned.toml").read_text(encoding="utf-8")
+    return compute_design(parse_config(with_values(text, {"mission.strip_resume_s": 6.0})))

@@ -121,6 +121,9 @@ void arva_es_reset(arva_es_state_t *state)
     }
     state->settled = 0;
     state->strip_wp = 0;
+    state->detect = 0;
+    state->dwell = 0;
+    state->faint = 0;
     {
         int32_t i;
         for (i = 0; i < 2; ++i) {
@@ -333,9 +336,23 @@ uint32_t arva_es_arva_sample(arva_es_state_t *state, float field_strength)
     if (!((h >= ARVA_ES_MIN_FIELD) && (h <= ARVA_ES_MAX_FIELD))) {
         return ARVA_ES_STATUS_ARVA_REJECTED;
     }
+    if (state->mode == ARVA_ES_MODE_STRIP) {
+        /* the first signal: DETECT_SAMPLES readings above the EMI floor's threshold, each within
+         * DWELL_STEPS of the last (the strips wait for the next; none in time: counted from 1) */
+        if (h < ARVA_ES_DETECT_FIELD) {
+            return ARVA_ES_STATUS_ARVA_FAINT;
+        }
+        state->detect = (state->dwell > 0) ? (state->detect + 1) : 1;
+        if (state->detect < ARVA_ES_DETECT_SAMPLES) {
+            state->dwell = ARVA_ES_DWELL_STEPS;
+            return ARVA_ES_STATUS_ARVA_PENDING;
+        }
+        state->mode = ARVA_ES_MODE_SEEK;              /* first signal: the strip search ends */
+        state->since_y = ARVA_ES_TIMEOUT_STEPS;       /* and the filter starts as after a loss */
+    }
     y = ARVA_ES_R(1.0f) / arva_es_cbrtf(h);
     if ((state->have_y == 0) || (state->since_y >= ARVA_ES_TIMEOUT_STEPS)) {
-        /* first sample, or after a signal loss: filter at steady state */
+        /* first signal, or after a signal loss: filter at steady state */
         state->lp_e = ARVA_ES_R(0.0f);
         state->lp_u_prev = y;
         state->y_f = y;
@@ -360,8 +377,8 @@ uint32_t arva_es_arva_sample(arva_es_state_t *state, float field_strength)
     state->have_y = 1;
     state->since_y = 0;
     state->y_raw = y;
-    if (state->mode == ARVA_ES_MODE_STRIP) {
-        state->mode = ARVA_ES_MODE_SEEK; /* first valid signal: the strip search ends */
+    if (h >= ARVA_ES_DETECT_FIELD) {
+        state->faint = 0; /* a signal out of the EMI floor */
     }
     return ARVA_ES_STATUS_ARVA_ACCEPTED;
 }
@@ -505,15 +522,33 @@ uint32_t arva_es_es_step(arva_es_state_t *state)
     /* end of the last ES interval: x_k = x_{k-1} + delta_{k-1} */
     state->ref_plane[0] = state->ref_plane[0] + state->delta[0];
     state->ref_plane[1] = state->ref_plane[1] + state->delta[1];
+    if ((state->mode == ARVA_ES_MODE_SEEK) || (state->mode == ARVA_ES_MODE_HOLD)) {
+        /* no signal out of the EMI floor for RESUME_STEPS: the strips resume where they were
+         * left (strip_wp), the orbit from zero when the signal is found again */
+        state->faint = (state->faint < ARVA_ES_RESUME_STEPS) ? (state->faint + 1) : ARVA_ES_RESUME_STEPS;
+        if (state->faint >= ARVA_ES_RESUME_STEPS) {
+            state->mode = ARVA_ES_MODE_STRIP;
+            state->dwell = 0;
+            state->aperture = 0;
+            state->alpha_e = ARVA_ES_R(0.0f);
+            state->alpha_u_prev = ARVA_ES_R(0.0f);
+            state->speed = ARVA_ES_R(0.0f);
+            state->settled = 0;
+        }
+    }
     if (state->mode == ARVA_ES_MODE_STRIP) {
-        if (state->since_y < ARVA_ES_TIMEOUT_STEPS) {
-            /* the receiver's first reading may be on its way: wait as long as a signal loss */
+        if (state->dwell > 0) {
+            state->dwell = state->dwell - 1;
+        }
+        if (((state->have_y == 0) && (state->since_y < ARVA_ES_TIMEOUT_STEPS)) || (state->dwell > 0)) {
+            /* the receiver's first reading may be on its way (wait as long as a signal loss), or
+             * the next one above the threshold */
             state->delta[0] = ARVA_ES_R(0.0f);
             state->delta[1] = ARVA_ES_R(0.0f);
-            state->since_y = state->since_y + 1;
         } else {
-            arva_es_strip_step(state); /* no valid sample: search */
+            arva_es_strip_step(state); /* no first signal: search */
         }
+        state->since_y = arva_es_since_next(state->since_y);
         return ARVA_ES_STATUS_ES_RAN;
     }
     if (state->mode == ARVA_ES_MODE_DIG) {
@@ -1002,6 +1037,12 @@ ARVA_ES_HOT void arva_es_sanitise(arva_es_state_t *state)
     if ((state->strip_wp < 0) || (state->strip_wp >= ARVA_ES_STRIP_CYCLE)) {
         state->strip_wp = 0;
     }
+    if ((state->dwell < 0) || (state->dwell > ARVA_ES_DWELL_STEPS)) {
+        state->dwell = 0;
+    }
+    if ((state->faint < 0) || (state->faint > ARVA_ES_RESUME_STEPS)) {
+        state->faint = 0;
+    }
     if ((state->since_y < 0) || (state->since_y > ARVA_ES_SINCE_MAX)) {
         state->since_y = ARVA_ES_SINCE_MAX;
     }
@@ -1051,6 +1092,7 @@ static uint32_t arva_es_mission_update(arva_es_state_t *state, const arva_es_inp
             }
         }
         state->mode = ARVA_ES_MODE_SEEK; /* withdrawn: extremum seeking from here */
+        state->faint = 0;
         state->alpha_e = ARVA_ES_R(0.0f);
         state->alpha_u_prev = ARVA_ES_R(0.0f);
         state->speed = ARVA_ES_R(0.0f);

@@ -47,12 +47,17 @@
  *   one whose conditioned value y jumps from the last accepted one by more than flight and
  *   EMI allow (the gate ARVA_ES_GATE_STEP * steps + ARVA_ES_GATE_NOISE * y^4) is ignored too
  *   (ARVA_ES_STATUS_ARVA_GATED); after a signal loss the next valid sample is accepted.
- * - Mission (firmware/CONTROLLER.md, "Mission"): no valid sample yet: mode STRIP, the target
+ * - Mission (firmware/CONTROLLER.md, "Mission"): no first signal yet: mode STRIP, the target
  *   waits ARVA_ES_TIMEOUT_STEPS ES steps at the start, then flies parallel lines over the area
- *   of interest (ARVA_ES_STRIP_*), there and back, until the first valid sample starts SEEK
- *   where the target is.  No valid sample for
+ *   of interest (ARVA_ES_STRIP_*), there and back, until the first signal starts SEEK where
+ *   the target is: ARVA_ES_DETECT_SAMPLES samples of at least ARVA_ES_DETECT_FIELD (above the
+ *   receiver's qualified EMI floor), each within ARVA_ES_DWELL_STEPS ES steps of the one
+ *   before, the target waiting for the next (ARVA_ES_STATUS_ARVA_PENDING; weaker samples:
+ *   ARVA_ES_STATUS_ARVA_FAINT).  No valid sample for
  *   ARVA_ES_TIMEOUT_STEPS ES steps while seeking: mode HOLD, the target moves at the orbit
  *   speed to the estimated loiter centre and stays there; the next valid sample resumes SEEK.
+ *   No sample of at least ARVA_ES_DETECT_FIELD for ARVA_ES_RESUME_STEPS ES steps in SEEK or
+ *   HOLD: mode STRIP again, the lines resumed at the waypoint they were left for.
  * - The dig point: the caller runs the localisation unit (arva_es_locate.h) at low priority
  *   and copies its latest published estimate into the input (dig_valid, dig_plane_m,
  *   dig_radius_m, dig_depth_m).  At each ES step, SEEK or HOLD enters DIG when dig_radius_m <=
@@ -88,7 +93,7 @@ extern "C" {
 #endif
 
 /** Mission phases (state field mode, status bits 8..9; firmware/CONTROLLER.md "Mission"). */
-#define ARVA_ES_MODE_STRIP 0 /**< no valid ARVA sample yet: strip search over the area of interest */
+#define ARVA_ES_MODE_STRIP 0 /**< no first signal yet, or it stayed lost: strip search over the area */
 #define ARVA_ES_MODE_SEEK 1  /**< extremum seeking */
 #define ARVA_ES_MODE_HOLD 2  /**< signal lost while seeking: the reference goes to the loiter centre */
 #define ARVA_ES_MODE_DIG 3   /**< confident dig point: the reference goes there and holds above it */
@@ -109,6 +114,10 @@ extern "C" {
                                                               entered, or DIG left */
 #define ARVA_ES_STATUS_APERTURE ((uint32_t)1u << 18)     /**< SEEK flies the aperture pattern around the fit's
                                                               dig point */
+#define ARVA_ES_STATUS_ARVA_FAINT ((uint32_t)1u << 19)   /**< STRIP: a flagged sample was valid but below the
+                                                              detection threshold (within the EMI floor): not used */
+#define ARVA_ES_STATUS_ARVA_PENDING ((uint32_t)1u << 20) /**< STRIP: a flagged sample above the detection
+                                                              threshold was counted, not yet used (fewer than DETECT_SAMPLES) */
 
 /** Input groups (arva_es_input_groups(), status bits 10..13 when invalid). */
 #define ARVA_ES_GROUP_POSITION ((uint32_t)1u << 0)
@@ -163,6 +172,9 @@ typedef struct {
     arva_es_real_t centre[2]; /**< orbit schedule: loiter centre estimate at the last orbit's end (x_p, y_p), m */
     int32_t settled; /**< orbit schedule: settled orbits counted, saturated at SETTLE_ORBITS (the small orbit while it is there) */
     int32_t strip_wp; /**< strip search: index into the back-and-forth waypoint cycle */
+    int32_t detect; /**< strip search: samples above the detection threshold counted, each within the wait of the last (from 1 when none runs; the first signal at DETECT_SAMPLES) */
+    int32_t dwell; /**< strip search: ES steps the strips still wait for the next sample above the detection threshold (0: flying them) */
+    int32_t faint; /**< ES steps in SEEK and HOLD since the last accepted sample above the detection threshold, saturated at RESUME_STEPS (the strip search resumes there) */
     arva_es_real_t dig_target[2]; /**< dig point the reference holds above in DIG (x_p, y_p), m */
     int32_t aperture; /**< aperture pattern: ES steps left of it (> 0), minus the hold-off steps left after it (< 0), 0 when it may start */
     arva_es_real_t ap_centre[2]; /**< aperture pattern: the orbit's centre, the fit's dig point at its start (x_p, y_p), m */
@@ -212,10 +224,12 @@ void arva_es_tick(arva_es_state_t *state, const arva_es_input_t *input, arva_es_
 /**
  * Feed one ARVA sample: checks it against [ARVA_ES_MIN_FIELD, ARVA_ES_MAX_FIELD], conditions
  * it as y = 1/cbrt(h) and low-pass filters y (the filter restarts at steady state on the
- * first sample and after a signal loss).
+ * first signal and after a signal loss).  In STRIP it only counts samples above
+ * ARVA_ES_DETECT_FIELD until ARVA_ES_DETECT_SAMPLES in a row make the first signal.
  * @param state caller-owned state
  * @param field_strength receiver field magnitude |h_m|
- * @return ARVA_ES_STATUS_ARVA_ACCEPTED or ARVA_ES_STATUS_ARVA_REJECTED (state unchanged)
+ * @return ARVA_ES_STATUS_ARVA_ACCEPTED, ARVA_ES_STATUS_ARVA_GATED, or (nothing used)
+ *         ARVA_ES_STATUS_ARVA_REJECTED, ARVA_ES_STATUS_ARVA_FAINT, ARVA_ES_STATUS_ARVA_PENDING
  */
 uint32_t arva_es_arva_sample(arva_es_state_t *state, float field_strength);
 

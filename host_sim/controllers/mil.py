@@ -37,6 +37,8 @@ from .protocol import (
     STATE_DTYPE,
     STATUS_ARVA_ACCEPTED,
     STATUS_APERTURE,
+    STATUS_ARVA_FAINT,
+    STATUS_ARVA_PENDING,
     STATUS_ARVA_REJECTED,
     STATUS_DIG_OVER,
     STATUS_DIG_REFUSED,
@@ -68,6 +70,7 @@ _HOLD = (_WORDS["hold[0]"], _WORDS["hold[1]"])
 _CENTRE = (_WORDS["centre[0]"], _WORDS["centre[1]"])
 _SETTLED = _WORDS["settled"]
 _STRIP_WP = _WORDS["strip_wp"]
+_DETECT, _DWELL, _FAINT = _WORDS["detect"], _WORDS["dwell"], _WORDS["faint"]
 _DIG_TARGET = (_WORDS["dig_target[0]"], _WORDS["dig_target[1]"])
 _APERTURE = _WORDS["aperture"]
 _AP_CENTRE = (_WORDS["ap_centre[0]"], _WORDS["ap_centre[1]"])
@@ -155,6 +158,10 @@ class MILController:
         self.strip_x0, self.strip_x1 = f32(mis.area_min_m[0]), f32(mis.area_max_m[0])
         self.strip_y0, self.strip_dy = f32(mis.area_min_m[1]), f32(dy)
         self.strip_step = f32(mis.strip_speed_mps * es.ts)
+        self.detect_field = f32(arva.detect_field)
+        self.detect_samples = int(mis.detect_samples)
+        self.resume_steps = int(es.resume_steps)
+        self.dwell_steps = int(es.dwell_steps)
         self.dig_threshold = f32(mis.dig_radius_m)
         self.dig_release_radius = f32(mis.dig_release_radius_m)
         self.dig_max_offset2 = f32(mis.dig_max_offset_m ** 2)
@@ -271,6 +278,10 @@ class MILController:
             si[_MODE] = MODE_STRIP
         if si[_STRIP_WP] < 0 or si[_STRIP_WP] >= self.strip_cycle:
             si[_STRIP_WP] = 0
+        if si[_DWELL] < 0 or si[_DWELL] > self.dwell_steps:
+            si[_DWELL] = 0
+        if si[_FAINT] < 0 or si[_FAINT] > self.resume_steps:
+            si[_FAINT] = 0
         if si[_SINCE_Y] < 0 or si[_SINCE_Y] > self.since_max:
             si[_SINCE_Y] = self.since_max
         if si[_SETTLED] < 0 or si[_SETTLED] > self.settle_orbits:
@@ -352,6 +363,15 @@ class MILController:
         s, si = self._f, self._i
         if not (h >= self.min_field and h <= self.max_field):
             return STATUS_ARVA_REJECTED
+        if si[_MODE] == MODE_STRIP:                  # the first signal
+            if h < self.detect_field:
+                return STATUS_ARVA_FAINT
+            si[_DETECT] = si[_DETECT] + 1 if si[_DWELL] > 0 else 1
+            if si[_DETECT] < self.detect_samples:
+                si[_DWELL] = self.dwell_steps
+                return STATUS_ARVA_PENDING
+            si[_MODE] = MODE_SEEK
+            si[_SINCE_Y] = self.timeout_steps        # the filter starts as after a loss
         y = ONE / cbrtf(h)
         if not si[_HAVE_Y] or si[_SINCE_Y] >= self.timeout_steps:
             s[_LP_E] = ZERO
@@ -374,8 +394,8 @@ class MILController:
         si[_HAVE_Y] = 1
         si[_SINCE_Y] = 0
         s[_Y_RAW] = y
-        if si[_MODE] == MODE_STRIP:
-            si[_MODE] = MODE_SEEK
+        if h >= self.detect_field:
+            si[_FAINT] = 0
         return STATUS_ARVA_ACCEPTED
 
     def _approach(self, tx, ty, step) -> bool:
@@ -424,6 +444,7 @@ class MILController:
                         s[_DIG_TARGET[1]] = x[_IN["dig_plane_m[1]"]]
                     return 0
             si[_MODE] = MODE_SEEK
+            si[_FAINT] = 0
             s[_ALPHA_E] = ZERO
             s[_ALPHA_U_PREV] = ZERO
             s[_SPEED] = ZERO
@@ -490,12 +511,25 @@ class MILController:
         mode = si[_MODE]
         s[_REF[0]] = s[_REF[0]] + s[_DELTA[0]]
         s[_REF[1]] = s[_REF[1]] + s[_DELTA[1]]
+        if mode in (MODE_SEEK, MODE_HOLD):
+            si[_FAINT] = min(si[_FAINT] + 1, self.resume_steps)
+            if si[_FAINT] >= self.resume_steps:      # lost for good: the strips, where they were left
+                mode = si[_MODE] = MODE_STRIP
+                si[_DWELL] = 0
+                si[_APERTURE] = 0
+                s[_ALPHA_E] = ZERO
+                s[_ALPHA_U_PREV] = ZERO
+                s[_SPEED] = ZERO
+                si[_SETTLED] = 0
         if mode == MODE_STRIP:
-            if si[_SINCE_Y] < self.timeout_steps:
+            if si[_DWELL] > 0:
+                si[_DWELL] = si[_DWELL] - 1
+            if (not si[_HAVE_Y] and si[_SINCE_Y] < self.timeout_steps) or si[_DWELL] > 0:
                 s[_DELTA[0]], s[_DELTA[1]] = ZERO, ZERO
-                si[_SINCE_Y] = si[_SINCE_Y] + 1
+                si[_SINCE_Y] = min(si[_SINCE_Y] + 1, self.since_max)
             else:
                 self._strip_step()
+                si[_SINCE_Y] = min(si[_SINCE_Y] + 1, self.since_max)
             return STATUS_ES_RAN
         if mode == MODE_DIG:
             self._approach(s[_DIG_TARGET[0]], s[_DIG_TARGET[1]], self.hold_step)

@@ -96,7 +96,7 @@ def mission_phases(result) -> list[dict]:
 def mission_metrics(result, victim_plane_xy=None) -> dict:
     """Mission figures: the phases and their times, and the hover over the dig point.
 
-    ``t_signal_s``: end of the strip search (first valid sample); ``t_dig_entry_s``: first
+    ``t_signal_s``: first end of the strip search (the first signal); ``t_dig_entry_s``: first
     tick in DIG; ``dig_hover_error_m``: distance from the vehicle's mean plane position over
     the last :data:`HOVER_WINDOW_S` to the transmitter's projection, if the run ends in DIG.
     ``victim_plane_xy`` is that projection when the flown receiver's victim is not the

@@ -120,6 +120,29 @@ def test_closed_loop_pil_equals_sil(paper_design, sil):
     assert pil.state().tobytes() == sil.state().tobytes()
 
 
+def test_unicorn_equals_host_through_detection_loss_and_resume(quick_resume_design):
+    """The first signal out of the EMI floor, a hold and the resumed strips (configs/tuned.toml,
+    tests/host_sim/loops/test_strip_search.py): the Cortex-M4F build gives the host's words."""
+    _need_arm()
+    require_tool("gcc")
+    require_module("cffi")
+    from arva_es.codegen.layout import MODE_HOLD, MODE_STRIP, status_mode
+    from arva_es.firmware.pil import PILController
+    from arva_es.host_sim.controllers.sil import SILController
+    from tests.host_sim.loops.test_strip_search import quick_resume_flight
+    x = quick_resume_flight(quick_resume_design).inputs
+    outs, states = _host(SILController(quick_resume_design), x)
+    mode = status_mode(outs["status"])
+    assert np.any(mode == MODE_HOLD) and mode[-1] == MODE_STRIP
+    pil = PILController(quick_resume_design)
+    got_out = np.empty_like(outs)
+    for k in range(len(x)):
+        got_out[k] = pil.tick(x[k])
+    bad = np.argwhere(_words(got_out) != _words(outs))
+    assert bad.size == 0, f"first mismatched (tick, output word): {bad[:5].tolist()}"
+    assert pil.state().tobytes() == states[-1].tobytes()
+
+
 def test_fused_build_differs(paper_design, vectors, host_result):
     """Without -ffp-contract=off (GNU C mode) gcc fuses multiply-adds into vfma; the same
     comparison must then find mismatched words - it is able to fail."""

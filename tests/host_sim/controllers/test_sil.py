@@ -175,3 +175,45 @@ def test_phase_stays_in_range_over_a_million_steps(sil):
             hi = ph
     assert -pi <= lo and hi < pi
 
+
+
+def test_first_signal_and_resume_steps_bit_exact_from_random_states(tuned_design):
+    """arva_sample and es_step with configs/tuned.toml's first-signal threshold and resume, from
+    random states in every mode (counts, waits and the resume count anywhere in their range,
+    the strips entered before or after a first signal) and fields on both sides of the
+    threshold: MIL and SIL give the same status and state."""
+    require_tool("gcc", "the host C compiler builds the SIL library")
+    require_module("cffi")
+    from arva_es.host_sim.controllers.sil import SILController
+    d = tuned_design
+    mil, sil = MILController(d), SILController(d)
+    rng = np.random.default_rng(12)
+    n, dwell, resume = d.config.mission.detect_samples, d.es.dwell_steps, d.es.resume_steps
+    seen = set()
+    for k in range(3000):
+        st = np.zeros((), STATE_DTYPE)
+        st["started"] = 1
+        st["mode"] = rng.integers(0, 4)
+        st["have_y"] = rng.integers(0, 2)
+        st["since_y"] = rng.integers(0, d.es.timeout_steps + 1)
+        st["detect"] = rng.integers(0, n + 1)
+        st["dwell"] = rng.choice([0, 1, 2, rng.integers(0, dwell + 1)])
+        st["faint"] = rng.choice([resume - 1, resume, rng.integers(0, resume + 1)])
+        st["strip_wp"] = rng.integers(0, 42)
+        st["ref_plane"] = rng.normal(0, 50, 2).astype(f32)
+        st["lp_u_prev"] = st["y_f"] = f32(rng.uniform(30, 120))
+        st["alpha_u_prev"] = f32(d.es.alpha_max)
+        for impl in (mil, sil):
+            impl.set_state(st)
+        h = f32(d.arva.detect_field * rng.choice([0.0, 0.5, 0.99, 1.0, 1.01, 3.0, 30.0]))
+        a = sil.arva_sample(h)
+        assert a == mil.arva_sample(h), k
+        assert sil.es_step() == mil.es_step()
+        assert sil.state().tobytes() == mil.state().tobytes(), k
+        seen.add((int(st["mode"]), a, int(mil.state()["mode"])))
+    from arva_es.host_sim.controllers.protocol import (MODE_HOLD, MODE_SEEK, MODE_STRIP, STATUS_ARVA_FAINT,
+                                                       STATUS_ARVA_PENDING)
+    assert (MODE_STRIP, STATUS_ARVA_FAINT, MODE_STRIP) in seen and (MODE_STRIP, STATUS_ARVA_PENDING, MODE_STRIP) in seen
+    assert (MODE_STRIP, STATUS_ARVA_ACCEPTED, MODE_SEEK) in seen
+    for before in (MODE_SEEK, MODE_HOLD):                  # the resume, from either
+        assert any(m0 == before and m1 == MODE_STRIP for m0, _, m1 in seen), before

@@ -12,8 +12,10 @@ from arva_es.codegen.layout import status_mode
 
 from arva_es.design.config import strip_lines
 from arva_es.host_sim.controllers.protocol import (INPUT_DTYPE, MODE_DIG, MODE_HOLD, MODE_SEEK, MODE_STRIP,
-                                         STATUS_DIG_OVER, STATUS_DIG_REFUSED, STATUS_MODE_SHIFT)
-from arva_es.host_sim.controllers.mil import MILController
+                                         STATUS_ARVA_ACCEPTED, STATUS_ARVA_FAINT, STATUS_ARVA_GATED,
+                                         STATUS_ARVA_PENDING, STATUS_ARVA_REJECTED, STATUS_DIG_OVER,
+                                         STATUS_DIG_REFUSED, STATUS_MODE_SHIFT)
+from arva_es.host_sim.controllers.mil import MILController, cbrtf
 
 f32 = np.float32
 
@@ -165,7 +167,8 @@ def test_paper_mission_reaches_the_dig_point(paper_design):
 
 @pytest.mark.slow
 def test_strip_search_finds_the_signal_100_m_from_the_victim(paper_design):
-    """Out of receiver range at the start: strips until the first valid sample, then ES and DIG."""
+    """Out of receiver range at the start: strips until the first valid sample (paper.toml's
+    rule), then ES and DIG."""
     from arva_es.host_sim.flights.scenario import run_scenario
     proj = np.asarray(paper_design.geometry.victim_projection_plane)
     start = _start_ned(paper_design, (proj[0] - 100.0, proj[1]))
@@ -185,3 +188,117 @@ def test_cli_rejects_a_bad_start_distance(value, capsys):
     from arva_es import cli
     assert cli.main(["sim", "--start-distance", value, "--duration", "1"]) == 2
     assert "--start-distance" in capsys.readouterr().err
+
+
+# ----------------------------------------------------------------- first signal and resume
+
+@pytest.fixture
+def tuned_mil(tuned_design):
+    return MILController(tuned_design)
+
+
+def test_the_tuned_first_signal_stands_above_the_qualified_emi_floor(tuned_design):
+    """The threshold the shipped tuning flies is above any reading of EMI alone at the
+    qualified level (ball plus bias), and more than one reading is needed."""
+    a, mis = tuned_design.arva, tuned_design.config.mission
+    assert a.detect_field > a.emi_floor > tuned_design.config.arva.qualified_noise_max
+    assert mis.detect_samples >= 2
+    assert tuned_design.es.resume_steps > tuned_design.es.timeout_steps
+
+
+def test_readings_within_the_emi_floor_never_end_the_strip(tuned_mil, tuned_design):
+    below = f32(tuned_design.arva.detect_field) * f32(0.999)
+    for _ in range(100):
+        assert tuned_mil.arva_sample(below) == STATUS_ARVA_FAINT
+    st = tuned_mil.state()
+    assert st["mode"] == MODE_STRIP and st["detect"] == 0 and st["have_y"] == 0 and st["since_y"] == 0
+
+
+def test_the_first_signal_needs_readings_within_the_window(tuned_mil, tuned_design):
+    """DETECT_SAMPLES readings above the threshold, each within DWELL_STEPS ES steps of the one
+    before: readings within the floor or of no signal between them do not count either way, the
+    strips wait for the next one, and a window that runs out starts the count again; the last
+    reading starts the filter at steady state."""
+    n, es = tuned_design.config.mission.detect_samples, tuned_design.es
+    strong = f32(4.0 * tuned_design.arva.detect_field)
+    faint = f32(0.5 * tuned_design.arva.detect_field)
+    _set(tuned_mil, since_y=es.timeout_steps, ref_plane=(f32(-10.0), f32(0.0)))
+    for _ in range(n - 1):
+        assert tuned_mil.arva_sample(strong) == STATUS_ARVA_PENDING
+        for breaker in (faint, f32(0.0), f32("nan")):
+            assert tuned_mil.arva_sample(breaker) in (STATUS_ARVA_FAINT, STATUS_ARVA_REJECTED)
+        for _ in range(es.dwell_steps - 1):                       # the strips wait
+            tuned_mil.es_step()
+            st = tuned_mil.state()
+            assert st["mode"] == MODE_STRIP and st["dwell"] > 0 and not np.any(st["delta"] != 0.0)
+    tuned_mil.es_step()                                            # the window runs out
+    st = tuned_mil.state()
+    assert st["dwell"] == 0 and np.any(st["delta"] != 0.0)         # the strips go on
+    assert tuned_mil.arva_sample(strong) == STATUS_ARVA_PENDING     # counted anew
+    assert tuned_mil.state()["detect"] == 1
+    for _ in range(n - 2):
+        assert tuned_mil.arva_sample(strong) == STATUS_ARVA_PENDING
+        tuned_mil.es_step()
+    assert tuned_mil.arva_sample(strong) == STATUS_ARVA_ACCEPTED
+    st = tuned_mil.state()
+    y = f32(1.0) / cbrtf(strong)
+    assert st["mode"] == MODE_SEEK and st["have_y"] == 1 and st["faint"] == 0
+    assert st["y_f"] == y and st["lp_u_prev"] == y and st["lp_e"] == 0.0
+
+
+def test_the_paper_rule_is_one_valid_sample(mil):
+    """configs/paper.toml keeps the paper's rule: its first valid sample, however weak, ends STRIP."""
+    assert mil.arva_sample(f32(2e-9)) == STATUS_ARVA_ACCEPTED and mil.state()["mode"] == MODE_SEEK
+
+
+def _seeking(mil, design, strip_wp=7):
+    """A SEEK state in mid-search: the strip was left at strip_wp, the signal just seen."""
+    mil.reset()
+    _set(mil, mode=MODE_SEEK, have_y=1, since_y=0, faint=0, strip_wp=strip_wp, started=1,
+         alpha_u_prev=f32(design.es.alpha_max), speed=f32(1.0), settled=1)
+
+
+@pytest.mark.parametrize("feed", ["silent", "faint"])
+def test_a_signal_lost_for_good_resumes_the_strip_where_it_was_left(tuned_mil, tuned_design, feed):
+    """No reading above the threshold for RESUME_STEPS ES steps: silent (SEEK -> HOLD -> STRIP)
+    or EMI-dominated readings that keep the ES seeking (SEEK -> STRIP); strip_wp carries on."""
+    es = tuned_design.es
+    _seeking(tuned_mil, tuned_design)
+    faint = f32(0.5 * tuned_design.arva.detect_field)
+    modes = []
+    for k in range(es.resume_steps):
+        if feed == "faint" and k % 10 == 0:
+            assert tuned_mil.arva_sample(faint) in (STATUS_ARVA_ACCEPTED, STATUS_ARVA_GATED)
+        tuned_mil.es_step()
+        modes.append(int(tuned_mil.state()["mode"]))
+    st = tuned_mil.state()
+    assert modes[-1] == MODE_STRIP and modes[-2] != MODE_STRIP
+    assert (MODE_HOLD in modes) == (feed == "silent")
+    assert st["strip_wp"] == 7 and st["dwell"] == 0 and st["settled"] == 0
+    assert st["alpha_e"] == 0.0 and st["alpha_u_prev"] == 0.0 and st["speed"] == 0.0
+    step = f32(tuned_design.config.mission.strip_speed_mps * es.ts)
+    assert np.hypot(float(st["delta"][0]), float(st["delta"][1])) == pytest.approx(float(step), rel=1e-6)
+    # the strips go on from there without waiting, and the next first signal seeks again
+    tuned_mil.es_step()
+    assert tuned_mil.state()["mode"] == MODE_STRIP and np.any(tuned_mil.state()["delta"] != 0.0)
+    strong = f32(4.0 * tuned_design.arva.detect_field)
+    for _ in range(tuned_design.config.mission.detect_samples):
+        status = tuned_mil.arva_sample(strong)
+    assert status == STATUS_ARVA_ACCEPTED and tuned_mil.state()["mode"] == MODE_SEEK
+
+
+def test_a_signal_above_the_threshold_keeps_the_search_and_dig_ignores_the_count(tuned_mil, tuned_design):
+    es = tuned_design.es
+    _seeking(tuned_mil, tuned_design)
+    strong = f32(4.0 * tuned_design.arva.detect_field)
+    for k in range(3 * es.resume_steps):
+        if k % 10 == 0:
+            tuned_mil.arva_sample(strong)
+        tuned_mil.es_step()
+        assert tuned_mil.state()["mode"] == MODE_SEEK
+    _set(tuned_mil, mode=MODE_DIG, faint=es.resume_steps - 1, since_y=es.timeout_steps)
+    for _ in range(2 * es.resume_steps):
+        tuned_mil.es_step()
+    assert tuned_mil.state()["mode"] == MODE_DIG
+    assert tuned_mil.mission_update(_offer(valid=0)) == STATUS_DIG_REFUSED     # withdrawn
+    assert tuned_mil.state()["mode"] == MODE_SEEK and tuned_mil.state()["faint"] == 0
