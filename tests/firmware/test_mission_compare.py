@@ -1,6 +1,7 @@
 """MIL = SIL = PIL, every output and state word at every tick, over a 600 s mission that
 flies every phase: strip search from 100 m out of receiver range, extremum seeking (with
-signal losses at the range edge: HOLD), DIG over the localisation's dig point."""
+signal losses at the range edge: HOLD), DIG over the localisation's dig point; and over a
+flight that flies the aperture pattern into DIG."""
 
 import numpy as np
 import pytest
@@ -42,3 +43,25 @@ def test_mission_phases_of_the_compared_flight(paper_design):
                    start_ned=start_from_victim(paper_design, 100.0), locate=LocateFeed(paper_design))
     modes = set(status_mode(run.outputs["status"]).tolist())
     assert modes == {MODE_STRIP, MODE_SEEK, MODE_HOLD, MODE_DIG}
+
+
+def test_aperture_pattern_flight_bit_exact(default_design):
+    """MIL = SIL = PIL over the flight of a victim 15.1 m deep that flies the aperture pattern
+    from 57 s and enters DIG from it at 95.7 s (tests/host_sim/loops/test_aperture.py)."""
+    require_tool("gcc")
+    require_tool("arm-none-eabi-gcc", "apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi")
+    require_module("unicorn")
+    from arva_es.firmware.pil import PILController
+    from arva_es.host_sim.campaigns.run import run_design
+    from arva_es.host_sim.campaigns.spec import RunScenario
+    from arva_es.host_sim.controllers.mil import MILController
+    from arva_es.host_sim.controllers.protocol import MODE_DIG
+    from arva_es.host_sim.controllers.sil import SILController
+    from arva_es.host_sim.flights.compare import compare_closed_loop
+    from tests.host_sim.loops.test_aperture import DEEP_RUNS
+    design = run_design(default_design, RunScenario.from_json(DEEP_RUNS["15.1 m"]))
+    sil = SILController(design)
+    result = compare_closed_loop(design, [sil, MILController(design), PILController(design)], 100.0, seed=3)
+    for pair in result.pairs:
+        assert pair.mismatched_words == 0, pair.as_dict()
+    assert int(sil.state()["mode"]) == MODE_DIG and int(sil.state()["aperture"]) == 0

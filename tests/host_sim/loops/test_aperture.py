@@ -40,8 +40,10 @@ DEEP_RUNS = {
 }
 
 #: The flown orbit radius agrees with pattern_radius at the victim's true depth within this
-#: fraction: the fit's depth error when the pattern starts plus the shaper's lag on the orbit.
-RADIUS_MARGIN = 0.05
+#: fraction (firmware/CONTROLLER.md, "Aperture pattern"): the fit's depth error when the
+#: pattern starts (up to 6 % in the 20 deepest runs of the default campaign) plus the shaper's
+#: lag on the orbit (about 0.1 m).
+RADIUS_MARGIN = 0.07
 
 
 @pytest.fixture(scope="module")
