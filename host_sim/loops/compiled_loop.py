@@ -260,6 +260,7 @@ def simulate_compiled(design, duration_s: float, seed: int = 1, faults: FaultSce
     if not np.isfinite(duration_s) or duration_s <= 0:
         raise ValueError(f"duration must be a positive number of seconds, got {duration_s}")
     fs = faults if faults is not None else FaultScenario()
+    fs.require_closed_loop_kinds()
     mod = load_module(design)
     ffi = mod.ffi
     dt = design.rates.ts_llc

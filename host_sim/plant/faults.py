@@ -43,6 +43,22 @@ The receiver (:class:`~arva_es.host_sim.plant.receiver.ArvaSensor`) is sampled a
   ``"nan"``: NaN.  The replaced value is also what is held until the next sample.  To hit
   exactly one sample, give a window of one ARVA period starting at a sample time.
 
+The pulse-separating receiver's faults
+--------------------------------------
+The kinds of :data:`RECEIVER_KINDS` act on the track identifiers of
+:class:`~arva_es.host_sim.plant.pulse_receiver.PulseReceiver`, which the closed loop does not fly
+yet: :class:`FaultInjector` and the compiled loop refuse a scenario that holds one (a clear
+error, never a fault silently not applied), and campaign specs do not draw them.  An overlap
+*ends* on the tick the receiver reports it (the first tick on which no pulse is on).
+
+* ``track_swap``: for every overlap that ends while active, the confirmed tracks whose next
+  pulse was predicted inside it (onset between the overlap's start minus the tracker's gate and
+  its end) exchange identifiers, rotated by one in ascending identifier order (with two: they
+  swap); with fewer than two such tracks nothing happens.  The swap is permanent: from then on
+  each transmitter's pulses carry the other's identifier, as after a real mis-association.
+* ``track_loss``: for every overlap that ends while active, those tracks are dropped; their
+  transmitters' next pulses are unattributed again and open new tracks with new identifiers.
+
 Scenario-wide conditions
 ------------------------
 ``start_offset_ned_m`` is added to ``scenario.start_ned_m``; ``start_velocity_ned_mps`` is the
@@ -85,6 +101,11 @@ KINDS = {
     "arva_outlier": False,
 }
 OUTLIER_VARIANTS = ("scale", "min_field", "max_field", "nan")
+#: The pulse-separating receiver's fault kinds (not flown by the closed loop) and whether they may last for ever.
+RECEIVER_KINDS = {
+    "track_swap": False,
+    "track_loss": False,
+}
 
 #: Recovery criterion of :func:`metrics.vehicle_lost`.
 RECOVERY_DELAY_S = 10.0
@@ -103,7 +124,7 @@ class Fault:
     Parameters
     ----------
     kind : str
-        One of :data:`KINDS` (see the module docstring for each one's effect).
+        One of :data:`KINDS` or :data:`RECEIVER_KINDS` (see the module docstring for each one's effect).
     onset_s : float
         Start of the active window, s (>= 0).
     duration_s : float
@@ -125,14 +146,15 @@ class Fault:
     variant: str = "scale"
 
     def __post_init__(self):
-        if self.kind not in KINDS:
-            raise FaultError(f"unknown fault kind {self.kind!r} (one of {', '.join(KINDS)})")
+        kinds = {**KINDS, **RECEIVER_KINDS}
+        if self.kind not in kinds:
+            raise FaultError(f"unknown fault kind {self.kind!r} (one of {', '.join(kinds)})")
         if not (math.isfinite(self.onset_s) and self.onset_s >= 0.0):
             raise FaultError(f"{self.kind}: onset_s must be finite and >= 0, got {self.onset_s}")
         if self.kind != "position_step":
-            if not (self.duration_s > 0.0) or (math.isinf(self.duration_s) and not KINDS[self.kind]):
+            if not (self.duration_s > 0.0) or (math.isinf(self.duration_s) and not kinds[self.kind]):
                 raise FaultError(f"{self.kind}: duration_s must be positive"
-                                 f"{'' if KINDS[self.kind] else ' and finite'}, got {self.duration_s}")
+                                 f"{'' if kinds[self.kind] else ' and finite'}, got {self.duration_s}")
         if not math.isfinite(self.magnitude):
             raise FaultError(f"{self.kind}: magnitude must be finite, got {self.magnitude}")
         v = np.asarray(self.vector, dtype=float)
@@ -189,6 +211,13 @@ class FaultScenario:
         return bool(np.any(np.asarray(self.start_offset_ned_m) != 0.0)
                     or np.any(np.asarray(self.start_velocity_ned_mps) != 0.0))
 
+    def require_closed_loop_kinds(self) -> None:
+        """Raise :class:`FaultError` when a fault is of a kind the closed loop does not apply."""
+        other = sorted({f.kind for f in self.faults if f.kind not in KINDS})
+        if other:
+            raise FaultError(f"{', '.join(other)}: a fault of the pulse-separating receiver, which the "
+                             f"closed loop does not fly (closed-loop kinds: {', '.join(KINDS)})")
+
     def position_offset(self, t: float) -> np.ndarray:
         """Sum of the active position offsets at time ``t`` (NED, m)."""
         out = np.zeros(3)
@@ -236,6 +265,7 @@ class FaultInjector:
     """
 
     def __init__(self, scenario: FaultScenario, design):
+        scenario.require_closed_loop_kinds()
         self.scenario = scenario
         self.min_field = float(design.arva.min_field)
         self.max_field = float(design.arva.max_field)
@@ -287,5 +317,5 @@ class FaultInjector:
         return self._held_field, new
 
 
-__all__ = ["Fault", "FaultError", "FaultInjector", "FaultScenario", "KINDS", "OUTLIER_VARIANTS",
+__all__ = ["Fault", "FaultError", "FaultInjector", "FaultScenario", "KINDS", "OUTLIER_VARIANTS", "RECEIVER_KINDS",
            "RECOVERY_DELAY_S", "RECOVERY_RADIUS_M", "MAX_TILT_RAD"]

@@ -142,6 +142,7 @@ def test_wide_spec_is_wider_than_the_default_along_every_axis():
     (("vertical_mps = 0.0", "vertical_mps = 0.0\ngust = 1"), r"wind\.gust: unknown key"),
     (("uniform = [8.0, 15.0]", "uniform = [15.0, 8.0]"), r"victim\.depth_m\.uniform: lower bound"),
     (('kind = "arva_outlier"', 'kind = "arva_explodes"'), r"faults\[1\]\.kind: 'arva_explodes' is not a fault kind"),
+    (('kind = "arva_outlier"', 'kind = "track_swap"'), r"faults\[1\]\.kind: 'track_swap' is not a fault kind"),
     (("onset_s = { uniform = [5.0, 10.0] }", "onset_s = { uniform = [5.0, 25.0] }"), r"faults\[0\]: onset_s \+ duration_s"),
     (("sin_elevation = { uniform = [-1.0, 1.0] }", "sin_elevation = { uniform = [-2.0, 1.0] }"),
      r"transmitter\.sin_elevation: values from -2 to 1 are out of range"),

@@ -75,12 +75,28 @@ def test_arva_outlier_replaces_samples_in_the_window(paper_design, variant, magn
                                  dict(kind="arva_outlier", onset_s=0.0, duration_s=1.0, variant="x"),
                                  dict(kind="arva_outlier", onset_s=0.0, duration_s=1.0, magnitude=-1.0),
                                  dict(kind="position_step", onset_s=0.0, magnitude=1.0, vector=(0, 0, 0)),
-                                 dict(kind="position_step", onset_s=0.0, magnitude=math.nan)])
+                                 dict(kind="position_step", onset_s=0.0, magnitude=math.nan),
+                                 dict(kind="track_swap", onset_s=0.0, duration_s=math.inf),
+                                 dict(kind="track_loss", onset_s=0.0, duration_s=0.0)])
 def test_malformed_faults_are_named_errors(bad):
     with pytest.raises(FaultError):
         Fault(**bad)
     with pytest.raises(FaultError):
         FaultScenario(noise_scale=-1.0)
+
+
+def test_receiver_faults_are_refused_by_the_closed_loops_not_silently_dropped(paper_design):
+    """track_swap / track_loss act on the pulse-separating receiver, which the closed loop does
+    not fly: both loops refuse them before flying (campaign specs cannot draw them: test_campaign)."""
+    from arva_es.host_sim.loops.compiled_loop import simulate_compiled
+    from arva_es.host_sim.plant.faults import KINDS, RECEIVER_KINDS
+    assert not set(KINDS) & set(RECEIVER_KINDS)
+    swap = FaultScenario(faults=(Fault("track_swap", 1.0, 2.0), Fault("arva_silence", 1.0, 1.0)))
+    with pytest.raises(FaultError, match="track_swap: a fault of the pulse-separating receiver"):
+        FaultInjector(swap, paper_design)
+    with pytest.raises(FaultError, match="track_swap: a fault of the pulse-separating receiver"):
+        simulate_compiled(paper_design, 1.0, faults=swap)
+    FaultScenario(faults=(Fault("arva_silence", 1.0, 1.0),)).require_closed_loop_kinds()
 
 
 def test_recovery_windows():
