@@ -16,7 +16,7 @@ import numpy as np
 from arva_es.design.aperture import entry_radius, pattern_steps
 from arva_es.design.config import strip_lines
 from arva_es.design.design import INPUT_LIMITS, STALE_TICKS
-from arva_es.design.firmware_spec import DIG_OVER_M
+from arva_es.design.firmware_spec import DIG_OVER_M, NAV_GAIN
 from arva_es.design.loop_structure import LOOP_ORDER, LOOPS
 
 
@@ -142,6 +142,11 @@ def mission_constants(design) -> list[Constant]:
               "pattern orbit arc per ES step, m"),
         _real("mission", "APERTURE_CATCH", design.shaper.v_max * design.es.ts,
               "largest reference move per ES step towards the pattern's orbit point, m"),
+        _real("mission", "NAV_STEP2", mis.nav_step_m ** 2,
+              "squared innovation above which a position is a frame step, m^2"),
+        _real("mission", "NAV_GAIN", NAV_GAIN, "share of the innovation the step detector's prediction takes"),
+        _real("mission", "NAV_LIMIT2", INPUT_LIMITS["position"] ** 2,
+              "squared innovation beyond which the step detector starts again (absurd), m^2"),
     ]
 
 

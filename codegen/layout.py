@@ -53,6 +53,11 @@ INPUT_FIELDS = (
     Field("dig_radius_m", "f32", 1, "95 % confidence radius of that dig point, m"),
     Field("dig_depth_m", "f32", 1, "burial depth of that estimate below the search plane, m "
           "(the aperture pattern's radius follows it)"),
+    # the estimator's local-frame resets, as PX4's vehicle_local_position carries them
+    Field("xy_reset_counter", "u32", 1, "incremented by the estimator at each horizontal position reset"),
+    Field("delta_xy_m", "f32", 2, "horizontal position change of the last reset (new - old), NED, m"),
+    Field("z_reset_counter", "u32", 1, "incremented by the estimator at each vertical position reset"),
+    Field("delta_z_m", "f32", 1, "vertical position change of the last reset (new - old), NED, m"),
 )
 
 OUTPUT_FIELDS = (
@@ -63,6 +68,8 @@ OUTPUT_FIELDS = (
     Field("status", "u32", 1, "status bits ARVA_ES_STATUS_*, rebuilt every tick"),
     Field("dig_plane_m", "f32", 2, "dig point the mission holds above in DIG (x_p, y_p), m; "
           "the last one held outside DIG (0 before the first)"),
+    Field("nav_shift_ned_m", "f32", 3, "the estimator frame's offset from the ground-anchored mission "
+          "frame (signalled resets plus detected steps), NED, m: mission = estimator - shift"),
 )
 
 STATE_FIELDS = (
@@ -111,6 +118,11 @@ STATE_FIELDS = (
     Field("sh_vel", "real", 3, "shaped reference velocity, plane axes, m/s"),
     Field("sh_acc", "real", 3, "shaped reference acceleration, plane axes, m/s^2"),
     Field("last_rates", "real", 3, "body rates of the last tick, for the stale-input check"),
+    Field("nav_shift", "real", 3, "estimator frame minus mission frame, NED, m (0: the two are one)"),
+    Field("nav_pred", "real", 3, "step detector: the smoothed mission-frame position of the last tick, NED, m"),
+    Field("nav_track", "i32", 1, "step detector: nonzero while nav_pred follows the position"),
+    Field("xy_count", "u32", 1, "xy_reset_counter of the last tick (latched when the ES starts)"),
+    Field("z_count", "u32", 1, "z_reset_counter of the last tick (latched when the ES starts)"),
     # one internal-model state per loop that has one, then one saturation word per loop
     # (design/loop_structure.py)
     *(Field(f"xi_{lp.name}", "real", lp.im_order, f"{lp.name} loop internal-model state")
@@ -216,6 +228,8 @@ STATUS_ARVA_FAINT = _status("ARVA_FAINT", 19, 1, "STRIP: a flagged sample was va
                               "detection threshold (within the EMI floor): not used")
 STATUS_ARVA_PENDING = _status("ARVA_PENDING", 20, 1, "STRIP: a flagged sample above the detection\n"
                                 "threshold was counted, not yet used (fewer than DETECT_SAMPLES)")
+STATUS_NAV_RESET = _status("NAV_RESET", 21, 1, "a signalled estimator reset moved the mission frame's shift")
+STATUS_NAV_STEP = _status("NAV_STEP", 22, 1, "an unsignalled position step was taken into the shift")
 STATUS_MODE_MASK = ((1 << STATUS_MODE_BITS) - 1) << STATUS_MODE_SHIFT
 #: The single-bit flags by name (the shifted fields are decoded by :func:`decode_status`).
 STATUS_FLAGS = {f.name.lower(): 1 << f.first for f in STATUS_FIELDS if f.width == 1}

@@ -10,7 +10,8 @@ from .aperture import aperture_check
 from .binary32 import rounding_check
 from .checks import Check
 from .config import strip_lines
-from .firmware_spec import CBRT_DOMAIN, TRIG_RANGE
+from .firmware_spec import (CBRT_DOMAIN, NAV_FALSE_STEPS_MAX, NAV_GAIN, NAV_NOISE_SCALE, NAV_STEP_MAX_M,
+                            TRIG_RANGE)
 from .loop_structure import LOOP_BY_NAME, POSITION_LOOPS
 from .loops import LoopDesign, reference_to_position
 from .es_noise import es_noise_check
@@ -151,6 +152,46 @@ def detection_check(d) -> Check:
                  f"victim depth down)")
 
 
+def nav_innovation_std(sim, ts: float, scale: float = 1.0, gain: float = NAV_GAIN) -> float:
+    """Standard deviation per axis of the step detector's innovation under white estimator
+    noise (``sim.noise_position_m``, ``noise_velocity_mps`` times ``scale``).
+
+    The prediction ``q`` takes ``gain`` of each innovation: its error ``x`` obeys ``x' = (1 -
+    g)(x + n_v T) + g n_p``, so ``var x = ((1 - g)^2 T^2 s_v^2 + g^2 s_p^2) / (1 - (1 - g)^2)``, and
+    the innovation ``n_p - x - n_v T`` has ``s_p^2 + var x + T^2 s_v^2``.
+    """
+    sp, sv = scale * sim.noise_position_m, scale * sim.noise_velocity_mps
+    var_x = ((1.0 - gain) ** 2 * ts ** 2 * sv ** 2 + gain ** 2 * sp ** 2) / (1.0 - (1.0 - gain) ** 2)
+    return math.sqrt(sp ** 2 + var_x + ts ** 2 * sv ** 2)
+
+
+def nav_step_check(d) -> Check:
+    """``nav_step``: the frame-step threshold lies between the estimator noise and the steps.
+
+    At :data:`NAV_NOISE_SCALE` times the configured estimator noise, the innovation's length
+    (three Gaussian axes: a Maxwell tail) exceeds ``mission.nav_step_m`` less the bias a
+    constant ``a_max`` leaves in the prediction (``a_max T^2 / (2 g)``) fewer than
+    :data:`NAV_FALSE_STEPS_MAX` times in 1000 flights of 600 s; and the threshold is at most
+    :data:`NAV_STEP_MAX_M`, so every step the campaigns draw is seen."""
+    cfg = d.config
+    ts = d.rates.ts_llc
+    thr = cfg.mission.nav_step_m
+    sig = nav_innovation_std(cfg.sim, ts, NAV_NOISE_SCALE)
+    bias = cfg.vehicle.a_max_mps2 * ts ** 2 / (2.0 * NAV_GAIN)
+    ticks = 1000 * 600.0 / ts
+    if sig > 0.0:
+        a = max(thr - bias, 0.0) / sig
+        tail = math.erfc(a / math.sqrt(2.0)) + math.sqrt(2.0 / math.pi) * a * math.exp(-0.5 * a * a)
+    else:
+        a, tail = math.inf, 0.0 if thr > bias else 1.0
+    false = tail * ticks
+    return Check("nav_step", false <= NAV_FALSE_STEPS_MAX and thr <= NAV_STEP_MAX_M,
+                 f"threshold {thr:g} m = {a:.1f} innovation std ({sig:.4f} m at {NAV_NOISE_SCALE:g}x the "
+                 f"estimator noise, bias {bias:.1e} m): {false:.2g} false steps expected in 1000 flights "
+                 f"of 600 s (need <= {NAV_FALSE_STEPS_MAX:g}); threshold <= {NAV_STEP_MAX_M:g} m, the "
+                 "smallest step the campaigns draw")
+
+
 def run_checks(d) -> list:
     """All pass/fail checks of a :class:`design.design.Design`, each with its numbers.
 
@@ -220,5 +261,6 @@ def run_checks(d) -> list:
     orth = float(np.max(np.abs(r32.T @ r32 - np.eye(3))))
     out.append(Check("plane_rotation_f32", orth < 1e-6,
                      f"max |R^T R - I| of the binary32 rotation {orth:.1e} < 1e-6"))
+    out.append(nav_step_check(d))
     out.append(rounding_check(d))
     return out

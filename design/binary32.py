@@ -20,7 +20,7 @@ from .checks import Check
 from .vehicle import allocator_torque_per_unit
 from .aperture import entry_radius
 from .config import strip_lines
-from .firmware_spec import DIG_OVER_M
+from .firmware_spec import DIG_OVER_M, INPUT_LIMITS, NAV_GAIN
 
 #: Relative noise the design values are assumed to carry from the linear algebra (100 x the
 #: largest difference observed between mathematically equal gains).
@@ -90,7 +90,9 @@ def firmware_values(d) -> dict[str, float]:
                 "mission.aperture_radius_min_m": mis.aperture_radius_min_m,
                 "mission.aperture_radius_max_m": mis.aperture_radius_max_m,
                 "mission.aperture_step": mis.aperture_speed_mps * es.ts,
-                "mission.aperture_catch": d.shaper.v_max * es.ts})
+                "mission.aperture_catch": d.shaper.v_max * es.ts,
+                "mission.nav_step2": mis.nav_step_m ** 2, "mission.nav_gain": NAV_GAIN,
+                "mission.nav_limit2": INPUT_LIMITS["position"] ** 2})
     arrays = {"geometry.plane_rotation": geo.plane_rotation,
               "geometry.plane_origin": geo.plane_origin}
     for name, loop in d.loops.items():

@@ -264,6 +264,9 @@ class Mission:
                                    doc="reference speed along the pattern orbit (< vehicle.v_max_mps)")
     aperture_design_depth_m: float = _f(0.1, 100.0, unit="m",
                                         doc="deepest burial the pattern is designed for (design check aperture)")
+    nav_step_m: float = _f(0.05, 10.0, unit="m",
+                           doc="an estimator position this far from its own prediction on one tick is "
+                               "a frame step (an unsignalled reset) and moves the mission frame's shift")
 
 
 #: Most strip lines an area may need (the waypoint index stays small, the config sane).

@@ -23,3 +23,21 @@ CBRT_DOMAIN = (1e-30, 1e27)
 
 #: Status bit DIG_OVER: the shaped reference counts as over the dig point within this, m.
 DIG_OVER_M = 0.1
+
+#: Step detector (firmware/CONTROLLER.md, "Mission frame"): the share of each tick's innovation
+#: its smoothed position takes (1/64: a time constant of 64 ticks, so that the prediction's own
+#: noise is a tenth of the position noise, while a velocity error or the sawtooth of a slower
+#: estimator output decays within a quarter second at 250 Hz).
+NAV_GAIN = 1.0 / 64.0
+
+#: Check nav_step: the estimator noise it is judged at, as a multiple of the configured one
+#: (the wide campaign spec's upper end, beyond which PX4 refuses position control).
+NAV_NOISE_SCALE = 3.0
+
+#: Check nav_step: the largest threshold (the smallest step the campaign specs draw, and the
+#: dig tolerance: a step below the threshold is absorbed and stays in the mission frame), m.
+NAV_STEP_MAX_M = 0.5
+
+#: Check nav_step: at most this many false steps expected in 1000 flights of 600 s at the
+#: judged noise.
+NAV_FALSE_STEPS_MAX = 1.0

@@ -29,6 +29,16 @@
 #define ARVA_ES_HOT static inline
 #endif
 
+/* The rare branches of the 250 Hz path (an estimator reset or step, the shaper's start) are
+ * kept out of line and compiled for size: the flash budget holds them, the ticks that take
+ * them are a handful per flight.  The arithmetic is the same (no option here changes a
+ * floating-point operation). */
+#if defined(__GNUC__)
+#define ARVA_ES_COLD static __attribute__((noinline, cold))
+#else
+#define ARVA_ES_COLD static
+#endif
+
 /* |x|: one exact instruction (VABS.F32, ANDPS); NaN stays NaN, so |x| <= L is false for it. */
 #if ARVA_ES_REAL_IS_DOUBLE
 #define ARVA_ES_FABS(x) __builtin_fabs(x)
@@ -178,6 +188,21 @@ void arva_es_reset(arva_es_state_t *state)
             state->last_rates[i] = ARVA_ES_R(0.0f);
         }
     }
+    {
+        int32_t i;
+        for (i = 0; i < 3; ++i) {
+            state->nav_shift[i] = ARVA_ES_R(0.0f);
+        }
+    }
+    {
+        int32_t i;
+        for (i = 0; i < 3; ++i) {
+            state->nav_pred[i] = ARVA_ES_R(0.0f);
+        }
+    }
+    state->nav_track = 0;
+    state->xy_count = 0;
+    state->z_count = 0;
     {
         int32_t i;
         for (i = 0; i < 3; ++i) {
@@ -933,14 +958,23 @@ uint32_t arva_es_llc_step(arva_es_state_t *state, const arva_es_input_t *input,
     return arva_es_llc(state, input, arva_es_input_groups(input), ref_ned, output);
 }
 
-/* The shaper starts at the vehicle: its plane position, its velocity (speed-limited), a = 0. */
+/* The input position in the mission frame (estimator less shift): where the ES starts and the
+ * shaper starts or rejoins. */
+ARVA_ES_COLD void arva_es_mission_pos(const arva_es_state_t *state, const arva_es_input_t *input, arva_es_real_t pos[3])
+{
+    int32_t i;
+    for (i = 0; i < 3; ++i) {
+        pos[i] = (arva_es_real_t)input->pos_ned_m[i] - state->nav_shift[i];
+    }
+}
+
+/* The shaper starts at the vehicle: its plane position (from the mission-frame position), its
+ * velocity (speed-limited), a = 0. */
 static void arva_es_shaper_start(arva_es_state_t *state, const arva_es_input_t *input)
 {
     arva_es_real_t pos[3];
     int32_t i;
-    for (i = 0; i < 3; ++i) {
-        pos[i] = (arva_es_real_t)input->pos_ned_m[i];
-    }
+    arva_es_mission_pos(state, input, pos);
     arva_es_ned_to_plane3(pos, state->sh_pos);
     for (i = 0; i < 3; ++i) {
         state->sh_vel[i] = ((arva_es_r_p[0][i] * (arva_es_real_t)input->vel_ned_mps[0])
@@ -1010,6 +1044,9 @@ ARVA_ES_HOT void arva_es_finish_output(const arva_es_state_t *state, const arva_
     output->ref_plane_m[1] = (float)state->sh_pos[1];
     output->dig_plane_m[0] = (float)state->dig_target[0];
     output->dig_plane_m[1] = (float)state->dig_target[1];
+    output->nav_shift_ned_m[0] = (float)state->nav_shift[0];
+    output->nav_shift_ned_m[1] = (float)state->nav_shift[1];
+    output->nav_shift_ned_m[2] = (float)state->nav_shift[2];
     if (state->aperture > 0) {
         bits |= ARVA_ES_STATUS_APERTURE;
     }
@@ -1058,6 +1095,104 @@ ARVA_ES_HOT void arva_es_sanitise(arva_es_state_t *state)
     if (!((state->theta >= -ARVA_ES_PI) && (state->theta < ARVA_ES_PI))) {
         state->theta = ARVA_ES_R(0.0f);
     }
+}
+
+/* A corrupted shift word (not finite or beyond the position limit) is the estimator's frame
+ * again: checked at each ES step, so a corrupted word holds the fallback (REF_INVALID) for at
+ * most one ES interval and costs the 250 Hz ticks nothing. */
+ARVA_ES_COLD void arva_es_shift_check(arva_es_state_t *state)
+{
+    int32_t i;
+    for (i = 0; i < 3; ++i) {
+        if (!arva_es_plausible(state->nav_shift[i], ARVA_ES_INPUT_LIMIT_POSITION)) {
+            state->nav_shift[i] = ARVA_ES_R(0.0f);
+        }
+    }
+}
+
+/* A changed reset counter adds its delta (finite and plausible, else nothing: the step detector
+ * then sees the jump) to the shift and to the detector's prediction (CONTROLLER.md, "Mission
+ * frame").  Returns the status bits. */
+ARVA_ES_COLD uint32_t arva_es_nav_reset(arva_es_state_t *state, const arva_es_input_t *input)
+{
+    uint32_t bits = 0u;
+    const arva_es_real_t dx = (arva_es_real_t)input->delta_xy_m[0];
+    const arva_es_real_t dy = (arva_es_real_t)input->delta_xy_m[1];
+    const arva_es_real_t dz = (arva_es_real_t)input->delta_z_m;
+    if (input->xy_reset_counter != state->xy_count) {
+        state->xy_count = input->xy_reset_counter;
+        if (arva_es_plausible(dx, ARVA_ES_INPUT_LIMIT_POSITION) && arva_es_plausible(dy, ARVA_ES_INPUT_LIMIT_POSITION)) {
+            state->nav_shift[0] = state->nav_shift[0] + dx;
+            state->nav_shift[1] = state->nav_shift[1] + dy;
+            state->nav_pred[0] = state->nav_pred[0] + dx;
+            state->nav_pred[1] = state->nav_pred[1] + dy;
+            bits = ARVA_ES_STATUS_NAV_RESET;
+        }
+    }
+    if (input->z_reset_counter != state->z_count) {
+        state->z_count = input->z_reset_counter;
+        if (arva_es_plausible(dz, ARVA_ES_INPUT_LIMIT_POSITION)) {
+            state->nav_shift[2] = state->nav_shift[2] + dz;
+            state->nav_pred[2] = state->nav_pred[2] + dz;
+            bits = ARVA_ES_STATUS_NAV_RESET;
+        }
+    }
+    return bits;
+}
+
+/* The detector starts from the input position: after a frame step (its innovation e, e2 its
+ * square, added to the shift), an absurd or NaN one (e2 beyond NAV_LIMIT2: not added), or on
+ * the first tick it follows.  Returns the status bits. */
+ARVA_ES_COLD uint32_t arva_es_nav_restart(arva_es_state_t *state, const arva_es_input_t *input,
+                                          const arva_es_real_t e[3], arva_es_real_t e2)
+{
+    uint32_t bits = 0u;
+    int32_t i;
+    if ((state->nav_track != 0) && (e2 <= ARVA_ES_NAV_LIMIT2)) {
+        for (i = 0; i < 3; ++i) { /* a frame step: the mission frame stays on the ground */
+            state->nav_shift[i] = state->nav_shift[i] + e[i];
+        }
+        bits = ARVA_ES_STATUS_NAV_STEP;
+    }
+    for (i = 0; i < 3; ++i) {
+        state->nav_pred[i] = (arva_es_real_t)input->pos_ned_m[i];
+    }
+    state->nav_track = 1;
+    return bits;
+}
+
+/* The mission frame (CONTROLLER.md, "Mission frame"): signalled resets, then the unsignalled
+ * step detector, a position that leaves the smoothed prediction nav_pred + v T (estimator
+ * frame) by more than NAV_STEP.  It starts afresh, without detecting, after a tick without
+ * valid navigation or with a repeated (frozen) estimator output.  Returns the status bits. */
+ARVA_ES_HOT uint32_t arva_es_nav_frame(arva_es_state_t *state, const arva_es_input_t *input, bool nav_ok)
+{
+    uint32_t bits = 0u;
+    if ((state->started != 0) && ((input->xy_reset_counter != state->xy_count)
+                                  || (input->z_reset_counter != state->z_count))) {
+        bits = arva_es_nav_reset(state, input);
+    }
+    if (nav_ok && (state->stale == 0)) {
+        arva_es_real_t pred[3];
+        arva_es_real_t e[3];
+        arva_es_real_t e2 = ARVA_ES_R(0.0f);
+        int32_t i;
+        for (i = 0; i < 3; ++i) {
+            pred[i] = state->nav_pred[i] + ((arva_es_real_t)input->vel_ned_mps[i] * ARVA_ES_TS_LLC);
+            e[i] = (arva_es_real_t)input->pos_ned_m[i] - pred[i];
+        }
+        e2 = ((e[0] * e[0]) + (e[1] * e[1])) + (e[2] * e[2]);
+        if ((state->nav_track != 0) && (e2 <= ARVA_ES_NAV_STEP2)) {
+            for (i = 0; i < 3; ++i) {
+                state->nav_pred[i] = pred[i] + (ARVA_ES_NAV_GAIN * e[i]);
+            }
+        } else {
+            bits |= arva_es_nav_restart(state, input, e, e2);
+        }
+    } else {
+        state->nav_track = 0;
+    }
+    return bits;
 }
 
 /* The caller's dig estimate is confident against limit: radius in [0, limit] and the dig
@@ -1124,12 +1259,13 @@ void arva_es_tick(arva_es_state_t *state, const arva_es_input_t *input, arva_es_
     arva_es_real_t ref_ned[3];
 
     arva_es_sanitise(state);
+    status |= arva_es_nav_frame(state, input, nav_ok);
     if ((state->started == 0) && nav_ok) {
         arva_es_real_t pos[3];
-        pos[0] = (arva_es_real_t)input->pos_ned_m[0];
-        pos[1] = (arva_es_real_t)input->pos_ned_m[1];
-        pos[2] = (arva_es_real_t)input->pos_ned_m[2];
+        arva_es_mission_pos(state, input, pos);
         arva_es_ned_to_plane(pos, state->ref_plane);
+        state->xy_count = input->xy_reset_counter; /* the counters latched where the ES starts */
+        state->z_count = input->z_reset_counter;
         state->centre[0] = state->ref_plane[0];
         state->centre[1] = state->ref_plane[1];
         state->started = 1;
@@ -1142,6 +1278,7 @@ void arva_es_tick(arva_es_state_t *state, const arva_es_input_t *input, arva_es_
             status |= arva_es_arva_sample(state, input->field_strength);
         }
         if (state->tick == 0) {
+            arva_es_shift_check(state);
             status |= arva_es_mission_update(state, input);
             status |= arva_es_es_step(state);
         }
@@ -1167,6 +1304,9 @@ void arva_es_tick(arva_es_state_t *state, const arva_es_input_t *input, arva_es_
         }
     }
     arva_es_point_to_ned(state->sh_pos, ref_ned);
+    ref_ned[0] = ref_ned[0] + state->nav_shift[0]; /* the reference in the estimator's frame */
+    ref_ned[1] = ref_ned[1] + state->nav_shift[1];
+    ref_ned[2] = ref_ned[2] + state->nav_shift[2];
     status |= arva_es_llc(state, input, groups, ref_ned, output);
     arva_es_finish_output(state, ref_ned, status, output);
 }

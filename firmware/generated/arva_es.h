@@ -72,6 +72,14 @@
  *   orbit of radius ARVA_ES_APERTURE_GAIN * dig_depth_m (clamped to ARVA_ES_APERTURE_R_MIN,
  *   _R_MAX) for ARVA_ES_APERTURE_STEPS ES steps (ARVA_ES_STATUS_APERTURE), then SEEK for as
  *   long before the next one; a confident estimate enters DIG from it.
+ * - Mission frame (firmware/CONTROLLER.md, "Mission frame"): everything the state holds lives
+ *   in a frame anchored to the ground, mission = estimator - shift.  A change of
+ *   xy_reset_counter or z_reset_counter adds delta_xy_m or delta_z_m to the shift
+ *   (ARVA_ES_STATUS_NAV_RESET; a non-finite or absurd delta is not added); a position more
+ *   than sqrt(ARVA_ES_NAV_STEP2) off the tick's own prediction is an unsignalled step and
+ *   added too (ARVA_ES_STATUS_NAV_STEP).  The output nav_shift_ned_m is the shift: ref_ned_m is
+ *   in the estimator's frame, a position handed to the localisation unit must have the shift
+ *   subtracted first.
  * - The reference the loops track always comes out of the shaper: speed <= ARVA_ES_V_MAX,
  *   acceleration <= ARVA_ES_A_MAX, change of acceleration <= ARVA_ES_JERK_STEP per tick.
  * - Outputs are always finite, even from a corrupted state (a final NaN-safe clamp): thrust
@@ -118,6 +126,8 @@ extern "C" {
                                                               detection threshold (within the EMI floor): not used */
 #define ARVA_ES_STATUS_ARVA_PENDING ((uint32_t)1u << 20) /**< STRIP: a flagged sample above the detection
                                                               threshold was counted, not yet used (fewer than DETECT_SAMPLES) */
+#define ARVA_ES_STATUS_NAV_RESET ((uint32_t)1u << 21)    /**< a signalled estimator reset moved the mission frame's shift */
+#define ARVA_ES_STATUS_NAV_STEP ((uint32_t)1u << 22)     /**< an unsignalled position step was taken into the shift */
 
 /** Input groups (arva_es_input_groups(), status bits 10..13 when invalid). */
 #define ARVA_ES_GROUP_POSITION ((uint32_t)1u << 0)
@@ -139,6 +149,10 @@ typedef struct {
     float dig_plane_m[2]; /**< dig point of the latest localisation estimate (x_p, y_p), m */
     float dig_radius_m; /**< 95 % confidence radius of that dig point, m */
     float dig_depth_m; /**< burial depth of that estimate below the search plane, m (the aperture pattern's radius follows it) */
+    uint32_t xy_reset_counter; /**< incremented by the estimator at each horizontal position reset */
+    float delta_xy_m[2]; /**< horizontal position change of the last reset (new - old), NED, m */
+    uint32_t z_reset_counter; /**< incremented by the estimator at each vertical position reset */
+    float delta_z_m; /**< vertical position change of the last reset (new - old), NED, m */
 } arva_es_input_t;
 
 /** Commands and reference of one tick (layout of host_sim OUTPUT_DTYPE). */
@@ -149,6 +163,7 @@ typedef struct {
     float ref_plane_m[2]; /**< position reference on the search plane (x_p, y_p), m */
     uint32_t status; /**< status bits ARVA_ES_STATUS_*, rebuilt every tick */
     float dig_plane_m[2]; /**< dig point the mission holds above in DIG (x_p, y_p), m; the last one held outside DIG (0 before the first) */
+    float nav_shift_ned_m[3]; /**< the estimator frame's offset from the ground-anchored mission frame (signalled resets plus detected steps), NED, m: mission = estimator - shift */
 } arva_es_output_t;
 
 /** Caller-owned controller state (layout of host_sim STATE_DTYPE); initialise with arva_es_init(). */
@@ -189,6 +204,11 @@ typedef struct {
     arva_es_real_t sh_vel[3]; /**< shaped reference velocity, plane axes, m/s */
     arva_es_real_t sh_acc[3]; /**< shaped reference acceleration, plane axes, m/s^2 */
     arva_es_real_t last_rates[3]; /**< body rates of the last tick, for the stale-input check */
+    arva_es_real_t nav_shift[3]; /**< estimator frame minus mission frame, NED, m (0: the two are one) */
+    arva_es_real_t nav_pred[3]; /**< step detector: the smoothed mission-frame position of the last tick, NED, m */
+    int32_t nav_track; /**< step detector: nonzero while nav_pred follows the position */
+    uint32_t xy_count; /**< xy_reset_counter of the last tick (latched when the ES starts) */
+    uint32_t z_count; /**< z_reset_counter of the last tick (latched when the ES starts) */
     arva_es_real_t xi_roll[3]; /**< roll loop internal-model state */
     arva_es_real_t xi_pitch[3]; /**< pitch loop internal-model state */
     arva_es_real_t xi_vertical[3]; /**< vertical loop internal-model state */

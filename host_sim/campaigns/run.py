@@ -185,7 +185,8 @@ def judge_mission(result, design, es_outcome: str | None, lost: bool,
     ``dig_hover_error_m``, ``phase_final`` as
     :func:`~arva_es.host_sim.judging.metrics.mission_metrics`.
     """
-    from arva_es.host_sim.judging.outcome import FOUND_M, WRONG_M, confident_fit, dig_outcome, frame_offset_plane
+    from arva_es.host_sim.judging.outcome import (FOUND_M, WRONG_M, confident_fit, dig_outcome, frame_offset_plane,
+                                                  run_shift_ned)
     from arva_es.host_sim.loops.locate_run import locate_metrics
     track = result.extra.get("locate")
     if track is None:
@@ -193,7 +194,7 @@ def judge_mission(result, design, es_outcome: str | None, lost: bool,
                 "mission": {}}
     geo = design.geometry
     truth = np.asarray(geo.victim_projection_plane, dtype=float)
-    est_offset = frame_offset_plane(result.faults, geo, track.time_s)
+    est_offset = frame_offset_plane(result.faults, geo, track.time_s, run_shift_ned(result, track.time_s))
     loc = locate_metrics(design, track, est_offset)
     mm = mission_metrics(result, truth)
     held = dig_outcome(result, truth, deadline_s)

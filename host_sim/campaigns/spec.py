@@ -26,7 +26,8 @@ from arva_es.design.toml_schema import Table, check_number, load_toml
 from arva_es.errors import ConfigError
 from arva_es.files import read_small_text
 
-from arva_es.host_sim.plant.faults import KINDS, OUTLIER_VARIANTS, RECOVERY_DELAY_S, Fault, FaultScenario
+from arva_es.host_sim.plant.faults import (KINDS, OUTLIER_VARIANTS, RECOVERY_DELAY_S, STAYING, Fault,
+                                           FaultScenario)
 from arva_es.host_sim.judging.outcome import FIND_DEADLINE_S
 
 #: The campaign spec shipped with the toolkit.
@@ -271,7 +272,7 @@ def parse_spec(text: str, source: str = "<string>") -> CampaignSpec:
         if p.kind != "const":
             raise CampaignSpecError(f"faults[{i}].probability: expected a number in [0, 1]")
         onset = f.dist("onset_s", 0.0, dur.args[0])
-        if kind == "position_step":          # the offset stays: no duration
+        if kind in STAYING:                  # the offset stays: no duration
             duration = f.dist("duration_s", 0.0, 3600.0, default=0.0)
         else:
             duration = f.dist("duration_s", 1e-3, 3600.0)
@@ -283,7 +284,7 @@ def parse_spec(text: str, source: str = "<string>") -> CampaignSpec:
         if kind == "arva_outlier" and variant == "scale" and magnitude.bounds[0] <= 0:
             raise CampaignSpecError(f"faults[{i}].magnitude: an arva_outlier scale must be > 0")
         f.finish()
-        last_end = onset.bounds[1] + (duration.bounds[1] if kind != "position_step" else 0.0) + RECOVERY_DELAY_S
+        last_end = onset.bounds[1] + (duration.bounds[1] if kind not in STAYING else 0.0) + RECOVERY_DELAY_S
         if last_end >= dur.args[0]:
             raise CampaignSpecError(f"faults[{i}]: onset_s + duration_s + {RECOVERY_DELAY_S:g} s recovery "
                                     f"can reach {last_end:g} s, past campaign.duration_s = {dur.args[0]:g} s; "

@@ -17,7 +17,7 @@ import numpy as np
 from arva_es.design.aperture import entry_radius, pattern_steps
 from arva_es.design.config import strip_lines
 from arva_es.design.design import INPUT_LIMITS, STALE_TICKS, TRIG_RANGE
-from arva_es.design.firmware_spec import DIG_OVER_M
+from arva_es.design.firmware_spec import DIG_OVER_M, NAV_GAIN
 
 from .float32 import HALF, ONE, ZERO, cbrtf, cosf, from_u32, isfinite32, sinf, u32, wrap_pi
 from .protocol import (
@@ -45,6 +45,8 @@ from .protocol import (
     STATUS_ES_RAN,
     STATUS_INPUT_INVALID,
     STATUS_MODE_SHIFT,
+    STATUS_NAV_RESET,
+    STATUS_NAV_STEP,
     STATUS_SAT_SHIFT,
     word_names,
 )
@@ -86,6 +88,8 @@ _STALE = _WORDS["stale"]
 _LAST_RATES = tuple(_WORDS[f"last_rates[{i}]"] for i in range(3))
 _SH_POS, _SH_VEL, _SH_ACC = (tuple(_WORDS[f"{n}[{i}]"] for i in range(3))
                              for n in ("sh_pos", "sh_vel", "sh_acc"))
+_NAV_SHIFT, _NAV_PRED = (tuple(_WORDS[f"{n}[{i}]"] for i in range(3)) for n in ("nav_shift", "nav_pred"))
+_NAV_TRACK, _XY_COUNT, _Z_COUNT = (_WORDS[n] for n in ("nav_track", "xy_count", "z_count"))
 
 _IN = {name: i for i, name in enumerate(word_names(INPUT_DTYPE))}
 _OUT = {name: i for i, name in enumerate(word_names(OUTPUT_DTYPE))}
@@ -173,6 +177,9 @@ class MILController:
         self.aperture_r_max = f32(mis.aperture_radius_max_m)
         self.aperture_step = f32(mis.aperture_speed_mps * es.ts)
         self.aperture_catch = f32(design.shaper.v_max * es.ts)
+        self.nav_step2 = f32(mis.nav_step_m ** 2)
+        self.nav_gain = f32(NAV_GAIN)
+        self.nav_limit2 = f32(INPUT_LIMITS["position"] ** 2)
         self.pi = f32(np.pi)
         self.two_pi = f32(2.0 * np.pi)
         self.lp_a = f32(arva.lowpass.a)
@@ -232,14 +239,17 @@ class MILController:
         groups = self.input_groups(x)
         nav_ok = (groups & GROUP_NAV) == GROUP_NAV
         self._sanitise()
+        status = self.nav_frame(x, nav_ok)
         if not si[_STARTED] and nav_ok:
-            s[_REF[0]], s[_REF[1]] = self.ned_to_plane((x[0], x[1], x[2]))
+            s[_REF[0]], s[_REF[1]] = self.ned_to_plane(self.mission_pos(x))
+            si[_XY_COUNT], si[_Z_COUNT] = xi[_IN["xy_reset_counter"]], xi[_IN["z_reset_counter"]]
             s[_CENTRE[0]], s[_CENTRE[1]] = s[_REF[0]], s[_REF[1]]
             si[_STARTED] = 1
         if si[_STARTED]:
             if xi[_IN["arva_new"]]:
                 status |= self.arva_sample(x[_IN["field_strength"]])
             if si[_TICK] == 0:
+                self._shift_check()
                 status |= self.mission_update(x)
                 status |= self.es_step()
             frac = f32(int(si[_TICK])) * self.inv_ticks_per_es
@@ -255,12 +265,15 @@ class MILController:
             else:
                 si[_SHAPING] = 0
         ref_ned = self.plane3_to_ned(tuple(s[w] for w in _SH_POS))
+        ref_ned = tuple(ref_ned[i] + s[_NAV_SHIFT[i]] for i in range(3))     # the estimator's frame
         status |= self._llc(x, ref_ned, self._rotate_to_ned(_SH_VEL), self._rotate_to_ned(_SH_ACC), of)
         of[_OUT["ref_ned_m[0]"]], of[_OUT["ref_ned_m[1]"]], of[_OUT["ref_ned_m[2]"]] = ref_ned
         of[_OUT["ref_plane_m[0]"]], of[_OUT["ref_plane_m[1]"]] = s[_SH_POS[0]], s[_SH_POS[1]]
         of[_OUT["dig_plane_m[0]"]], of[_OUT["dig_plane_m[1]"]] = s[_DIG_TARGET[0]], s[_DIG_TARGET[1]]
         if si[_APERTURE] > 0:
             status |= STATUS_APERTURE
+        for i in range(3):
+            of[_OUT[f"nav_shift_ned_m[{i}]"]] = s[_NAV_SHIFT[i]]
         if si[_MODE] == MODE_DIG:
             dx = s[_SH_POS[0]] - s[_DIG_TARGET[0]]
             dy = s[_SH_POS[1]] - s[_DIG_TARGET[1]]
@@ -292,6 +305,59 @@ class MILController:
             s[_PHASE] = ZERO
         if not (s[_THETA] >= -self.pi and s[_THETA] < self.pi):
             s[_THETA] = ZERO
+
+    def _shift_check(self) -> None:
+        """A corrupted shift word is 0 again (at each ES step)."""
+        s, lp = self._f, self.input_limits[0]
+        for w in _NAV_SHIFT:
+            if not (-lp <= s[w] <= lp):
+                s[w] = ZERO
+
+    def mission_pos(self, x) -> tuple:
+        """The input position in the mission frame, estimator less shift."""
+        return tuple(x[i] - self._f[_NAV_SHIFT[i]] for i in range(3))
+
+    def nav_frame(self, x, nav_ok: bool) -> int:
+        """The mission frame (CONTROLLER.md, "Mission frame"): signalled resets, then the
+        unsignalled step detector (its prediction in the estimator's frame); the status bits."""
+        s, si = self._f, self._i
+        xi = x.view(np.int32)
+        lp = self.input_limits[0]
+        bits = 0
+        cxy, cz = xi[_IN["xy_reset_counter"]], xi[_IN["z_reset_counter"]]
+        if si[_STARTED] and (cxy != si[_XY_COUNT] or cz != si[_Z_COUNT]):
+            dx, dy, dz = x[_IN["delta_xy_m[0]"]], x[_IN["delta_xy_m[1]"]], x[_IN["delta_z_m"]]
+            if cxy != si[_XY_COUNT]:
+                si[_XY_COUNT] = cxy
+                if -lp <= dx <= lp and -lp <= dy <= lp:
+                    for i, d in ((0, dx), (1, dy)):
+                        s[_NAV_SHIFT[i]] = s[_NAV_SHIFT[i]] + d
+                        s[_NAV_PRED[i]] = s[_NAV_PRED[i]] + d
+                    bits = STATUS_NAV_RESET
+            if cz != si[_Z_COUNT]:
+                si[_Z_COUNT] = cz
+                if -lp <= dz <= lp:
+                    s[_NAV_SHIFT[2]] = s[_NAV_SHIFT[2]] + dz
+                    s[_NAV_PRED[2]] = s[_NAV_PRED[2]] + dz
+                    bits = STATUS_NAV_RESET
+        if nav_ok and si[_STALE] == 0:
+            pred = [s[_NAV_PRED[i]] + x[3 + i] * self.ts_llc for i in range(3)]
+            e = [x[i] - pred[i] for i in range(3)]
+            e2 = (e[0] * e[0] + e[1] * e[1]) + e[2] * e[2]
+            if si[_NAV_TRACK] and e2 <= self.nav_step2:
+                for i in range(3):
+                    s[_NAV_PRED[i]] = pred[i] + self.nav_gain * e[i]
+            else:                                   # start from here: after a step, an absurd
+                if si[_NAV_TRACK] and e2 <= self.nav_limit2:     # or NaN jump, or on the first tick
+                    for i in range(3):
+                        s[_NAV_SHIFT[i]] = s[_NAV_SHIFT[i]] + e[i]
+                    bits |= STATUS_NAV_STEP
+                for i in range(3):
+                    s[_NAV_PRED[i]] = x[i]
+                si[_NAV_TRACK] = 1
+        else:
+            si[_NAV_TRACK] = 0
+        return bits
 
     # ------------------------------------------------------------------ the pieces
 
@@ -621,7 +687,7 @@ class MILController:
 
     def _shaper_start(self, x) -> None:
         s, r = self._f, self.r_p
-        p = self.ned_to_plane3((x[0], x[1], x[2]))
+        p = self.ned_to_plane3(self.mission_pos(x))
         v = [(r[0][i] * x[3] + r[1][i] * x[4]) + r[2][i] * x[5] for i in range(3)]
         v = self._limit_norm(v, self.v_max)
         for i in range(3):

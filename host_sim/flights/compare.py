@@ -178,7 +178,7 @@ PROGRESS_EVERY = 250
 
 
 def compare_closed_loop(design, controllers, duration_s: float, seed: int = 1,
-                        start_ned=None, progress=None) -> CompareResult:
+                        start_ned=None, progress=None, faults=None) -> CompareResult:
     """The first controller flies the mission in closed loop (the localisation's host build in
     the loop, as in ``arva-es sim``); the others follow its input sequence.
 
@@ -195,6 +195,8 @@ def compare_closed_loop(design, controllers, duration_s: float, seed: int = 1,
         Start position (default ``scenario.start_ned_m``).
     progress : callable, optional
         ``progress(n)``: n more ticks compared (every :data:`PROGRESS_EVERY` ticks).
+    faults : FaultScenario, optional
+        Faults and off-nominal conditions of the flight (host_sim/plant/faults.py).
 
     Returns
     -------
@@ -211,7 +213,7 @@ def compare_closed_loop(design, controllers, duration_s: float, seed: int = 1,
             progress(PROGRESS_EVERY)
 
     simulate(design, comp.driver, duration_s, seed=seed, on_tick=comp.step if progress is None else step_and_tell,
-             locate=LocateFeed(design), start_ned=start_ned)
+             locate=LocateFeed(design), start_ned=start_ned, faults=faults)
     return CompareResult(comp.ticks, comp.pairs)
 
 
@@ -231,7 +233,8 @@ def synthetic_inputs(design, n_ticks: int, seed: int = 0) -> np.ndarray:
     to SEEK, position offsets and rates that saturate every loop, yaw beyond +-pi (wrap),
     invalid inputs (NaN, Inf, beyond the plausibility limits) in every group, and dig
     estimates that enter, follow and leave DIG (NaN, Inf, negative, far, unconfident,
-    withdrawn) from SEEK and from HOLD.  The
+    withdrawn) from SEEK and from HOLD, and the mission frame's events (signalled resets, one
+    with a NaN delta; an unsignalled step; an absurd jump; a frozen estimator output).  The
     sequence is computed once; every implementation then receives the same records.
 
     Parameters
@@ -268,7 +271,10 @@ def synthetic_inputs(design, n_ticks: int, seed: int = 0) -> np.ndarray:
     new[::period] = 1
     new[period // 2::period * 7] = -3                        # any nonzero value flags a sample
     sat = (t >= 0.20 * t[-1]) & (t < 0.25 * t[-1])           # every loop saturated for a while
-    dpos[sat] += np.array([10.0, -10.0, 8.0])
+    ramp = np.clip(np.minimum(t - 0.20 * t[-1], 0.25 * t[-1] - t) / (0.01 * t[-1]), 0.0, 1.0)
+    offset = np.where(sat, ramp, 0.0)[:, None] * np.array([10.0, -10.0, 8.0])
+    dpos += offset                                            # ramped in and out, the velocity
+    dvel[1:] += np.diff(offset, axis=0) * fs                  # agreeing: not a frame step
     rates[sat] += 20.0 * np.sign(np.sin(5.0 * t[sat]))[:, None]
     new[(t > 0.45 * t[-1]) & (t < 0.85 * t[-1])] = 0         # signal loss: HOLD, then SEEK
     seq["euler_rad"] = ang
@@ -300,14 +306,37 @@ def synthetic_inputs(design, n_ticks: int, seed: int = 0) -> np.ndarray:
         at(k, name, i, v)
         at(k + 1, name, i, v)
 
+    # the mission frame: signalled resets (one with a NaN delta, not taken: the step detector
+    # sees the jump), an unsignalled step, an absurd jump, a frozen estimator output
+    jumps = {int(0.27 * n): (2.0, -1.0, 0.0), int(0.28 * n): (0.0, 0.0, 1.5),
+             int(0.29 * n): (-1.0, 3.0, 0.0), int(0.31 * n): (1.2, 0.4, -0.3),
+             int(0.32 * n): (9e4, 9e4, 0.0)}
+    resets = {int(0.27 * n): ("xy", (2.0, -1.0)), int(0.28 * n): ("z", 1.5),
+              int(0.29 * n): ("xy", (np.nan, 3.0))}
+    counters = {"xy": 7, "z": 255}
+    frozen = range(int(0.33 * n), int(0.33 * n) + 6)
+
     dig = _dig_offers(t / t[-1])
     anchors: dict[int, tuple] = {}
     follow = MILController(design)
     ref_hist = np.tile(np.asarray(design.config.scenario.start_ned_m, dtype=float), (n + 1, 1))
+    shift_hist = np.zeros((n + 1, 3))
     for k in range(n):
         ref = ref_hist[k]
         seq["pos_ned_m"][k] = ref + dpos[k]
-        seq["vel_ned_mps"][k] = dvel[k] + (ref - ref_hist[k - 1]) * fs if k > 0 else dvel[k]
+        seq["vel_ned_mps"][k] = (dvel[k] + ((ref - ref_hist[k - 1]) - (shift_hist[k] - shift_hist[k - 1])) * fs
+                                 if k > 0 else dvel[k])
+        if k in jumps:
+            seq["pos_ned_m"][k] += np.asarray(jumps[k])
+        if k in resets:
+            axis, delta = resets[k]
+            counters[axis] = (counters[axis] + 1) % 256          # PX4's counters are 8 bits wide
+            seq["delta_xy_m" if axis == "xy" else "delta_z_m"][k] = delta
+        seq["xy_reset_counter"][k] = counters["xy"]
+        seq["z_reset_counter"][k] = counters["z"]
+        if k in frozen:
+            for name in ("pos_ned_m", "vel_ned_mps", "euler_rad", "rates_body_rps"):
+                seq[name][k] = seq[name][k - 1]
         for name, i, v in overrides.get(k, ()):
             seq[name][k, i] = v
         if dig[k] is not None:                               # a dig estimate near the reference
@@ -320,6 +349,7 @@ def synthetic_inputs(design, n_ticks: int, seed: int = 0) -> np.ndarray:
             seq["dig_radius_m"][k] = radius
         out = follow.tick(seq[k:k + 1].reshape(()))
         ref_hist[k + 1] = out["ref_ned_m"] if out["ref_ned_m"].any() else ref
+        shift_hist[k + 1] = out["nav_shift_ned_m"]
     return seq
 
 

@@ -17,7 +17,7 @@ from arva_es.host_sim.loops.closed_loop import SimResult, simulate
 from arva_es.host_sim.loops.locate_run import LocateFeed, describe_radius, locate_metrics
 from arva_es.host_sim.judging.metrics import compute_metrics, paper_comparison
 from arva_es.host_sim.judging.outcome import (FIND_DEADLINE_S, FOUND_M, WRONG_M, confident_fit, dig_outcome,
-                                              frame_offset_plane)
+                                              frame_offset_plane, run_shift_ned)
 
 
 def make_controller(design, mode: str):
@@ -83,7 +83,7 @@ def mission_verdict(design, result, deadline_s: float = FIND_DEADLINE_S) -> dict
     the published estimates (:func:`~arva_es.host_sim.loops.locate_run.locate_metrics`)."""
     track = result.extra["locate"]
     proj = np.asarray(design.geometry.victim_projection_plane, dtype=float)
-    offset = frame_offset_plane(result.faults, design.geometry, track.time_s)
+    offset = frame_offset_plane(result.faults, design.geometry, track.time_s, run_shift_ned(result, track.time_s))
     return {**locate_metrics(design, track, offset), **dig_outcome(result, proj, deadline_s),
             **confident_fit(track, proj, design.config.mission.dig_radius_m, offset),
             "find_deadline_s": deadline_s}

@@ -2,11 +2,13 @@
 is from the transmitter, and how long it took.
 
 One place for the thresholds and the rules.  The firmware publishes and holds its dig point in
-the estimator's frame; a position step (an EKF reset) moves that frame away from the true one,
-and the vehicle then holds over ``published - offset`` in true coordinates.  Every verdict is
-judged in true coordinates (:func:`frame_offset_plane` gives the offset the simulator knows);
-the same figures with the published coordinates read as true ones (``*_estimator_frame_m``)
-sit beside them, so an error of the frame shows as the difference of the two.
+its mission frame: the estimator's less the shift it keeps of the estimator's resets and steps
+(output ``nav_shift_ned_m``).  A position offset it did not take into the shift (a step it
+missed) moves that frame away from the true one, and the vehicle then holds over ``published -
+offset`` in true coordinates.  Every verdict is judged in true coordinates
+(:func:`frame_offset_plane` gives the offset the simulator knows); the same figures with the
+published coordinates read as true ones (``*_estimator_frame_m``) sit beside them, so an error
+of the frame shows as the difference of the two.
 
 found
     the vehicle holds in DIG over a dig point within :data:`FOUND_M` of the transmitter's
@@ -39,18 +41,22 @@ WRONG_M = 1.0
 FIND_DEADLINE_S = 300.0
 
 
-def frame_offset_plane(faults, geometry, time_s) -> np.ndarray:
-    """Where the estimator's frame sits relative to the true one, on the search plane.
+def frame_offset_plane(faults, geometry, time_s, shift_ned=None) -> np.ndarray:
+    """Where the controller's mission frame sits relative to the true one, on the search plane.
 
-    The sum of the position offsets that stay (every ``position_*`` fault kind but the
-    transient ``position_glitch``, a measurement error and not a frame) active at each time,
-    rotated into plane coordinates: a point published as ``p`` lies at ``p - offset`` in truth.
+    The sum of the position offsets active at each time (every ``position_*`` fault kind:
+    steps, resets and glitches all move the position the controller is given) less the shift
+    the controller took into its frame at that time, rotated into plane coordinates: a point
+    published as ``p`` lies at ``p - offset`` in truth.
 
     Parameters
     ----------
     faults : FaultScenario or None
     geometry : SearchGeometry
     time_s : (n,) array
+    shift_ned : (n, 3) array, optional
+        The controller's ``nav_shift_ned_m`` at those times (:func:`run_shift_ned`); zero if
+        not given.
 
     Returns
     -------
@@ -59,9 +65,21 @@ def frame_offset_plane(faults, geometry, time_s) -> np.ndarray:
     t = np.asarray(time_s, dtype=float)
     out = np.zeros((len(t), 3))
     for f in (faults.faults if faults is not None else ()):
-        if f.kind.startswith("position_") and f.kind != "position_glitch":
+        if f.kind.startswith("position_"):
             out[f.active(t)] += f.offset_ned
+    if shift_ned is not None:
+        out = out - np.asarray(shift_ned, dtype=float).reshape(len(t), 3)
     return (out @ np.asarray(geometry.plane_rotation, dtype=float))[:, :2]
+
+
+def run_shift_ned(run, time_s) -> np.ndarray:
+    """The controller's shift (output ``nav_shift_ned_m``) of a flown run at the ticks of
+    ``time_s`` ((n,) -> (n, 3), m)."""
+    k = np.clip(np.rint(np.asarray(time_s, dtype=float) / float(run.dt)).astype(np.int64), 0,
+                max(len(run.outputs) - 1, 0))
+    if not len(run.outputs):
+        return np.zeros((len(k), 3))
+    return run.outputs["nav_shift_ned_m"][k].astype(float)
 
 
 def _norm_or_none(x) -> float | None:
@@ -93,7 +111,8 @@ def dig_outcome(run, victim_xy, deadline_s: float = FIND_DEADLINE_S) -> dict:
     searching = np.flatnonzero(mode != MODE_STRIP)
     if len(searching):
         out["t_signal_s"] = float(searching[0] * dt)
-    offset = frame_offset_plane(run.faults, run.design.geometry, run.time_s)
+    offset = frame_offset_plane(run.faults, run.design.geometry, run.time_s,
+                                run.outputs["nav_shift_ned_m"].astype(float))
     if len(offset):
         out["frame_offset_m"] = float(np.linalg.norm(offset[-1]))
     dig = mode == MODE_DIG

@@ -35,7 +35,7 @@
 
 static int cl_active(const cl_fault_t *f, double t)
 {
-    if (f->kind == CL_POSITION_STEP)
+    if (f->kind == CL_POSITION_STEP || f->kind == CL_POSITION_RESET)
         return t >= f->onset_s;
     return f->onset_s <= t && t < f->onset_s + f->duration_s;
 }
@@ -65,13 +65,46 @@ static double cl_arva_measure(const cl_run_t *r, const double pos[3], const doub
     return (hm >= r->detect_field) ? hm : 0.0; /* out of range: no signal */
 }
 
-/* Steps 3-5 of host_sim/plant/faults.py on the noisy measurement m (in place). */
+/* The reset words at time t (FaultScenario.reset_words): the position_reset faults active then. */
+static void cl_reset_words(const cl_run_t *r, double t, arva_es_input_t *in)
+{
+    double on_xy = -INFINITY, on_z = -INFINITY;
+    in->xy_reset_counter = 0u;
+    in->z_reset_counter = 0u;
+    in->delta_xy_m[0] = 0.0f;
+    in->delta_xy_m[1] = 0.0f;
+    in->delta_z_m = 0.0f;
+    for (int32_t i = 0; i < r->n_faults; ++i) {
+        const cl_fault_t *f = &r->faults[i];
+        if (f->kind != CL_POSITION_RESET || !cl_active(f, t))
+            continue;
+        if (f->offset_ned[0] != 0.0 || f->offset_ned[1] != 0.0) {
+            ++in->xy_reset_counter;
+            if (f->onset_s >= on_xy) {
+                on_xy = f->onset_s;
+                in->delta_xy_m[0] = (float)f->offset_ned[0];
+                in->delta_xy_m[1] = (float)f->offset_ned[1];
+            }
+        }
+        if (f->offset_ned[2] != 0.0) {
+            ++in->z_reset_counter;
+            if (f->onset_s >= on_z) {
+                on_z = f->onset_s;
+                in->delta_z_m = (float)f->offset_ned[2];
+            }
+        }
+    }
+}
+
+/* Steps 3-5 of host_sim/plant/faults.py on the noisy measurement m (in place); *last_t: the
+ * time of the tick whose values are delivered (the reset words' time). */
 static void cl_fault_measurement(const cl_run_t *r, double t, double m[CL_N_MEAS],
-                                 double last[CL_N_MEAS], int *have_last)
+                                 double last[CL_N_MEAS], int *have_last, double *last_t)
 {
     for (int32_t i = 0; i < r->n_faults; ++i) {
         const cl_fault_t *f = &r->faults[i];
-        if ((f->kind == CL_POSITION_STEP || f->kind == CL_POSITION_GLITCH) && cl_active(f, t))
+        if ((f->kind == CL_POSITION_STEP || f->kind == CL_POSITION_RESET || f->kind == CL_POSITION_GLITCH)
+                && cl_active(f, t))
             for (int j = 0; j < 3; ++j)
                 m[j] += f->offset_ned[j];
     }
@@ -80,6 +113,7 @@ static void cl_fault_measurement(const cl_run_t *r, double t, double m[CL_N_MEAS
     } else {
         memcpy(last, m, sizeof(double) * CL_N_MEAS);
         *have_last = 1;
+        *last_t = t;
     }
     for (int32_t i = 0; i < r->n_faults; ++i) {
         const cl_fault_t *f = &r->faults[i];
@@ -104,14 +138,18 @@ static void cl_locate_fill(arva_es_input_t *in, const arva_es_locate_estimate_t 
     in->dig_depth_m = have ? est->depth_m : 0.0f;
 }
 
-/* LocateFeed.after_tick: push the accepted sample of tick k, step on the work ticks and
- * record what was published. */
+/* LocateFeed.after_tick: push the accepted sample of tick k at its mission-frame position
+ * (the input's less the output's shift, in float), step on the work ticks and record what was
+ * published. */
 static void cl_locate_after_tick(cl_run_t *r, arva_es_locate_state_t *loc,
                                  arva_es_locate_estimate_t *est, int *have, int32_t k,
-                                 const arva_es_input_t *in, uint32_t status)
+                                 const arva_es_input_t *in, const arva_es_output_t *out)
 {
-    if (status & ARVA_ES_STATUS_ARVA_ACCEPTED) {
-        const uint32_t bits = arva_es_locate_push(loc, in->pos_ned_m, in->field_strength);
+    if (out->status & ARVA_ES_STATUS_ARVA_ACCEPTED) {
+        float pos[3];
+        for (int i = 0; i < 3; ++i)
+            pos[i] = in->pos_ned_m[i] - out->nav_shift_ned_m[i];
+        const uint32_t bits = arva_es_locate_push(loc, pos, in->field_strength);
         if (r->first_sample_tick < 0 && (bits & ARVA_ES_LOCATE_PUSH_ACCEPTED))
             r->first_sample_tick = k;
     }
@@ -205,7 +243,7 @@ static void cl_sense(const cl_run_t *r, cl_world_t *w, int32_t k, arva_es_input_
     double h = w->sensor_held;
     for (int i = 0; i < CL_N_MEAS; ++i)
         m[i] = r->nav_noise ? w->meas[i] + r->nav_noise[(size_t)k * CL_N_MEAS + i] * r->noise_sigma[i] : w->meas[i];
-    cl_fault_measurement(r, t, m, w->last, &w->have_last);
+    cl_fault_measurement(r, t, m, w->last, &w->have_last, &w->last_t);
     if (cl_any_active(r, CL_ARVA_SILENCE, t)) {
         h = w->delivered_held;
         is_new = 0;
@@ -232,6 +270,8 @@ static void cl_sense(const cl_run_t *r, cl_world_t *w, int32_t k, arva_es_input_
     }
     in->field_strength = (float)h;
     in->arva_new = is_new;
+    if (r->signals_resets)
+        cl_reset_words(r, w->last_t, in);
 }
 
 /* Same plant command (the words the plant reads of an output), bit for bit. */
@@ -267,6 +307,7 @@ int32_t cl_run(cl_run_t *r)
     memcpy(w.x, r->x0, sizeof w.x);
     memcpy(w.meas, r->meas0, sizeof w.meas);
     w.have_last = 0;
+    w.last_t = 0.0;
     w.sample = 0;
     w.sensor_held = NAN;
     w.delivered_held = NAN;
@@ -310,7 +351,7 @@ int32_t cl_run(cl_run_t *r)
                 }
             }
             if (r->locate_every > 0)
-                cl_locate_after_tick(r, loc, &est, &have_est, k, &in, out->status);
+                cl_locate_after_tick(r, loc, &est, &have_est, k, &in, out);
             am = cl_command(r, &w, out, um);
         }
         if (apart && e_on) {

@@ -160,6 +160,7 @@ def simulate(design, controller: Controller, duration_s: float, seed: int = 1, o
     rng = np.random.default_rng(seed)
     fs = faults if faults is not None else FaultScenario()
     inject = FaultInjector(fs, design) if faults is not None else None
+    resets = inject is not None and inject.signals_resets
     sim_cfg = design.config.sim
     if sensor is None:
         sensor = ArvaSensor(design, rng, noise_max=fs.emi_scale * sim_cfg.arva_noise_max,
@@ -206,13 +207,16 @@ def simulate(design, controller: Controller, duration_s: float, seed: int = 1, o
         f_in[:12] = m
         f_in[12] = h
         i_in[13] = new
+        if resets:
+            xy, dxy, z, dz = inject.reset_words(t)
+            inp["xy_reset_counter"], inp["delta_xy_m"], inp["z_reset_counter"], inp["delta_z_m"] = xy, dxy, z, dz
         if locate is not None:
             locate.fill(inp)
         out = controller.tick(inp)
         inputs[k] = inp
         outputs[k] = out
         if locate is not None:
-            locate.after_tick(k, inp, int(out["status"]))
+            locate.after_tick(k, inp, out)
         if on_tick is not None:
             on_tick(k, inp, out)
         u = out.reshape(1).view(np.float32)

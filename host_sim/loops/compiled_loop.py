@@ -76,6 +76,7 @@ typedef struct {
     double last[12];
     int32_t have_last;
     int32_t sample;
+    double last_t;
     double sensor_held;
     double delivered_held;
     arva_es_state_t state;
@@ -121,6 +122,7 @@ typedef struct {
     int32_t es_ticks;
     int32_t es_aborted;
     int32_t split_tick;
+    int32_t signals_resets;
 } cl_run_t;
 
 int32_t cl_run(cl_run_t *r);
@@ -296,6 +298,7 @@ def simulate_compiled(design, duration_s: float, seed: int = 1, faults: FaultSce
     r.noise_sigma = list(sigma)
     r.arva_ball = ffi.from_buffer("double[]", ball)
     r.faults, r.n_faults = fault_rows, len(fs.faults)
+    r.signals_resets = int(any(f.kind == "position_reset" for f in fs.faults))
     every = design.rates.llc_hz // design.config.locate.work_hz if locate else 0
     calls = -(-n // every) if every else 1         # a step can publish at most once per call
     estimates = np.zeros(calls, ESTIMATE_DTYPE)

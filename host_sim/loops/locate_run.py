@@ -1,6 +1,7 @@
 """Localisation on a flown search, as the firmware's caller runs it: every ARVA sample the
 controller accepted (status ``ARVA_ACCEPTED``) is pushed into the unit with the measured
-position of that tick, the work step runs at ``locate.work_hz``, and the latest published
+position of that tick in the controller's mission frame (less its ``nav_shift_ned_m``: the
+samples of either side of an estimator reset agree), the work step runs at ``locate.work_hz``, and the latest published
 estimate is copied into the controller's next inputs (``dig_valid``, ``dig_plane_m``,
 ``dig_radius_m``, ``dig_depth_m``; firmware/CONTROLLER.md, "Mission").  :class:`LocateFeed` is that caller;
 the closed loop runs it in the loop, :func:`run_localisation` replays it over a recorded run
@@ -64,11 +65,13 @@ class LocateFeed:
         self.calls = 0
         self.first = None
 
-    def after_tick(self, k: int, inp, status: int) -> None:
-        """Push the sample the controller accepted on tick ``k``, run the work step on its
-        ticks; ``inp`` is the tick's 0-d INPUT_DTYPE record."""
-        if status & STATUS_ARVA_ACCEPTED:
-            bits = self.unit.push(inp["pos_ned_m"], inp["field_strength"])
+    def after_tick(self, k: int, inp, out) -> None:
+        """Push the sample the controller accepted on tick ``k`` at its position in the mission
+        frame (the input's less the output's ``nav_shift_ned_m``, in float32), run the work step
+        on its ticks; ``inp`` and ``out`` are the tick's 0-d INPUT_DTYPE and OUTPUT_DTYPE records."""
+        if int(out["status"]) & STATUS_ARVA_ACCEPTED:
+            pos = (inp["pos_ned_m"].astype(np.float32) - out["nav_shift_ned_m"].astype(np.float32))
+            bits = self.unit.push(pos, inp["field_strength"])
             if self.first is None and bits & 1:
                 self.first = k * self.dt
         if k % self.every == 0:
@@ -132,9 +135,8 @@ def run_localisation(design, inputs: np.ndarray, outputs: np.ndarray, unit=None)
         A localisation implementation (``init``, ``push``, ``step``); default the host build.
     """
     feed = LocateFeed(design, unit)
-    status = outputs["status"]
     for k in range(len(inputs)):
-        feed.after_tick(k, inputs[k], int(status[k]))
+        feed.after_tick(k, inputs[k], outputs[k])
     return feed.track()
 
 

@@ -12,23 +12,35 @@ Time and windows
 Tick ``k`` is at ``t = k * dt`` (``dt = 1 / llc_hz``).  A fault is *active* on tick ``k``
 when ``onset_s <= t < onset_s + duration_s`` (a half-open window; ``duration_s = inf`` is
 allowed for the kinds that say so).  Its *end* is ``onset_s + duration_s``, except for
-``position_step`` whose end is ``onset_s`` (the jump is the event; the offset stays).
+``position_step`` and ``position_reset`` whose end is ``onset_s`` (the jump is the event; the
+offset stays).
 
 The measurement of one tick, in this order
 ------------------------------------------
 1. ``meas`` = the plant's true ``[pos, vel, ZYX euler, body rates]`` (12 values).
 2. Estimator noise: ``meas + noise_scale * sigma * N(0, 1)`` with ``sigma`` from
    ``config.sim.noise_*`` (drawn in the closed loop's usual chunks, whatever the faults).
-3. ``position_step`` / ``position_glitch`` add ``magnitude * unit(vector)`` (NED, metres) to
-   the three position values while active (``position_step``: from onset to the end of the
-   run).  Several add up.
-4. ``frozen_measurements``: while active, the 12 values are those delivered on the last tick
-   before the window (after steps 2-3 of that tick): the estimator output is stale.
+3. ``position_step`` / ``position_reset`` / ``position_glitch`` add ``magnitude * unit(vector)``
+   (NED, metres) to the three position values while active (``position_step`` and
+   ``position_reset``: from onset to the end of the run).  Several add up.  A
+   ``position_step`` is unsignalled (an estimator jump nobody reports); a ``position_reset``
+   is signalled as PX4's estimator signals its resets: the reset words below count it.
+4. ``frozen_measurements``: while active, the 12 values and the reset words are those
+   delivered on the last tick before the window (after steps 2-3 of that tick): the
+   estimator output is stale.
 5. Invalid groups: ``nav_invalid_all`` sets all 12 values to NaN; ``posvel_invalid`` the six
    position and velocity values (attitude and rates stay valid); ``attitude_invalid`` the six
    angle and rate values.  NaN is how the controller's interface marks an invalid group (the
    PX4 converter writes NaN when ``xy_valid`` etc. are false).
 6. The values are rounded to float32 into the input record.
+
+The reset words of one tick (``xy_reset_counter``, ``delta_xy_m``, ``z_reset_counter``,
+``delta_z_m``, as in PX4's ``vehicle_local_position``): each ``position_reset`` active at the
+tick's time (after step 4's freeze: the time of the tick whose values are delivered) whose
+offset has a horizontal part increments ``xy_reset_counter``, one with a vertical part
+``z_reset_counter``; each delta is the offset (float32) of the latest such reset by onset (the
+later in the list on a tie), 0 before the first.  The invalid groups of step 5 leave them as
+they are (PX4 publishes the counters with invalid positions too).
 
 The ARVA receiver of one tick
 -----------------------------
@@ -95,6 +107,7 @@ KINDS = {
     "posvel_invalid": False,
     "attitude_invalid": False,
     "position_step": True,
+    "position_reset": True,
     "position_glitch": False,
     "frozen_measurements": False,
     "arva_silence": True,
@@ -106,6 +119,11 @@ RECEIVER_KINDS = {
     "track_swap": False,
     "track_loss": False,
 }
+
+#: The kinds whose offset stays from the onset to the end of the run (no duration).
+STAYING = ("position_step", "position_reset")
+#: The kinds that move the estimator's position (step 3).
+POSITION_KINDS = ("position_step", "position_reset", "position_glitch")
 
 #: Recovery criterion of :func:`metrics.vehicle_lost`.
 RECOVERY_DELAY_S = 10.0
@@ -128,8 +146,9 @@ class Fault:
     onset_s : float
         Start of the active window, s (>= 0).
     duration_s : float
-        Length of the window, s (> 0; ``inf`` only for ``position_step`` and ``arva_silence``).
-        Ignored by ``position_step``, whose offset lasts to the end of the run.
+        Length of the window, s (> 0; ``inf`` only for the kinds :data:`KINDS` allows).
+        Ignored by ``position_step`` and ``position_reset``, whose offset lasts to the end of
+        the run.
     magnitude : float
         Position offset in m (``position_*``) or the scale factor (``arva_outlier`` ``scale``).
     vector : 3 floats
@@ -151,7 +170,7 @@ class Fault:
             raise FaultError(f"unknown fault kind {self.kind!r} (one of {', '.join(kinds)})")
         if not (math.isfinite(self.onset_s) and self.onset_s >= 0.0):
             raise FaultError(f"{self.kind}: onset_s must be finite and >= 0, got {self.onset_s}")
-        if self.kind != "position_step":
+        if self.kind not in STAYING:
             if not (self.duration_s > 0.0) or (math.isinf(self.duration_s) and not kinds[self.kind]):
                 raise FaultError(f"{self.kind}: duration_s must be positive"
                                  f"{'' if kinds[self.kind] else ' and finite'}, got {self.duration_s}")
@@ -168,11 +187,11 @@ class Fault:
     @property
     def end_s(self) -> float:
         """When the fault is over for the recovery criterion (onset for a step)."""
-        return self.onset_s if self.kind == "position_step" else self.onset_s + self.duration_s
+        return self.onset_s if self.kind in STAYING else self.onset_s + self.duration_s
 
     def active(self, t):
         """Whether the fault acts on a tick at time ``t`` (a float, or an array of times: a mask)."""
-        if self.kind == "position_step":
+        if self.kind in STAYING:
             return t >= self.onset_s
         return (self.onset_s <= t) & (t < self.onset_s + self.duration_s)
 
@@ -222,7 +241,7 @@ class FaultScenario:
         """Sum of the active position offsets at time ``t`` (NED, m)."""
         out = np.zeros(3)
         for f in self.faults:
-            if f.kind in ("position_step", "position_glitch") and f.active(t):
+            if f.kind in POSITION_KINDS and f.active(t):
                 out += f.offset_ned
         return out
 
@@ -232,9 +251,29 @@ class FaultScenario:
         t = np.asarray(t, dtype=float)
         out = np.zeros((len(t), 3))
         for f in self.faults:
-            if f.kind in ("position_step", "position_glitch"):
+            if f.kind in POSITION_KINDS:
                 out[f.active(t)] += f.offset_ned
         return out
+
+    def reset_words(self, t: float) -> tuple[int, tuple[float, float], int, float]:
+        """``(xy_reset_counter, delta_xy_m, z_reset_counter, delta_z_m)`` at time ``t`` (the
+        module docstring's rule, before the freeze)."""
+        xy = z = 0
+        dxy, dz = (0.0, 0.0), 0.0
+        on_xy = on_z = -math.inf
+        for f in self.faults:
+            if f.kind != "position_reset" or not f.active(t):
+                continue
+            o = f.offset_ned
+            if o[0] != 0.0 or o[1] != 0.0:
+                xy += 1
+                if f.onset_s >= on_xy:
+                    on_xy, dxy = f.onset_s, (float(np.float32(o[0])), float(np.float32(o[1])))
+            if o[2] != 0.0:
+                z += 1
+                if f.onset_s >= on_z:
+                    on_z, dz = f.onset_s, float(np.float32(o[2]))
+        return xy, dxy, z, dz
 
     def recovery_windows(self, run_end_s: float) -> list[tuple[float, float]]:
         """``[(start, stop), ...]`` in which the believed position must stay within 2 m of the
@@ -270,7 +309,9 @@ class FaultInjector:
         self.min_field = float(design.arva.min_field)
         self.max_field = float(design.arva.max_field)
         f = scenario.faults
-        self._offsets = [x for x in f if x.kind in ("position_step", "position_glitch")]
+        self._offsets = [x for x in f if x.kind in POSITION_KINDS]
+        #: whether the run signals resets (the closed loop writes the reset words only then)
+        self.signals_resets = any(x.kind == "position_reset" for x in f)
         self._frozen = [x for x in f if x.kind == "frozen_measurements"]
         self._invalid = [x for x in f if x.kind in ("nav_invalid_all", "posvel_invalid", "attitude_invalid")]
         self._silence = [x for x in f if x.kind == "arva_silence"]
@@ -279,7 +320,13 @@ class FaultInjector:
 
     def reset(self) -> None:
         self._last_meas = None
+        self._last_t = 0.0
         self._held_field = float("nan")
+
+    def reset_words(self, t: float) -> tuple[int, tuple[float, float], int, float]:
+        """The reset words delivered at time ``t`` (after :meth:`measurement` of that tick: a
+        frozen tick delivers those of the last tick before the freeze)."""
+        return self.scenario.reset_words(self._last_t)
 
     def measurement(self, t: float, meas: np.ndarray) -> np.ndarray:
         """The 12 values delivered at time ``t`` from the noisy measurement ``meas`` (a new array)."""
@@ -291,6 +338,7 @@ class FaultInjector:
             m = self._last_meas.copy()
         else:
             self._last_meas = m.copy()
+            self._last_t = t
         for f in self._invalid:
             if f.active(t):
                 if f.kind == "nav_invalid_all":
@@ -318,4 +366,5 @@ class FaultInjector:
 
 
 __all__ = ["Fault", "FaultError", "FaultInjector", "FaultScenario", "KINDS", "OUTLIER_VARIANTS", "RECEIVER_KINDS",
+           "POSITION_KINDS", "STAYING",
            "RECOVERY_DELAY_S", "RECOVERY_RADIUS_M", "MAX_TILT_RAD"]

@@ -20,10 +20,12 @@ from tests.conftest import require_module, require_tool
 
 CDEF = """
 typedef struct { uint64_t lpos_timestamp_us; int xy_valid, z_valid, v_xy_valid, v_z_valid;
-  float x, y, z, vx, vy, vz; uint64_t att_timestamp_us; float q[4];
+  float x, y, z, vx, vy, vz; float delta_xy[2]; uint8_t xy_reset_counter; float delta_z;
+  uint8_t z_reset_counter; uint64_t att_timestamp_us; float q[4];
   uint64_t rates_timestamp_us; float xyz[3]; } arva_px4_estimate_t;
 typedef struct { float pos_ned_m[3]; float vel_ned_mps[3]; float euler_rad[3];
-  float rates_body_rps[3]; } arva_px4_state_t;
+  float rates_body_rps[3]; uint32_t xy_reset_counter; float delta_xy_m[2]; uint32_t z_reset_counter;
+  float delta_z_m; } arva_px4_state_t;
 typedef struct { uint64_t local_position_us; uint64_t attitude_us; uint64_t rates_us; } arva_px4_max_age_t;
 typedef struct { float position[3]; float velocity[3]; float acceleration[3]; float jerk[3];
   float yaw; float yawspeed; } arva_px4_trajectory_t;
@@ -184,9 +186,23 @@ def test_estimate_conversion_valid(conv):
     flags, out = convert(ffi, lib, make_estimate(ffi))
     assert flags == 0
     assert list(out.pos_ned_m) == [1.0, -2.0, -6.0]
+    assert (out.xy_reset_counter, out.z_reset_counter) == (0, 0)
     assert list(out.vel_ned_mps) == [0.5, 0.25, -0.125]
     np.testing.assert_allclose(list(out.euler_rad), [0, 0, 0.5], atol=1e-6)
     np.testing.assert_allclose(list(out.rates_body_rps), [0.01, -0.02, 0.03], rtol=1e-7)
+
+
+def test_reset_words_pass_through_whatever_the_validity(conv):
+    """PX4's 8-bit counters widened, the deltas as they are (NaN too: the library refuses it)."""
+    ffi, lib = conv
+    est = make_estimate(ffi)
+    est.xy_reset_counter, est.z_reset_counter = 255, 3
+    est.delta_xy, est.delta_z = [1.5, -2.25], float("nan")
+    est.xy_valid = 0
+    flags, out = convert(ffi, lib, est)
+    assert flags == BAD_POSITION and np.all(np.isnan(list(out.pos_ned_m)))
+    assert (out.xy_reset_counter, out.z_reset_counter) == (255, 3)
+    assert list(out.delta_xy_m) == [1.5, -2.25] and math.isnan(out.delta_z_m)
 
 
 @pytest.mark.parametrize("field, value, bit, nan_group", [

@@ -247,13 +247,21 @@ def test_localisation_runs_on_its_own_low_priority_work_item(files, paper_design
     assert "ScheduleOnInterval(ARVA_PX4_LOCATE_PERIOD_US)" in loc
     period = 1_000_000 // paper_design.config.locate.work_hz
     assert f"#define ARVA_PX4_LOCATE_PERIOD_US {period}u" in files["arva_px4_design.h"]
-    # in Search the samples the controller accepted, with the position of this tick; outside
-    # it (controller idle, or stopping on this tick) every valid sample of an armed flight
+    # in Search the samples the controller accepted, with the position of this tick in its
+    # mission frame (less its shift); outside it (controller idle, or stopping on this tick)
+    # every valid sample of an armed flight
     run = cpp[cpp.index("case ARVA_PX4_RUN:"):cpp.index("int ArvaSearch::task_spawn")]
-    assert ("if (output.status & ARVA_ES_STATUS_ARVA_ACCEPTED) {\n\t\t\t\tpublish_locate_sample(now, "
-            "input.pos_ned_m, input.field_strength);") in run
+    accepted = run[run.index("if (output.status & ARVA_ES_STATUS_ARVA_ACCEPTED) {"):]
+    accepted = accepted[:accepted.index("publish_locate_sample(now, position, input.field_strength);")]
+    assert "position[i] = input.pos_ned_m[i] - output.nav_shift_ned_m[i];" in accepted
     assert "arva_es_tick(&_state, &input, &output);" in run
     assert "input.pos_ned_m[i] = converted.pos_ned_m[i];" in run
+    # the estimator's reset words reach the library's input
+    for word in ("xy_reset_counter", "delta_xy_m[0]", "delta_xy_m[1]", "z_reset_counter", "delta_z_m"):
+        assert f"input.{word} = converted.{word};" in run
+    for word, field in (("delta_xy[0]", "delta_xy[0]"), ("xy_reset_counter", "xy_reset_counter"),
+                      ("delta_z", "delta_z"), ("z_reset_counter", "z_reset_counter")):
+        assert f"estimate.{word} = _local_position.{field};" in cpp
     idle = cpp[cpp.index("case ARVA_PX4_IDLE:"):cpp.index("case ARVA_PX4_START:")]
     assert idle.count("if (armed && arva_new) {") == 2 and idle.count("publish_locate_sample(") == 2
     assert cpp.count("publish_locate_sample(") == 4   # the definition and the three calls

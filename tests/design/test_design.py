@@ -78,3 +78,21 @@ def test_design_command_exits_1_on_failed_check(tmp_path):
                           capture_output=True, text=True)
     assert proc.returncode == 1
     assert "FAIL  speed" in proc.stdout
+
+
+@pytest.mark.parametrize("threshold, ok", [(0.4, True), (0.3, False), (0.6, False), (10.0, False)])
+def test_nav_step_threshold_between_the_noise_and_the_steps(paper_design, threshold, ok):
+    """Check nav_step alone (it needs no design recomputation): at 3x the estimator noise
+    0.3 m is 5 innovation standard deviations, a few false steps per flight; above 0.5 m a
+    drawn step could pass unseen."""
+    import dataclasses
+
+    from arva_es.design.analysis import nav_innovation_std, nav_step_check
+    cfg = paper_design.config
+    mission = dataclasses.replace(cfg.mission, nav_step_m=threshold)
+    d = dataclasses.replace(paper_design, config=dataclasses.replace(cfg, mission=mission))
+    c = nav_step_check(d)
+    assert c.ok == ok, c.detail
+    # the innovation: position noise, plus the smoothed prediction's own (a tenth of it)
+    sigma = nav_innovation_std(cfg.sim, paper_design.rates.ts_llc, 3.0)
+    assert 3.0 * cfg.sim.noise_position_m < sigma < 1.01 * 3.0 * cfg.sim.noise_position_m

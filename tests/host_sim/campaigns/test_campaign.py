@@ -85,7 +85,7 @@ def _records(out: Path) -> list[dict]:
 def test_default_spec_is_valid_and_runs_are_reproducible(paper_design):
     from arva_es.host_sim.campaigns.spec import load_spec, sample_run
     spec = load_spec()
-    assert spec.runs == 1000 and spec.duration_s == 600.0 and len(spec.faults) == 6
+    assert spec.runs == 1000 and spec.duration_s == 600.0 and len(spec.faults) == 7
     a, b, c = (sample_run(spec, paper_design, i).to_json() for i in (3, 3, 4))
     assert a == b and a != c
     dist = [sample_run(spec, paper_design, i).victim_plane_m for i in range(50)]
@@ -220,7 +220,11 @@ def test_local_campaign_writes_records_and_report(local_campaign):
         m = r["mission"]
         assert m["found"] == (r["mission_outcome"] == "found")
         assert (m["time_to_find_s"] is not None and m["time_to_find_s"] <= 300.0) if m["found"] else True
-        assert m["frame_offset_m"] == 0.0 and m["held_dig_error_m"] == m["held_dig_error_estimator_frame_m"]
+        # a glitch is taken into the mission frame and out again: what stays of it is two
+        # ticks' estimator noise (sigma 2 cm at most in this spec)
+        assert m["frame_offset_m"] <= 0.1
+        if m["held_dig_error_m"] is not None:
+            assert abs(m["held_dig_error_m"] - m["held_dig_error_estimator_frame_m"]) <= m["frame_offset_m"] + 1e-9
     assert rep["calibration"]["confident_estimates"] == sum(r["mission"]["confident_fits"] for r in recs)
     from arva_es.host_sim.judging.metrics import CAMPAIGN_METRICS, reported_metrics
     assert all({c.key for c in CAMPAIGN_METRICS} <= set(r["metrics"]) for r in recs)
@@ -313,8 +317,8 @@ def test_records_equal_the_straightforward_path(paper_design):
                  .replace("probability = 0.1\n", "probability = 0.4\n"))
     spec = parse_spec(spec_text)
     assert spec.duration_s == 150.0
-    records = [run_record(i, DEFAULT_CONFIG_PATH.read_text(), spec_text) for i in range(6)]
-    assert records == [_straightforward_record(i, paper_design, spec) for i in range(6)]
+    records = [run_record(i, DEFAULT_CONFIG_PATH.read_text(), spec_text) for i in range(8)]
+    assert records == [_straightforward_record(i, paper_design, spec) for i in range(8)]
     flights = {r["es_flight"] for r in records}
     assert flights == {"es_only", "mission"}, flights
     assert any(r["scenario"]["faults"] for r in records)

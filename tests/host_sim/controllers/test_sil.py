@@ -70,13 +70,15 @@ def test_synthetic_sequence_covers_every_path(paper_design, sequence):
     from arva_es.host_sim.controllers.protocol import (MODE_DIG, MODE_HOLD, MODE_SEEK, MODE_STRIP,
                                      STATUS_ARVA_ACCEPTED, STATUS_DIG_REFUSED,
                                      STATUS_ARVA_REJECTED, STATUS_ES_RAN, STATUS_INPUT_INVALID,
-                                     STATUS_MODE_SHIFT, STATUS_SAT_SHIFT)
+                                     STATUS_MODE_SHIFT, STATUS_NAV_RESET, STATUS_NAV_STEP,
+                                     STATUS_SAT_SHIFT)
     mil = MILController(paper_design)
-    status, modes, xi_moved, frozen = [], [], False, False
+    status, modes, xi_moved, frozen, restarts = [], [], False, False, 0
     prev = mil.state()
     for k in range(sequence.size):
         out = mil.tick(sequence[k:k + 1].reshape(()))
         st = mil.state()
+        restarts += int(prev["nav_track"] != 0 and st["nav_track"] == 0)
         status.append(int(out["status"]))
         modes.append(int(st["mode"]))
         moved = not np.array_equal(st["xi_roll"], prev["xi_roll"])
@@ -87,6 +89,10 @@ def test_synthetic_sequence_covers_every_path(paper_design, sequence):
     for bit in (STATUS_INPUT_INVALID, STATUS_ARVA_REJECTED, STATUS_ARVA_ACCEPTED, STATUS_ES_RAN,
                 STATUS_DIG_REFUSED):
         assert np.any(s & bit), bit
+    # the mission frame: two signalled resets taken (one with a NaN delta is not), two steps seen
+    assert np.count_nonzero(s & STATUS_NAV_RESET) == 2
+    assert np.count_nonzero(s & STATUS_NAV_STEP) == 2
+    assert restarts >= 4            # after the invalid inputs, the absurd jump and the freeze
     for i in range(4):
         assert np.any(s & (1 << (STATUS_SAT_SHIFT + i))), f"loop {i} never saturates"
         assert np.count_nonzero(s & (1 << (STATUS_SAT_SHIFT + i))) < 0.5 * s.size

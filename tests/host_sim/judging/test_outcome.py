@@ -70,9 +70,15 @@ def test_a_position_step_moves_the_frame_and_the_judge_sees_through_it():
     assert refit["frame_offset_m"] == pytest.approx(3.0 * C)
     stale = dig_outcome(_run(VICTIM, [(MODE_DIG, 40)], 0, [step]), VICTIM)
     assert stale["dig_outcome"] == "confidently_wrong" and stale["max_held_error_estimator_frame_m"] < 1e-6
-    # a glitch is a passing measurement error, not a frame: it moves nothing here
-    glitch = Fault("position_glitch", 5.0, 2.0, magnitude=3.0)
-    assert not frame_offset_plane(FaultScenario(faults=(glitch,)), GEOMETRY, np.array([6.0])).any()
+    # a glitch moves the position the controller is given while it lasts: the frame moves with
+    # it, unless the controller took it into its shift (which cancels it)
+    glitch = FaultScenario(faults=(Fault("position_glitch", 5.0, 2.0, magnitude=3.0),))
+    np.testing.assert_allclose(frame_offset_plane(glitch, GEOMETRY, np.array([6.0, 7.0])),
+                               [[3.0 * C, 0.0], [0.0, 0.0]], atol=1e-12)
+    assert not frame_offset_plane(glitch, GEOMETRY, np.array([6.0]), np.array([[3.0, 0.0, 0.0]])).any()
+    # a signalled reset taken into the shift: the mission frame is the true one
+    reset = FaultScenario(faults=(Fault("position_reset", 5.0, magnitude=3.0, vector=(1.0, 0.0, 0.0)),))
+    assert not frame_offset_plane(reset, GEOMETRY, np.array([6.0]), np.array([[3.0, 0.0, 0.0]])).any()
 
 
 def test_calibration_counts_confident_misses_in_true_coordinates():

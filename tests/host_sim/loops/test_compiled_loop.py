@@ -33,6 +33,8 @@ def _every_fault():
                 Fault("arva_outlier", 12.0, 1.0, variant="max_field"),
                 Fault("position_glitch", 14.0, 1.0, magnitude=0.5, vector=(1.0, 1.0, 0.0)),
                 Fault("position_step", 16.0, magnitude=0.3, vector=(0.0, 1.0, 0.0)),
+                Fault("position_reset", 17.0, magnitude=1.5, vector=(1.0, -1.0, 0.5)),
+                Fault("position_reset", 18.05, magnitude=0.8, vector=(0.0, 1.0, 0.0)),   # inside the freeze
                 Fault("frozen_measurements", 18.0, 0.1), Fault("attitude_invalid", 20.0, 0.1),
                 Fault("posvel_invalid", 22.0, 0.2), Fault("nav_invalid_all", 24.0, 0.3)),
         start_velocity_ned_mps=(0.5, 0.0, 0.1), emi_scale=2.0, noise_scale=1.2, wind_ned_mps=(2.0, -1.0, 0.0))
@@ -57,6 +59,10 @@ def test_same_bits_as_the_python_loop(noisy_design, with_faults):
     np.testing.assert_array_equal(got.true_state, ref.true_state)
     if with_faults:   # the faults reached the controller
         assert np.isnan(got.inputs["pos_ned_m"]).any() and np.isnan(got.inputs["field_strength"]).any()
+        # the reset words: two xy resets, one z reset; the one inside the freeze delivered after it
+        k = np.flatnonzero(np.diff(got.inputs["xy_reset_counter"].astype(np.int64)))
+        assert (k + 1).tolist() == [int(17.0 * 250), int(18.1 * 250)] and got.inputs["xy_reset_counter"][-1] == 2
+        assert got.inputs["z_reset_counter"][-1] == 1
 
 
 @pytest.mark.slow

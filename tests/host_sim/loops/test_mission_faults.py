@@ -14,8 +14,9 @@ S = FaultScenario
 #: (scenario, must the run end over the dig point?) - onsets during the ES (40 s) or in DIG
 #: (130 s; the paper mission enters DIG at about 100 s).
 CASES = {
-    "position_step_5m_in_dig": (S(faults=(Fault("position_step", 130.0, magnitude=5.0, vector=(1.0, 1.0, 0.0)),)), False),
-    "position_glitch_5m_3s": (S(faults=(Fault("position_glitch", 60.0, 3.0, magnitude=5.0, vector=(0.0, 1.0, 0.0)),)), False),
+    "position_step_5m_in_dig": (S(faults=(Fault("position_step", 130.0, magnitude=5.0, vector=(1.0, 1.0, 0.0)),)), True),
+    "position_reset_5m_in_dig": (S(faults=(Fault("position_reset", 130.0, magnitude=5.0, vector=(1.0, 1.0, 0.0)),)), True),
+    "position_glitch_5m_3s": (S(faults=(Fault("position_glitch", 60.0, 3.0, magnitude=5.0, vector=(0.0, 1.0, 0.0)),)), True),
     "nav_invalid_all_0.5s": (S(faults=(Fault("nav_invalid_all", 40.3, 0.5),)), True),
     "posvel_invalid_20s": (S(faults=(Fault("posvel_invalid", 40.0, 20.0),)), True),
     "frozen_2s": (S(faults=(Fault("frozen_measurements", 40.0, 2.0),)), True),
@@ -28,11 +29,7 @@ CASES = {
 }
 #: Cases confidently wrong in true coordinates, with what happens: each an open failure
 #: (strict: the test fails once the case passes, so that the mark goes).
-KNOWN_WRONG = {
-    "position_step_5m_in_dig": "the step moves the estimator's frame under the held point: the vehicle hovers "
-                               "4 m from the victim in DIG for 23 s until the fit releases it; the tick and "
-                               "the localisation do not take the estimator's reset",
-}
+KNOWN_WRONG: dict[str, str] = {}
 
 
 @pytest.fixture(scope="module")

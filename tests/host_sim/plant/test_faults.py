@@ -39,6 +39,29 @@ def test_position_step_persists_and_glitch_ends(paper_design):
     assert step.end_s == 2.0 and glitch.end_s == pytest.approx(2.1)
 
 
+def test_position_reset_moves_the_position_and_counts_with_its_delta(paper_design):
+    """PX4's reset words: a counter per axis group that changes at each reset, the delta of the
+    latest; a reset during a freeze is delivered with the frozen values' time, i.e. after it."""
+    a = Fault("position_reset", onset_s=2.0, magnitude=5.0, vector=(3.0, 4.0, 0.0))
+    b = Fault("position_reset", onset_s=3.0, magnitude=2.0, vector=(0.0, -1.0, 1.0))
+    freeze = Fault("frozen_measurements", onset_s=2.9, duration_s=0.5)
+    inj = _inject(paper_design, b, a, freeze)
+    assert inj.signals_resets and a.end_s == 2.0 and a.active(1e9)
+    np.testing.assert_array_equal(inj.measurement(1.996, MEAS), MEAS)
+    assert inj.reset_words(1.996) == (0, (0.0, 0.0), 0, 0.0)
+    np.testing.assert_allclose(inj.measurement(2.0, MEAS)[:3] - MEAS[:3], [3.0, 4.0, 0.0])
+    assert inj.reset_words(2.0) == (1, (3.0, 4.0), 0, 0.0)
+    inj.measurement(2.896, MEAS)
+    for t in (2.9, 3.0, 3.396):                              # frozen: the words of 2.896
+        inj.measurement(t, MEAS)
+        assert inj.reset_words(t) == (1, (3.0, 4.0), 0, 0.0)
+    np.testing.assert_allclose(inj.measurement(3.4, MEAS)[:3] - MEAS[:3], [3.0, 4.0 - math.sqrt(2.0), math.sqrt(2.0)])
+    xy, dxy, z, dz = inj.reset_words(3.4)
+    assert (xy, z) == (2, 1)
+    assert dxy == (0.0, float(np.float32(-math.sqrt(2.0)))) and dz == float(np.float32(math.sqrt(2.0)))
+    assert not _inject(paper_design, Fault("position_step", 1.0, magnitude=1.0)).signals_resets
+
+
 def test_frozen_measurements_repeat_the_last_delivered_tick(paper_design):
     inj = _inject(paper_design, Fault("frozen_measurements", onset_s=1.0, duration_s=0.5))
     inj.measurement(0.996, MEAS)
