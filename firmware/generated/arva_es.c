@@ -29,14 +29,17 @@
 #define ARVA_ES_HOT static inline
 #endif
 
-/* The rare branches of the 250 Hz path (an estimator reset or step, the shaper's start) are
- * kept out of line and compiled for size: the flash budget holds them, the ticks that take
- * them are a handful per flight.  The arithmetic is the same (no option here changes a
+/* The rare branches of the 250 Hz path (an estimator reset or step, the conversion into the
+ * mission frame) are kept out of line and compiled for size (ARVA_ES_COLD), and so are the
+ * reset and the 10 Hz ES step (ARVA_ES_SLOW): the flash budget holds them, the low-level
+ * ticks do not run them.  The arithmetic is the same (no attribute here changes a
  * floating-point operation). */
 #if defined(__GNUC__)
 #define ARVA_ES_COLD static __attribute__((noinline, cold))
+#define ARVA_ES_SLOW __attribute__((cold))
 #else
 #define ARVA_ES_COLD static
+#define ARVA_ES_SLOW
 #endif
 
 /* |x|: one exact instruction (VABS.F32, ANDPS); NaN stays NaN, so |x| <= L is false for it. */
@@ -90,7 +93,7 @@ static const arva_es_real_t arva_es_r_p[3][3] = {
 };
 static const arva_es_real_t arva_es_o_p[3] = {ARVA_ES_O_P_0, ARVA_ES_O_P_1, ARVA_ES_O_P_2};
 
-void arva_es_reset(arva_es_state_t *state)
+ARVA_ES_SLOW void arva_es_reset(arva_es_state_t *state)
 {
     state->started = 0;
     state->tick = 0;
@@ -537,7 +540,7 @@ static void arva_es_aperture_step(arva_es_state_t *state)
     }
 }
 
-uint32_t arva_es_es_step(arva_es_state_t *state)
+ARVA_ES_SLOW uint32_t arva_es_es_step(arva_es_state_t *state)
 {
     arva_es_real_t alpha;
     arva_es_real_t target;
@@ -958,13 +961,18 @@ uint32_t arva_es_llc_step(arva_es_state_t *state, const arva_es_input_t *input,
     return arva_es_llc(state, input, arva_es_input_groups(input), ref_ned, output);
 }
 
-/* The input position in the mission frame (estimator less shift): where the ES starts and the
- * shaper starts or rejoins. */
-ARVA_ES_COLD void arva_es_mission_pos(const arva_es_state_t *state, const arva_es_input_t *input, arva_es_real_t pos[3])
+/* The input position in the mission frame (estimator less shift) on the plane, (x_p, y_p,
+ * z_p): where the ES starts and the shaper starts or rejoins. */
+ARVA_ES_COLD void arva_es_mission_plane3(const arva_es_state_t *state, const arva_es_input_t *input,
+                                         arva_es_real_t plane[3])
 {
+    arva_es_real_t d[3];
     int32_t i;
+    for (i = 0; i < 3; ++i) { /* arva_es_ned_to_plane3 of the mission-frame position, written out */
+        d[i] = ((arva_es_real_t)input->pos_ned_m[i] - state->nav_shift[i]) - arva_es_o_p[i];
+    }
     for (i = 0; i < 3; ++i) {
-        pos[i] = (arva_es_real_t)input->pos_ned_m[i] - state->nav_shift[i];
+        plane[i] = ((arva_es_r_p[0][i] * d[0]) + (arva_es_r_p[1][i] * d[1])) + (arva_es_r_p[2][i] * d[2]);
     }
 }
 
@@ -972,10 +980,8 @@ ARVA_ES_COLD void arva_es_mission_pos(const arva_es_state_t *state, const arva_e
  * velocity (speed-limited), a = 0. */
 static void arva_es_shaper_start(arva_es_state_t *state, const arva_es_input_t *input)
 {
-    arva_es_real_t pos[3];
     int32_t i;
-    arva_es_mission_pos(state, input, pos);
-    arva_es_ned_to_plane3(pos, state->sh_pos);
+    arva_es_mission_plane3(state, input, state->sh_pos);
     for (i = 0; i < 3; ++i) {
         state->sh_vel[i] = ((arva_es_r_p[0][i] * (arva_es_real_t)input->vel_ned_mps[0])
                             + (arva_es_r_p[1][i] * (arva_es_real_t)input->vel_ned_mps[1]))
@@ -1261,9 +1267,10 @@ void arva_es_tick(arva_es_state_t *state, const arva_es_input_t *input, arva_es_
     arva_es_sanitise(state);
     status |= arva_es_nav_frame(state, input, nav_ok);
     if ((state->started == 0) && nav_ok) {
-        arva_es_real_t pos[3];
-        arva_es_mission_pos(state, input, pos);
-        arva_es_ned_to_plane(pos, state->ref_plane);
+        arva_es_real_t plane[3];
+        arva_es_mission_plane3(state, input, plane);
+        state->ref_plane[0] = plane[0];
+        state->ref_plane[1] = plane[1];
         state->xy_count = input->xy_reset_counter; /* the counters latched where the ES starts */
         state->z_count = input->z_reset_counter;
         state->centre[0] = state->ref_plane[0];

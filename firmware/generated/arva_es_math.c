@@ -32,6 +32,12 @@
 #define ARVA_ES_TWO_POW_31 ((arva_es_real_t)2.14748365e+09f) /* 2.1474836e+09: 2^31: |x * 2/pi| from which the quadrant does not fit int32 */
 #define ARVA_ES_NAN_BITS 2143289344u /* quiet NaN 0x7fc00000: sine and cosine where the quadrant does not fit */
 
+#if defined(__GNUC__)
+#define ARVA_ES_MATH_NOINLINE static __attribute__((noinline, cold))
+#else
+#define ARVA_ES_MATH_NOINLINE static
+#endif
+
 /* Bit pattern <-> float through a union (well defined in C99, TC3 footnote 82). */
 typedef union {
     float f;
@@ -88,20 +94,25 @@ static arva_es_real_t arva_es_cos_poly(arva_es_real_t r)
            + ((z * z) * (ARVA_ES_C1 + (z * (ARVA_ES_C2 + (z * ARVA_ES_C3)))));
 }
 
-arva_es_real_t arva_es_sinf(arva_es_real_t x)
+/* The sine with the quadrant moved by shift: the cosine is the sine's table one quadrant on
+ * (q = 0: C, 1: -S, 2: -C, 3: S), from the same reduction, polynomials and signs.  One body
+ * for both, kept out of line (at -O2 each would otherwise carry its own inlined copy). */
+ARVA_ES_MATH_NOINLINE arva_es_real_t arva_es_sin_quadrant(arva_es_real_t x, uint32_t shift)
 {
     arva_es_real_t r;
-    const uint32_t q = (uint32_t)arva_es_reduce(x, &r) & 3u;
+    const uint32_t q = ((uint32_t)arva_es_reduce(x, &r) + shift) & 3u;
     const arva_es_real_t v = ((q & 1u) == 0u) ? arva_es_sin_poly(r) : arva_es_cos_poly(r);
     return (q >= 2u) ? -v : v;   /* q = 0: S, 1: C, 2: -S, 3: -C */
 }
 
+arva_es_real_t arva_es_sinf(arva_es_real_t x)
+{
+    return arva_es_sin_quadrant(x, 0u);
+}
+
 arva_es_real_t arva_es_cosf(arva_es_real_t x)
 {
-    arva_es_real_t r;
-    const uint32_t q = (uint32_t)arva_es_reduce(x, &r) & 3u;
-    const arva_es_real_t v = ((q & 1u) == 0u) ? arva_es_cos_poly(r) : arva_es_sin_poly(r);
-    return ((q == 1u) || (q == 2u)) ? -v : v;   /* q = 0: C, 1: -S, 2: -C, 3: S */
+    return arva_es_sin_quadrant(x, 1u);
 }
 
 arva_es_real_t arva_es_cbrtf(arva_es_real_t x)

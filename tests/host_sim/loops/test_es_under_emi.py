@@ -34,7 +34,8 @@ def _far_spec():
     text, n2 = re.subn(r"^emi_scale = \{ uniform = \[0\.5, 3\.0\] \}", "emi_scale = { uniform = [2.0, 3.0] }",
                        text, flags=re.M)
     assert n1 == n2 == 1
-    return dataclasses.replace(parse_spec(text), duration_s=DURATION_S)
+    # no faults: the runs' geometry, EMI and noise are drawn before them and stay the same
+    return dataclasses.replace(parse_spec(text), duration_s=DURATION_S, faults=())
 
 
 @pytest.fixture(scope="module")
