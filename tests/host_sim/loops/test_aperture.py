@@ -191,3 +191,31 @@ def test_mil_equals_sil_over_a_flight_with_the_pattern(default_design):
     on = np.nonzero(status & STATUS_APERTURE)[0]
     # the compared flight flies the pattern (from 57 s) and enters DIG from it (at 95.7 s)
     assert len(on) > 2500 and status_mode(status[on[-1] + 1]) == MODE_DIG
+
+
+@pytest.mark.parametrize("depth", [12.0, float("nan"), float("inf"), float("-inf"), 1e-30, 3e38])
+@pytest.mark.parametrize("where", ["beside", "on the centre", "1e-20 off"])
+@pytest.mark.parametrize("aperture", [0, 2**31 - 1, -2**31, 601, -601])
+def test_mil_equals_sil_on_the_pattern_start_and_hostile_words(default_design, depth, where, aperture):
+    """One tick (mission update, ES step) from SEEK with an unconfident offer: the start's
+    branches (a NaN, infinite or tiny depth; the reference on the centre) and the sanitiser
+    of a corrupted counter give the same bits in C and in the reference."""
+    require_tool("gcc")
+    from arva_es.host_sim.controllers.sil import SILController
+    from tests.host_sim.controllers.test_mil import hover_input
+    sil, mil = SILController(default_design), MILController(default_design)
+    inp = hover_input(default_design)
+    mil.tick(inp)                                        # started, the ES reference at the vehicle
+    st = mil.state()
+    st["mode"], st["tick"], st["since_y"], st["aperture"] = MODE_SEEK, 0, 0, aperture
+    ref = st["ref_plane"].astype(float) + st["delta"].astype(float)
+    centre = {"beside": ref + [7.0, -3.0], "on the centre": ref, "1e-20 off": ref + [1e-20, 0.0]}[where]
+    inp["dig_valid"], inp["dig_radius_m"], inp["dig_depth_m"] = 1, 1.0, depth
+    inp["dig_plane_m"] = centre
+    for impl in (sil, mil):
+        impl.set_state(st)
+    for _ in range(3):
+        assert sil.tick(inp).tobytes() == mil.tick(inp).tobytes()
+        assert sil.state().tobytes() == mil.state().tobytes()
+    after = mil.state()
+    assert -600 <= after["aperture"] <= 600 and np.all(np.isfinite(after["ref_plane"]))
