@@ -12,7 +12,8 @@ through these rules in order:
 2. Otherwise the pulse may confirm a new track: two earlier unattributed pulses ``a``, ``b``
    of the same length, ``g`` EN 300 718 periods ``P = (b - a) / g`` apart, that this pulse
    continues (``t`` within the gate of ``b + m P``), with ``g, m <= MISSED_MAX + 1``: up to
-   ``MISSED_MAX`` pulses hidden (by overlaps) between each two.  Three pulses, not two: two
+   ``MISSED_MAX`` pulses between each two, each slot skipped covered by an overlap (hidden,
+   as defined below; a skipped slot left clear means the three are not one transmitter).  Three pulses, not two: two
    pulses in the period band prove nothing when several transmitters pulse, since any two of
    them are likely to be one period apart.  The three leave the unattributed list.
 3. Otherwise the pulse is unattributed (``NO_TRACK``): it is kept for rule 2 as long as it
@@ -75,6 +76,7 @@ class PulseTracker:
         self.gate_s, self.length_tol_s, self.hidden_max_s = float(gate_s), float(length_tol_s), float(hidden_max_s)
         self.tracks: list[Track] = []
         self.unattributed: list[tuple[float, float]] = []
+        self.overlaps: list[tuple[float, float]] = []
         self.next_ident = 0
 
     def clean(self, t: float, length: float) -> int:
@@ -100,7 +102,9 @@ class PulseTracker:
                         continue
                     m = round((t - tb) / period)
                     err = abs(t - (tb + m * period))
-                    if 1 <= m <= MISSED_MAX + 1 and err <= self.gate_s and (best is None or err < best[0]):
+                    skipped = [ta + k * period for k in range(1, gap)] + [tb + k * period for k in range(1, m)]
+                    if (1 <= m <= MISSED_MAX + 1 and err <= self.gate_s and (best is None or err < best[0])
+                            and all(self._hidden(x) for x in skipped)):
                         best = (err, i, j, (t - ta) / (gap + m))
         if best is not None:
             _, i, j, period = best
@@ -117,6 +121,7 @@ class PulseTracker:
         ``start - gate`` to ``end``) move their slot on by a period (the pulse was hidden).
         Their identifiers, ascending."""
         self.expire(start_s)
+        self.overlaps.append((start_s, end_s))
         hid = []
         for tr in self.tracks:
             if start_s - self.gate_s <= tr.slot_s <= end_s:
@@ -132,6 +137,10 @@ class PulseTracker:
                        if t <= tr.slot_s + self.gate_s and t - tr.last_s <= self.hidden_max_s]
         horizon = 2.0 * (MISSED_MAX + 1) * (PERIOD_MAX_S + self.gate_s)
         self.unattributed = [p for p in self.unattributed if t - p[0] <= horizon]
+        self.overlaps = [o for o in self.overlaps if t - o[1] <= horizon]
+
+    def _hidden(self, slot: float) -> bool:
+        return any(start - self.gate_s <= slot <= end for start, end in self.overlaps)
 
     def swap(self, idents) -> None:
         """Rotate the identifiers of the tracks ``idents`` (ascending) by one: the ``track_swap`` fault."""

@@ -18,11 +18,15 @@ def test_three_pulses_one_period_apart_confirm_a_track_two_do_not():
     assert tr.tracks[0].slot_s == pytest.approx(3.9985, abs=1e-12)
 
 
-def test_a_confirmation_may_skip_one_hidden_pulse_not_two():
+def test_a_confirmation_may_skip_one_hidden_pulse_not_a_clear_slot_nor_two():
     tr = PulseTracker()
-    assert confirmed(tr, (0.0, 2.0, 3.0)) == [NO_TRACK, NO_TRACK, 0]        # pulse 1 hidden
+    assert tr.clean(0.0, 0.1) == NO_TRACK and tr.overlap(0.99, 1.15) == []     # pulse 1 hidden
+    assert confirmed(tr, (2.0, 3.0)) == [NO_TRACK, 0]
     tr = PulseTracker()
-    assert confirmed(tr, (0.0, 3.0, 4.0)) == [NO_TRACK, NO_TRACK, NO_TRACK]  # pulses 1 and 2 hidden
+    assert confirmed(tr, (0.0, 2.0, 3.0)) == [NO_TRACK, NO_TRACK, NO_TRACK]  # slot 1 clear: not one transmitter
+    tr = PulseTracker()
+    assert tr.clean(0.0, 0.1) == NO_TRACK and tr.overlap(0.99, 1.15) == [] and tr.overlap(1.99, 2.15) == []
+    assert confirmed(tr, (3.0, 4.0)) == [NO_TRACK, NO_TRACK]               # pulses 1 and 2 hidden: too many
 
 
 def test_a_pulse_of_another_length_or_off_the_slot_is_not_the_track_s():
