@@ -56,11 +56,25 @@ def tuned_design():
 
 @pytest.fixture(scope="session")
 def default_design():
-    """The design of configs/default.toml (the paper's with the aperture pattern on), once per test run."""
+    """The design of configs/default.toml (the recommended configuration: tuned.toml with the
+    aperture pattern on), once per test run."""
     from importlib import resources
 
     from arva_es.design import compute_design, parse_config
     return compute_design(parse_config((resources.files("arva_es.configs") / "default.toml").read_text(encoding="utf-8")))
+
+
+@pytest.fixture(scope="session")
+def aperture_design():
+    """paper.toml with the aperture pattern on (mission.aperture_time_s = 60 s, as in
+    configs/default.toml): the pattern's own tests fly it on the paper's ES, whose deep-victim
+    cases they were chosen on, whatever the recommended configuration's ES tuning is."""
+    from importlib import resources
+
+    from arva_es.design import compute_design, parse_config
+    from arva_es.design.config_text import with_values
+    text = (resources.files("arva_es.configs") / "paper.toml").read_text(encoding="utf-8")
+    return compute_design(parse_config(with_values(text, {"mission.aperture_time_s": 60.0})))
 
 
 def schedule_config_text(**es_values) -> str:

@@ -23,8 +23,8 @@ def _check(**mission):
     return aperture_check(SimpleNamespace(config=parse_config(text)))
 
 
-def test_default_is_the_paper_with_the_pattern_on():
-    assert tomllib.loads(_text("default.toml")) == {"extends": "paper", "mission": {"aperture_time_s": 60.0}}
+def test_default_is_tuned_with_the_pattern_on():
+    assert tomllib.loads(_text("default.toml")) == {"extends": "tuned", "mission": {"aperture_time_s": 60.0}}
     paper = parse_config(_text("paper.toml")).mission
     assert paper.aperture_time_s == 0.0 and entry_radius(paper) == -1.0 and pattern_steps(paper, 0.1) == 0
 

@@ -45,7 +45,7 @@ def test_mission_phases_of_the_compared_flight(paper_design):
     assert modes == {MODE_STRIP, MODE_SEEK, MODE_HOLD, MODE_DIG}
 
 
-def test_aperture_pattern_flight_bit_exact(default_design):
+def test_aperture_pattern_flight_bit_exact(aperture_design):
     """MIL = SIL = PIL over the flight of a victim 15.1 m deep that flies the aperture pattern
     from 57 s and enters DIG from it at 95.7 s (tests/host_sim/loops/test_aperture.py)."""
     require_tool("gcc")
@@ -59,7 +59,7 @@ def test_aperture_pattern_flight_bit_exact(default_design):
     from arva_es.host_sim.controllers.sil import SILController
     from arva_es.host_sim.flights.compare import compare_closed_loop
     from tests.host_sim.loops.test_aperture import DEEP_RUNS
-    design = run_design(default_design, RunScenario.from_json(DEEP_RUNS["15.1 m"]))
+    design = run_design(aperture_design, RunScenario.from_json(DEEP_RUNS["15.1 m"]))
     sil = SILController(design)
     result = compare_closed_loop(design, [sil, MILController(design), PILController(design)], 100.0, seed=3)
     for pair in result.pairs:

@@ -52,8 +52,8 @@ def spec():
 
 
 @pytest.fixture
-def mil(default_design):
-    return MILController(default_design)
+def mil(aperture_design):
+    return MILController(aperture_design)
 
 
 def _set(mil, **words):
@@ -74,12 +74,12 @@ def _offer(xy=(10.0, 0.0), radius=1.0, depth=12.0):
 
 @pytest.mark.parametrize("depth, expected", [(12.0, 12.0), (1.0, 4.0), (1e3, 20.0), (float("nan"), 4.0),
                                              (float("-inf"), 4.0)])
-def test_an_unconfident_fit_starts_the_pattern_around_its_dig_point(mil, default_design, depth, expected):
-    mis = default_design.config.mission
+def test_an_unconfident_fit_starts_the_pattern_around_its_dig_point(mil, aperture_design, depth, expected):
+    mis = aperture_design.config.mission
     _set(mil, mode=MODE_SEEK, ref_plane=(f32(0.0), f32(0.0)))
     assert mil.mission_update(_offer(depth=depth)) == STATUS_DIG_REFUSED
     st = mil.state()
-    assert st["mode"] == MODE_SEEK and st["aperture"] == pattern_steps(mis, default_design.es.ts) > 0
+    assert st["mode"] == MODE_SEEK and st["aperture"] == pattern_steps(mis, aperture_design.es.ts) > 0
     assert tuple(st["ap_centre"]) == (f32(10.0), f32(0.0)) and st["ap_radius"] == f32(expected)
     assert tuple(st["ap_dir"]) == (f32(-1.0), f32(0.0))         # entered from the reference's side
     assert st["ap_radius"] == f32(pattern_radius(mis, depth))
@@ -102,9 +102,9 @@ def test_the_pattern_is_off_in_the_paper_configuration(paper_design):
     assert mil.state().tobytes() == before.tobytes()
 
 
-def test_the_pattern_orbits_then_seeks_again_and_waits_before_the_next(mil, default_design):
-    mis = default_design.config.mission
-    n = pattern_steps(mis, default_design.es.ts)
+def test_the_pattern_orbits_then_seeks_again_and_waits_before_the_next(mil, aperture_design):
+    mis = aperture_design.config.mission
+    n = pattern_steps(mis, aperture_design.es.ts)
     _set(mil, mode=MODE_SEEK, ref_plane=(f32(0.0), f32(0.0)), settled=2, alpha_u_prev=f32(20.0))
     mil.mission_update(_offer(xy=(12.0, 0.0), depth=12.0))
     points = []
@@ -117,8 +117,8 @@ def test_the_pattern_orbits_then_seeks_again_and_waits_before_the_next(mil, defa
     r = np.linalg.norm(np.asarray(points, dtype=float) - [12.0, 0.0], axis=1)
     assert np.all(r[5:] == pytest.approx(12.0, abs=1e-3))        # on the orbit once it caught up
     steps = np.linalg.norm(np.diff(np.asarray(points, dtype=float), axis=0), axis=1)
-    assert steps.max() <= default_design.shaper.v_max * default_design.es.ts * (1 + 1e-6)
-    assert steps[10:].max() == pytest.approx(mis.aperture_speed_mps * default_design.es.ts, rel=1e-3)
+    assert steps.max() <= aperture_design.shaper.v_max * aperture_design.es.ts * (1 + 1e-6)
+    assert steps[10:].max() == pytest.approx(mis.aperture_speed_mps * aperture_design.es.ts, rel=1e-3)
     # the hold-off: no new pattern until it has counted back to zero
     mil.mission_update(_offer(xy=(12.0, 0.0)))
     assert mil.state()["aperture"] == -n
@@ -130,22 +130,22 @@ def test_the_pattern_orbits_then_seeks_again_and_waits_before_the_next(mil, defa
     assert mil.state()["aperture"] == n
 
 
-def test_a_confident_fit_ends_the_pattern_in_dig(mil, default_design):
+def test_a_confident_fit_ends_the_pattern_in_dig(mil, aperture_design):
     _set(mil, mode=MODE_SEEK)
     mil.mission_update(_offer())
     assert mil.state()["aperture"] > 0
-    assert mil.mission_update(_offer(radius=default_design.config.mission.dig_radius_m)) == 0
+    assert mil.mission_update(_offer(radius=aperture_design.config.mission.dig_radius_m)) == 0
     st = mil.state()
     assert st["mode"] == MODE_DIG and st["aperture"] == 0
 
 
 @pytest.mark.parametrize("name", list(DEEP_RUNS))
-def test_a_deep_victim_withheld_without_the_pattern_is_found_with_it(paper_design, default_design, spec, name):
+def test_a_deep_victim_withheld_without_the_pattern_is_found_with_it(paper_design, aperture_design, spec, name):
     require_tool("gcc")
     scenario = RunScenario.from_json(DEEP_RUNS[name])
     without, _, _ = fly_and_judge(paper_design, spec, scenario)
     assert without["mission_outcome"] == "withheld", without["mission_reason"]
-    judged, result, _ = fly_and_judge(default_design, spec, scenario)
+    judged, result, _ = fly_and_judge(aperture_design, spec, scenario)
     assert judged["mission_outcome"] == "found", judged["mission_reason"]
     status = result.outputs["status"]
     on = np.nonzero(status & STATUS_APERTURE)[0]
@@ -154,13 +154,13 @@ def test_a_deep_victim_withheld_without_the_pattern_is_found_with_it(paper_desig
     # the first quarter of the pattern (catching up), against the radius at the true depth
     centre = result.inputs["dig_plane_m"][on[0]]
     flown = np.linalg.norm(result.outputs["ref_plane_m"][on[len(on) // 4:]] - centre, axis=1)
-    mis = default_design.config.mission
+    mis = aperture_design.config.mission
     predicted = pattern_radius(mis, scenario.victim_plane_m[2])
     assert np.all(np.abs(flown - predicted) <= RADIUS_MARGIN * predicted), (flown.min(), flown.max(), predicted)
     assert predicted <= pattern_radius(mis, mis.aperture_design_depth_m)   # the design check's bound
 
 
-def test_mil_equals_sil_over_a_flight_with_the_pattern(default_design):
+def test_mil_equals_sil_over_a_flight_with_the_pattern(aperture_design):
     require_tool("gcc")
     from arva_es.host_sim.controllers.sil import SILController
     from arva_es.host_sim.flights.compare import compare_closed_loop
@@ -182,7 +182,7 @@ def test_mil_equals_sil_over_a_flight_with_the_pattern(default_design):
             self.status.append(int(out["status"]))
             return out
 
-    design = run_design(default_design, RunScenario.from_json(DEEP_RUNS["15.1 m"]))
+    design = run_design(aperture_design, RunScenario.from_json(DEEP_RUNS["15.1 m"]))
     sil = Recorder(design)
     result = compare_closed_loop(design, [sil, MILController(design)], 100.0, seed=3)
     for pair in result.pairs:
@@ -196,15 +196,15 @@ def test_mil_equals_sil_over_a_flight_with_the_pattern(default_design):
 @pytest.mark.parametrize("depth", [12.0, float("nan"), float("inf"), float("-inf"), 1e-30, 3e38])
 @pytest.mark.parametrize("where", ["beside", "on the centre", "1e-20 off"])
 @pytest.mark.parametrize("aperture", [0, 2**31 - 1, -2**31, 601, -601])
-def test_mil_equals_sil_on_the_pattern_start_and_hostile_words(default_design, depth, where, aperture):
+def test_mil_equals_sil_on_the_pattern_start_and_hostile_words(aperture_design, depth, where, aperture):
     """One tick (mission update, ES step) from SEEK with an unconfident offer: the start's
     branches (a NaN, infinite or tiny depth; the reference on the centre) and the sanitiser
     of a corrupted counter give the same bits in C and in the reference."""
     require_tool("gcc")
     from arva_es.host_sim.controllers.sil import SILController
     from tests.host_sim.controllers.test_mil import hover_input
-    sil, mil = SILController(default_design), MILController(default_design)
-    inp = hover_input(default_design)
+    sil, mil = SILController(aperture_design), MILController(aperture_design)
+    inp = hover_input(aperture_design)
     mil.tick(inp)                                        # started, the ES reference at the vehicle
     st = mil.state()
     st["mode"], st["tick"], st["since_y"], st["aperture"] = MODE_SEEK, 0, 0, aperture
