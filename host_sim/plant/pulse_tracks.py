@@ -12,10 +12,11 @@ through these rules in order:
 2. Otherwise the pulse may confirm a new track: two earlier unattributed pulses ``a``, ``b``
    of the same length, ``g`` EN 300 718 periods ``P = (b - a) / g`` apart, that this pulse
    continues (``t`` within the gate of ``b + m P``), with ``g, m <= MISSED_MAX + 1``: up to
-   ``MISSED_MAX`` pulses between each two, each slot skipped covered by an overlap (hidden,
-   as defined below; a skipped slot left clear means the three are not one transmitter).  Three pulses, not two: two
-   pulses in the period band prove nothing when several transmitters pulse, since any two of
-   them are likely to be one period apart.  The three leave the unattributed list.
+   ``MISSED_MAX`` pulses between each two, each skipped slot covered by an overlap (hidden, as
+   defined below; a skipped slot left clear means the three are not one transmitter).  Three
+   pulses, not two: two pulses in the period band prove nothing when several transmitters
+   pulse, since any two of them are likely to be one period apart.  The three leave the
+   unattributed list.
 3. Otherwise the pulse is unattributed (``NO_TRACK``): it is kept for rule 2 as long as it
    can still be the first of three, then forgotten.
 
@@ -28,8 +29,8 @@ left the gate.  A track not heard for ``hidden_max_s`` is dropped even if every 
 hidden (default 15 s, the longest "stop" of the best handhelds during overlaps: beyond it a
 coasted prediction is not trusted).  Identifiers count up from 0 and are never reused, so a
 lost-then-reopened transmitter gets a new one.  Two clean pulses of different transmitters
-start at least one pulse length (>= 70 ms) apart, so a gate below 35 ms never offers one
-pulse to two slots of the same phase.
+start at least one pulse length (>= 70 ms) apart, so a gate below 35 ms lets no slot take
+two of them.
 """
 
 from __future__ import annotations
