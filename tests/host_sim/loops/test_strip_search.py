@@ -140,3 +140,23 @@ def test_mil_and_sil_agree_through_detection_loss_and_resume(quick_resume_design
         assert np.any(status & bit), bit
     res = compare_sequences(r.inputs, [MILController(d), SILController(d)])
     assert res.ticks == len(r.inputs) and res.pairs[0].mismatched_words == 0, res.pairs[0].as_dict()
+
+
+@pytest.mark.slow
+def test_mil_and_sil_agree_over_the_lost_for_good_flight(tuned_design):
+    """MIL = SIL, every output and state word at every tick, over the 600 s flight of
+    :func:`test_a_signal_lost_for_good_resumes_the_strip_where_it_was_left` (the strips from
+    out of range, the first signal, the receiver silent for good, HOLD, the strips resumed)."""
+    from tests.conftest import require_module, require_tool
+    require_tool("gcc", "the host C compiler builds the SIL library")
+    require_module("cffi")
+    from arva_es.host_sim.controllers.mil import MILController
+    from arva_es.host_sim.controllers.sil import SILController
+    from arva_es.host_sim.flights.compare import compare_sequences
+    first = _fly(tuned_design, start_from_m=100.0)
+    t_signal = dig_outcome(first, np.asarray(tuned_design.geometry.victim_projection_plane))["t_signal_s"]
+    silent = FaultScenario(faults=(Fault("arva_silence", t_signal + 20.0, float("inf")),))
+    r = _fly(tuned_design, silent, start_from_m=100.0)
+    assert _changes(status_mode(r.outputs["status"])) == [MODE_STRIP, MODE_SEEK, MODE_HOLD, MODE_STRIP]
+    res = compare_sequences(r.inputs, [MILController(tuned_design), SILController(tuned_design)])
+    assert res.ticks == len(r.inputs) and res.pairs[0].mismatched_words == 0, res.pairs[0].as_dict()
