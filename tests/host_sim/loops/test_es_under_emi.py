@@ -49,6 +49,11 @@ def flights():
     tuned = _text("tuned.toml")
     tuned = with_values(tuned, {"alpha_filter_lambda_s": 20.0, "alpha_max": 2.5, "kappa": 0.4,
                                 "alpha_near": 0.625})
+    # and the first-signal rule it was measured with (paper.toml's: the ES starts on the first
+    # sample, never returns to the strips): tuned.toml's detection above the EMI floor waits for
+    # three samples, which changes where the ES starts and what these two runs show
+    tuned = with_values(tuned, {"mission.detect_margin": 0.0, "mission.detect_samples": 1,
+                                "mission.strip_resume_s": 86400.0})
     unlimited = with_values(tuned, {"heading_noise_max_rad": 1000.0})
     out = {}
     for name, text in (("limited", tuned), ("unlimited", unlimited)):
