@@ -16,8 +16,9 @@ def run_pipeline(config: str | Path | None, out: Path, duration_s: float) -> int
     Returns
     -------
     int
-        0 if the loiter centre settles inside the 5x5 m box around p* (the rescuers'
-        requirement), 1 if it does not.
+        0 if the mission finds the victim (it holds in DIG over a dig point within 0.5 m of
+        the victim's projection: the rescuer's measure, whatever the configuration's mission;
+        the recommended one digs before its loiter centre reaches p*), 1 if it does not.
 
     Raises
     ------
@@ -37,8 +38,8 @@ def run_pipeline(config: str | Path | None, out: Path, duration_s: float) -> int
     _, metrics = run_scenario(design, "sil", duration_s, 1, out, figures=True)
     print(format_report(metrics))
     print(f"metrics: {out / 'metrics.json'}\nfigure:  {metrics['figure']}")
-    if metrics["t_box5_s"] is None:
-        print(f"arva-es run: the loiter centre did not settle inside the 5x5 m box around p* "
-              f"within {duration_s:g} s", file=sys.stderr)
+    if not metrics.get("found"):
+        print(f"arva-es run: the mission did not find the victim within {duration_s:g} s "
+              f"({metrics.get('dig_outcome', 'no dig point')})", file=sys.stderr)
         return 1
     return 0

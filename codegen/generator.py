@@ -36,7 +36,8 @@ from .layout import INPUT_FIELDS, OUTPUT_FIELDS, STATE_FIELDS, STATUS_SAT_SHIFT
 
 GENERATOR = "arva-es codegen"
 TEMPLATE_DIR = Path(__file__).resolve().parent / "templates"
-#: Committed output for configs/paper.toml (a folder of the source checkout).
+#: Committed output for configs/default.toml, the recommended configuration (a folder of the
+#: source checkout).
 DEFAULT_OUT = Path(__file__).resolve().parent.parent / "firmware" / "generated"
 
 

@@ -4,8 +4,8 @@ Use :func:`load_config` then :func:`compute_design`; the resulting :class:`Desig
 code generation, the host simulator and the PX4 module consume.
 """
 
-from .config import DEFAULT_CONFIG_PATH, Config, ConfigError, load_config, parse_config
+from .config import DEFAULT_CONFIG_PATH, PAPER_CONFIG_PATH, Config, ConfigError, load_config, parse_config
 from .design import Design, compute_design
 
-__all__ = ["DEFAULT_CONFIG_PATH", "Config", "ConfigError", "Design", "compute_design",
-           "load_config", "parse_config"]
+__all__ = ["DEFAULT_CONFIG_PATH", "PAPER_CONFIG_PATH", "Config", "ConfigError", "Design",
+           "compute_design", "load_config", "parse_config"]

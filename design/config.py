@@ -24,13 +24,17 @@ from arva_es.files import read_small_text
 from .loop_structure import LOOP_BY_NAME, LOOPS
 from .toml_schema import check_number, describe_range, load_toml
 
-#: The configuration shipped with the toolkit (package data of ``arva_es.configs``): the
-#: paper's scenario.  A :class:`importlib.resources.abc.Traversable`, readable with
+#: The recommended configuration (package data of ``arva_es.configs``), the default of every
+#: command and of :func:`load_config`: an overlay of ``tuned.toml`` and through it of
+#: ``paper.toml``.  A :class:`importlib.resources.abc.Traversable`, readable with
 #: ``read_text`` whether the package is a checkout, an editable install or a wheel.
-DEFAULT_CONFIG_PATH = resources.files("arva_es.configs") / "paper.toml"
+DEFAULT_CONFIG_PATH = resources.files("arva_es.configs") / "default.toml"
+#: The paper's reproduction: its scenario and tuning, every value the paper leaves open
+#: chosen; the full file every packaged overlay ends on.  ``--config paper``.
+PAPER_CONFIG_PATH = resources.files("arva_es.configs") / "paper.toml"
 
 
-#: Largest configuration file read, bytes (the paper's is about 5 KiB): a device such as
+#: Largest configuration file read, bytes (paper.toml, the longest shipped, is about 14 KiB): a device such as
 #: /dev/zero or a wrong file is refused instead of read into memory.
 MAX_CONFIG_BYTES = 256 * 1024
 
@@ -557,7 +561,8 @@ def find_config(path: str | Path | None = None):
     Parameters
     ----------
     path : str or Path, optional
-        A file, or a packaged configuration's name; None: ``paper``.
+        A file, or a packaged configuration's name; None: the recommended one
+        (:data:`DEFAULT_CONFIG_PATH`).
 
     Returns
     -------
@@ -596,7 +601,7 @@ def read_config_text(path: str | Path | None = None) -> tuple[str, str]:
 
 
 def load_config(path: str | Path | None = None) -> Config:
-    """Load and validate a configuration file (default: ``configs/paper.toml``).
+    """Load and validate a configuration file (default: ``configs/default.toml``).
 
     Parameters
     ----------

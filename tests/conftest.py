@@ -42,7 +42,7 @@ def require_module(name: str) -> None:
 def paper_design():
     """The design of configs/paper.toml, computed once per test run."""
     from arva_es.design import compute_design, load_config
-    return compute_design(load_config())
+    return compute_design(load_config("paper"))
 
 
 @pytest.fixture(scope="session")
@@ -57,11 +57,10 @@ def tuned_design():
 @pytest.fixture(scope="session")
 def default_design():
     """The design of configs/default.toml (the recommended configuration: tuned.toml with the
-    aperture pattern on), once per test run."""
-    from importlib import resources
-
-    from arva_es.design import compute_design, parse_config
-    return compute_design(parse_config((resources.files("arva_es.configs") / "default.toml").read_text(encoding="utf-8")))
+    aperture pattern on), once per test run; loaded by name, as the commands load it, so
+    that its generated files name it."""
+    from arva_es.design import compute_design, load_config
+    return compute_design(load_config("default"))
 
 
 @pytest.fixture(scope="session")

@@ -47,7 +47,23 @@ def test_help_shows_every_default(name):
 def test_help_of_a_command_names_its_default_values():
     text = " ".join(_subparsers(cli.build_parser())["sim"].format_help().split())
     assert "--duration S flight length, s (default: 600.0)" in text
-    assert "(default: out/sim)" in text and "(default: paper)" in text
+    assert "(default: out/sim)" in text and "(default: default, the recommended configuration" in text
+
+
+def test_every_command_that_takes_a_configuration_defaults_to_the_recommended_one():
+    """Without --config a command designs, generates, flies or tunes configs/default.toml;
+    replay's what-if (--config) is off unless asked for, and campaign's None is the default's
+    (or, resuming, the campaign's own)."""
+    from arva_es.design.config import DEFAULT_CONFIG_PATH, find_config
+    parsers = _subparsers(cli.build_parser())
+    takes = {name for name, sub in parsers.items()
+             if any("--config" in a.option_strings for a in sub._actions)}
+    assert takes >= {"design", "generate", "sim", "compare", "firmware-metrics", "px4", "run",
+                     "campaign", "tune", "replay"}
+    for name in sorted(takes - {"replay"}):
+        default = parsers[name].get_default("config")
+        assert find_config(default).read_bytes() == DEFAULT_CONFIG_PATH.read_bytes(), name
+    assert parsers["replay"].get_default("config") is None
 
 
 def test_the_console_module_runs_and_exits_2_on_an_unknown_option():

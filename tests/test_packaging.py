@@ -108,9 +108,9 @@ def test_wheel_in_a_fresh_venv_designs_and_runs_from_another_folder(wheel, tmp_p
     assert Path(where.strip()).is_relative_to(venv), where      # the wheel, not the checkout
     tuned = run("design", "--config", "tuned")                 # a packaged configuration by name
     assert tuned.returncode == 0 and "tuned.toml" in tuned.stdout, tuned.stderr
-    design = run("design")
+    design = run("design")                                    # the recommended one, an overlay chain
     assert design.returncode == 0, design.stderr
-    assert "all checks passed" in design.stdout
+    assert "all checks passed" in design.stdout and "default.toml" in design.stdout
     refused = run("generate")
     assert refused.returncode == 2 and "--out DIR is required" in refused.stderr
     out = elsewhere / "paper"

@@ -7,8 +7,9 @@ HELP = "Monte Carlo and fault-injection campaign (compiled SIL loop)"
 
 def add_arguments(parser) -> None:
     parser.add_argument("--config", metavar="NAME|PATH", default=None,
-                        help="configuration TOML, a file or a packaged name (default: paper; "
-                             "with --resume, the campaign's)")
+                        help="configuration TOML, a file or a packaged name (default: default, the "
+                             "recommended configuration; with --resume, the campaign's; paper: "
+                             "the paper's)")
     parser.add_argument("--spec", metavar="PATH", default=None,
                         help="campaign spec TOML (default: the packaged campaign-default.toml; "
                              "with --resume, the campaign's)")

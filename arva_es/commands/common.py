@@ -53,11 +53,17 @@ def validate(args: argparse.Namespace) -> None:
         check_output_dir(args.out)
 
 
+#: The configuration a command uses without ``--config``: the recommended one,
+#: configs/default.toml.  ``--config paper`` reproduces the paper.
+DEFAULT_CONFIG = "default"
+#: ``--config``'s help, shared so that every command says the same.
+CONFIG_HELP = ("configuration TOML: a file, or the name of a packaged one (default: default, the "
+               "recommended configuration; paper: the paper's reproduction; tuned)")
+
+
 def add_config(parser: argparse.ArgumentParser) -> None:
     """``--config NAME|PATH``: a TOML file, or a configuration shipped with the package."""
-    parser.add_argument("--config", metavar="NAME|PATH", default="paper",
-                        help="configuration TOML: a file, or the name of a packaged one "
-                             "(paper, tuned)")
+    parser.add_argument("--config", metavar="NAME|PATH", default=DEFAULT_CONFIG, help=CONFIG_HELP)
 
 
 def add_json(parser: argparse.ArgumentParser, what: str = "print one JSON object") -> None:

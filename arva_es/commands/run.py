@@ -6,7 +6,8 @@ from pathlib import Path
 
 from .common import add_config
 
-HELP = "design, generate and the SIL paper scenario, end to end"
+HELP = ("design, generate and the SIL paper scenario, end to end; exit 1 if the mission does not "
+        "find the victim")
 
 
 def add_arguments(parser) -> None:
@@ -16,6 +17,6 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    """0 if the loiter centre settles inside the 5x5 m box, 1 if not (arva_es/pipeline.py)."""
+    """0 if the mission finds the victim, 1 if not (arva_es/pipeline.py)."""
     from arva_es.pipeline import run_pipeline
     return run_pipeline(args.config, Path(args.out), args.duration)

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+from .common import DEFAULT_CONFIG
+
 HELP = "search the ES tuning for the fastest find (median time to find) a campaign flies safely"
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("--config", metavar="NAME|PATH", default="paper",
-                        help="configuration whose tuning is trial 0 (a file or a packaged name)")
+    parser.add_argument("--config", metavar="NAME|PATH", default=DEFAULT_CONFIG,
+                        help="configuration whose tuning is trial 0 (a file or a packaged name; "
+                             "default: default, the recommended configuration; paper: the paper's)")
     parser.add_argument("--spec", metavar="PATH", default=None,
                         help="campaign spec each trial flies (default: the packaged campaign-default.toml)")
     parser.add_argument("--trials", type=int, required=True, metavar="N", help="tunings tried, at most 10000 (the first: --config's)")

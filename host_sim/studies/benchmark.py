@@ -125,7 +125,7 @@ def _count(text: str) -> int:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0],
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("--config", default=None, help="configuration (a file or a packaged name; default: paper)")
+    p.add_argument("--config", default="paper", help="configuration (a file or a packaged name; default: paper)")
     p.add_argument("--duration", type=float, default=600.0, help="flight length, s")
     p.add_argument("--sil-runs", type=_count, default=3, help="Python-driven SIL flights (0: skip)")
     p.add_argument("--compiled-runs", type=_count, default=10, help="compiled-loop flights of each kind (0: skip)")
@@ -182,7 +182,7 @@ def main(argv=None) -> int:
     print(f"MIL {a.duration:.0f} s closed loop: {w:.2f} s wall (real-time factor {a.duration / w:.0f})")
     if a.campaign_runs > 0:
         from arva_es.design.config import read_config_text
-        print_campaign_cost(str(a.config or "the default configuration"),
+        print_campaign_cost(str(a.config),
                             campaign_cost(read_config_text(a.config)[0], a.campaign_runs))
     print(f"(load average {os.getloadavg()[0]:.1f} at the end, {os.cpu_count()} cores)")
     return 0

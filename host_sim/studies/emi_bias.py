@@ -135,7 +135,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--runs", type=int, default=40)
     ap.add_argument("--spec", default=None, help="campaign spec (default: the packaged default)")
-    ap.add_argument("--config", default=None, help="configuration name or path (default: paper)")
+    ap.add_argument("--config", default="paper", help="configuration name or path (default: paper)")
     args = ap.parse_args(argv)
     design = compute_design(load_config(find_config(args.config)))
     spec = load_spec(args.spec)

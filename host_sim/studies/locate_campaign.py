@@ -21,7 +21,7 @@ import sys
 import numpy as np
 
 from arva_es.design import compute_design, parse_config
-from arva_es.design.config import DEFAULT_CONFIG_PATH
+from arva_es.design.config import PAPER_CONFIG_PATH
 from arva_es.design.config_text import with_values
 from arva_es.design.geometry import SearchGeometry, argmin_on_plane
 from arva_es.errors import InputError
@@ -34,7 +34,7 @@ NOISE = {"noise_position_m": 0.02, "noise_velocity_mps": 0.05,
 
 
 def noisy_design():
-    text = with_values(DEFAULT_CONFIG_PATH.read_text(), NOISE)
+    text = with_values(PAPER_CONFIG_PATH.read_text(), NOISE)
     return compute_design(parse_config(text, source="paper.toml+estimator-noise"))
 
 

@@ -45,18 +45,18 @@ def orbit_bias_m(geometry, radius_m: float) -> float:
 
 
 def main(argv=None) -> int:
-    from arva_es.design.config import DEFAULT_CONFIG_PATH
+    from arva_es.design.config import PAPER_CONFIG_PATH
 
     from arva_es.host_sim.campaigns.run import design_of, run_design
     from arva_es.host_sim.campaigns.spec import DEFAULT_SPEC_PATH, parse_spec, sample_run
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--config", default=None)
+    p.add_argument("--config", default=None, help="configuration file (default: configs/paper.toml)")
     p.add_argument("--spec", default=None)
     p.add_argument("--runs", type=int, default=300)
     p.add_argument("--radius", type=float, nargs="+", default=None,
                    help="orbit radii in metres (default: the configuration's sqrt(alpha_max/omega))")
     a = p.parse_args(argv)
-    with open(a.config or DEFAULT_CONFIG_PATH, encoding="utf-8") as f:
+    with open(a.config or PAPER_CONFIG_PATH, encoding="utf-8") as f:
         design = design_of(f.read())
     with open(a.spec or DEFAULT_SPEC_PATH, encoding="utf-8") as f:
         spec = parse_spec(f.read())

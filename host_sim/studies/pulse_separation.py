@@ -79,7 +79,7 @@ def main(argv=None) -> None:
     ap.add_argument("--scenes", type=int, default=50, help="scenes per number of transmitters")
     ap.add_argument("--duration", type=float, default=60.0, help="length of a scene, s")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--config", default=None, help="configuration name or path (default: the paper's)")
+    ap.add_argument("--config", default="paper", help="configuration name or path (default: the paper's)")
     args = ap.parse_args(argv)
     if args.scenes < 1 or not args.duration > 0:
         ap.error("--scenes must be >= 1 and --duration > 0")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from arva_es.design import DEFAULT_CONFIG_PATH
+from arva_es.design import PAPER_CONFIG_PATH
 
 GENERATED = Path(__file__).resolve().parents[2] / "firmware" / "generated"
 
@@ -15,7 +15,7 @@ def paper_copy(tmp_path: Path, **replacements: str) -> Path:
 
     The copy keeps the file name so that only the changed values differ in the preambles.
     """
-    text = DEFAULT_CONFIG_PATH.read_text(encoding="utf-8")
+    text = PAPER_CONFIG_PATH.read_text(encoding="utf-8")
     for key, value in replacements.items():
         text, n = re.subn(rf"(?m)^{re.escape(key)}\s*=\s*[^#\n]*", f"{key} = {value} ", text)
         assert n == 1, f"{key} not found exactly once in paper.toml"

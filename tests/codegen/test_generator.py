@@ -16,12 +16,13 @@ from arva_es.errors import DesignRefused
 from .helpers import GENERATED, paper_copy
 
 
-def test_golden_output_matches_committed(paper_design, tmp_path, request):
-    """firmware/generated/ is byte for byte what configs/paper.toml produces."""
+def test_golden_output_matches_committed(default_design, tmp_path, request):
+    """firmware/generated/ is byte for byte what configs/default.toml, the recommended
+    configuration, produces: the library a firmware developer drops in."""
     if request.config.getoption("--update-golden"):
-        generator.write_sources(paper_design, GENERATED)
+        generator.write_sources(default_design, GENERATED)
     out = tmp_path / "gen"
-    generator.write_sources(paper_design, out)
+    generator.write_sources(default_design, out)
     for name in generator.FILES:
         assert (out / name).read_bytes() == (GENERATED / name).read_bytes(), (
             f"{name} differs from firmware/generated/ (run pytest --update-golden or "
@@ -121,8 +122,10 @@ def test_check_exit_codes(tmp_path, capsys):
     assert cli.main(["generate", "--out", str(out), "--check"]) == 1
 
 
-def test_committed_tree_is_current(paper_design):
-    assert generator.check_sources(paper_design, GENERATED) == []
+def test_committed_tree_is_current(default_design, paper_design):
+    """``arva-es generate --check`` passes on the committed tree, and it is not the paper's."""
+    assert generator.check_sources(default_design, GENERATED) == []
+    assert generator.check_sources(paper_design, GENERATED) != []
 
 
 def test_failed_render_leaves_existing_tree(paper_design, tmp_path, monkeypatch):

@@ -28,7 +28,7 @@ def _signs(kind: str, n: int) -> np.ndarray:
 
 
 @pytest.mark.parametrize("kind", ["up", "down", "random"])
-def test_perturbed_values_give_byte_identical_output(paper_design, monkeypatch, kind):
+def test_perturbed_values_give_byte_identical_output(default_design, monkeypatch, kind):
     real_constants, real_math = generator.design_constants, generator._math_constants
 
     def perturb(constants):
@@ -38,9 +38,9 @@ def test_perturbed_values_give_byte_identical_output(paper_design, monkeypatch, 
 
     monkeypatch.setattr(generator, "design_constants", lambda d: perturb(real_constants(d)))
     monkeypatch.setattr(generator, "_math_constants", lambda: perturb(real_math()))
-    perturbed = generator.generate_sources(paper_design)
-    changed = [c for c in generator.design_constants(paper_design) if c.kind == "real"]
-    assert any(c.value != o.value for c, o in zip(changed, real_constants(paper_design)))
+    perturbed = generator.generate_sources(default_design)
+    changed = [c for c in generator.design_constants(default_design) if c.kind == "real"]
+    assert any(c.value != o.value for c, o in zip(changed, real_constants(default_design)))
     for name, text in perturbed.items():
         assert text.encode("utf-8") == (GENERATED / name).read_bytes(), name
 

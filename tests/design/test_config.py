@@ -6,9 +6,9 @@ import sys
 
 import pytest
 
-from arva_es.design.config import DEFAULT_CONFIG_PATH, ConfigError, load_config, parse_config
+from arva_es.design.config import PAPER_CONFIG_PATH, ConfigError, load_config, parse_config
 
-TEXT = DEFAULT_CONFIG_PATH.read_text()
+TEXT = PAPER_CONFIG_PATH.read_text()
 
 
 def _edit(pattern: str, repl: str, count: int = 1) -> str:
@@ -17,8 +17,18 @@ def _edit(pattern: str, repl: str, count: int = 1) -> str:
     return new
 
 
-def test_default_config_is_the_paper():
-    cfg = load_config()
+def test_default_config_is_the_recommended_one():
+    """Without a name the configuration is default.toml, the recommended one (an overlay of
+    tuned.toml, itself of paper.toml), not the paper's."""
+    from arva_es.design.config import DEFAULT_CONFIG_PATH
+    assert DEFAULT_CONFIG_PATH.name == "default.toml"
+    assert load_config() == load_config("default") != load_config("paper")
+    assert load_config().mission.aperture_time_s > 0.0
+    assert load_config("paper").mission.aperture_time_s == 0.0
+
+
+def test_paper_config_is_the_paper():
+    cfg = load_config("paper")
     assert cfg.es.alpha_max == 20.0 and cfg.es.kappa == 0.07 and cfg.es.omega_rad_s == 0.65
     assert (cfg.rates.llc_hz, cfg.rates.es_hz, cfg.rates.arva_hz) == (250, 10, 1)
     assert cfg.scenario.victim_ned_m == (24.0866, 34.0866, -16.8773)
@@ -157,7 +167,7 @@ def test_packaged_configurations_are_found_by_name_from_any_folder(tmp_path, mon
     tuned = (PACKAGED / "tuned.toml").read_text(encoding="utf-8")
     for name in ("tuned", "tuned.toml", "configs/tuned.toml"):
         assert find_config(name).read_text(encoding="utf-8") == tuned, name
-    assert load_config("paper") == load_config()
+    assert load_config("default") == load_config()
     (tmp_path / "tuned").mkdir()                          # a folder of that name does not hide it
     assert find_config("tuned").read_text(encoding="utf-8") == tuned
     mine = tmp_path / "tuned.toml"                        # a file here comes first

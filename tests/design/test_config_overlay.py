@@ -2,7 +2,7 @@
 
 import pytest
 
-from arva_es.design.config import DEFAULT_CONFIG_PATH, load_config, parse_config
+from arva_es.design.config import PAPER_CONFIG_PATH, load_config, parse_config
 from arva_es.design.config_text import key_path, with_values
 from arva_es.errors import ConfigError
 
@@ -47,7 +47,7 @@ def test_an_extends_cycle_is_an_error_not_a_hang(tmp_path):
 
 
 def test_with_values_keeps_comments_and_validates():
-    text = DEFAULT_CONFIG_PATH.read_text(encoding="utf-8")
+    text = PAPER_CONFIG_PATH.read_text(encoding="utf-8")
     new = with_values(text, {"alpha_max": 25.0, "es.kappa": 0.2})
     cfg = parse_config(new)
     assert (cfg.es.alpha_max, cfg.es.kappa) == (25.0, 0.2)
@@ -72,6 +72,6 @@ def test_key_path_names_the_table_of_a_bare_key_once():
 
 
 def test_with_values_can_mark_the_lines_it_writes():
-    from arva_es.design.config import DEFAULT_CONFIG_PATH
-    text = with_values(DEFAULT_CONFIG_PATH.read_text(encoding="utf-8"), {"kappa": 0.1}, comment="tuned")
+    from arva_es.design.config import PAPER_CONFIG_PATH
+    text = with_values(PAPER_CONFIG_PATH.read_text(encoding="utf-8"), {"kappa": 0.1}, comment="tuned")
     assert [line for line in text.splitlines() if line.startswith("kappa =")] == ["kappa = 0.1  # tuned"]

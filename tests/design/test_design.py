@@ -9,9 +9,9 @@ import sys
 import pytest
 
 from arva_es.design import compute_design, parse_config
-from arva_es.design.config import DEFAULT_CONFIG_PATH
+from arva_es.design.config import PAPER_CONFIG_PATH
 
-TEXT = DEFAULT_CONFIG_PATH.read_text()
+TEXT = PAPER_CONFIG_PATH.read_text()
 
 
 def test_default_design_passes_every_check(paper_design):

@@ -4,9 +4,9 @@ import re
 
 import pytest
 
-from arva_es.design.config import DEFAULT_CONFIG_PATH, ConfigError, parse_config
+from arva_es.design.config import PAPER_CONFIG_PATH, ConfigError, parse_config
 
-TEXT = DEFAULT_CONFIG_PATH.read_text()
+TEXT = PAPER_CONFIG_PATH.read_text()
 
 
 def _edit(pattern: str, repl: str) -> str:

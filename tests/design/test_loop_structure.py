@@ -8,14 +8,14 @@ import re
 import numpy as np
 import pytest
 
-from arva_es.design.config import DEFAULT_CONFIG_PATH, LLC, ConfigError, parse_config
+from arva_es.design.config import PAPER_CONFIG_PATH, LLC, ConfigError, parse_config
 from arva_es.design.loop_structure import (
     INTERNAL_MODEL_LOOPS, INTERNAL_MODEL_ORDER, LOOP_ORDER, LOOPS, POSITION_LOOPS, LoopStructure,
     PlantState)
 from arva_es.design.loops import internal_model
 from arva_es.design.rigid_body import INPUT_NAMES, STATE_NAMES, decoupled_subsystems
 
-TEXT = DEFAULT_CONFIG_PATH.read_text()
+TEXT = PAPER_CONFIG_PATH.read_text()
 
 
 @pytest.mark.parametrize("lp", LOOPS, ids=LOOP_ORDER)

@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 
 from arva_es.design import compute_design, parse_config
-from arva_es.design.config import DEFAULT_CONFIG_PATH
+from arva_es.design.config import PAPER_CONFIG_PATH
 from arva_es.design.loop_structure import LOOP_BY_NAME
 from arva_es.design.noise_response import noise_response
 from tests.conftest import require_tool
 
-TEXT = DEFAULT_CONFIG_PATH.read_text()
+TEXT = PAPER_CONFIG_PATH.read_text()
 NOISE_KEYS = ("noise_position_m", "noise_velocity_mps", "noise_angle_rad", "noise_rate_rps")
 
 

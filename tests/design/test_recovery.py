@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from arva_es.design import compute_design, parse_config
-from arva_es.design.config import DEFAULT_CONFIG_PATH
+from arva_es.design.config import PAPER_CONFIG_PATH
 from arva_es.design.recovery import (ENVELOPE_DISTANCE_M, TILT_OVERSHOOT_RAD, envelope_cases,
                                      simulate_recovery)
 from tests.conftest import require_tool
@@ -21,7 +21,7 @@ SLOW_ROTORS = {"motor_tau_up_s": "0.05", "motor_tau_down_s": "0.1"}
 
 
 def paper_with(**values):
-    text = DEFAULT_CONFIG_PATH.read_text()
+    text = PAPER_CONFIG_PATH.read_text()
     for key, value in values.items():
         text, n = re.subn(rf"(?m)^{key} = [^#\n]*", f"{key} = {value} ", text)
         assert n == 1, key

@@ -16,7 +16,8 @@ def test_firmware_metrics_json(capsys):
     require_tool("gcc")
     require_module("unicorn")
     require_module("elftools")
-    rc = cli.main(["firmware-metrics", "--json", "--duration", "2"])
+    # the paper's mission: its first valid sample starts the ES on tick 0, so 2 s hold every tick class
+    rc = cli.main(["firmware-metrics", "--config", "paper", "--json", "--duration", "2"])
     m = json.loads(capsys.readouterr().out)
     assert rc == 0
     assert m["ticks"] == 500

@@ -122,12 +122,13 @@ def classify(found, texts: dict[str, str], records: list[dict]):
 
 
 @pytest.fixture(scope="module")
-def analysed(paper_design, tmp_path_factory):
-    """The violations cppcheck finds in firmware/generated/*.c and the module's C glue,
-    with the texts of the files they are in."""
+def analysed(default_design, tmp_path_factory):
+    """The violations cppcheck finds in firmware/generated/*.c and the module's C glue (of
+    the recommended configuration, whose library is the committed one), with the texts of
+    the files they are in."""
     exe = require_tool("cppcheck")
     work = tmp_path_factory.mktemp("misra")
-    module = px4.render_module(paper_design)
+    module = px4.render_module(default_design)
     for rel, text in module.items():
         # the module's library is firmware/generated/ (analysed there, once)
         if rel.startswith("lib/"):

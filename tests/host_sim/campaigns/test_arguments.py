@@ -14,7 +14,7 @@ import pytest
 
 from arva_es import cli
 from tests.processes import children, kill_parent_and_check_workers_die
-from arva_es.design.config import DEFAULT_CONFIG_PATH
+from arva_es.design.config import PAPER_CONFIG_PATH
 
 #: A small campaign without faults (short runs, nominal starts).
 SPEC = """
@@ -130,7 +130,7 @@ def _folder(tmp_path: Path, lines: list[str]) -> Path:
     out.mkdir()
     (out / "campaign.json").write_text(json.dumps({
         "config_source": "paper", "spec_source": "spec.toml", "runs": 4,
-        "config_text": DEFAULT_CONFIG_PATH.read_text(encoding="utf-8"),
+        "config_text": PAPER_CONFIG_PATH.read_text(encoding="utf-8"),
         "spec_text": _spec(tmp_path).read_text()}))
     (out / "records.jsonl").write_text("".join(lines))
     return out

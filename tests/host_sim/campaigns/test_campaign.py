@@ -121,7 +121,7 @@ def test_wide_spec_is_wider_than_the_default_along_every_axis():
     assert wide.wind_speed_mps.bounds[1] == 10.0 and wide.estimator_scale.bounds[1] == 3.0
     # EMI up to the level the receiver is qualified for (a multiple of the flown level)
     from arva_es.design import load_config
-    cfg = load_config()
+    cfg = load_config("paper")
     assert wide.emi_scale.bounds[1] * cfg.sim.arva_noise_max == pytest.approx(cfg.arva.qualified_noise_max, rel=1e-3)
     assert sorted(f.kind for f in wide.faults) == sorted(KINDS)
     assert all(f.probability >= 0.2 for f in wide.faults)
@@ -235,13 +235,13 @@ def test_local_campaign_writes_records_and_report(local_campaign):
 def test_localisation_off_flies_the_es_alone(tmp_path):
     """campaign.localisation = false: the run is flown without a dig point and says so."""
     require_tool("gcc", "the compiled loop is C")
-    from arva_es.design.config import DEFAULT_CONFIG_PATH
+    from arva_es.design.config import PAPER_CONFIG_PATH
     from arva_es.host_sim.campaigns.report import summarize, summary_text
     from arva_es.host_sim.campaigns.run import run_record
     spec = SPEC.format(duration=30.0).replace("seed = 7", "seed = 7\nlocalisation = false")
-    rec = run_record(3, DEFAULT_CONFIG_PATH.read_text(), spec)
+    rec = run_record(3, PAPER_CONFIG_PATH.read_text(), spec)
     assert rec["mission_outcome"] == "not_flown" and rec["mission"] == {}
-    on = run_record(3, DEFAULT_CONFIG_PATH.read_text(), SPEC.format(duration=30.0))
+    on = run_record(3, PAPER_CONFIG_PATH.read_text(), SPEC.format(duration=30.0))
     assert on["mission"]["dig_estimates"] > 0 and on["digest"] != rec["digest"]
     rep = {**summarize({3: rec}, tmp_path), "out": str(tmp_path), "wall_s": 1.0, "jobs": 1,
            "scheduler": "local processes", "config_hash": "x"}
@@ -308,7 +308,7 @@ def test_records_equal_the_straightforward_path(paper_design):
     require_tool("gcc", "the compiled loop is C")
     import dataclasses
 
-    from arva_es.design.config import DEFAULT_CONFIG_PATH
+    from arva_es.design.config import PAPER_CONFIG_PATH
     from arva_es.host_sim.campaigns.run import run_record
     from arva_es.host_sim.campaigns.spec import DEFAULT_SPEC_PATH, parse_spec
     # 150 s runs, every fault likely and inside them
@@ -317,7 +317,7 @@ def test_records_equal_the_straightforward_path(paper_design):
                  .replace("probability = 0.1\n", "probability = 0.4\n"))
     spec = parse_spec(spec_text)
     assert spec.duration_s == 150.0
-    records = [run_record(i, DEFAULT_CONFIG_PATH.read_text(), spec_text) for i in range(8)]
+    records = [run_record(i, PAPER_CONFIG_PATH.read_text(), spec_text) for i in range(8)]
     assert records == [_straightforward_record(i, paper_design, spec) for i in range(8)]
     flights = {r["es_flight"] for r in records}
     assert flights == {"es_only", "mission"}, flights
@@ -325,7 +325,7 @@ def test_records_equal_the_straightforward_path(paper_design):
     # the localisation off: no ES-only flight alongside, the same records as the plain path too
     off = dataclasses.replace(spec, localisation=False)
     text_off = spec_text.replace("localisation = true", "localisation = false")
-    assert run_record(1, DEFAULT_CONFIG_PATH.read_text(), text_off) == _straightforward_record(1, paper_design, off)
+    assert run_record(1, PAPER_CONFIG_PATH.read_text(), text_off) == _straightforward_record(1, paper_design, off)
 
 
 @pytest.mark.slow
@@ -384,7 +384,8 @@ def test_resume_after_kill_loses_and_duplicates_nothing(local_campaign, tmp_path
     # same draws as the uninterrupted campaign (another duration: compare the scenarios)
     ref = {r["run"]: r["scenario"] for r in _records(out_ref)}
     assert {r["run"]: r["scenario"] for r in recs} == ref
-    # the resumed runs equal a fresh flight of the same runs
+    # the resumed runs equal a fresh flight of the same runs (of the configuration the campaign
+    # was started with: the default, the recommended one)
     from arva_es.design.config import DEFAULT_CONFIG_PATH
     from arva_es.host_sim.campaigns.run import run_record
     fresh = run_record(recs[-1]["run"], DEFAULT_CONFIG_PATH.read_text(), spec.read_text())

@@ -13,10 +13,10 @@ from tests.host_sim.campaigns.test_campaign import _cli, _spec
 
 def test_with_values_sets_each_key_and_keeps_its_comment():
     from arva_es.design import parse_config
-    from arva_es.design.config import DEFAULT_CONFIG_PATH
+    from arva_es.design.config import PAPER_CONFIG_PATH
     from arva_es.errors import ConfigError
     from arva_es.host_sim.campaigns.tune import with_values
-    text = with_values(DEFAULT_CONFIG_PATH.read_text(), {"kappa": 0.11, "lowpass_cutoff_hz": 0.3})
+    text = with_values(PAPER_CONFIG_PATH.read_text(), {"kappa": 0.11, "lowpass_cutoff_hz": 0.3})
     cfg = parse_config(text)
     assert (cfg.es.kappa, cfg.arva.lowpass_cutoff_hz) == (0.11, 0.3)
     assert "kappa = 0.11         # paper" in text          # the comment stays
@@ -71,15 +71,15 @@ def test_two_trials_write_the_tuned_configuration(tmp_path, capsys):
     require_tool("gcc", "the compiled loop is C")
     require_module("optuna")
     from arva_es.design import load_config
-    from arva_es.design.config import DEFAULT_CONFIG_PATH
+    from arva_es.design.config import PAPER_CONFIG_PATH
     spec = _spec(tmp_path, duration=30.0)
     out = tmp_path / "tune"
-    code = _cli("tune", "--spec", spec, "--trials", 2, "--runs", 3, "--jobs", 2, "--min-success", 0.0,
-                "--out", out, "--json", "--no-figures")
+    code = _cli("tune", "--config", "paper", "--spec", spec, "--trials", 2, "--runs", 3, "--jobs", 2,
+                "--min-success", 0.0, "--out", out, "--json", "--no-figures")
     assert code == 0
     res = json.loads((out / "tune.json").read_text())
     assert len(res["trials"]) == 2
-    base = load_config(DEFAULT_CONFIG_PATH)
+    base = load_config(PAPER_CONFIG_PATH)
     assert res["trials"][0]["values"]["kappa"] == base.es.kappa      # trial 0 is the given tuning
     assert res["trials"][0]["values"]["settle_orbits"] == base.es.settle_orbits
     assert res["trials"][1]["values"] != res["trials"][0]["values"]

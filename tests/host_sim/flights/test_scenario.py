@@ -30,8 +30,8 @@ def test_sim_json_smoke(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_sim_refuses_failing_design(tmp_path, capsys):
-    from arva_es.design.config import DEFAULT_CONFIG_PATH
-    text = DEFAULT_CONFIG_PATH.read_text().replace("v_max_mps = 4.0", "v_max_mps = 1.0")
+    from arva_es.design.config import PAPER_CONFIG_PATH
+    text = PAPER_CONFIG_PATH.read_text().replace("v_max_mps = 4.0", "v_max_mps = 1.0")
     cfg = tmp_path / "slow.toml"
     cfg.write_text(text)
     rc = cli_main(["sim", "--config", str(cfg), "--mode", "mil", "--duration", "1", "--out", str(tmp_path / "o")])

@@ -70,10 +70,10 @@ def test_search_survives_estimator_noise_and_wind():
     import re
 
     from arva_es.design import compute_design, parse_config
-    from arva_es.design.config import DEFAULT_CONFIG_PATH
+    from arva_es.design.config import PAPER_CONFIG_PATH
     from arva_es.host_sim.loops.closed_loop import simulate
     from arva_es.host_sim.judging.metrics import compute_metrics
-    text = DEFAULT_CONFIG_PATH.read_text()
+    text = PAPER_CONFIG_PATH.read_text()
     for key, value in {"noise_position_m": "0.02", "noise_velocity_mps": "0.05",
                        "noise_angle_rad": "0.005", "noise_rate_rps": "0.01",
                        "wind_ned_mps": "[4.0, -3.0, 0.5]"}.items():

@@ -19,7 +19,7 @@ def _words(records: np.ndarray) -> np.ndarray:
 def noisy_design():
     """The paper design with realistic estimator noise and a constant wind."""
     from arva_es.design import compute_design, load_config
-    cfg = load_config()
+    cfg = load_config("paper")
     sim = dataclasses.replace(cfg.sim, noise_position_m=0.02, noise_velocity_mps=0.05,
                               noise_angle_rad=0.005, noise_rate_rps=0.01, wind_ned_mps=(3.0, 1.0, 0.0))
     return compute_design(dataclasses.replace(cfg, sim=sim))

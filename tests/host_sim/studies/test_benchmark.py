@@ -20,7 +20,7 @@ def test_benchmark_prints_per_run_wall_time_and_runs_per_core_minute(capsys):
     assert len(re.findall(r"per run: C loop [0-9.]+ s, noise draw [0-9.]+ s, metrics [0-9.]+ s", out)) == 2, out
     assert re.search(r"localisation in the loop: \+-?[0-9.]+ s wall per run \(x[0-9.]+\)", out), out
     assert "SIL 2 s closed loop" in out and "MIL 2 s closed loop" in out
-    assert re.search(r"with the default configuration, runs 0-1: [0-2] of 2 runs \([0-9]+ %\) judged on the "
+    assert re.search(r"with paper, runs 0-1: [0-2] of 2 runs \([0-9]+ %\) judged on the "
                      r"ES-only flight", out), out
     assert re.search(r"CPU-s per run in the worker: [0-9.]+ \(C loop, the mission with the ES-only flight "
                      r"alongside: [0-9.]+; the rest -?[0-9.]+", out), out
