@@ -80,11 +80,26 @@ LM = {
     "FOUR_PI": (4.0 * math.pi, "dipole strength s = 4 pi / c^3"),
 }
 
-#: Return bits of arva_es_locate_push.
-PUSH_BITS = {"ACCEPTED": 0, "REJECTED_FIELD": 1, "REJECTED_POSITION": 2, "ARCHIVED": 3, "THINNED": 4}
-#: Return bits of arva_es_locate_step.
+#: Fixed choices of the tracks (several transmitters, firmware/LOCATE.md "Tracks").
+TRACKS = {
+    "GATE2": (25.0, "a gated fit explains a sample if its weighted residual squared is at most this "
+                    "times the fit's variance factor (5 sigma)"),
+    "DEPTH_K": (1.96, "two fits' depths agree within this many times the sum of their standard deviations (95 %)"),
+}
+#: A fit that refuses this many samples of its identifier in a row loses the identifier: one
+#: EMI outlier is refused, a swapped identifier (every pulse another dipole's) moves on.
+GATE_STRIKES = 3
+#: The receiver's "no track" identifier and its overlap flag (host_sim/plant/pulse_receiver.py).
+NO_TRACK = -1
+FLAG_OVERLAP = 1
+
+#: Return bits of arva_es_locate_push and arva_es_locate_tracks_push (OVERLAP to REBOUND: tracks only).
+PUSH_BITS = {"ACCEPTED": 0, "REJECTED_FIELD": 1, "REJECTED_POSITION": 2, "ARCHIVED": 3, "THINNED": 4,
+             "REJECTED_OVERLAP": 5, "REJECTED_TRACK": 6, "REJECTED_FULL": 7, "REJECTED_RESIDUAL": 8,
+             "OPENED": 9, "REBOUND": 10}
+#: Return bits of arva_es_locate_step and arva_es_locate_tracks_step (MERGED: tracks only).
 STEP_BITS = {"WAITING": 0, "CYCLE_STARTED": 1, "ROWS": 2, "ITERATION": 3, "START_DONE": 4,
-             "PUBLISHED": 5, "FIT_FAILED": 6}
+             "PUBLISHED": 5, "FIT_FAILED": 6, "MERGED": 7}
 #: Values of the state field ``phase``.
 PHASES = {"IDLE": 0, "PASS": 1}
 
@@ -170,6 +185,32 @@ def state_dtype(config):
     return numpy_dtype(state_fields(config))
 
 
+#: Per-slot words of ``arva_es_locate_tracks_t`` (one ``int32_t`` each per slot).
+TRACK_SLOT_FIELDS = (
+    ("used", "nonzero: the slot holds a transmitter's fit"),
+    ("ident", "receiver track identifier the slot listens to (NO_TRACK: none)"),
+    ("heard", "clock of the last sample stored in the slot"),
+    ("strikes", "samples of its identifier the slot's fit refused in a row"),
+    ("have_est", "nonzero once the slot's fit published an estimate"),
+)
+#: Scalar words of ``arva_es_locate_tracks_t``.
+TRACK_WORDS = (
+    ("clock", "samples accepted by arva_es_locate_tracks_push (saturates)"),
+    ("current", "slot whose fit cycle is running (-1: none)"),
+    ("next", "first slot tried for the next cycle (round robin)"),
+    ("merges", "slots freed because their fit was another slot's transmitter"),
+)
+
+
+def tracks_dtype(config):
+    """numpy record of ``arva_es_locate_tracks_t`` (float build): the per-slot words, the
+    scalar words, then one fit state and one estimate per slot (all 4-byte words)."""
+    n = config.locate.max_transmitters
+    return np.dtype([(name, "<i4", (n,)) for name, _ in TRACK_SLOT_FIELDS]
+                    + [(name, "<i4") for name, _ in TRACK_WORDS]
+                    + [("fit", state_dtype(config), (n,)), ("est", ESTIMATE_DTYPE, (n,))])
+
+
 ESTIMATE_DTYPE = numpy_dtype(ESTIMATE_FIELDS)
 
 
@@ -195,6 +236,9 @@ def constants(design) -> list[Constant]:
         _int("N_DEPTHS", s["depths"], "start depths"),
         _int("N_STARTS", s["starts"], "starts per cycle: warm start + 3 axes per depth"),
         _int("WORK_HZ", loc.work_hz, "rate the caller runs arva_es_locate_step at, Hz"),
+        _int("MAX_TRANSMITTERS", loc.max_transmitters, "tracks localised at once (slots of arva_es_locate_tracks_t)"),
+        _int("GATE_STRIKES", GATE_STRIKES, "refused samples in a row after which a fit loses its identifier"),
+        _real("MERGE_RADIUS", loc.merge_radius_m, "largest confidence radius of a fit that can be merged, m"),
         _real("SPACING2", loc.archive_spacing_m ** 2, "squared archive spacing, m^2"),
         _real("RING_SPACING2", loc.ring_spacing_m ** 2,
               "squared distance to the last stored sample below which a sample is not stored, m^2"),
@@ -208,7 +252,7 @@ def constants(design) -> list[Constant]:
         _real("MAX_FIELD", arva.max_field, "largest accepted field (as arva.max_field)"),
         _real("POS_LIMIT", INPUT_LIMITS["position"], "largest accepted |position component|, m"),
     ]
-    for name, (value, doc) in LM.items():
+    for name, (value, doc) in {**LM, **TRACKS}.items():
         out.append(_real(name, value, doc))
     for i, depth in enumerate(loc.start_depths_m):
         out.append(_real(f"DEPTH_{i}", depth, f"start depth {i} below the strongest sample, m"))
@@ -239,6 +283,7 @@ def context(design) -> dict:
         "state_fields": state_fields(design.config), "estimate_fields": ESTIMATE_FIELDS,
         "push_bits": PUSH_BITS, "step_bits": STEP_BITS, "phases": PHASES,
         "n_axes": len(START_AXES),
+        "track_slot_fields": TRACK_SLOT_FIELDS, "track_words": TRACK_WORDS, "flag_overlap": FLAG_OVERLAP,
         "rot_window_bits": rot_window_bits(),
     }}
 

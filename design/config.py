@@ -217,6 +217,10 @@ class Locate:
                                     doc="a fit whose reduced chi-square exceeds this is inconsistent with the "
                                         "noise the receiver is qualified for: published without a radius")
     work_hz: int = _f(1, 1000, unit="Hz", doc="rate at which the caller runs the work step (divides rates.llc_hz)")
+    max_transmitters: int = _f(1, 8, doc="transmitters (receiver tracks) localised at once, one fit each")
+    merge_radius_m: float = _f(0.01, 10.0, unit="m",
+                               doc="two tracks' fits are one transmitter only if both confidence radii "
+                                   "are at most this and their regions meet (half the smallest spacing told apart)")
 
 
 @dataclass(frozen=True)

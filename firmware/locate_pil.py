@@ -19,7 +19,8 @@ from .emulator import CortexM4Emulator, EmulationError
 ESTIMATE_DTYPE = spec.ESTIMATE_DTYPE
 #: Target harness and the functions the emulator calls (kept by the linker).
 PIL_HARNESS = "locate_pil.c"
-PIL_ENTRY_POINTS = ("pil_locate_init", "pil_locate_push", "pil_locate_step")
+PIL_ENTRY_POINTS = ("pil_locate_init", "pil_locate_push", "pil_locate_step",
+                    "pil_tracks_init", "pil_tracks_push", "pil_tracks_step")
 
 
 def build_pil_image(design, opt: str = "O2", sources=None):
@@ -72,3 +73,46 @@ class LocatePIL:
         estimate[...] = np.frombuffer(self._emu.read(addr, ESTIMATE_DTYPE.itemsize),
                                       dtype=ESTIMATE_DTYPE).reshape(())
         return bits
+
+
+class LocateTracksPIL:
+    """The Cortex-M4F build of the tracks under unicorn (interface of
+    host_sim/controllers/locate_tracks_ref.py); ``last_instructions`` as :class:`LocatePIL`."""
+
+    name = "pil"
+
+    def __init__(self, design, opt: str = "O2", sources=None, image=None):
+        self.image = build_pil_image(design, opt=opt, sources=sources) if image is None else image
+        self._emu = CortexM4Emulator(self.image.elf, count_instructions=True)
+        self.dtype = spec.tracks_dtype(design.config)
+        names = ("pil_tracks_state", "pil_locate_pos", "pil_locate_field", "pil_tracks_track",
+                 "pil_tracks_flags")
+        sym = {n: self._emu.symbol(n) for n in names}
+        if sym["pil_tracks_state"].size != self.dtype.itemsize:
+            raise EmulationError(f"pil_tracks_state is {sym['pil_tracks_state'].size} bytes in the ARM "
+                                 f"image, {self.dtype.itemsize} in codegen/locate.py")
+        self._addr = {n: s.address for n, s in sym.items()}
+        self.last_instructions = 0
+        self.init()
+
+    def _call(self, fn: str) -> int:
+        r = self._emu.call(fn)
+        self.last_instructions = self._emu.last_instructions
+        return int(r)
+
+    def init(self) -> None:
+        self._call("pil_tracks_init")
+
+    def state(self) -> np.ndarray:
+        raw = self._emu.read(self._addr["pil_tracks_state"], self.dtype.itemsize)
+        return np.frombuffer(raw, dtype=self.dtype).reshape(()).copy()
+
+    def push(self, pos_ned, field, track: int, flags: int) -> int:
+        self._emu.write(self._addr["pil_locate_pos"], np.asarray(pos_ned, np.float32).tobytes())
+        self._emu.write(self._addr["pil_locate_field"], np.float32(field).tobytes())
+        self._emu.write(self._addr["pil_tracks_track"], np.int32(track).tobytes())
+        self._emu.write(self._addr["pil_tracks_flags"], np.uint32(flags).tobytes())
+        return self._call("pil_tracks_push")
+
+    def step(self) -> int:
+        return self._call("pil_tracks_step")

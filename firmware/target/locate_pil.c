@@ -1,6 +1,6 @@
 /* Harness of the localisation unit for the unicorn PIL (firmware/locate_pil.py): the state,
-   the estimate and the push arguments live in globals the host writes, and two argument-less
-   wrappers call the unit on them (a few instructions of call overhead each). */
+   the estimate and the push arguments live in globals the host writes, and argument-less
+   wrappers call the unit, or its tracks, on them (a few instructions of call overhead each). */
 #include <stdint.h>
 
 #include "arva_es_locate.h"
@@ -23,6 +23,26 @@ uint32_t pil_locate_push(void)
 uint32_t pil_locate_step(void)
 {
     return arva_es_locate_step(&pil_locate_state, &pil_locate_estimate);
+}
+
+arva_es_locate_tracks_t pil_tracks_state;
+int32_t pil_tracks_track;
+uint32_t pil_tracks_flags;
+
+void pil_tracks_init(void)
+{
+    arva_es_locate_tracks_init(&pil_tracks_state);
+}
+
+uint32_t pil_tracks_push(void)
+{
+    return arva_es_locate_tracks_push(&pil_tracks_state, pil_locate_pos, pil_locate_field,
+                                      pil_tracks_track, pil_tracks_flags);
+}
+
+uint32_t pil_tracks_step(void)
+{
+    return arva_es_locate_tracks_step(&pil_tracks_state);
 }
 
 int main(void)

@@ -93,11 +93,12 @@ class LocateReference:
 
     name = "mil"
 
-    def __init__(self, design):
+    def __init__(self, design, state: np.ndarray | None = None):
         self.k = {c.name[len("LOCATE_"):]: (f32(c.value) if c.kind == "real" else int(c.value))
                   for c in spec.constants(design)}
         self.dtype = spec.state_dtype(design.config)
-        self.s = np.zeros((), self.dtype)
+        # a 0-d view into a tracks record (one slot's fit), or a record of its own
+        self.s = np.zeros((), self.dtype) if state is None else state
         k = self.k
         self.rp = np.array([[k[f"R_P_{i}_{j}"] for j in range(3)] for i in range(3)], f32)
         self.op = np.array([k[f"O_P_{i}"] for i in range(3)], f32)
@@ -107,31 +108,49 @@ class LocateReference:
     # ------------------------------------------------------------------ interface
 
     def init(self) -> None:
-        self.s = np.zeros((), self.dtype)
+        self.s[...] = np.zeros((), self.dtype)
 
     def state(self) -> np.ndarray:
         return self.s.copy()
 
     def push(self, pos_ned, field) -> int:
-        s, k = self.s, self.k
         h = f32(field)
+        pos = np.asarray(pos_ned, f32)
+        rejected = self.sample_check(pos, h)
+        if rejected:
+            return rejected
+        return self.store(self.to_plane(pos), *self.condition(h))
+
+    def sample_check(self, pos, h) -> int:
+        """REJECTED_FIELD or REJECTED_POSITION if the sample is not used, else 0."""
+        k = self.k
         if not (h >= k["MIN_FIELD"] and h <= k["MAX_FIELD"]):
             return PUSH["REJECTED_FIELD"]
-        pos = np.asarray(pos_ned, f32)
         for x in pos:
             if not (x >= -k["POS_LIMIT"] and x <= k["POS_LIMIT"]):
                 return PUSH["REJECTED_POSITION"]
+        return 0
+
+    def to_plane(self, pos) -> np.ndarray:
         d = pos - self.op
         rp = self.rp
-        pp = np.array([(rp[0, j] * d[0] + rp[1, j] * d[1]) + rp[2, j] * d[2] for j in range(3)], f32)
+        return np.array([(rp[0, j] * d[0] + rp[1, j] * d[1]) + rp[2, j] * d[2] for j in range(3)], f32)
+
+    def condition(self, h):
+        """``(y, w)``: the conditioned sample and its weight."""
+        k = self.k
+        y = ONE / cbrtf(h)
+        qn = k["FIELD_NOISE"] / h
+        e = y * np.sqrt(qn * qn + k["REL2"])
+        return y, THREE / np.sqrt(e * e + k["POS_VAR9"])
+
+    def store(self, pp, y, w) -> int:
+        """Store a valid sample: anchor, thinning, ring, archive; the push bits."""
+        s, k = self.s, self.k
         if s["anchor_set"] == 0:
             s["anchor"][:] = pp
             s["anchor_set"] = 1
         p = pp - s["anchor"]
-        y = ONE / cbrtf(h)
-        qn = k["FIELD_NOISE"] / h
-        e = y * np.sqrt(qn * qn + k["REL2"])
-        w = THREE / np.sqrt(e * e + k["POS_VAR9"])
         bits = PUSH["ACCEPTED"]
         if s["ring_count"] > 0:
             dx, dy, dz = p - s["ring_last"]

@@ -52,3 +52,37 @@ class LocateSIL:
         return int(self.lib.arva_es_locate_step(
             self._sp, self.ffi.from_buffer("arva_es_locate_estimate_t *", buf,
                                            require_writable=True)))
+
+
+class LocateTracksSIL:
+    """The host build of the tracks (cffi); the state lives in a numpy record."""
+
+    name = "sil"
+
+    def __init__(self, design, cache_dir=None, module=None):
+        if module is None:
+            module = load_library(design, cache_dir)
+        self.ffi, self.lib = module.ffi, module.lib
+        self.dtype = spec.tracks_dtype(design.config)
+        if self.ffi.sizeof("arva_es_locate_tracks_t") != self.dtype.itemsize:
+            raise RuntimeError(f"arva_es_locate_tracks_t is {self.ffi.sizeof('arva_es_locate_tracks_t')} "
+                               f"bytes in C, {self.dtype.itemsize} in codegen/locate.py")
+        self._state = np.zeros(1, self.dtype)
+        self._tp = self.ffi.from_buffer("arva_es_locate_tracks_t *", self._state, require_writable=True)
+        self._pos = np.zeros(3, np.float32)
+        self._posp = self.ffi.from_buffer("float *", self._pos)
+        self.init()
+
+    def init(self) -> None:
+        self.lib.arva_es_locate_tracks_init(self._tp)
+
+    def state(self) -> np.ndarray:
+        return self._state.reshape(()).copy()
+
+    def push(self, pos_ned, field, track: int, flags: int) -> int:
+        self._pos[:] = np.asarray(pos_ned, dtype=np.float32)
+        return int(self.lib.arva_es_locate_tracks_push(self._tp, self._posp, float(np.float32(field)),
+                                                       int(track), int(flags)))
+
+    def step(self) -> int:
+        return int(self.lib.arva_es_locate_tracks_step(self._tp))

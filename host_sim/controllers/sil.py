@@ -61,7 +61,8 @@ def locate_cdef(sources: dict[str, str]) -> str:
     functions = [" ".join(m.group(0).split())
                  for m in _PROTOTYPE.finditer(sources["arva_es_locate.h"])]
     return ("typedef struct { ...; } arva_es_locate_state_t;\n"
-            "typedef struct { ...; } arva_es_locate_estimate_t;\n" + "\n".join(functions) + "\n")
+            "typedef struct { ...; } arva_es_locate_estimate_t;\n"
+            "typedef struct { ...; } arva_es_locate_tracks_t;\n" + "\n".join(functions) + "\n")
 
 
 #: The C files of the library that are compiled (headers are found through the include path).
