@@ -1,10 +1,11 @@
-"""``arva-es tune``: search the ES tuning for the fastest search a campaign still flies safely."""
+"""``arva-es tune``: search the ES tuning and the mission for the fastest search a campaign still flies safely."""
 
 from __future__ import annotations
 
 from .common import DEFAULT_CONFIG
 
-HELP = "search the ES tuning for the fastest find (median time to find) a campaign flies safely"
+HELP = ("search the ES tuning and the mission for the fastest find (median time to find) a campaign "
+        "flies safely; writes an overlay of --config")
 
 
 def add_arguments(parser) -> None:
@@ -20,6 +21,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--jobs", type=int, default=None, metavar="J", help="worker processes (default: all cores)")
     parser.add_argument("--scheduler", metavar="ADDRESS", default=None,
                         help="Dask scheduler, as for campaign (default: local processes)")
+    parser.add_argument("--max-minutes", type=float, default=None, metavar="M",
+                        help="start no trial after M minutes (the one under way completes; default: no limit)")
     parser.add_argument("--out", metavar="DIR", default="out/tune", help="tuning folder")
     parser.add_argument("--json", action="store_true",
                         help="print the result as one JSON object (the line per trial still goes to stderr)")
@@ -33,4 +36,4 @@ def run(args) -> int:
     from arva_es.host_sim.campaigns.tune import tune
     return tune(Path(args.out), trials=args.trials, config=args.config, spec=args.spec, runs=args.runs,
                 min_success=args.min_success, seed=args.seed, jobs=args.jobs, scheduler=args.scheduler,
-                as_json=args.json, figures=not args.no_figures)
+                max_minutes=args.max_minutes, as_json=args.json, figures=not args.no_figures)

@@ -1,16 +1,19 @@
-"""``arva-es tune``: search the ES tuning for the fastest find that a campaign still flies safely.
+"""``arva-es tune``: search the tuning and the mission for the fastest find that a campaign still flies safely.
 
-Each trial (optuna's multivariate TPE sampler, seeded) writes a configuration with new ES
-parameters (:data:`SPACE`: the orbit alpha_max, the gain kappa*alpha, omega, the alpha-filter
-lambda, the ARVA low-pass cutoff, and the orbit schedule's alpha_near/alpha_max,
-settle_step_m and settle_orbits), computes its design, and flies a campaign of ``--runs``
-runs of the spec in ``--out/trial-NNN`` (records and report as ``arva-es campaign`` writes
-them).  The objective is the mission's: the median time to find over all runs (a run not
+Each trial (optuna's multivariate TPE sampler, seeded) writes a configuration with new values
+(:data:`SPACE`): the ES (:data:`ES_SPACE`: the orbit alpha_max, the gain kappa*alpha, omega,
+the alpha-filter lambda, the ARVA low-pass cutoff, and the orbit schedule's
+alpha_near/alpha_max, settle_step_m and settle_orbits) and the mission (:data:`MISSION_SPACE`:
+the first-signal rule, the strip resume and the aperture pattern), computes its design, and
+flies a campaign of ``--runs`` runs of the spec in ``--out/trial-NNN`` (records and report as
+``arva-es campaign`` writes them).  The objective is the mission's: the median time to find over all runs (a run not
 found counts as the campaign duration); a trial whose design fails its checks, that held a
 confidently wrong dig point in any run, or whose found rate is below ``--min-success``, is
 infeasible and is ranked behind every feasible one (by its found rate).  The best
-configuration is written to ``--out/tuned.toml``, with a header that says what was tuned, on
-which spec and how many runs, and the result with its Wilson lower bound; every trial goes to
+configuration is written to ``--out/tuned.toml`` as an overlay of the start (``extends``:
+only the values the search changed, so the two cannot drift apart), with a header that says
+what was tuned, on which spec and how many runs, and the result with its Wilson lower bound;
+every trial goes to
 ``--out/tune.json`` and one line per trial to stderr, with the found rate's Wilson 95 % lower
 bound against the target.  Feasibility judged on few runs is flagged: a trial whose found
 rate passes ``--min-success`` while the Wilson lower bound does not may be luck.
@@ -32,7 +35,7 @@ import sys
 import time
 from pathlib import Path
 
-from arva_es.design.config import parse_config, read_config_text
+from arva_es.design.config import EXTENDS, PACKAGED, find_config, packaged_configs, parse_config, read_config_text
 from arva_es.design.config_text import key_path, with_values
 from arva_es.errors import InputError
 from arva_es.files import write_json_atomic, write_text_atomic
@@ -43,7 +46,7 @@ from .run import design_of
 from .runner import MANIFEST, check_runs, fly_campaign, read_records, workers
 from .spec import CampaignSpecError, parse_spec, read_spec_text
 
-#: Searched parameters: (name, low, high, log scale); a float unless low and high are ints.
+#: Searched ES parameters: (name, low, high, log scale); a float unless low and high are ints.
 #: The gain is searched as kappa*alpha_max, the gain of the orbit-averaged gradient descent
 #: (docs/design-notes/tuning.md), so that the orbit size and the descent's speed are two
 #: independent choices; kappa = kappa_alpha / alpha_max.  The ranges hold the paper's tuning
@@ -56,9 +59,25 @@ from .spec import CampaignSpecError, parse_spec, read_spec_text
 #: (firmware/CONTROLLER.md): the small orbit alpha_near = ratio * alpha_max, flown once the
 #: loiter centre moved at most settle_step_m (up to 1.5 m, below release_step_m) over each of
 #: settle_orbits orbits.
-SPACE = (("alpha_max", 1.0, 40.0, True), ("kappa_alpha", 0.2, 5.0, True), ("omega_rad_s", 0.3, 0.68, True),
+ES_SPACE = (("alpha_max", 1.0, 40.0, True), ("kappa_alpha", 0.2, 5.0, True), ("omega_rad_s", 0.3, 0.68, True),
          ("alpha_filter_lambda_s", 1.0, 60.0, True), ("lowpass_cutoff_hz", 0.05, 0.31, True),
-         ("alpha_near_ratio", 0.1, 1.0, True), ("settle_step_m", 0.1, 1.5, True), ("settle_orbits", 1, 4, False))
+            ("alpha_near_ratio", 0.1, 1.0, True), ("settle_step_m", 0.1, 1.5, True), ("settle_orbits", 1, 4, False))
+#: Searched mission parameters, as :data:`ES_SPACE`; low False and high True: a switch.  The
+#: first signal: any valid sample (the paper's rule, margin 0) or one above detect_margin x the
+#: qualified EMI (above the EMI floor, 1.26 x: check detection; at most 6 x keeps every reading
+#: above it within half a strip spacing of a 15 m deep victim), detect_samples readings in a row
+#: (a count of valid samples under the paper's rule).  The strip resume: after 30 s without a
+#: signal (six receiver silences of es.signal_timeout_s) up to 86400 s (never, the paper's).  The
+#: aperture pattern: off (the paper's mission) or at most aperture_time_s (one turn of the orbit
+#: at the design depth, 40 s with the shipped pattern values, must fit: check aperture) for fits
+#: whose radius is at most aperture_entry_radius_m.  A value a switch makes moot (the margin of
+#: the paper's rule, the pattern's values when it is off) is not written.
+MISSION_SPACE = (("detect_above_floor", False, True, False), ("detect_margin", 1.3, 6.0, True),
+                 ("detect_samples", 1, 5, False), ("strip_resume_s", 30.0, 86400.0, True),
+                 ("aperture_on", False, True, False), ("aperture_time_s", 45.0, 180.0, True),
+                 ("aperture_entry_radius_m", 1.0, 8.0, True))
+#: Every searched parameter.
+SPACE = ES_SPACE + MISSION_SPACE
 #: Significant digits of a written value: a configuration a person can read, the same for the
 #: starting values (kappa * alpha / alpha gives the paper's 0.07 back, not 0.07000000000000001).
 DIGITS = 4
@@ -74,15 +93,30 @@ def _number(config_text: str, key: str) -> float:
     return float(getattr(getattr(parse_config(config_text), table), name))
 
 
+def _within(name: str, value: float) -> float:
+    """``value`` clamped into ``name``'s range in :data:`SPACE`: the stand-in of a value a
+    switch makes moot, so that optuna accepts trial 0."""
+    lo, hi = next((lo, hi) for n, lo, hi, _ in SPACE if n == name)
+    return min(max(value, lo), hi)
+
+
 def start_params(config_text: str) -> dict[str, float]:
-    """The searched parameters (:data:`SPACE`) of a configuration: its own tuning, trial 0."""
+    """The searched parameters (:data:`SPACE`) of a configuration: its own tuning and mission, trial 0."""
     n = {key: _number(config_text, key) for key in ("kappa", "alpha_max", "alpha_near", "omega_rad_s",
                                                      "alpha_filter_lambda_s", "lowpass_cutoff_hz",
-                                                     "settle_step_m", "settle_orbits")}
+                                                     "settle_step_m", "settle_orbits", "detect_margin",
+                                                     "detect_samples", "strip_resume_s", "aperture_time_s",
+                                                     "aperture_entry_radius_m")}
     return {"alpha_max": n["alpha_max"], "kappa_alpha": _rounded(n["kappa"] * n["alpha_max"]),
             "omega_rad_s": n["omega_rad_s"], "alpha_filter_lambda_s": n["alpha_filter_lambda_s"],
             "lowpass_cutoff_hz": n["lowpass_cutoff_hz"], "alpha_near_ratio": _rounded(n["alpha_near"] / n["alpha_max"]),
-            "settle_step_m": n["settle_step_m"], "settle_orbits": int(n["settle_orbits"])}
+            "settle_step_m": n["settle_step_m"], "settle_orbits": int(n["settle_orbits"]),
+            "detect_above_floor": n["detect_margin"] > 0.0,
+            "detect_margin": _within("detect_margin", n["detect_margin"]),
+            "detect_samples": int(n["detect_samples"]), "strip_resume_s": n["strip_resume_s"],
+            "aperture_on": n["aperture_time_s"] > 0.0,
+            "aperture_time_s": _within("aperture_time_s", n["aperture_time_s"]),
+            "aperture_entry_radius_m": n["aperture_entry_radius_m"]}
 
 
 def _rounded(x: float) -> float:
@@ -92,15 +126,25 @@ def _rounded(x: float) -> float:
 def config_values(params: dict[str, float]) -> dict[str, float]:
     """The configuration's ``key = value`` lines of the searched parameters ``params``.
 
-    ``alpha_near = alpha_near_ratio * alpha_max`` (at most alpha_max: rounding is monotonic).
+    ``alpha_near = alpha_near_ratio * alpha_max`` (at most alpha_max: rounding is monotonic);
+    ``detect_margin`` 0 under the paper's rule (``detect_above_floor`` False), and
+    ``aperture_time_s`` 0 with the pattern off (``aperture_on`` False), the values these
+    switches make moot left out (the configuration keeps its own).
     """
     alpha = _rounded(params["alpha_max"])
-    return {"alpha_max": alpha, "kappa": _rounded(params["kappa_alpha"] / alpha),
-            "omega_rad_s": _rounded(params["omega_rad_s"]),
-            "alpha_filter_lambda_s": _rounded(params["alpha_filter_lambda_s"]),
-            "lowpass_cutoff_hz": _rounded(params["lowpass_cutoff_hz"]),
-            "alpha_near": _rounded(min(1.0, params["alpha_near_ratio"]) * alpha),
-            "settle_step_m": _rounded(params["settle_step_m"]), "settle_orbits": int(params["settle_orbits"])}
+    values = {"alpha_max": alpha, "kappa": _rounded(params["kappa_alpha"] / alpha),
+              "omega_rad_s": _rounded(params["omega_rad_s"]),
+              "alpha_filter_lambda_s": _rounded(params["alpha_filter_lambda_s"]),
+              "lowpass_cutoff_hz": _rounded(params["lowpass_cutoff_hz"]),
+              "alpha_near": _rounded(min(1.0, params["alpha_near_ratio"]) * alpha),
+              "settle_step_m": _rounded(params["settle_step_m"]), "settle_orbits": int(params["settle_orbits"]),
+              "detect_margin": _rounded(params["detect_margin"]) if params["detect_above_floor"] else 0.0,
+              "detect_samples": int(params["detect_samples"]),
+              "strip_resume_s": _rounded(params["strip_resume_s"]),
+              "aperture_time_s": _rounded(params["aperture_time_s"]) if params["aperture_on"] else 0.0}
+    if params["aperture_on"]:
+        values["aperture_entry_radius_m"] = _rounded(params["aperture_entry_radius_m"])
+    return values
 
 
 def trial_config(config_text: str, params: dict[str, float]) -> str:
@@ -109,9 +153,14 @@ def trial_config(config_text: str, params: dict[str, float]) -> str:
 
 
 def suggest(trial) -> dict[str, float]:
-    """A trial's parameters, drawn by optuna over :data:`SPACE`."""
-    return {name: (trial.suggest_int(name, lo, hi) if isinstance(lo, int) and isinstance(hi, int)
-                   else trial.suggest_float(name, lo, hi, log=log)) for name, lo, hi, log in SPACE}
+    """A trial's parameters, drawn by optuna over :data:`SPACE` (a switch as a category)."""
+    def one(name, lo, hi, log):
+        if isinstance(lo, bool):
+            return trial.suggest_categorical(name, [False, True])
+        if isinstance(lo, int) and isinstance(hi, int):
+            return trial.suggest_int(name, lo, hi)
+        return trial.suggest_float(name, lo, hi, log=log)
+    return {name: one(name, lo, hi, log) for name, lo, hi, log in SPACE}
 
 
 def trial_value(records: dict, duration_s: float, min_found: float) -> tuple[float, dict]:
@@ -190,14 +239,16 @@ def tuned_header(best: dict, trials: int, config_source: str, spec, min_success:
     import textwrap
     median = ("-" if best["median_time_to_find_s"] is None else f"{best['median_time_to_find_s']:.1f} s"
               if best["median_run_found"] else "beyond the run (the median run is not found)")
-    space = ", ".join(f"{name} in [{lo:g}, {hi:g}]" for name, lo, hi, _ in SPACE)
+    space = ", ".join(f"{name} on or off" if isinstance(lo, bool) else f"{name} in [{lo:g}, {hi:g}]"
+                      for name, lo, hi, _ in SPACE)
     paragraphs = [
-        "Written by `arva-es tune`: the ES tuning with the lowest median time to find (first signal to "
-        "the held dig point that stays within 0.5 m, over all runs) among the tunings whose campaign "
+        "Written by `arva-es tune`: the ES tuning and mission with the lowest median time to find (first "
+        "signal to the held dig point that stays within 0.5 m, over all runs) among those whose campaign "
         f"found the victim in at least {100 * min_success:g} % of the runs and was never confidently wrong.",
         f"Started from {config_source}; each of {trials} trial(s) flew {best['runs']} runs of the "
         f"campaign spec {spec.source or 'the packaged default'} ({spec.duration_s:g} s runs).",
-        f"Searched (kappa as kappa_alpha / alpha_max, alpha_near as a ratio of alpha_max): {space}.",
+        f"Searched (kappa as kappa_alpha / alpha_max, alpha_near as a ratio of alpha_max, detect_margin "
+        f"0 unless detect_above_floor, aperture_time_s 0 unless aperture_on): {space}.",
         f"Result, trial {best['trial'] + 1}: " + ", ".join(f"{k} = {v:g}" for k, v in best["values"].items())
         + f"; found {best['found']}/{best['runs']} (Wilson 95 % lower bound {100 * best['found_wilson95_low']:.1f} %, "
         f"target {100 * min_success:g} %), confidently wrong {best['confidently_wrong']}, median time to find {median}.",
@@ -205,25 +256,68 @@ def tuned_header(best: dict, trials: int, config_source: str, spec, min_success:
     if best["few_runs"]:
         paragraphs.append(f"Few runs: the lower bound is below {100 * min_success:g} %; fly a larger campaign "
                           "(arva-es campaign --config tuned.toml --runs 1000) before trusting it.")
-    paragraphs.append("Lines marked 'tuned' were set by the search; every other value and comment is the "
-                      "starting configuration's.")
+    paragraphs.append("An overlay of the start (extends): it sets only the values the search changed, each "
+                      "with the start's value beside it; every other value, and the reason for it, is the "
+                      "start's.")
     lines = [line for p in paragraphs
              for line in textwrap.wrap(p, 92, break_long_words=False, break_on_hyphens=False)]
     return "".join(f"# {line}\n" for line in lines) + "\n"
 
 
-def tuned_text(config_text: str, values: dict, header: str) -> str:
-    """The start configuration with the tuned values (each marked) under ``header``: the
-    start's own leading comment block, which describes the start, is dropped."""
-    text = with_values(config_text, values, comment="tuned")
-    body = text.splitlines(keepends=True)
-    first = next((k for k, line in enumerate(body) if line.strip() and not line.lstrip().startswith("#")), len(body))
-    return header + "".join(body[first:])
+def extends_of(config: str | None, out: Path) -> str:
+    """What an overlay in ``out`` names as its base to stand on the configuration ``--config``
+    names: a packaged configuration by its name (``paper``), a file by its path relative to
+    ``out`` (an overlay's ``extends`` is resolved from its own folder)."""
+    import os
+    path = Path(str(find_config(config))).resolve()
+    for name in packaged_configs():
+        if Path(str(PACKAGED / f"{name}.toml")).resolve() == path:
+            return name
+    return Path(os.path.relpath(path, out.resolve())).as_posix()
+
+
+def tuned_text(config_text: str, extends: str, values: dict, header: str) -> str:
+    """The overlay ``extends = extends`` that sets the values of ``values`` that differ from
+    ``config_text``'s (the start's), each with the start's value in its comment, under
+    ``header``.
+
+    Parameters
+    ----------
+    config_text : str
+        The start configuration (a full file or itself an overlay).
+    extends : str
+        How the overlay names the start (:func:`extends_of`).
+    values : dict
+        The tuned configuration values (:func:`config_values`).
+    header : str
+        The comment block on top (:func:`tuned_header`).
+
+    Returns
+    -------
+    str
+        TOML text whose configuration is ``with_values(config_text, values)``.
+    """
+    import tomlkit
+    start = parse_config(config_text)
+    doc = tomlkit.document()
+    doc.add(EXTENDS, extends)
+    for name, value in values.items():
+        table, key = key_path(name).split(".", 1)
+        old = getattr(getattr(start, table), key)
+        if old == value:
+            continue
+        if table not in doc:
+            doc.add(tomlkit.nl())
+            doc.add(table, tomlkit.table())
+        item = tomlkit.item(value)
+        item.comment(f"tuned; start: {old:g}")
+        doc[table].add(key, item)
+    return header + tomlkit.dumps(doc)
 
 
 def tune(out: Path, *, trials: int, config: str | None = None, spec: str | None = None, runs: int = 200,
          min_success: float = 0.99, seed: int = 0, jobs: int | None = None, scheduler: str | None = None,
-         as_json: bool = False, figures: bool = True) -> int:
+         max_minutes: float | None = None, as_json: bool = False, figures: bool = True) -> int:
     """``arva-es tune``: the search of the module docstring into ``out``.
 
     Parameters
@@ -233,7 +327,8 @@ def tune(out: Path, *, trials: int, config: str | None = None, spec: str | None 
     trials : int
         Tunings tried, in [1, MAX_TRIALS]; the first is ``config``'s own.
     config, spec : str, optional
-        Start configuration (a file or a packaged name) and the campaign spec each trial flies.
+        Start configuration (a file or a packaged name; default the recommended one), which
+        ``tuned.toml`` is an overlay of, and the campaign spec each trial flies.
     runs : int
         Campaign runs per trial, in [1, MAX_RUNS].
     min_success : float
@@ -242,6 +337,9 @@ def tune(out: Path, *, trials: int, config: str | None = None, spec: str | None 
         Seed of the optimiser.
     jobs, scheduler
         As for ``arva-es campaign``.
+    max_minutes : float, optional
+        No trial starts after this many minutes (the one under way completes): a search that
+        must end by a time.
     as_json, figures : bool
 
     Returns
@@ -255,9 +353,12 @@ def tune(out: Path, *, trials: int, config: str | None = None, spec: str | None 
     check_runs(runs)
     if not 0.0 <= min_success <= 1.0:
         raise InputError(f"--min-success must be in [0, 1], got {min_success}")
+    if max_minutes is not None and not (math.isfinite(max_minutes) and max_minutes > 0.0):
+        raise InputError(f"--max-minutes must be a positive number of minutes, got {max_minutes}")
     scheduler = check_scheduler(scheduler)
     jobs = workers(jobs, scheduler, runs, "tune")
     config_text, config_source = read_config_text(config)
+    extends = extends_of(config, out)
     spec_text, spec_source = read_spec_text(spec)
     parsed = parse_spec(spec_text, source=spec_source)
     if (out / "tune.json").exists():
@@ -274,7 +375,12 @@ def tune(out: Path, *, trials: int, config: str | None = None, spec: str | None 
     study = optuna.create_study(direction="minimize", sampler=sampler, pruner=pruner)
     study.enqueue_trial(start_params(config_text))   # the starting tuning is trial 0
     done = []
+    started = time.perf_counter()
     for i in range(trials):
+        if done and max_minutes is not None and time.perf_counter() - started >= 60.0 * max_minutes:
+            print(f"arva-es tune: --max-minutes {max_minutes:g} reached after {len(done)} of {trials} trials",
+                  file=sys.stderr, flush=True)
+            break
         trial = study.ask()
         params = suggest(trial)
         values = config_values(params)
@@ -310,10 +416,11 @@ def tune(out: Path, *, trials: int, config: str | None = None, spec: str | None 
         print(trial_line(i, trials, summary, values, min_success), file=sys.stderr, flush=True)
     complete = [t for t in done if not t["stopped"]] or done    # a stopped trial flew fewer runs
     best = min(complete, key=lambda t: t["objective"])
-    result = {"best": best, "trials": done, "min_success": min_success, "runs_per_trial": runs}
+    result = {"best": best, "trials": done, "min_success": min_success, "runs_per_trial": runs,
+              "wall_s": time.perf_counter() - started}
     if best["feasible"] and not best["stopped"]:
-        header = tuned_header(best, trials, config_source, parsed, min_success)
-        write_text_atomic(out / "tuned.toml", tuned_text(config_text, best["values"], header))
+        header = tuned_header(best, len(done), config_source, parsed, min_success)
+        write_text_atomic(out / "tuned.toml", tuned_text(config_text, extends, best["values"], header))
         from .report import write_report
         folder = Path(best["folder"])
         text = with_values(config_text, best["values"])

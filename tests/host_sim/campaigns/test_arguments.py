@@ -164,7 +164,9 @@ def test_tune_bounds_its_trials_and_runs(tmp_path, capsys):
                        (["--trials", "2", "--runs", "1000001"], "--runs"),
                        (["--trials", "2", "--min-success", "1.5"], "--min-success"),
                        (["--trials", "2", "--jobs", "0"], "--jobs"),
-                       (["--trials", "2", "--scheduler", "nope"], "--scheduler")):
+                       (["--trials", "2", "--scheduler", "nope"], "--scheduler"),
+                       (["--trials", "2", "--max-minutes", "0"], "--max-minutes"),
+                       (["--trials", "2", "--max-minutes", "nan"], "--max-minutes")):
         _refused(capsys, ["tune", "--spec", spec, "--out", tmp_path / "t", *argv], word)
     assert not (tmp_path / "t").exists()
 
