@@ -65,7 +65,9 @@ def measure_locate(design, inputs: np.ndarray, progress=None) -> dict:
     est = np.zeros((), spec.ESTIMATE_DTYPE)
     out: dict = {"work_hz": design.config.locate.work_hz, "duration_s": duration,
                  "state_bytes": int(spec.state_dtype(design.config).itemsize),
-                 "estimate_bytes": int(spec.ESTIMATE_DTYPE.itemsize)}
+                 "estimate_bytes": int(spec.ESTIMATE_DTYPE.itemsize),
+                 "max_transmitters": design.config.locate.max_transmitters,
+                 "tracks_state_bytes": int(spec.tracks_dtype(design.config).itemsize)}
     for opt in OPT_LEVELS:
         unit = LocatePIL(design, opt=opt)
         push, steps = [], {}
@@ -106,7 +108,9 @@ def measure_locate(design, inputs: np.ndarray, progress=None) -> dict:
 def format_locate(m: dict) -> str:
     """Human-readable lines of :func:`measure_locate`'s result."""
     lines = [f"localisation unit (arva_es_locate): work step at {m['work_hz']} Hz over "
-             f"{m['duration_s']:.0f} s, state {m['state_bytes']} B (caller-owned RAM)"]
+             f"{m['duration_s']:.0f} s, state {m['state_bytes']} B (caller-owned RAM)",
+             f"tracks (arva_es_locate_tracks_t, locate.max_transmitters = {m['max_transmitters']}): "
+             f"{m['tracks_state_bytes']} B caller-owned RAM, a fit state and an estimate per slot"]
     for opt in OPT_LEVELS:
         e = m[opt]
         lines.append(f"-{opt}: push mean {e['push']['mean']} max {e['push']['max']}; "

@@ -35,3 +35,6 @@ def test_measure_locate_over_a_search(paper_design):
         assert all(v > 0 for v in e["stack_bytes"].values())
         assert 0 < e["cpu_share_pct"] < 100
     assert "instructions per second of flight" in format_locate(m)
+    n = paper_design.config.locate.max_transmitters
+    assert m["tracks_state_bytes"] == n * (m["state_bytes"] + m["estimate_bytes"] + 20) + 16
+    assert f"{m['tracks_state_bytes']} B caller-owned RAM" in format_locate(m)
