@@ -14,7 +14,8 @@
  * host_sim/loops/locate_run.py LocateFeed is (firmware/CONTROLLER.md, "Where the dig point comes
  * from"): the latest published estimate goes into each input before the tick, the sample the
  * tick accepted is pushed with that tick's position after it, and the work step runs on every
- * locate_every-th tick (tick 0 included).
+ * locate_every-th tick (tick 0 included).  It calls the unit's tracks (firmware/LOCATE.md,
+ * "Tracks") with the receiver's one transmitter as track 0: slot 0 makes the single unit's calls.
  *
  * The ES-only flight of a mission (host_sim/campaigns/run.py fly_and_judge) is the same run
  * with the localisation off: the controller's inputs differ only in the dig fields (zero),
@@ -141,7 +142,7 @@ static void cl_locate_fill(arva_es_input_t *in, const arva_es_locate_estimate_t 
 /* LocateFeed.after_tick: push the accepted sample of tick k at its mission-frame position
  * (the input's less the output's shift, in float), step on the work ticks and record what was
  * published. */
-static void cl_locate_after_tick(cl_run_t *r, arva_es_locate_state_t *loc,
+static void cl_locate_after_tick(cl_run_t *r, arva_es_locate_tracks_t *loc,
                                  arva_es_locate_estimate_t *est, int *have, int32_t k,
                                  const arva_es_input_t *in, const arva_es_output_t *out)
 {
@@ -149,13 +150,14 @@ static void cl_locate_after_tick(cl_run_t *r, arva_es_locate_state_t *loc,
         float pos[3];
         for (int i = 0; i < 3; ++i)
             pos[i] = in->pos_ned_m[i] - out->nav_shift_ned_m[i];
-        const uint32_t bits = arva_es_locate_push(loc, pos, in->field_strength);
+        const uint32_t bits = arva_es_locate_tracks_push(loc, pos, in->field_strength, 0, 0u);
         if (r->first_sample_tick < 0 && (bits & ARVA_ES_LOCATE_PUSH_ACCEPTED))
             r->first_sample_tick = k;
     }
     if (k % r->locate_every == 0) {
         ++r->locate_calls;
-        if (arva_es_locate_step(loc, est) & ARVA_ES_LOCATE_STEP_PUBLISHED) {
+        if (arva_es_locate_tracks_step(loc) & ARVA_ES_LOCATE_STEP_PUBLISHED) {
+            *est = loc->est[0];
             *have = 1;
             r->estimate_tick[r->n_estimates] = k;
             r->estimates[r->n_estimates] = *est;
@@ -285,7 +287,7 @@ int32_t cl_run(cl_run_t *r)
 {
     cl_world_t w, e;                            /* the mission's world; the ES-only one once apart */
     arva_es_input_t in, es_in;
-    arva_es_locate_state_t *loc = r->locate_state;  /* ~6 kB: the caller's, off the stack */
+    arva_es_locate_tracks_t *loc = r->locate_state;  /* ~6 kB a track: the caller's, off the stack */
     arva_es_locate_estimate_t est;
     int have_est = 0;
     const int with_es = r->es_only && r->locate_every > 0;
@@ -303,7 +305,7 @@ int32_t cl_run(cl_run_t *r)
     r->first_sample_tick = -1;
     memset(&est, 0, sizeof est);
     if (r->locate_every > 0)
-        arva_es_locate_init(loc);
+        arva_es_locate_tracks_init(loc);
     memcpy(w.x, r->x0, sizeof w.x);
     memcpy(w.meas, r->meas0, sizeof w.meas);
     w.have_last = 0;

@@ -113,7 +113,7 @@ typedef struct {
     int32_t n_estimates;
     int32_t locate_calls;
     int32_t first_sample_tick;
-    arva_es_locate_state_t *locate_state;
+    arva_es_locate_tracks_t *locate_state;
     double flip_free_rad;
     int32_t es_only;
     double *es_true_state;
@@ -313,7 +313,7 @@ def simulate_compiled(design, duration_s: float, seed: int = 1, faults: FaultSce
     if r.es_only:
         es_arrays = _BUFFERS.record_arrays("es_only", n) if reuse_buffers else _arrays(n)
         r.es_true_state, r.es_inputs, r.es_outputs = _pointers(ffi, es_arrays)
-    locate_state = ffi.new("arva_es_locate_state_t *") if every else ffi.NULL
+    locate_state = ffi.new("arva_es_locate_tracks_t *") if every else ffi.NULL
     r.locate_state = locate_state
     wall0, cpu0 = time.perf_counter(), time.process_time()
     flown = int(mod.lib.cl_run(r))

@@ -16,11 +16,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from arva_es.codegen.layout import STATUS_ARVA_ACCEPTED
-from arva_es.codegen.locate import ESTIMATE_DTYPE, LM, STEP_BITS
+from arva_es.codegen.locate import ESTIMATE_DTYPE, LM, PUSH_BITS, STEP_BITS
 
 #: A dig point within this distance of the transmitter's projection counts as found (m).
 DIG_TOLERANCE_M = 0.5
 _PUBLISHED = 1 << STEP_BITS["PUBLISHED"]
+_OPENED = 1 << PUSH_BITS["OPENED"]
 
 
 @dataclass
@@ -37,6 +38,27 @@ class LocateTrack:
         return self.estimates[-1] if len(self.estimates) else None
 
 
+class OneTrack:
+    """A tracks implementation (``init``, ``push(pos, h, track, flags)``, ``step()``,
+    ``state``) behind the single unit's interface: the receiver's one transmitter is track 0
+    (firmware/LOCATE.md, "Tracks"), so slot 0 makes the unit's calls and gives its bits."""
+
+    def __init__(self, tracks):
+        self.tracks = tracks
+
+    def init(self) -> None:
+        self.tracks.init()
+
+    def push(self, pos_ned, field) -> int:
+        return self.tracks.push(pos_ned, field, 0, 0) & ~_OPENED
+
+    def step(self, estimate: np.ndarray) -> int:
+        bits = self.tracks.step()
+        if bits & _PUBLISHED:
+            estimate[...] = self.tracks.state()["est"][0]
+        return bits
+
+
 class LocateFeed:
     """The caller of the localisation unit, one controller tick at a time.
 
@@ -44,14 +66,15 @@ class LocateFeed:
     ----------
     design : design.Design
     unit : optional
-        A localisation implementation (``init``, ``push``, ``step``); default the host build
-        (:class:`host_sim.locate_sil.LocateSIL`).
+        A localisation implementation (``init``, ``push``, ``step``); default the host build's
+        tracks with the one transmitter as track 0 (:class:`OneTrack` of
+        :class:`host_sim.locate_sil.LocateTracksSIL`), as the compiled loop calls them.
     """
 
     def __init__(self, design, unit=None):
         if unit is None:
-            from arva_es.host_sim.controllers.locate_sil import LocateSIL
-            unit = LocateSIL(design)
+            from arva_es.host_sim.controllers.locate_sil import LocateTracksSIL
+            unit = OneTrack(LocateTracksSIL(design))
         self.unit = unit
         self.every = design.rates.llc_hz // design.config.locate.work_hz
         self.dt = design.rates.ts_llc

@@ -107,7 +107,9 @@ def test_localisation_in_the_loop_same_bits_as_the_python_loop(noisy_design):
     """The compiled loop as the localisation's caller (push, work step, dig point into the next
     input) against the Python loop with LocateFeed, under every fault kind: the same inputs and
     outputs word for word, the same published estimates on the same ticks, the mission enters
-    DIG, and the campaign's mission verdict of both runs is the same."""
+    DIG, and the campaign's mission verdict of both runs is the same.  Both loops call the
+    localisation's tracks with the one transmitter as track 0: the single unit replayed over
+    the flight's samples publishes the same estimates, bit for bit."""
     require_tool("gcc", "the compiled loop is C")
     require_module("cffi")
     from arva_es.host_sim.campaigns.run import judge_mission
@@ -128,6 +130,11 @@ def test_localisation_in_the_loop_same_bits_as_the_python_loop(noisy_design):
     assert (a.calls, a.first_sample_s) == (b.calls, b.first_sample_s) == (8000, 0.0)
     np.testing.assert_array_equal(a.time_s, b.time_s)
     assert len(a.estimates) >= 5 and a.estimates.tobytes() == b.estimates.tobytes()
+    from arva_es.host_sim.controllers.locate_sil import LocateSIL
+    from arva_es.host_sim.loops.locate_run import run_localisation
+    single = run_localisation(noisy_design, got.inputs, got.outputs, unit=LocateSIL(noisy_design))
+    np.testing.assert_array_equal(single.time_s, a.time_s)
+    assert single.estimates.tobytes() == a.estimates.tobytes() and single.calls == a.calls
     assert (got.inputs["dig_valid"] == 1).any(), "the dig point reached the controller"
     assert (status_mode(got.outputs["status"]) == MODE_DIG).any(), "the mission entered DIG"
     verdict = judge_mission(got, noisy_design, "success", False)
