@@ -229,3 +229,80 @@ def test_reference_equals_host_build_on_one_track(paper_design):
             assert ref.step() == sil.step() == single.step(est)
     assert ref.state().tobytes() == sil.state().tobytes()
     assert ref.state()["fit"][0].tobytes() == single.state().tobytes()
+
+
+def _invariants(state, n):
+    used = state["used"] != 0
+    live = state["ident"][used & (state["ident"] != NO_TRACK)]
+    assert len(set(live.tolist())) == len(live), state["ident"]       # one slot per identifier
+    assert np.all(state["ident"][~used] == NO_TRACK) and np.all(state["have_est"][~used] == 0)
+    assert -1 <= state["current"] < n and (state["current"] < 0 or used[state["current"]])
+    assert 0 <= state["next"] < n and np.all(state["strikes"] < 3)
+
+
+def test_hostile_reports_are_defined_and_the_reference_agrees(four_design, four_sil):
+    """More identifiers than slots, identifiers at the int32 limits, random flag words, NaN,
+    infinite, subnormal and out-of-range fields and positions mixed into a real scene: the
+    reference and the host build agree on every return value and state word, and the slots
+    stay consistent (one slot per identifier, a free slot holds nothing)."""
+    calls, _ = _scene(four_design, "swap")
+    rng = np.random.default_rng(11)
+    hostile = []
+    for c in calls[:4000]:
+        hostile.append(c)
+        if c is not STEP and rng.random() < 0.5:
+            pos = c.pos_ned.copy()
+            kind = rng.integers(6)
+            field, track, flags = c.field, int(rng.integers(0, 9)), int(rng.integers(0, 2 ** 32, dtype=np.uint64)) & ~1
+            if kind == 1:
+                field = float(rng.choice([np.nan, np.inf, -np.inf, 1e-45, 1e30, -1.0]))
+            elif kind == 2:
+                pos[int(rng.integers(3))] = np.float32(rng.choice([np.nan, np.inf, 1e9]))
+            elif kind == 3:
+                track = int(rng.choice([2 ** 31 - 1, -2 ** 31, -2]))
+            elif kind == 4:
+                flags |= 1
+            hostile.append(type(c)(pos, field, track, flags, c.sources))
+    ref = LocateTracksReference(four_design)
+    for u in (ref, four_sil):
+        u.init()
+    n = four_design.config.locate.max_transmitters
+    opened = 0
+    for i, c in enumerate(hostile):
+        if c is STEP:
+            bits = [ref.step(), four_sil.step()]
+        else:
+            bits = [ref.push(c.pos_ned, c.field, c.track, c.flags),
+                    four_sil.push(c.pos_ned, c.field, c.track, c.flags)]
+            opened += bool(bits[0] & PUSH["OPENED"])
+        assert bits[0] == bits[1], (i, bits)
+        if i % 50 == 0 or c is not STEP:
+            s = ref.state()
+            assert s.tobytes() == four_sil.state().tobytes(), i
+            _invariants(s, n)
+    assert opened > 2 * n                # nine identifiers recycled the four slots
+
+
+def test_one_slot_a_new_identifier_goes_to_the_fit_that_explains_it_else_is_refused(paper_design):
+    """max_transmitters = 1: after a confident fit, a new identifier (the receiver lost and
+    reopened the track) whose sample the fit explains takes the slot over (REBOUND); a sample
+    of another dipole under a new identifier finds no slot (REJECTED_FULL, nothing changes)."""
+    from arva_es.host_sim.controllers.locate_sil import LocateTracksSIL
+    geo = paper_design.geometry
+    victim = np.array([*geo.victim_plane[:2], 5.0])
+    path = search_path(victim[:2], geo.start_plane[:2], 30, 60)
+    pos, field = samples(paper_design, victim, geo.moment_dir_ned, path, seed=2)
+    u = LocateTracksSIL(paper_design)
+    for p, h in zip(pos, field):
+        u.push(p, h, 5, 0)
+        for _ in range(25):
+            u.step()
+    s = u.state()
+    assert s["have_est"][0] and s["est"][0]["radius_m"] <= paper_design.config.locate.merge_radius_m
+    other_pos, other_field = samples(paper_design, victim + [3.0, 0.0, 0.0], (0.0, 0.0, 1.0), path[-3:], seed=4)
+    before = u.state().tobytes()
+    assert u.push(other_pos[0], other_field[0], 6, 0) == PUSH["REJECTED_FULL"]
+    assert u.state().tobytes() == before
+    same_pos, same_field = samples(paper_design, victim, geo.moment_dir_ned, path[-3:], seed=5)
+    assert u.push(same_pos[0], same_field[0], 7, 0) & (PUSH["ACCEPTED"] | PUSH["REBOUND"]) == PUSH["REBOUND"] | PUSH["ACCEPTED"]
+    assert u.state()["ident"][0] == 7
