@@ -51,8 +51,32 @@ virtual wchar_t xor xor_eq main
 
 #: Age limits of the estimator topics before the module treats them as lost, microseconds.
 #: Chosen from PX4's publication rates (attitude and rates at the IMU rate, local position
-#: at >= 50 Hz): a few missed publications are tolerated, a stalled estimator is not.
-MAX_AGE_US = {"rates": 20_000, "attitude": 50_000, "local_position": 100_000}
+#: at >= 50 Hz) and measured on the samples' own time (timestamp_sample): a few missed
+#: publications are tolerated, a stalled estimator is not; the rates no older than three of
+#: the controller's 4 ms ticks (full control ticks on a fresh gyro sample anyway).
+MAX_AGE_US = {"rates": 12_000, "attitude": 50_000, "local_position": 100_000}
+
+#: Reference-only mode ticks on vehicle_local_position: at most this many 4 ms slots on one
+#: sample (EKF2 publishes at 50-250 Hz: 1-5 slots); after a longer gap the rest are skipped
+#: (counted) rather than flown in a burst.
+MAX_TICKS_PER_SAMPLE = 8
+
+#: Outside the mode the work item wakes on the commander's requests and the receiver's
+#: samples, and for housekeeping (registration retries, parameters, `stop`) at IDLE_HZ.
+IDLE_HZ = 10
+
+#: setpoint_config.timeout_ms: 25 of the controller's ticks without a setpoint.  PX4 documents
+#: the field as its setpoint watchdog; the commander at PX4_COMMIT does not read it, and there
+#: the arming-check timeout (3 missed 300 ms requests) is what catches a silent module.
+SETPOINT_TIMEOUT_MS = 100
+
+#: `stop` while the mode flies: the module asks the commander for Hold and flies on until the
+#: switch, at most this long, then exits anyway (the arming-check timeout takes over).
+HOLD_WAIT_US = 1_000_000
+
+#: The module's own watchdog: Hold once the controller has not ticked in the mode for this
+#: long (10 ticks; checked by the localisation's work item on every run, 20 ms at 50 Hz).
+TICK_WATCHDOG_US = 40_000
 
 #: Tolerances of the verification-only parameters against the compiled values (parameters
 #: are float32; these are far above one ULP and far below anything that matters in flight).
@@ -313,6 +337,12 @@ class ModuleSpec:
     dig_point_max_age_us: int
     locate_queue_length: int
     estimator_hold_us: int
+    max_ticks_per_sample: int
+    idle_hz: int
+    idle_us: int
+    setpoint_timeout_ms: int
+    hold_wait_us: int
+    tick_watchdog_us: int
     dig_point_phases: tuple
     dig_inputs: tuple
     status_input_invalid_bit: int
@@ -369,7 +399,9 @@ def module_spec(design, name: str = DEFAULT_NAME) -> ModuleSpec:
         locate_period_us=1_000_000 // work_hz, dig_point_hz=DIG_POINT_HZ,
         dig_point_interval_us=1_000_000 // DIG_POINT_HZ, dig_point_max_age_s=DIG_POINT_MAX_AGE_S,
         dig_point_max_age_us=1_000_000 * DIG_POINT_MAX_AGE_S, locate_queue_length=LOCATE_QUEUE_LENGTH,
-        estimator_hold_us=ESTIMATOR_HOLD_US,
+        estimator_hold_us=ESTIMATOR_HOLD_US, max_ticks_per_sample=MAX_TICKS_PER_SAMPLE,
+        idle_hz=IDLE_HZ, idle_us=1_000_000 // IDLE_HZ, setpoint_timeout_ms=SETPOINT_TIMEOUT_MS,
+        hold_wait_us=HOLD_WAIT_US, tick_watchdog_us=TICK_WATCHDOG_US,
         dig_point_phases=DIG_POINT_PHASES, dig_inputs=DIG_INPUTS,
         status_input_invalid_bit=STATUS_INPUT_INVALID.bit_length() - 1,
         status_mode_shift=STATUS_MODE_SHIFT, status_mode_mask=(1 << STATUS_MODE_BITS) - 1,

@@ -197,11 +197,29 @@ def logger_topics(design) -> str:
 #: HOVER_CHECK_S to see the search back over the dig point.
 LOCATE_FAULT = (200.0, 5.0)
 
+#: What ends each mode's flight once its ``--duration`` is flown (outside the analysed window):
+#: full control, the controller's work item stalled for good (``arva_search stall``: its last
+#: thrust and torque stay published; the module's watchdog must hand over); reference only,
+#: ``arva_search stop`` in the mode (the module asks for Hold and exits after the switch).
+END_FAULT = {"full": "stall", "reference": "stop"}
+#: Simulated seconds flown after the end fault, for PX4's reaction to be logged.
+END_FAULT_S = 3.0
+#: The hand-over bound the check holds the module to: PX4's rate controller in charge (full
+#: control) or Hold in force (reference only) within this long after the module's last tick.
+#: The module's watchdog (codegen.px4.TICK_WATCHDOG_US) plus two of its runs and the
+#: commander's reaction; the arming-check timeout alone takes 0.95-1.25 s.
+HANDOVER_BOUND_S = 0.3
+#: Simulated second after the entry at which `work_queue status` and the module's status
+#: (its perf counters) are read in the mode.
+THREADS_AT_S = 30.0
+
 
 def fly(design, build: Path, work: Path, mode: str, duration_s: float, speed: float,
-        locate_fault: tuple[float, float] | None = None) -> Path:
+        locate_fault: tuple[float, float] | None = None, end_fault: str | None = None) -> Path:
     """One flight in Search mode, with the localisation stopped for ``locate_fault`` =
-    (start, length) s after the entry if given; returns its ULog."""
+    (start, length) s after the entry if given, and ``end_fault`` (``stall`` or ``stop``) once
+    ``duration_s`` is flown; `work_queue status` and the module's status are kept beside the
+    log (``threads_*.txt``); returns its ULog."""
     if work.exists():
         shutil.rmtree(work)
     work.mkdir(parents=True)
@@ -233,10 +251,16 @@ def fly(design, build: Path, work: Path, mode: str, duration_s: float, speed: fl
         sitl.wait_for("the take-off", lambda: (sitl.field("vehicle_status", "nav_state") == NAV_AUTO_LOITER
                                                and (sitl.field("vehicle_local_position", "z") or 0.0)
                                                < start_d + 0.3), 120)
+        (work / "threads_outside.txt").write_text(sitl.cmd("work_queue", "status", check=False)
+                                                  + sitl.cmd("arva_search", "status", check=False))
         sitl.cmd("commander", "mode", "ext1")
         sitl.wait_for("the Search mode", lambda: sitl.field("vehicle_status", "nav_state") == NAV_EXTERNAL1, 30)
         t0 = sitl.sim_time_s()
         wall = duration_s / max(speed, 0.1) * 4.0 + 120.0
+        if duration_s > THREADS_AT_S:
+            sitl.wait_for(f"{THREADS_AT_S:g} s in Search", lambda: sitl.sim_time_s() >= t0 + THREADS_AT_S, wall, 0.2)
+            (work / "threads_search.txt").write_text(sitl.cmd("work_queue", "status", check=False)
+                                                     + sitl.cmd("arva_search", "status", check=False))
         if locate_fault is not None:   # stopped for at least `length` simulated seconds
             start, length = locate_fault
             sitl.wait_for(f"{start:g} s in Search", lambda: sitl.sim_time_s() >= t0 + start, wall, 0.2)
@@ -247,6 +271,12 @@ def fly(design, build: Path, work: Path, mode: str, duration_s: float, speed: fl
         sitl.wait_for(f"{duration_s:g} s in Search", lambda: sitl.sim_time_s() >= t0 + duration_s + 2.0,
                       wall, 2.0)
         (work / "arva_search_status.txt").write_text(sitl.cmd("arva_search", "status", check=False))
+        if end_fault is not None:
+            t_fault = sitl.sim_time_s()
+            sitl.cmd("arva_search", end_fault, check=False)
+            (work / "end_fault.json").write_text(json.dumps({"fault": end_fault, "t_command_s": t_fault}) + "\n")
+            sitl.wait_for(f"{END_FAULT_S:g} s after {end_fault}",
+                          lambda: sitl.sim_time_s() >= t_fault + END_FAULT_S, wall, 0.2)
     finally:
         sitl.close()
     logs = sorted(work.rglob("*.ulg"))
@@ -366,6 +396,35 @@ def locate_fault_figures(data: dict, t_entry_s: float, dig_threshold_m: float) -
     return out
 
 
+def handover_figures(data: dict, t_entry_s: float, duration_s: float | None) -> dict:
+    """The end of the module's control after ``duration_s`` (the end fault): its last tick
+    (``arva_tick``), then when the commander left the Search mode (``vehicle_status``) and
+    when PX4's rate controller was back in charge (``vehicle_control_mode``), both counted
+    from that tick, and whether any tick came after the switch."""
+    out = {"handover_last_tick_s": None, "handover_mode_left_s": None, "handover_rates_s": None,
+           "handover_nav_state": None, "handover_ticks_after": None}
+    ticks, status, control = data.get("arva_tick"), data.get("vehicle_status"), data.get("vehicle_control_mode")
+    if duration_s is None or ticks is None or status is None or control is None:
+        return out
+    t_tick = ticks["timestamp"] * 1e-6 - t_entry_s
+    t_st = status["timestamp"] * 1e-6 - t_entry_s
+    left = (t_st > duration_s) & (status["nav_state"] != NAV_EXTERNAL1)
+    if not left.any():
+        return out
+    t_left = float(t_st[left][0])
+    before = t_tick <= t_left
+    if not before.any():
+        return out
+    last = float(t_tick[before][-1])
+    t_cm = control["timestamp"] * 1e-6 - t_entry_s
+    rates = (t_cm >= last) & control["flag_control_rates_enabled"].astype(bool)
+    out.update(handover_last_tick_s=last, handover_mode_left_s=t_left - last,
+               handover_rates_s=float(t_cm[rates][0]) - last if rates.any() else None,
+               handover_nav_state=int(status["nav_state"][left][0]),
+               handover_ticks_after=int(np.count_nonzero(t_tick > t_left + 0.01)))
+    return out
+
+
 def analyse(design, ulog_path: Path, duration_s: float | None = None) -> dict:
     """Figures of one flight from the entry into Search: the mission (:func:`mission_figures`),
     the dig point (:func:`dig_point_figures`), and over the extremum-seeking part (up to the
@@ -409,7 +468,8 @@ def analyse(design, ulog_path: Path, duration_s: float | None = None) -> dict:
             "t_box1_s": box[1.0], "final_centre_error_m": float(err[-1]),
             "min_centre_error_m": float(np.nanmin(err)),
             **mission, **dig_point_figures(design, data, t_entry, duration_s),
-            **locate_fault_figures(data, t_entry, design.config.mission.dig_radius_m)}
+            **locate_fault_figures(data, t_entry, design.config.mission.dig_radius_m),
+            **handover_figures(data, t_entry, duration_s)}
 
 
 def dig_point_track(design, data: dict, t_entry_s: float, duration_s: float | None = None):
@@ -502,7 +562,7 @@ def cmd_fly(args) -> int:
     for mode in args.modes:
         t_wall = time.monotonic()
         try:
-            ulog = fly(design, build, runs / mode, mode, args.duration, args.speed, fault)
+            ulog = fly(design, build, runs / mode, mode, args.duration, args.speed, fault, END_FAULT[mode])
             r = analyse(design, ulog, args.duration)
         except (RuntimeError, TimeoutError) as exc:
             print(f"px4_sitl_check: {mode}: FAILED to fly: {exc}", file=sys.stderr)
@@ -538,6 +598,12 @@ def cmd_fly(args) -> int:
                 "DIG entered again on the first confident fit after the restart": (
                     back is not None and back <= 5 * step),
                 "never withdrawn otherwise": r["stale_elsewhere"] is False})
+        rates_in, left_in = r["handover_rates_s"], r["handover_mode_left_s"]
+        checks.update({
+            f"Hold after `{END_FAULT[mode]}`": r["handover_nav_state"] == NAV_AUTO_LOITER,
+            f"PX4's controllers in charge within {HANDOVER_BOUND_S:g} s of the last tick": (
+                rates_in is not None and left_in is not None and max(rates_in, left_in) <= HANDOVER_BOUND_S),
+            "no tick after the switch": r["handover_ticks_after"] == 0})
         ok = all(checks.values())
         passed, failed = passed + ok, failed + (not ok)
         print(f"{mode:9s}  DIG at {_fmt(r['t_dig_entry_s'])} (over it at {_fmt(r['t_dig_over_s'])}, "
@@ -559,6 +625,8 @@ def cmd_fly(args) -> int:
                  f"replay: {replayed.mismatched_words} of {replayed.compared_words} words differ over "
                  f"{replayed.compared_ticks} of {replayed.logged_ticks} ticks ({replayed.entries} entries, "
                  f"{replayed.unchecked_ticks} unchecked)  ")
+              + f"{END_FAULT[mode]}: mode left {_s2(r['handover_mode_left_s'])} and rate control on "
+              f"{_s2(r['handover_rates_s'])} after the last tick (nav_state {r['handover_nav_state']})  "
               + f"({r['flown_s']:.0f} s flown, {r['wall_s']:.0f} s wall; log {ulog})  "
               + ("passed" if ok else "FAILED: not " + ", not ".join(k for k, v in checks.items() if not v)))
     (runs / "results.json").parent.mkdir(parents=True, exist_ok=True)

@@ -57,6 +57,9 @@ typedef struct { int32_t dig_valid; float dig_plane_m[2]; float dig_radius_m; fl
   arva_px4_dig_input_t;
 uint32_t arva_px4_dig_input(const arva_px4_dig_point_t *dp, unsigned flight, uint64_t now_us,
                             uint64_t max_age_us, arva_px4_dig_input_t *out);
+typedef struct { uint64_t next_us; uint32_t skipped; } arva_px4_pacer_t;
+uint32_t arva_px4_pace(arva_px4_pacer_t *pacer, uint64_t sample_us, uint32_t period_us,
+                       uint32_t max_ticks);
 """
 
 BAD_POSITION, BAD_VELOCITY, BAD_ATTITUDE, BAD_RATES = 1, 2, 4, 8
@@ -470,3 +473,59 @@ def test_module_rides_through_transients_and_refuses_arming_into_search(module_f
     assert "arva_px4_estimator_gate(&_estimator_gate, _last_convert_flags" in cpp
     assert "reply.mode_req_prevent_arming = true;" in cpp
     assert f"#define ARVA_PX4_ESTIMATOR_HOLD_US {HOLD_US}u" in module_files["arva_px4_design.h"]
+
+
+def _pace(ffi, lib, stamps, max_ticks, period=4000):
+    pacer = ffi.new("arva_px4_pacer_t *")
+    ticks = [lib.arva_px4_pace(pacer, t, period, max_ticks) for t in stamps]
+    return ticks, pacer
+
+
+def test_pace_gyro_at_the_design_rate_ticks_once_a_sample(conv):
+    ffi, lib = conv
+    t0 = 10_000_000
+    ticks, pacer = _pace(ffi, lib, [t0 + 4000 * k for k in range(1000)], 1)
+    assert ticks == [1] * 1000 and pacer.skipped == 0 and pacer.next_us == t0 + 4000 * 1000
+
+
+def test_pace_faster_gyro_keeps_the_average_rate(conv):
+    """400 Hz samples: 250 ticks a second, each on the first sample in its slot."""
+    ffi, lib = conv
+    t0 = 2_500
+    stamps = [t0 + 2500 * k for k in range(400)]
+    ticks, pacer = _pace(ffi, lib, stamps, 1)
+    assert sum(ticks) == 250 and pacer.skipped == 0
+    ticked = [t for t, n in zip(stamps, ticks) if n]
+    slots = [t0 + 4000 * k for k in range(250)]
+    lateness = [t - s for t, s in zip(ticked, slots)]
+    assert min(lateness) == 0 and max(lateness) < 2500     # never early, less than a sample late
+
+
+def test_pace_position_at_100_hz_runs_the_slots_since_the_last_sample(conv):
+    ffi, lib = conv
+    stamps = [1_000_000 + 10_000 * k for k in range(100)]
+    ticks, pacer = _pace(ffi, lib, stamps, 8)
+    assert ticks[0] == 1 and set(ticks[1:]) == {2, 3} and sum(ticks) == 1 + (stamps[-1] - stamps[0]) // 4000
+    assert pacer.skipped == 0
+
+
+def test_pace_gap_skips_instead_of_bursting(conv):
+    ffi, lib = conv
+    # a 50 ms gap in the gyro: the late sample ticks its slot (56 ms), the 11 before it passed
+    # over (12-52 ms) are skipped, and the grid goes on at 60 ms
+    ticks, pacer = _pace(ffi, lib, [4000, 8000, 58_000, 62_000], 1)
+    assert ticks == [1, 1, 1, 1] and pacer.skipped == 11 and pacer.next_us == 64_000
+    # reference only: at most 8 on one sample
+    ticks, pacer = _pace(ffi, lib, [4000, 4000 + 20 * 4000], 8)
+    assert ticks == [1, 8] and pacer.skipped == 12
+
+
+def test_pace_repeated_early_and_zero_stamps_tick_nothing(conv):
+    ffi, lib = conv
+    ticks, pacer = _pace(ffi, lib, [0, 8000, 8000, 9000, 11_999, 12_000, 5_000], 1)
+    assert ticks == [0, 1, 0, 0, 0, 1, 0] and pacer.skipped == 0
+    pacer = ffi.new("arva_px4_pacer_t *")
+    assert lib.arva_px4_pace(pacer, 8000, 0, 1) == 0 and pacer.next_us == 0   # no period
+    pacer.skipped = 0xFFFFFFFE                                                  # saturates
+    assert lib.arva_px4_pace(pacer, 4000, 4000, 1) == 1
+    assert lib.arva_px4_pace(pacer, 4000 + 4000 * 100, 4000, 1) == 1 and pacer.skipped == 0xFFFFFFFF

@@ -137,17 +137,22 @@ def test_module_yaml_follows_px4_schema(files, paper_design):
                                                1: "Reference only (trajectory setpoint)"}
 
 
-def test_fault_injection_command_is_compiled_into_sitl_builds_only(files):
-    """``locate stop`` silences the localisation: a test fault, absent from a flight build."""
+def test_fault_injection_commands_are_compiled_into_sitl_builds_only(files):
+    """``locate stop`` silences the localisation, ``stall`` stops the controller's work item:
+    test faults, absent from a flight build (the stall's effect in Run() included)."""
     src = files["arva_search.cpp"]
     guarded = re.findall(r"#if defined\(CONFIG_ARCH_BOARD_PX4_SITL\)\n(.*?)#(?:else|endif)", src, re.S)
-    assert len(guarded) == 2, "the command's handler and its usage line are each guarded"
-    assert 'strcmp(argv[1], "stop")' in guarded[0] and "_locate.stop()" in guarded[0]
-    assert 'PRINT_MODULE_USAGE_COMMAND_DESCR("locate"' in guarded[1]
+    assert len(guarded) == 3, "the stall in Run(), the commands' handler and their usage lines are each guarded"
+    assert "_stall_requested.load()" in guarded[0] and "unregister_triggers();" in guarded[0]
+    assert 'strcmp(argv[1], "stop")' in guarded[1] and "_locate.stop()" in guarded[1]
+    assert 'strcmp(argv[0], "stall")' in guarded[1] and "_stall_requested.store(true)" in guarded[1]
+    assert 'PRINT_MODULE_USAGE_COMMAND_DESCR("locate"' in guarded[2]
+    assert 'PRINT_MODULE_USAGE_COMMAND_DESCR("stall"' in guarded[2]
     outside = src
     for block in guarded:
         outside = outside.replace(block, "")
     assert 'strcmp(argv[1], "stop")' not in outside and '"locate"' not in outside
+    assert '"stall"' not in outside and "_stall_requested.load()" not in outside
 
 
 def test_module_uses_descriptor_api(files):
@@ -242,7 +247,7 @@ def test_localisation_runs_on_its_own_low_priority_work_item(files, paper_design
     cpp, hpp = files["arva_search.cpp"], files["arva_search.hpp"]
     loc = files["arva_search_locate.cpp"]
     assert "arva_es_locate_" not in cpp + hpp
-    assert "px4::wq_configurations::rate_ctrl" in cpp and "px4::wq_configurations::lp_default" in loc
+    assert "px4::wq_configurations::nav_and_controllers" in cpp and "px4::wq_configurations::lp_default" in loc
     assert loc.count("arva_es_locate_step(") == 1 and loc.count("arva_es_locate_push(") == 1
     assert "ScheduleOnInterval(ARVA_PX4_LOCATE_PERIOD_US)" in loc
     period = 1_000_000 // paper_design.config.locate.work_hz
@@ -263,7 +268,8 @@ def test_localisation_runs_on_its_own_low_priority_work_item(files, paper_design
                       ("delta_z", "delta_z"), ("z_reset_counter", "z_reset_counter")):
         assert f"estimate.{word} = _local_position.{field};" in cpp
     idle = cpp[cpp.index("case ARVA_PX4_IDLE:"):cpp.index("case ARVA_PX4_START:")]
-    assert idle.count("if (armed && arva_new) {") == 2 and idle.count("publish_locate_sample(") == 2
+    assert idle.count("if (armed && _arva_pending) {") == 2 and idle.count("publish_locate_sample(") == 2
+    assert idle.count("_arva_pending = false;") == 2   # handed on at once outside the mode
     assert cpp.count("publish_locate_sample(") == 4   # the definition and the three calls
     # the work item is the last member: destroyed (and its run waited out) before the rest
     assert hpp.rstrip().endswith("ArvaSearchLocate _locate{};\n};")
@@ -357,3 +363,103 @@ def test_logger_topic_lists(files):
         assert entries[px4.TICK_TOPIC] == str(tick_ms)
         assert all(v == "0" for k, v in entries.items() if k != px4.TICK_TOPIC)
     assert px4.TICK_LOG_MS > 0
+
+
+def _function(src: str, signature: str) -> str:
+    """The body of the function whose definition starts with ``signature``."""
+    body = src[src.index(signature):]
+    return body[:body.index("\n}\n")]
+
+
+def test_threads_outside_and_inside_the_mode(files):
+    """Outside the mode nothing runs at the tick rate (callbacks and a slow interval); in the
+    mode the ticks are driven by the local position (reference only) or the gyro (full
+    control, on rate_ctrl), and paced on the samples' timestamp_sample."""
+    cpp, hpp = files["arva_search.cpp"], files["arva_search.hpp"]
+    design = files["arva_px4_design.h"]
+    assert f"#define ARVA_PX4_IDLE_US {1_000_000 // px4.IDLE_HZ}u" in design
+    assert "ScheduleOnInterval(ARVA_PX4_TICK_US" not in cpp          # no 250 Hz timer at all
+    assert "register_triggers();" in _function(cpp, "bool ArvaSearch::init()")
+    triggers = _function(cpp, "void ArvaSearch::register_triggers()")
+    assert "ScheduleOnInterval(ARVA_PX4_IDLE_US);" in triggers
+    untriggers = _function(cpp, "void ArvaSearch::unregister_triggers()")
+    assert "ScheduleClear();" in untriggers
+    for sub in ("_arming_check_request_sub", "_vehicle_status_sub", "_arva_sub",
+                "_local_position_sub", "_angular_velocity_sub"):
+        assert f"uORB::SubscriptionCallbackWorkItem {sub}{{this" in hpp
+        assert f"{sub}.unregisterCallback();" in untriggers
+    for sub in ("_arming_check_request_sub", "_vehicle_status_sub", "_arva_sub"):
+        assert f"\t{sub}.registerCallback();" in triggers
+    # the ticks' topics only with their driver (outside the mode _driver is NONE)
+    assert "if (_driver == Driver::LOCAL_POSITION) {\n\t\t_local_position_sub.registerCallback();" in triggers
+    assert "} else if (_driver == Driver::ANGULAR_VELOCITY) {\n\t\t_angular_velocity_sub.registerCallback();" in triggers
+    assert "Driver _driver{Driver::NONE};" in hpp
+    driver = _function(cpp, "void ArvaSearch::set_driver(")
+    assert "_local_position_sub.registerCallback();" in driver
+    assert "_angular_velocity_sub.registerCallback();" in driver
+    assert "px4::wq_configurations::rate_ctrl" in driver and "ChangeWorkQueue(" in driver
+    # the move: every trigger off first, the new queue's first run the only one scheduled, and
+    # it registers them again
+    move = driver[driver.index("if (rate_ctrl != _on_rate_ctrl) {"):]
+    move = move[:move.index("return;")]
+    assert move.index("unregister_triggers();") < move.index("ChangeWorkQueue(") < move.index("ScheduleNow();")
+    assert "registerCallback" not in move and "ScheduleOnInterval" not in move
+    run = _function(cpp, "void ArvaSearch::Run()")
+    assert "if (!_triggers_registered) {\n\t\tregister_triggers();" in run
+    assert run.rstrip().endswith("set_driver(driver); // last: it may move the work item to another queue")
+    start = run[run.index("case ARVA_PX4_START:"):run.index("case ARVA_PX4_RUN:")]
+    assert "Driver::ANGULAR_VELOCITY : Driver::LOCAL_POSITION" in start and "tick(" not in start
+    stop = run[run.index("case ARVA_PX4_STOP:"):run.index("case ARVA_PX4_START:")]
+    assert "driver = Driver::NONE;" in stop
+    ticking = run[run.index("case ARVA_PX4_RUN:"):]
+    assert "arva_px4_pace(&_pacer, gyro ? _angular_velocity.timestamp_sample" in ticking
+    assert ": _local_position.timestamp_sample, ARVA_PX4_TICK_US" in ticking
+    assert "gyro ? 1u : ARVA_PX4_MAX_TICKS_PER_SAMPLE" in ticking
+    assert run.count("tick(now, converted, ") == 1
+    for topic, field in (("lpos", "_local_position"), ("att", "_attitude"), ("rates", "_angular_velocity")):
+        assert f"estimate.{topic}_timestamp_us = {field}.timestamp_sample;" in run
+
+
+def test_no_printing_or_logging_on_the_controller_thread(files):
+    """Every message is posted to the localisation's work item (lp_default), which says it."""
+    cpp, loc = files["arva_search.cpp"], files["arva_search_locate.cpp"]
+    thread = cpp[cpp.index("void ArvaSearch::update_parameters("):cpp.index("int ArvaSearch::task_spawn(")]
+    for call in ("PX4_INFO", "PX4_WARN", "PX4_ERR", "PX4_DEBUG", "printf", "mavlink_log", "events::send"):
+        assert call not in thread, call
+    assert "mavlink_log" not in files["arva_search.hpp"]
+    posted = set(re.findall(r"_locate\.post\((?:[^;]*?)(ARVA_PX4_NOTICE_\w+)", thread))
+    posted |= set(re.findall(r"\? (ARVA_PX4_NOTICE_\w+)", thread))
+    posted |= set(re.findall(r": (ARVA_PX4_NOTICE_\w+)", thread))
+    declared = set(re.findall(r"static constexpr uint32_t (ARVA_PX4_NOTICE_\w+)", files["arva_search_locate.hpp"]))
+    said = set(re.findall(r"notices & (ARVA_PX4_NOTICE_\w+)", _function(loc, "void ArvaSearchLocate::say(")))
+    assert posted == declared == said
+    values = re.findall(r"ARVA_PX4_NOTICE_\w+ = 1u << (\d+);", files["arva_search_locate.hpp"])
+    assert sorted(map(int, values)) == list(range(len(declared)))   # one bit each
+    assert "say(_notices.fetch_and(0u), phase);" in _function(loc, "void ArvaSearchLocate::Run()")
+
+
+def test_watchdog_and_stop_hand_the_vehicle_back(files):
+    """The ticks beat a heartbeat the localisation's item watches (Hold once they stop, once per
+    stall); `stop` in the mode asks for Hold and flies on until the switch or the wait ends."""
+    cpp, loc = files["arva_search.cpp"], files["arva_search_locate.cpp"]
+    design = files["arva_px4_design.h"]
+    assert f"#define ARVA_PX4_TICK_WATCHDOG_US {px4.TICK_WATCHDOG_US}u" in design
+    assert f"#define ARVA_PX4_HOLD_WAIT_US {px4.HOLD_WAIT_US}u" in design
+    assert f"#define ARVA_PX4_SETPOINT_TIMEOUT_MS {px4.SETPOINT_TIMEOUT_MS}u" in design
+    assert "config.timeout_ms = ARVA_PX4_SETPOINT_TIMEOUT_MS;" in cpp
+    tick = _function(cpp, "void ArvaSearch::tick(")
+    assert re.search(r"_tick\+\+;\s+_locate\.heartbeat\(now\);", tick)
+    assert "_locate.heartbeat(0);" in cpp[cpp.index("case ARVA_PX4_STOP:"):cpp.index("case ARVA_PX4_START:")]
+    watch = _function(loc, "void ArvaSearchLocate::watch(")
+    assert "now > last_tick + ARVA_PX4_TICK_WATCHDOG_US && last_tick != _hold_for_tick" in watch
+    assert "_hold_for_tick = last_tick;" in watch
+    for body in (watch, _function(cpp, "void ArvaSearch::request_hold(")):
+        assert "VEHICLE_CMD_SET_NAV_STATE" in body and "NAVIGATION_STATE_AUTO_LOITER" in body
+    run = _function(cpp, "void ArvaSearch::Run()")
+    leaving = run[run.index("if (should_exit()) {"):run.index("perf_begin(_loop_perf);")]
+    assert ("if (!_supervisor.active || (_hold_requested != 0 && now - _hold_requested > ARVA_PX4_HOLD_WAIT_US)) {"
+            in leaving)
+    assert "request_hold(now);" in leaving and "exit_module();" in leaving
+    assert "&& !should_exit();" in run   # a stopping module cannot be entered
+    # 10 ticks, more than two of the watchdog's runs apart
+    assert px4.TICK_WATCHDOG_US >= 10 * 4000 and px4.TICK_WATCHDOG_US >= 2 * 20_000

@@ -182,6 +182,31 @@ def test_locate_fault_figures(tool):
     assert tool.locate_fault_figures(data, t_entry, 0.35)["locate_gaps"] == 0
 
 
+def test_handover_figures(tool):
+    """After the flown duration: the last tick before the commander left Search, the switch and
+    PX4's rate control counted from it, ticks after the switch counted; inside the flown
+    duration nothing counts."""
+    import numpy as np
+    t_entry, duration = 10.0, 100.0
+    t_tick = np.arange(0.0, 100.5, 0.004)                 # the stall at 100.5 s
+    t_st = np.array([0.0, 50.0, 99.0, 100.58, 101.0])
+    nav = np.array([tool.NAV_EXTERNAL1, 4, tool.NAV_EXTERNAL1, tool.NAV_AUTO_LOITER, tool.NAV_AUTO_LOITER])
+    t_cm = np.array([0.0, 99.0, 100.58, 100.6])
+    rates = np.array([False, False, False, True])
+    data = {"arva_tick": {"timestamp": (t_entry + t_tick) * 1e6},
+            "vehicle_status": {"timestamp": (t_entry + t_st) * 1e6, "nav_state": nav},
+            "vehicle_control_mode": {"timestamp": (t_entry + t_cm) * 1e6, "flag_control_rates_enabled": rates}}
+    r = tool.handover_figures(data, t_entry, duration)
+    last = t_tick[-1]
+    assert r["handover_last_tick_s"] == pytest.approx(last) and r["handover_nav_state"] == tool.NAV_AUTO_LOITER
+    assert r["handover_mode_left_s"] == pytest.approx(100.58 - last)
+    assert r["handover_rates_s"] == pytest.approx(100.6 - last) and r["handover_ticks_after"] == 0
+    data["arva_tick"]["timestamp"] = (t_entry + np.append(t_tick, 100.7)) * 1e6   # a tick after it
+    assert tool.handover_figures(data, t_entry, duration)["handover_ticks_after"] == 1
+    assert tool.handover_figures(data, t_entry, 101.5)["handover_mode_left_s"] is None   # never left
+    assert tool.handover_figures(data, t_entry, None)["handover_last_tick_s"] is None
+
+
 def test_sitl_logs_every_tick_of_the_module(tool, paper_design):
     """The SITL check's logger list: the module's replay profile (every message of each of its
     topics, arva_tick included, so that the flight replays), then the check's own topics;
