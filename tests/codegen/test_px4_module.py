@@ -460,6 +460,30 @@ def test_watchdog_and_stop_hand_the_vehicle_back(files):
     assert ("if (!_supervisor.active || (_hold_requested != 0 && now - _hold_requested > ARVA_PX4_HOLD_WAIT_US)) {"
             in leaving)
     assert "request_hold(now);" in leaving and "exit_module();" in leaving
-    assert "&& !should_exit();" in run   # a stopping module cannot be entered
+    assert "(should_exit() ? REASON_STOPPING : 0u)" in run   # a stopping module cannot be entered
     # 10 ticks, more than two of the watchdog's runs apart
     assert px4.TICK_WATCHDOG_US >= 10 * 4000 and px4.TICK_WATCHDOG_US >= 2 * 20_000
+
+
+def test_arming_check_replies_carry_the_reasons_as_events(files):
+    """Each reason the mode cannot run is one event in the reply, written the way PX4's events
+    extractor reads external arming checks (an EVENT comment right before each call), so that
+    its text reaches the vehicle's events metadata; can_arm_and_run is true only without one."""
+    cpp, hpp = files["arva_search.cpp"], files["arva_search.hpp"]
+    reasons = re.findall(r"static constexpr uint32_t (REASON_\w+) = 1u << (\d+);", hpp)
+    assert [int(b) for _, b in reasons] == list(range(len(reasons))) and len(reasons) == 5
+    reply = _function(cpp, "void ArvaSearch::reply_arming_check(")
+    assert "reply.can_arm_and_run = reasons == 0u;" in reply
+    calls = re.findall(r"if \(reasons & (REASON_\w+)\) \{\n\t\t/\* EVENT\n(?:\t\t \*.*\n)+\t\t \*/\n"
+                       r"\t\treporter\.armingCheckFailureExt(?:<\w+>)?\(events::ID\(\"(\w+)\"\), events::Log::Error,",
+                       reply)
+    assert sorted(r for r, _ in calls) == sorted(r for r, _ in reasons)
+    names = [n for _, n in calls]
+    assert len(set(names)) == len(names) and all(n.startswith("arva_search_") for n in names)
+    assert cpp.count('events::ID("') == len(names)   # every ID is one of these calls
+    run = _function(cpp, "void ArvaSearch::Run()")
+    for reason in (r for r, _ in reasons):
+        assert reason in run
+    # the commander writes its 4-byte mode bits first, then the health component index
+    assert "static constexpr unsigned MODES_SIZE = 4;" in cpp
+    assert "event->arguments[MODES_SIZE] = _reply.health_component_index;" in cpp
