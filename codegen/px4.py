@@ -78,6 +78,10 @@ HOLD_WAIT_US = 1_000_000
 #: long (10 ticks; checked by the localisation's work item on every run, 20 ms at 50 Hz).
 TICK_WATCHDOG_US = 40_000
 
+#: The dig point goes to the ground station on entering DIG and then on every refinement that
+#: moves it this far (the SITL flights' refinements while hovering: 0.09-0.26 m), m.
+DIG_REPORT_MOVE_M = 0.05
+
 #: Tolerances of the verification-only parameters against the compiled values (parameters
 #: are float32; these are far above one ULP and far below anything that matters in flight).
 PLANE_TOL_RAD = 1e-4
@@ -343,6 +347,7 @@ class ModuleSpec:
     setpoint_timeout_ms: int
     hold_wait_us: int
     tick_watchdog_us: int
+    dig_report_move_m: float
     dig_point_phases: tuple
     dig_inputs: tuple
     status_input_invalid_bit: int
@@ -401,7 +406,7 @@ def module_spec(design, name: str = DEFAULT_NAME) -> ModuleSpec:
         dig_point_max_age_us=1_000_000 * DIG_POINT_MAX_AGE_S, locate_queue_length=LOCATE_QUEUE_LENGTH,
         estimator_hold_us=ESTIMATOR_HOLD_US, max_ticks_per_sample=MAX_TICKS_PER_SAMPLE,
         idle_hz=IDLE_HZ, idle_us=1_000_000 // IDLE_HZ, setpoint_timeout_ms=SETPOINT_TIMEOUT_MS,
-        hold_wait_us=HOLD_WAIT_US, tick_watchdog_us=TICK_WATCHDOG_US,
+        hold_wait_us=HOLD_WAIT_US, tick_watchdog_us=TICK_WATCHDOG_US, dig_report_move_m=DIG_REPORT_MOVE_M,
         dig_point_phases=DIG_POINT_PHASES, dig_inputs=DIG_INPUTS,
         status_input_invalid_bit=STATUS_INPUT_INVALID.bit_length() - 1,
         status_mode_shift=STATUS_MODE_SHIFT, status_mode_mask=(1 << STATUS_MODE_BITS) - 1,

@@ -396,6 +396,64 @@ def locate_fault_figures(data: dict, t_entry_s: float, dig_threshold_m: float) -
     return out
 
 
+def event_id(name: str) -> int:
+    """A PX4 event's id: the autopilot component's bit over the name's 24-bit FNV-1a hash
+    (``events::ID`` of PX4's px4_platform_common/events.h)."""
+    h = 0x811C9DC5
+    for ch in name.encode():
+        h = ((h ^ ch) * 0x01000193) & 0xFFFFFFFF
+    return (1 << 24) | (h & 0xFFFFFF)
+
+
+#: Radius of the sphere PX4 projects its local frames on (CONSTANTS_RADIUS_OF_EARTH), m.
+EARTH_RADIUS_M = 6371000.0
+
+
+def north_east(lat0: float, lon0: float, lat: float, lon: float) -> tuple[float, float]:
+    """(north, east) m of (lat, lon) from (lat0, lon0) in the azimuthal equidistant projection
+    PX4 makes its local frames with (the forward direction of arva_px4_local_to_global)."""
+    p0, p, dl = math.radians(lat0), math.radians(lat), math.radians(lon - lon0)
+    cos_c = max(-1.0, min(1.0, math.sin(p0) * math.sin(p) + math.cos(p0) * math.cos(p) * math.cos(dl)))
+    c = math.acos(cos_c)
+    k = c / math.sin(c) if c > 0 else 1.0
+    return (k * (math.cos(p0) * math.sin(p) - math.sin(p0) * math.cos(p) * math.cos(dl)) * EARTH_RADIUS_M,
+            k * math.cos(p) * math.sin(dl) * EARTH_RADIUS_M)
+
+
+def dig_point_event_figures(design, data: dict, messages, t_entry_s: float, duration_s: float | None) -> dict:
+    """The dig point as the rescuer gets it: the module's ``<name>_dig_point`` events in the
+    log (latitude and longitude in 1e-7 deg, altitude, radius, depth), the last one within the
+    flown duration placed against the simulated victim's projection on the globe (the ground
+    truth's reference), and the last "Search: dig point" text (the ground station's)."""
+    from arva_es.codegen.px4 import DEFAULT_NAME
+    import struct
+
+    out = {"dig_events": 0, "dig_event_error_m": None, "dig_event_lat_lon": None,
+           "dig_event_alt_m": None, "dig_event_text": None, "dig_home_events": 0}
+    texts = [m.message for m in messages if m.message.startswith("Search: dig point")
+             and (duration_s is None or m.timestamp * 1e-6 - t_entry_s <= duration_s)]
+    out["dig_event_text"] = texts[-1] if texts else None
+    ev, gt = data.get("event"), data.get("vehicle_local_position_groundtruth")
+    if ev is None or gt is None:
+        return out
+    t = ev["timestamp"] * 1e-6 - t_entry_s
+    keep = t <= (np.inf if duration_s is None else duration_s)
+    out["dig_home_events"] = int(np.count_nonzero(keep & (ev["id"] == event_id(DEFAULT_NAME + "_dig_point_home"))))
+    rows = np.nonzero(keep & (ev["id"] == event_id(DEFAULT_NAME + "_dig_point")))[0]
+    out["dig_events"] = int(len(rows))
+    if not len(rows):
+        return out
+    raw = bytes(int(ev[f"arguments[{j}]"][rows[-1]]) for j in range(20))
+    lat_e7, lon_e7, alt, _radius, _depth = struct.unpack("<iifff", raw)
+    lat, lon = lat_e7 * 1e-7, lon_e7 * 1e-7
+    geo = design.geometry
+    proj = geo.plane_to_ned(geo.victim_projection_plane)
+    n, e = north_east(float(gt["ref_lat"][-1]), float(gt["ref_lon"][-1]), lat, lon)
+    out.update(dig_event_lat_lon=(lat, lon), dig_event_alt_m=float(alt),
+               dig_event_error_m=float(math.hypot(n - proj[0], e - proj[1])))
+    return out
+
+
 def handover_figures(data: dict, t_entry_s: float, duration_s: float | None) -> dict:
     """The end of the module's control after ``duration_s`` (the end fault): its last tick
     (``arva_tick``), then when the commander left the Search mode (``vehicle_status``) and
@@ -469,7 +527,8 @@ def analyse(design, ulog_path: Path, duration_s: float | None = None) -> dict:
             "min_centre_error_m": float(np.nanmin(err)),
             **mission, **dig_point_figures(design, data, t_entry, duration_s),
             **locate_fault_figures(data, t_entry, design.config.mission.dig_radius_m),
-            **handover_figures(data, t_entry, duration_s)}
+            **handover_figures(data, t_entry, duration_s),
+            **dig_point_event_figures(design, data, ulog.logged_messages, t_entry, duration_s)}
 
 
 def dig_point_track(design, data: dict, t_entry_s: float, duration_s: float | None = None):
@@ -603,7 +662,10 @@ def cmd_fly(args) -> int:
             f"Hold after `{END_FAULT[mode]}`": r["handover_nav_state"] == NAV_AUTO_LOITER,
             f"PX4's controllers in charge within {HANDOVER_BOUND_S:g} s of the last tick": (
                 rates_in is not None and left_in is not None and max(rates_in, left_in) <= HANDOVER_BOUND_S),
-            "no tick after the switch": r["handover_ticks_after"] == 0})
+            "no tick after the switch": r["handover_ticks_after"] == 0,
+            f"dig point event within {DIG_TOLERANCE_M:g} m of the victim's latitude and longitude": (
+                r["dig_event_error_m"] is not None and r["dig_event_error_m"] <= DIG_TOLERANCE_M),
+            "dig point from Home sent": r["dig_home_events"] > 0})
         ok = all(checks.values())
         passed, failed = passed + ok, failed + (not ok)
         print(f"{mode:9s}  DIG at {_fmt(r['t_dig_entry_s'])} (over it at {_fmt(r['t_dig_over_s'])}, "
@@ -625,6 +687,8 @@ def cmd_fly(args) -> int:
                  f"replay: {replayed.mismatched_words} of {replayed.compared_words} words differ over "
                  f"{replayed.compared_ticks} of {replayed.logged_ticks} ticks ({replayed.entries} entries, "
                  f"{replayed.unchecked_ticks} unchecked)  ")
+              + f"dig point events {r['dig_events']} (last {_m(r['dig_event_error_m'])} from the victim's "
+              f"latitude and longitude), text \"{r['dig_event_text']}\"  "
               + f"{END_FAULT[mode]}: mode left {_s2(r['handover_mode_left_s'])} and rate control on "
               f"{_s2(r['handover_rates_s'])} after the last tick (nav_state {r['handover_nav_state']})  "
               + f"({r['flown_s']:.0f} s flown, {r['wall_s']:.0f} s wall; log {ulog})  "

@@ -58,6 +58,8 @@ typedef struct { int32_t dig_valid; float dig_plane_m[2]; float dig_radius_m; fl
 uint32_t arva_px4_dig_input(const arva_px4_dig_point_t *dp, unsigned flight, uint64_t now_us,
                             uint64_t max_age_us, arva_px4_dig_input_t *out);
 typedef struct { uint64_t next_us; uint32_t skipped; } arva_px4_pacer_t;
+int arva_px4_local_to_global(double ref_lat_deg, double ref_lon_deg, double x_m, double y_m,
+                             double *lat_deg, double *lon_deg);
 uint32_t arva_px4_pace(arva_px4_pacer_t *pacer, uint64_t sample_us, uint32_t period_us,
                        uint32_t max_ticks);
 """
@@ -529,3 +531,60 @@ def test_pace_repeated_early_and_zero_stamps_tick_nothing(conv):
     pacer.skipped = 0xFFFFFFFE                                                  # saturates
     assert lib.arva_px4_pace(pacer, 4000, 4000, 1) == 1
     assert lib.arva_px4_pace(pacer, 4000 + 4000 * 100, 4000, 1) == 1 and pacer.skipped == 0xFFFFFFFF
+
+
+EARTH_M = 6371000.0
+
+
+def _project(lat0, lon0, lat, lon):
+    """The forward azimuthal equidistant projection (north, east m of the reference): the
+    direction PX4 builds vehicle_local_position with, written from the textbook formula."""
+    p0, p, dl = np.radians(lat0), np.radians(lat), np.radians(lon - lon0)
+    cos_c = np.clip(np.sin(p0) * np.sin(p) + np.cos(p0) * np.cos(p) * np.cos(dl), -1.0, 1.0)
+    c = np.arccos(cos_c)
+    k = np.where(c > 0, c / np.sin(np.where(c > 0, c, 1.0)), 1.0)
+    x = k * (np.cos(p0) * np.sin(p) - np.sin(p0) * np.cos(p) * np.cos(dl)) * EARTH_M
+    y = k * np.cos(p) * np.sin(dl) * EARTH_M
+    return x, y
+
+
+def _to_global(ffi, lib, lat0, lon0, x, y):
+    lat, lon = ffi.new("double *"), ffi.new("double *")
+    ok = lib.arva_px4_local_to_global(lat0, lon0, x, y, lat, lon)
+    return ok, lat[0], lon[0]
+
+
+def test_local_to_global_inverts_the_local_frame_projection(conv):
+    """Round trip through the forward projection within a millimetre, up to 20 km out."""
+    ffi, lib = conv
+    rng = np.random.default_rng(7)
+    for _ in range(300):
+        lat0, lon0 = rng.uniform(-85, 85), rng.uniform(-180, 180)
+        x, y = rng.uniform(-20_000, 20_000, 2) * rng.choice([1e-3, 1.0])
+        ok, lat, lon = _to_global(ffi, lib, lat0, lon0, x, y)
+        assert ok == 1 and -90 <= lat <= 90 and -180 <= lon <= 180
+        back = _project(lat0, lon0, lat, lon)
+        assert abs(back[0] - x) < 1e-3 and abs(back[1] - y) < 1e-3, (lat0, lon0, x, y)
+
+
+def test_local_to_global_known_points(conv):
+    ffi, lib = conv
+    metre_deg = 180.0 / (math.pi * EARTH_M)
+    ok, lat, lon = _to_global(ffi, lib, 46.5, 7.9, 0.0, 0.0)                     # the reference
+    assert ok == 1 and lat == pytest.approx(46.5, abs=1e-12) and lon == pytest.approx(7.9, abs=1e-12)
+    ok, lat, lon = _to_global(ffi, lib, 46.5, 7.9, 1000.0, 0.0)                  # due north
+    assert lat == pytest.approx(46.5 + 1000.0 * metre_deg, abs=1e-12) and lon == pytest.approx(7.9, abs=1e-12)
+    ok, lat, lon = _to_global(ffi, lib, 0.0, 10.0, 0.0, -1000.0)                 # due west on the equator
+    assert lat == pytest.approx(0.0, abs=1e-12) and lon == pytest.approx(10.0 - 1000.0 * metre_deg, abs=1e-12)
+    ok, lat, lon = _to_global(ffi, lib, 10.0, 179.9999, 0.0, 100.0)              # across the antimeridian
+    assert ok == 1 and -180.0 < lon < -179.999
+    assert _project(10.0, 179.9999, lat, lon)[1] == pytest.approx(100.0, abs=1e-6)
+
+
+@pytest.mark.parametrize("args", [(math.nan, 0.0, 1.0, 1.0), (0.0, math.inf, 1.0, 1.0), (0.0, 0.0, math.nan, 0.0),
+                                  (0.0, 0.0, 0.0, -math.inf), (90.5, 0.0, 1.0, 1.0),
+                                  (0.0, 0.0, 0.51 * math.pi * EARTH_M, 0.0)])
+def test_local_to_global_refuses_what_it_cannot_place(conv, args):
+    ffi, lib = conv
+    ok, lat, lon = _to_global(ffi, lib, *args)
+    assert ok == 0 and math.isnan(lat) and math.isnan(lon)

@@ -487,3 +487,31 @@ def test_arming_check_replies_carry_the_reasons_as_events(files):
     # the commander writes its 4-byte mode bits first, then the health component index
     assert "static constexpr unsigned MODES_SIZE = 4;" in cpp
     assert "event->arguments[MODES_SIZE] = _reply.health_component_index;" in cpp
+
+
+def test_dig_point_reaches_the_ground_station_in_global_coordinates(files):
+    """On entering DIG and on each refinement that moves it, the dig point goes out as events
+    (latitude and longitude in 1e-7 deg, altitude, radius, depth; north and east of Home) and
+    as texts, from the localisation's work item: the fit's mission-frame point plus the
+    controller's latest shift, placed by vehicle_local_position's reference."""
+    loc, hpp = files["arva_search_locate.cpp"], files["arva_search_locate.hpp"]
+    report = _function(loc, "void ArvaSearchLocate::report_dig_point()")
+    assert "local[i] = _estimate.dig_ned_m[i] + (shifted ? tick.out_nav_shift_ned_m[i] : 0.f);" in report
+    assert "arva_px4_local_to_global(lpos.ref_lat, lpos.ref_lon," in report and "lpos.xy_global" in report
+    assert "alt = lpos.z_global ? lpos.ref_alt - local[2] : NAN;" in report
+    assert "home.valid_lpos" in report and "local[0] - home.x" in report and "local[1] - home.y" in report
+    sends = re.findall(r"\t\t \*/\n\t\tevents::send<([\w, ]+)>\(events::ID\(\"(\w+)\"\), events::Log::Notice,", report)
+    assert sends == [("int32_t, int32_t, float, float, float", "arva_search_dig_point"),
+                     ("float, float, float", "arva_search_dig_point_home")]
+    assert "static_cast<int32_t>(lround(lat * 1e7)), static_cast<int32_t>(lround(lon * 1e7))" in report
+    assert report.count("mavlink_log_info(") == 3
+    # when: DIG entered (say) and refinements in DIG that moved the point
+    run = _function(loc, "void ArvaSearchLocate::Run()")
+    assert "phase == arva_dig_point_s::PHASE_DIG" in run and "< ARVA_PX4_DIG_REPORT_MOVE_M)) {" in run
+    assert "report_dig_point();" in run
+    say = _function(loc, "void ArvaSearchLocate::say(")
+    dig = say[say.index("case arva_dig_point_s::PHASE_DIG:"):]
+    assert "report_dig_point();" in dig[:dig.index("break;")]
+    assert re.search(r"#define ARVA_PX4_DIG_REPORT_MOVE_M \S+ /\* 0\.05 \*/", files["arva_px4_design.h"])
+    for topic in ("vehicle_local_position", "home_position", "arva_tick"):
+        assert f"ORB_ID({topic})" in hpp

@@ -207,6 +207,48 @@ def test_handover_figures(tool):
     assert tool.handover_figures(data, t_entry, None)["handover_last_tick_s"] is None
 
 
+def test_event_ids_are_pxs_own(tool):
+    """The ids PX4's events extractor gave the module's events (its JSON's sub-ids of the
+    autopilot component) for the two dig-point events."""
+    assert tool.event_id("arva_search_dig_point") == (1 << 24) | 11466734
+    assert tool.event_id("arva_search_dig_point_home") == (1 << 24) | 4048720
+
+
+def test_dig_point_event_figures(tool, paper_design):
+    """The last dig-point event within the duration, decoded and placed against the victim's
+    projection through the ground truth's reference; the last dig-point text."""
+    import math
+    import struct
+    from types import SimpleNamespace
+
+    import numpy as np
+    geo = paper_design.geometry
+    proj = geo.plane_to_ned(geo.victim_projection_plane)
+    lat0, lon0 = 47.3977432, 8.5455942
+    metre = 180.0 / (math.pi * tool.EARTH_RADIUS_M)
+    # 0.3 m north of the projection (east converted at the reference's latitude)
+    lat = lat0 + (proj[0] + 0.3) * metre
+    lon = lon0 + proj[1] * metre / math.cos(math.radians(lat0))
+    good = struct.pack("<iifff", round(lat * 1e7), round(lon * 1e7), 488.2, 0.24, 1.5) + bytes(5)
+    far = struct.pack("<iifff", round((lat + 10 * metre) * 1e7), round(lon * 1e7), 488.2, 0.24, 1.5) + bytes(5)
+    t_entry = 10.0
+    ids = [tool.event_id("arva_search_dig_point"), tool.event_id("arva_search_dig_point_home"),
+           tool.event_id("arva_search_dig_point")]
+    ev = {"timestamp": np.array([50.0, 50.0, 400.0]) * 1e6 + t_entry * 1e6, "id": np.array(ids)}
+    for j in range(25):
+        ev[f"arguments[{j}]"] = np.array([good[j], 0, far[j]])
+    data = {"event": ev, "vehicle_local_position_groundtruth": {"ref_lat": np.array([lat0]), "ref_lon": np.array([lon0])}}
+    msgs = [SimpleNamespace(message="Search: dig point 47.1 8.5", timestamp=50e6 + t_entry * 1e6),
+            SimpleNamespace(message="Search: dig point later", timestamp=400e6 + t_entry * 1e6)]
+    r = tool.dig_point_event_figures(paper_design, data, msgs, t_entry, 300.0)
+    assert r["dig_events"] == 1 and r["dig_home_events"] == 1
+    assert r["dig_event_error_m"] == pytest.approx(0.3, abs=0.02) and r["dig_event_alt_m"] == pytest.approx(488.2)
+    assert r["dig_event_text"] == "Search: dig point 47.1 8.5"
+    r = tool.dig_point_event_figures(paper_design, data, msgs, t_entry, None)     # the later, 10 m off
+    assert r["dig_events"] == 2 and r["dig_event_error_m"] == pytest.approx(10.3, abs=0.05)
+    assert tool.dig_point_event_figures(paper_design, {}, [], t_entry, None)["dig_event_error_m"] is None
+
+
 def test_sitl_logs_every_tick_of_the_module(tool, paper_design):
     """The SITL check's logger list: the module's replay profile (every message of each of its
     topics, arva_tick included, so that the flight replays), then the check's own topics;
