@@ -136,7 +136,8 @@ def test_perturbed_values_give_a_byte_identical_px4_module(paper_design, monkeyp
 #: exact or correctly rounded arithmetic (no linear algebra, no libm).
 PX4_EXACT_FIELDS = ("lib_timeout_s", "sig_timeout_default_s", "sig_timeout_max_s", "plane_tol_rad",
                     "plane_tol_m", "alpha_tol", "min_height_default_m", "plane_rpy_rad", "rotors",
-                    "moment_constant", "alpha_max", "es_omega", "alpha_param_min", "alpha_param_max")
+                    "moment_constant", "alpha_max", "es_omega", "alpha_param_min", "alpha_param_max",
+                    "dig_report_move_m")
 
 
 def test_every_printed_px4_value_is_covered_by_the_check(paper_design):
