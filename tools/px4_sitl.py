@@ -430,9 +430,10 @@ def dig_point_event_figures(design, data: dict, messages, t_entry_s: float, dura
 
     out = {"dig_events": 0, "dig_event_error_m": None, "dig_event_lat_lon": None,
            "dig_event_alt_m": None, "dig_event_text": None, "dig_home_events": 0}
-    texts = [m.message for m in messages if m.message.startswith("Search: dig point")
+    texts = [m.message[m.message.index("Search: dig point"):] for m in messages if "Search: dig point" in m.message
              and (duration_s is None or m.timestamp * 1e-6 - t_entry_s <= duration_s)]
-    out["dig_event_text"] = texts[-1] if texts else None
+    placed = [text for text in texts if "AMSL" in text]       # the one with latitude and longitude
+    out["dig_event_text"] = (placed or texts)[-1] if texts else None
     ev, gt = data.get("event"), data.get("vehicle_local_position_groundtruth")
     if ev is None or gt is None:
         return out

@@ -238,12 +238,14 @@ def test_dig_point_event_figures(tool, paper_design):
     for j in range(25):
         ev[f"arguments[{j}]"] = np.array([good[j], 0, far[j]])
     data = {"event": ev, "vehicle_local_position_groundtruth": {"ref_lat": np.array([lat0]), "ref_lon": np.array([lon0])}}
-    msgs = [SimpleNamespace(message="Search: dig point 47.1 8.5", timestamp=50e6 + t_entry * 1e6),
+    msgs = [SimpleNamespace(message="[arva_search] Search: dig point 47.1 8.5, 488.2 m AMSL", timestamp=50e6 + t_entry * 1e6),
+            SimpleNamespace(message="[arva_search] Search: dig point 1.0 m north, 2.0 m east of Home",
+                            timestamp=50e6 + t_entry * 1e6),
             SimpleNamespace(message="Search: dig point later", timestamp=400e6 + t_entry * 1e6)]
     r = tool.dig_point_event_figures(paper_design, data, msgs, t_entry, 300.0)
     assert r["dig_events"] == 1 and r["dig_home_events"] == 1
     assert r["dig_event_error_m"] == pytest.approx(0.3, abs=0.02) and r["dig_event_alt_m"] == pytest.approx(488.2)
-    assert r["dig_event_text"] == "Search: dig point 47.1 8.5"
+    assert r["dig_event_text"] == "Search: dig point 47.1 8.5, 488.2 m AMSL"
     r = tool.dig_point_event_figures(paper_design, data, msgs, t_entry, None)     # the later, 10 m off
     assert r["dig_events"] == 2 and r["dig_event_error_m"] == pytest.approx(10.3, abs=0.05)
     assert tool.dig_point_event_figures(paper_design, {}, [], t_entry, None)["dig_event_error_m"] is None
