@@ -79,7 +79,8 @@ HOLD_WAIT_US = 1_000_000
 TICK_WATCHDOG_US = 40_000
 
 #: The dig point goes to the ground station on entering DIG and then on every refinement that
-#: moves it this far (the SITL flights' refinements while hovering: 0.09-0.26 m), m.
+#: moves it this far (less is below what a probe line can use; the refinements while hovering
+#: in the SITL check moved it 0-16 mm, docs/results/2026-12-22-px4-real-vehicle.md), m.
 DIG_REPORT_MOVE_M = 0.05
 
 #: Tolerances of the verification-only parameters against the compiled values (parameters
