@@ -15,9 +15,10 @@ import numpy as np
 
 from arva_es.design.aperture import entry_radius, pattern_steps
 from arva_es.design.config import strip_lines
-from arva_es.design.design import INPUT_LIMITS, STALE_TICKS
+from arva_es.design.design import INPUT_LIMITS
 from arva_es.design.firmware_spec import DIG_OVER_M, NAV_GAIN
 from arva_es.design.loop_structure import LOOP_ORDER, LOOPS
+from arva_es.design.vehicle import rotor_lag_gains
 
 
 def c_float(value: float) -> str:
@@ -150,6 +151,93 @@ def mission_constants(design) -> list[Constant]:
     ]
 
 
+#: The mixer's rows: collective thrust, then the torques about body x, y, z.
+MIXER_ROWS = ("T", "tau_x", "tau_y", "tau_z")
+
+
+def rotor_products(design) -> tuple[list[tuple[int, int, float]], list[list[tuple[int, int]]]]:
+    """The inverse mixer as the rotor step forms it: one product per column and distinct
+    binary32 magnitude, ``(column, k, magnitude)``, and per rotor its column terms
+    ``(sign, product index)``.  A negative entry's product is the positive one's negation
+    exactly, so ``a - p`` is ``a + m w`` bit for bit and a row costs additions only."""
+    m = np.asarray(design.mixer, dtype=float)
+    if m.shape != (4, 4):
+        raise ValueError(f"the blind-tick rotor model needs a 4 x 4 mixer, got {m.shape}")
+    m_inv = np.linalg.inv(m)
+    products: list[tuple[int, int, float]] = []
+    rows: list[list[tuple[int, int]]] = []
+    for r in range(4):
+        row = []
+        for c in range(4):
+            v = float(m_inv[r, c])
+            if np.float32(v) == 0.0:
+                raise ValueError(f"inverse mixer [{r}][{c}] is zero: every rotor must take part in every axis")
+            # one product per binary32 magnitude (the design value of its first entry)
+            mags = [p for p in products if p[0] == c and np.float32(p[2]) == np.float32(abs(v))]
+            if not mags:
+                mags = [(c, sum(p[0] == c for p in products), abs(v))]
+                products.append(mags[0])
+            row.append((1 if v > 0.0 else -1, products.index(mags[0])))
+        rows.append(row)
+    return products, rows
+
+
+def rotor_constants(design) -> list[Constant]:
+    """The inverse mixer's magnitudes (:func:`rotor_products`), the mixer's torque rows, the
+    rotor thrust limit and the per-tick lag gains ``1 - exp(-Ts / tau)`` spinning up and down:
+    the controller's model of the torques its rotors deliver of its commands (CONTROLLER.md,
+    "Blind ticks")."""
+    m = np.asarray(design.mixer, dtype=float)
+    products, _ = rotor_products(design)
+    lag_up, lag_down = rotor_lag_gains(design.config.vehicle, design.rates.ts_llc)
+    out = [_real("rotors", f"MIX_INV_{c}_{k}", v, f"|inverse mixer| in column {c} ({MIXER_ROWS[c]}): "
+                 f"rotor thrust per unit of {MIXER_ROWS[c]}") for c, k, v in products]
+    out += [_real("rotors", f"MIX_{r}_{c}", m[r, c], f"mixer [{r}][{c}]: {MIXER_ROWS[r]} per N of rotor {c}")
+            for r in range(1, 4) for c in range(4)]
+    out += [_real("rotors", "ROTOR_MAX", design.limits.rotor_max_n, "largest rotor thrust, N"),
+            _real("rotors", "LAG_UP", lag_up, "rotor lag per tick spinning up, 1 - exp(-Ts / tau_up)"),
+            _real("rotors", "LAG_DOWN", lag_down, "rotor lag per tick spinning down, 1 - exp(-Ts / tau_down)")]
+    return out
+
+
+def attitude_model(lp, loop, ts: float) -> tuple[float, float]:
+    """``(B_d[angle], B_d[rate])`` of a torque loop's discrete hover model (ZOH, the model its
+    gain is designed on): the blind-tick predictor's attitude update.  The angle and rate rows
+    must be the end of a chain of integrators (unit diagonal, nothing from the other states)
+    with ``A_d[angle][rate]`` the tick ``ts`` in binary32 (the predictor multiplies by
+    TS_LLC), which the hover linearisation without drag is."""
+    a, b = np.asarray(loop.a_d, dtype=float), np.asarray(loop.b_d, dtype=float)[:, 0]
+    i, j = lp.role_index["angle"], lp.role_index["rate"]
+    rows = a[[i, j]].copy()
+    rows[0, i] -= 1.0
+    rows[0, j] = 0.0
+    rows[1, j] -= 1.0
+    if np.any(rows != 0.0):
+        raise ValueError(f"{lp.name} loop: the hover model's angle and rate rows are not a double "
+                         "integrator (angle' = rate, rate' = b u); the blind-tick predictor assumes one")
+    if np.float32(a[i, j]) != np.float32(ts):
+        raise ValueError(f"{lp.name} loop: the hover model's A_d[angle][rate] {a[i, j]!r} is not the tick {ts!r}")
+    return float(b[i]), float(b[j])
+
+
+def attitude_loops():
+    """The torque loops by the attitude axis they hold (roll, pitch, yaw: euler_rad[k] and
+    rates_body_rps[k], driven by the mixer's row k + 1), as the predictor's tables need them."""
+    by_axis = {}
+    for lp in LOOPS:
+        if lp.actuator != "torque":
+            continue
+        words = {s.role: (s.field, s.axis) for s in lp.states}
+        k = words["angle"][1]
+        if (words["angle"] != ("euler_rad", k) or words["rate"] != ("rates_body_rps", k)
+                or lp.input != MIXER_ROWS[k + 1]):
+            raise ValueError(f"{lp.name} loop: angle, rate and torque must share one body axis")
+        by_axis[k] = lp
+    if sorted(by_axis) != [0, 1, 2]:
+        raise ValueError("every attitude axis needs one torque loop")
+    return [by_axis[k] for k in range(3)]
+
+
 def design_constants(design) -> list[Constant]:
     """Every constant of arva_es_config.h, in the order it is printed.
 
@@ -236,13 +324,16 @@ def design_constants(design) -> list[Constant]:
               "largest roll or pitch rate the cascade commands, rad/s"),
         _real("llc", "HOVER_THRUST", lim.hover_thrust_n,
               "hover thrust M g, N (vertical loop offset and the safe output)"),
-        _int("llc", "STALE_TICKS", STALE_TICKS,
-             "repeats of the same nonzero rate triple after which the inputs count as frozen"),
+        _int("llc", "BLIND_TICKS", design.rates.blind_ticks,
+             "blind ticks (the rate triple repeating) after which position and velocity count as "
+             "invalid; the attitude hold goes on"),
         _real("llc", "INPUT_LIMIT_POSITION", INPUT_LIMITS["position"], "input check |position|, m"),
         _real("llc", "INPUT_LIMIT_VELOCITY", INPUT_LIMITS["velocity"], "input check |velocity|, m/s"),
         _real("llc", "INPUT_LIMIT_ANGLE", INPUT_LIMITS["angle"], "input check |angle|, rad"),
         _real("llc", "INPUT_LIMIT_RATE", INPUT_LIMITS["rate"], "input check |rate|, rad/s"),
     ]
+    out += rotor_constants(design)
+    attitude = {lp.name for lp in attitude_loops()}
     for lp in LOOPS:
         name = lp.name
         loop = design.loops[name]
@@ -267,6 +358,10 @@ def design_constants(design) -> list[Constant]:
                                  "reference acceleration (feed-forward), rad/(m/s^2)"))
                 out.append(_real(grp, f"{up}_GR", ax.gr, f"{name} cascade: tilt error to tilt-rate "
                                  "command, KN[2]/KN[3], 1/s"))
+        if name in attitude:
+            bd_a, bd_r = attitude_model(lp, loop, design.rates.ts_llc)
+            out += [_real(grp, f"{up}_BD_ANGLE", bd_a, f"{name} hover model B_d[angle], per unit of {loop.input_name}"),
+                    _real(grp, f"{up}_BD_RATE", bd_r, f"{name} hover model B_d[rate], per unit of {loop.input_name}")]
         if lp.has_internal_model:
             dphi, gd = loop.im_delta, loop.im_g_d
             for r in range(lp.im_order):

@@ -30,8 +30,8 @@ from arva_es.errors import InputError, require_passing
 from arva_es.files import check_output_dir, replace_folder
 
 from . import layout, locate, mathlib
-from .constants import (Constant, c_float, design_constants, f32_decimal, loop_has_internal_model,
-                        loop_sizes)
+from .constants import (Constant, attitude_loops, c_float, design_constants, f32_decimal,
+                        loop_has_internal_model, loop_sizes, rotor_products)
 from .layout import INPUT_FIELDS, OUTPUT_FIELDS, STATE_FIELDS, STATUS_SAT_SHIFT
 
 GENERATOR = "arva-es codegen"
@@ -67,6 +67,7 @@ GROUP_TITLES = {
     "plane": "search plane: p_ned = R_P [x_p, y_p, 0] + O_P",
     "shaper": "reference shaper: speed, acceleration and jerk limits of the tracked reference",
     "llc": "low-level controller: protections",
+    "rotors": "rotors as the vehicle makes them (mixer, clipping, lag): the blind-tick predictor's actuators",
     **{f"loop:{lp.name}": lp.title for lp in LOOPS},
 }
 
@@ -157,7 +158,31 @@ def _loop_context(lp) -> dict:
     return {"name": lp.name, "upper": lp.name.upper(), "n": lp.n_state, "n_plant": lp.n_plant,
             "has_im": lp.has_internal_model, "im_order": lp.im_order, "index": lp.index,
             "actuator": lp.actuator, "axis": lp.states[0].axis, "output": lp.output_word,
-            "z": lp.role_index, "word": {s.role: s.word for s in lp.states}}
+            "z": lp.role_index, "word": {s.role: s.word for s in lp.states},
+            # the law's attitude words, through the pointers that are the input's or the prediction's
+            "aword": {s.role: f"{'euler' if s.field == 'euler_rad' else 'rates'}[{s.axis}]"
+                      for s in lp.states if s.role in ("angle", "rate")}}
+
+
+#: The actuator word of each mixer column (T, tau_x, tau_y, tau_z).
+_MIXER_WORDS = ("thrust_n", "torque_nm[0]", "torque_nm[1]", "torque_nm[2]")
+
+
+def _rotor_context(design) -> dict:
+    """The rotor step's products and, per rotor, its inverse-mixer row as one expression of
+    them, summed left to right (codegen/constants.py, ``rotor_products``)."""
+    products, rows = rotor_products(design)
+    names = [f"p{c}_{k}" for c, k, _ in products]
+    exprs = []
+    for row in rows:
+        (s0, i0), rest = row[0], row[1:]
+        expr = names[i0] if s0 > 0 else f"(-{names[i0]})"
+        for sign, i in rest:
+            expr = f"({expr} {'+' if sign > 0 else '-'} {names[i]})"
+        exprs.append(expr[1:-1] if expr.startswith("(") and rest else expr)
+    return {"rotor_products": [{"var": n, "const": f"MIX_INV_{c}_{k}", "word": _MIXER_WORDS[c]}
+                               for n, (c, k, _) in zip(names, products)],
+            "rotor_rows": exprs}
 
 
 def _context(design) -> dict:
@@ -219,6 +244,9 @@ def _context(design) -> dict:
         "im_function_of": im_function_of,
         "lateral": lateral[0],
         "n_loops": len(loops),
+        "n_rotors": int(np.asarray(design.mixer).shape[1]),
+        **_rotor_context(design),
+        "attitude_loops": [next(c for c in loops if c["name"] == lp.name) for lp in attitude_loops()],
         "status_sat_shift": STATUS_SAT_SHIFT,
         "status_defines": layout.status_defines(),
         "mode_defines": layout.mode_defines(),

@@ -79,7 +79,8 @@ STATE_FIELDS = (
     Field("have_y", "i32", 1, "nonzero once a valid ARVA sample was taken"),
     Field("since_y", "i32", 1, "ES steps since the last valid sample, saturated at SINCE_MAX"),
     Field("shaping", "i32", 1, "nonzero while the reference shaper follows the ES target"),
-    Field("stale", "i32", 1, "consecutive ticks with the same nonzero rate triple, saturated"),
+    Field("stale", "i32", 1, "blind ticks in a row (the same nonzero rate triple, bit for bit), "
+          "saturated at BLIND_TICKS + 1"),
     Field("ref_plane", "real", 2, "ES reference at the start of the ES interval (x_p, y_p), m"),
     Field("delta", "real", 2, "ES reference increment over the interval, interpolated per tick, m"),
     Field("phase", "real", 1, "dither phase omega t, wrapped to [-pi, pi), rad"),
@@ -117,12 +118,16 @@ STATE_FIELDS = (
     Field("sh_pos", "real", 3, "shaped reference on the plane (x_p, y_p, z_p), m"),
     Field("sh_vel", "real", 3, "shaped reference velocity, plane axes, m/s"),
     Field("sh_acc", "real", 3, "shaped reference acceleration, plane axes, m/s^2"),
-    Field("last_rates", "real", 3, "body rates of the last tick, for the stale-input check"),
+    Field("last_rates", "real", 3, "body rates of the last tick, for the blind-tick check"),
     Field("nav_shift", "real", 3, "estimator frame minus mission frame, NED, m (0: the two are one)"),
     Field("nav_pred", "real", 3, "step detector: the smoothed mission-frame position of the last tick, NED, m"),
     Field("nav_track", "i32", 1, "step detector: nonzero while nav_pred follows the position"),
     Field("xy_count", "u32", 1, "xy_reset_counter of the last tick (latched when the ES starts)"),
     Field("z_count", "u32", 1, "z_reset_counter of the last tick (latched when the ES starts)"),
+    Field("att", "f32", 6, "the attitude predicted over a blind stretch (euler angles, body rates), "
+          "which the law flies on while blind"),
+    Field("rotor", "real", 4, "the rotor thrusts the commands make (inverse mixer, clipped, rotor "
+          "lag; every tick), N"),
     # one internal-model state per loop that has one, then one saturation word per loop
     # (design/loop_structure.py)
     *(Field(f"xi_{lp.name}", "real", lp.im_order, f"{lp.name} loop internal-model state")
@@ -230,6 +235,8 @@ STATUS_ARVA_PENDING = _status("ARVA_PENDING", 20, 1, "STRIP: a flagged sample ab
                                 "threshold was counted, not yet used (fewer than DETECT_SAMPLES)")
 STATUS_NAV_RESET = _status("NAV_RESET", 21, 1, "a signalled estimator reset moved the mission frame's shift")
 STATUS_NAV_STEP = _status("NAV_STEP", 22, 1, "an unsignalled position step was taken into the shift")
+STATUS_BLIND = _status("BLIND", 23, 1, "the estimator output repeated: the law levelled the\n"
+                       "attitude it predicts itself")
 STATUS_MODE_MASK = ((1 << STATUS_MODE_BITS) - 1) << STATUS_MODE_SHIFT
 #: The single-bit flags by name (the shifted fields are decoded by :func:`decode_status`).
 STATUS_FLAGS = {f.name.lower(): 1 << f.first for f in STATUS_FIELDS if f.width == 1}

@@ -17,7 +17,7 @@ import math
 import numpy as np
 
 from .checks import Check
-from .vehicle import allocator_torque_per_unit
+from .vehicle import allocator_torque_per_unit, rotor_lag_gains
 from .aperture import entry_radius
 from .config import strip_lines
 from .firmware_spec import DIG_OVER_M, INPUT_LIMITS, NAV_GAIN
@@ -95,6 +95,16 @@ def firmware_values(d) -> dict[str, float]:
                 "mission.nav_limit2": INPUT_LIMITS["position"] ** 2})
     arrays = {"geometry.plane_rotation": geo.plane_rotation,
               "geometry.plane_origin": geo.plane_origin}
+    # the blind ticks (codegen/constants.py): the rotor model and each attitude loop's hover model
+    out["limits.hover_thrust_n/2"] = 0.5 * lim.hover_thrust_n
+    out["rotor.lag_up"], out["rotor.lag_down"] = rotor_lag_gains(d.config.vehicle, d.rates.ts_llc)
+    arrays["mixer[1:]"] = np.asarray(d.mixer, dtype=float)[1:]
+    arrays["mixer_inv"] = np.linalg.inv(np.asarray(d.mixer, dtype=float))
+    for name, (i, j) in (("roll", (2, 3)), ("pitch", (2, 3)), ("yaw", (0, 1))):
+        if name in d.loops:
+            a_d, b_d = np.asarray(d.loops[name].a_d, float), np.asarray(d.loops[name].b_d, float).ravel()
+            out[f"loops.{name}.a_d[{i},{j}]"] = float(a_d[i, j])
+            out[f"loops.{name}.b_d[{i}]"], out[f"loops.{name}.b_d[{j}]"] = float(b_d[i]), float(b_d[j])
     for name, loop in d.loops.items():
         out[f"loops.{name}.u_min"] = loop.u_min
         out[f"loops.{name}.u_max"] = loop.u_max

@@ -27,9 +27,10 @@ from .vehicle import ActuatorLimits, actuator_limits, mixer_matrix
 
 __all__ = ["CBRT_DOMAIN", "Check", "Design", "INPUT_LIMITS", "TRIG_RANGE", "compute_design"]
 
-#: Repeats of one nonzero body-rate triple after which the inputs count as frozen (a gyro
-#: with noise never repeats itself; 3 ticks = 12 ms at 250 Hz).
-STALE_TICKS = 3
+#: How long the low-level law flies blind (the estimator output frozen: the body-rate triple
+#: repeating) before the position and velocity count as invalid, s; levelling the predicted
+#: attitude carries on beyond it (firmware/CONTROLLER.md, "Blind ticks").
+BLIND_MAX_S = 1.0
 
 #: Margins of the ARVA gate over the flight part and the EMI part of the largest change of y.
 GATE_MARGIN_FLIGHT = 1.5
@@ -61,6 +62,11 @@ class Rates:
     @property
     def ticks_per_arva(self) -> int:
         return self.llc_hz // self.arva_hz
+
+    @property
+    def blind_ticks(self) -> int:
+        """Ticks of :data:`BLIND_MAX_S`: blind ticks flown before position and velocity count as invalid."""
+        return int(round(BLIND_MAX_S * self.llc_hz))
 
 
 @dataclass(frozen=True)

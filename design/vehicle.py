@@ -92,3 +92,9 @@ def allocator_torque_per_unit(mixer: np.ndarray, rotor_max_n: float) -> tuple[fl
     if not (s_rp > 0.0 and s_yaw > 0.0):
         raise ValueError("the mixer gives no roll/pitch or yaw authority")
     return (1.0 / s_rp, 1.0 / s_rp, 1.0 / s_yaw)
+
+
+def rotor_lag_gains(vehicle, ts: float) -> tuple[float, float]:
+    """Per-tick gains ``1 - exp(-ts / tau)`` of the first-order rotor lag spinning up and down:
+    the controller's model of what its rotors deliver (firmware/CONTROLLER.md, "Blind ticks")."""
+    return (1.0 - math.exp(-ts / vehicle.motor_tau_up_s), 1.0 - math.exp(-ts / vehicle.motor_tau_down_s))

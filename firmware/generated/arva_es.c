@@ -28,7 +28,6 @@
 #else
 #define ARVA_ES_HOT static inline
 #endif
-
 /* The rare branches of the 250 Hz path (an estimator reset or step, the conversion into the
  * mission frame) are kept out of line and compiled for size (ARVA_ES_COLD), and so are the
  * reset and the 10 Hz ES step (ARVA_ES_SLOW): the flash budget holds them, the low-level
@@ -84,6 +83,20 @@ static const arva_es_real_t arva_es_vertical_kn[5] = {
     ARVA_ES_VERTICAL_KN_2,
     ARVA_ES_VERTICAL_KN_3,
     ARVA_ES_VERTICAL_KN_4
+};
+
+/* The blind ticks' tables: the mixer's torque rows (tau_x, tau_y, tau_z; a column per rotor)
+ * and per attitude axis (roll, pitch, yaw) its loop's hover model [B_d angle, B_d rate] (its
+ * A_d angle <- rate is TS_LLC). */
+static const arva_es_real_t arva_es_mix_tau[3][4] = {
+{ARVA_ES_MIX_1_0, ARVA_ES_MIX_1_1, ARVA_ES_MIX_1_2, ARVA_ES_MIX_1_3},
+{ARVA_ES_MIX_2_0, ARVA_ES_MIX_2_1, ARVA_ES_MIX_2_2, ARVA_ES_MIX_2_3},
+{ARVA_ES_MIX_3_0, ARVA_ES_MIX_3_1, ARVA_ES_MIX_3_2, ARVA_ES_MIX_3_3}
+};
+static const arva_es_real_t arva_es_att_model[3][2] = {
+    {ARVA_ES_ROLL_BD_ANGLE, ARVA_ES_ROLL_BD_RATE},
+    {ARVA_ES_PITCH_BD_ANGLE, ARVA_ES_PITCH_BD_RATE},
+    {ARVA_ES_YAW_BD_ANGLE, ARVA_ES_YAW_BD_RATE}
 };
 
 static const arva_es_real_t arva_es_r_p[3][3] = {
@@ -206,6 +219,18 @@ ARVA_ES_SLOW void arva_es_reset(arva_es_state_t *state)
     state->nav_track = 0;
     state->xy_count = 0;
     state->z_count = 0;
+    {
+        int32_t i;
+        for (i = 0; i < 6; ++i) {
+            state->att[i] = 0.0f;
+        }
+    }
+    {
+        int32_t i;
+        for (i = 0; i < 4; ++i) {
+            state->rotor[i] = ARVA_ES_R(0.0f);
+        }
+    }
     {
         int32_t i;
         for (i = 0; i < 3; ++i) {
@@ -771,34 +796,100 @@ ARVA_ES_HOT uint32_t arva_es_limit3(arva_es_real_t x[3], arva_es_real_t lim)
     return limited;
 }
 
-/* A gyro never repeats a nonzero triple exactly: after STALE_TICKS repeats the estimator
- * output is taken as frozen and every group as invalid.  Returns the groups to use. */
-ARVA_ES_HOT uint32_t arva_es_fresh_groups(arva_es_state_t *state, const arva_es_input_t *input,
-                                          uint32_t groups)
+/* The rotor thrusts this tick's actuator words make (every tick; only the predictor reads
+ * them): the inverse mixer, each column's products formed once per magnitude (a negative
+ * entry's product is the positive one's negation, exactly, so a row is a sum of them), clipped
+ * to [0, ROTOR_MAX], through the rotor lag (faster spinning up). */
+static void arva_es_rotor_step(arva_es_state_t *state, const arva_es_output_t *output)
 {
-    const arva_es_real_t r0 = (arva_es_real_t)input->rates_body_rps[0];
-    const arva_es_real_t r1 = (arva_es_real_t)input->rates_body_rps[1];
-    const arva_es_real_t r2 = (arva_es_real_t)input->rates_body_rps[2];
-    /* equality written without == (-Wfloat-equal in PX4); NaN counts as equal, and NaN rates
-     * make the rate group invalid anyway */
-    const bool same = !(r0 < state->last_rates[0]) && !(r0 > state->last_rates[0])
-                         && !(r1 < state->last_rates[1]) && !(r1 > state->last_rates[1])
-                         && !(r2 < state->last_rates[2]) && !(r2 > state->last_rates[2]);
-    const bool zero = !(r0 < ARVA_ES_R(0.0f)) && !(r0 > ARVA_ES_R(0.0f)) && !(r1 < ARVA_ES_R(0.0f))
-                         && !(r1 > ARVA_ES_R(0.0f)) && !(r2 < ARVA_ES_R(0.0f)) && !(r2 > ARVA_ES_R(0.0f));
-    if (same && !zero) {
-        if ((state->stale >= 0) && (state->stale < ARVA_ES_STALE_TICKS)) {
-            state->stale = state->stale + 1;
-        } else {
-            state->stale = ARVA_ES_STALE_TICKS;
+    const arva_es_real_t p0_0 = ARVA_ES_MIX_INV_0_0 * (arva_es_real_t)output->thrust_n;
+    const arva_es_real_t p1_0 = ARVA_ES_MIX_INV_1_0 * (arva_es_real_t)output->torque_nm[0];
+    const arva_es_real_t p2_0 = ARVA_ES_MIX_INV_2_0 * (arva_es_real_t)output->torque_nm[1];
+    const arva_es_real_t p3_0 = ARVA_ES_MIX_INV_3_0 * (arva_es_real_t)output->torque_nm[2];
+    const arva_es_real_t p3_1 = ARVA_ES_MIX_INV_3_1 * (arva_es_real_t)output->torque_nm[2];
+    arva_es_real_t t[4];
+    int32_t r;
+    t[0] = ((p0_0 - p1_0) + p2_0) + p3_0;
+    t[1] = ((p0_0 + p1_0) - p2_0) + p3_1;
+    t[2] = ((p0_0 + p1_0) + p2_0) - p3_0;
+    t[3] = ((p0_0 - p1_0) - p2_0) - p3_1;
+    for (r = 0; r < 4; ++r) {
+        const arva_es_real_t f = state->rotor[r];
+        arva_es_real_t c = (t[r] > ARVA_ES_ROTOR_MAX) ? ARVA_ES_ROTOR_MAX : t[r];
+        c = (c < ARVA_ES_R(0.0f)) ? ARVA_ES_R(0.0f) : c;
+        state->rotor[r] = f + (((c > f) ? ARVA_ES_LAG_UP : ARVA_ES_LAG_DOWN) * (c - f));
+    }
+}
+
+/* A blind tick (the rate triple repeated, every group valid): att one tick on under the
+ * torques the rotors deliver (the mixer's torque rows times the rotor words; a word outside
+ * [0, ROTOR_MAX] is corrupted and restarts mid-range), each axis by its loop's hover model
+ * (angle += TS_LLC rate + BD_ANGLE tau, rate += BD_RATE tau).  A stretch starts from the input
+ * (the estimator's last words, which a frozen output repeats); stale counts the stretch's
+ * ticks, saturated at BLIND_TICKS + 1. */
+static void arva_es_predict(arva_es_state_t *state, const arva_es_input_t *input)
+{
+    const float *euler = (state->stale == 0) ? input->euler_rad : state->att;
+    const float *rates = (state->stale == 0) ? input->rates_body_rps : &state->att[3];
+    int32_t i;
+    for (i = 0; i < 4; ++i) {
+        if (!((state->rotor[i] >= ARVA_ES_R(0.0f)) && (state->rotor[i] <= ARVA_ES_ROTOR_MAX))) {
+            state->rotor[i] = ARVA_ES_R(0.5f) * ARVA_ES_ROTOR_MAX; /* corrupted: mid-range */
         }
+    }
+    for (i = 0; i < 3; ++i) {
+        const arva_es_real_t tau = (((arva_es_mix_tau[i][0] * state->rotor[0]) + (arva_es_mix_tau[i][1] * state->rotor[1]))
+                                    + (arva_es_mix_tau[i][2] * state->rotor[2])) + (arva_es_mix_tau[i][3] * state->rotor[3]);
+        const arva_es_real_t a = (arva_es_real_t)euler[i];
+        const arva_es_real_t w = (arva_es_real_t)rates[i];
+        const arva_es_real_t a1 = (a + (ARVA_ES_TS_LLC * w)) + (arva_es_att_model[i][0] * tau);
+        const arva_es_real_t w1 = w + (arva_es_att_model[i][1] * tau);
+        state->att[i] = (float)a1;
+        state->att[3 + i] = (float)w1;
+    }
+    state->stale = ((state->stale >= 0) && (state->stale <= ARVA_ES_BLIND_TICKS)) ? (state->stale + 1)
+                                                                               : (ARVA_ES_BLIND_TICKS + 1);
+}
+
+/* The bit pattern of a binary32, through a union (C99 6.5.2.3): a frozen estimator repeats
+ * its words bit for bit. */
+ARVA_ES_HOT uint32_t arva_es_bits(float x)
+{
+    union {
+        float f;
+        uint32_t u;
+    } b;
+    b.f = x;
+    return b.u;
+}
+
+/* A gyro never repeats a nonzero triple exactly: a repeated one (the same bits; every group
+ * valid) means the estimator output is frozen, and the law levels the predicted attitude (a
+ * blind tick, arva_es_predict()).  Returns true on a blind tick (CONTROLLER.md, "Blind
+ * ticks"); stale is 0 after any other.  Out of line and compiled for size although every
+ * tick runs it: called first, it makes GCC take the tick and the low-level step for rarely
+ * run, so -O2 compiles them for size as well, which here is both smaller and fewer
+ * instructions than the speed-optimised tick (the same source with the check inlined or
+ * merely not inlined: 8.7 kB, over 1000 instructions). */
+ARVA_ES_COLD bool arva_es_blind(arva_es_state_t *state, const arva_es_input_t *input, uint32_t groups)
+{
+    const uint32_t r0 = arva_es_bits(input->rates_body_rps[0]);
+    const uint32_t r1 = arva_es_bits(input->rates_body_rps[1]);
+    const uint32_t r2 = arva_es_bits(input->rates_body_rps[2]);
+    const uint32_t changed = ((r0 ^ arva_es_bits((float)state->last_rates[0]))
+                              | (r1 ^ arva_es_bits((float)state->last_rates[1])))
+                             | (r2 ^ arva_es_bits((float)state->last_rates[2]));
+    /* (r << 1) drops the sign: nonzero unless all three are +0 or -0 */
+    const bool blind = (changed == 0u) && ((((r0 | r1) | r2) << 1u) != 0u) && (groups == ARVA_ES_GROUP_ALL);
+    state->last_rates[0] = (arva_es_real_t)input->rates_body_rps[0];
+    state->last_rates[1] = (arva_es_real_t)input->rates_body_rps[1];
+    state->last_rates[2] = (arva_es_real_t)input->rates_body_rps[2];
+    if (blind) {
+        arva_es_predict(state, input);
     } else {
         state->stale = 0;
     }
-    state->last_rates[0] = r0;
-    state->last_rates[1] = r1;
-    state->last_rates[2] = r2;
-    return (state->stale >= ARVA_ES_STALE_TICKS) ? 0u : groups;
+    return blind;
 }
 
 ARVA_ES_HOT void arva_es_zero_im(arva_es_real_t x[3])
@@ -808,14 +899,18 @@ ARVA_ES_HOT void arva_es_zero_im(arva_es_real_t x[3])
     x[2] = ARVA_ES_R(0.0f);
 }
 
-/* The low-level step with the input groups already known (arva_es_input_groups()); the
- * velocity and acceleration references are the shaper's, in NED axes. */
-static uint32_t arva_es_llc(arva_es_state_t *state, const arva_es_input_t *input, uint32_t valid,
+/* The low-level step with the input groups already known (arva_es_input_groups()) and the
+ * blind-tick check done (arva_es_blind(): stale nonzero on a blind tick); hold: blind, or the
+ * tick a blind stretch ends (the fallback's law levels the predicted attitude).  The velocity and acceleration references are the shaper's, in
+ * NED axes. */
+static uint32_t arva_es_llc(arva_es_state_t *state, uint32_t groups, bool hold, const arva_es_input_t *input,
                             const arva_es_real_t ref_ned[3], arva_es_output_t *output)
 {
+    /* the attitude the law flies on: measured, or predicted on a blind tick */
+    const float *euler = (state->stale != 0) ? state->att : input->euler_rad;
+    const float *rates = (state->stale != 0) ? &state->att[3] : input->rates_body_rps;
     arva_es_real_t ref_vel[3];
     arva_es_real_t ref_acc[3];
-    uint32_t groups;
     bool ref_ok;
     arva_es_real_t u[4];
     uint32_t sat[4];
@@ -823,7 +918,14 @@ static uint32_t arva_es_llc(arva_es_state_t *state, const arva_es_input_t *input
 
     arva_es_rotate_to_ned(state->sh_vel, ref_vel);
     arva_es_rotate_to_ned(state->sh_acc, ref_acc);
-    groups = arva_es_fresh_groups(state, input, valid);
+    if (state->stale != 0) {
+        bits = ARVA_ES_STATUS_BLIND;
+        if (state->stale > ARVA_ES_BLIND_TICKS) {
+            /* beyond the horizon: the caller's failsafe may act on the position and velocity */
+            bits |= ARVA_ES_STATUS_INPUT_INVALID
+                    | ((ARVA_ES_GROUP_POSITION | ARVA_ES_GROUP_VELOCITY) << ARVA_ES_STATUS_GROUP_SHIFT);
+        }
+    }
     ref_ok = arva_es_plausible(ref_ned[0], ARVA_ES_INPUT_LIMIT_POSITION)
              && arva_es_plausible(ref_ned[1], ARVA_ES_INPUT_LIMIT_POSITION)
              && arva_es_plausible(ref_ned[2], ARVA_ES_INPUT_LIMIT_POSITION)
@@ -836,7 +938,7 @@ static uint32_t arva_es_llc(arva_es_state_t *state, const arva_es_input_t *input
     sat[2] = 0u;
     sat[3] = 0u;
 
-    if ((groups == ARVA_ES_GROUP_ALL) && ref_ok) {
+    if ((groups == ARVA_ES_GROUP_ALL) && ref_ok && !hold) {
         /* the saturated cascade (CONTROLLER.md): e, vc on the NED axes, tc over the lateral loops */
         arva_es_real_t e[3];
         arva_es_real_t vc[3];
@@ -863,12 +965,12 @@ static uint32_t arva_es_llc(arva_es_state_t *state, const arva_es_input_t *input
                 + arva_es_im_part(arva_es_pitch_ki, state->xi_pitch);
         lim = arva_es_limit2(tc, ARVA_ES_MAX_TILT) << 1u;
         sat[0] = sat[0] | lim
-                 | arva_es_attitude(tc[0], (arva_es_real_t)input->euler_rad[0],
-                                    (arva_es_real_t)input->rates_body_rps[0], ARVA_ES_ROLL_GR,
+                 | arva_es_attitude(tc[0], (arva_es_real_t)euler[0],
+                                    (arva_es_real_t)rates[0], ARVA_ES_ROLL_GR,
                                     arva_es_roll_kn[3], ARVA_ES_ROLL_U_MAX, &u[0]);
         sat[1] = sat[1] | lim
-                 | arva_es_attitude(tc[1], (arva_es_real_t)input->euler_rad[1],
-                                    (arva_es_real_t)input->rates_body_rps[1], ARVA_ES_PITCH_GR,
+                 | arva_es_attitude(tc[1], (arva_es_real_t)euler[1],
+                                    (arva_es_real_t)rates[1], ARVA_ES_PITCH_GR,
                                     arva_es_pitch_kn[3], ARVA_ES_PITCH_U_MAX, &u[1]);
         /* thrust: vertical velocity loop plus the internal model, about hover */
         u[3] = (((arva_es_real_t)input->vel_ned_mps[2] - vc[2]) * arva_es_vertical_kn[1])
@@ -896,17 +998,20 @@ static uint32_t arva_es_llc(arva_es_state_t *state, const arva_es_input_t *input
     } else {
         /* fallback: hover thrust; level the vehicle with the attitude part of the roll and
          * pitch laws if angles and rates are valid, else damp the rates if they are, else
-         * no torque.  The internal models do not move. */
-        bits = ARVA_ES_STATUS_INPUT_INVALID | ((~groups & ARVA_ES_GROUP_ALL) << ARVA_ES_STATUS_GROUP_SHIFT)
-               | (ref_ok ? 0u : ARVA_ES_STATUS_REF_INVALID);
+         * no torque.  The internal models do not move.  On a blind tick and the tick that
+         * ends a stretch (hold) this law levels the predicted attitude. */
         u[3] = ARVA_ES_HOVER_THRUST;
+        if (!hold) {
+            bits |= ARVA_ES_STATUS_INPUT_INVALID | ((~groups & ARVA_ES_GROUP_ALL) << ARVA_ES_STATUS_GROUP_SHIFT)
+                    | (ref_ok ? 0u : ARVA_ES_STATUS_REF_INVALID);
+        }
         if ((groups & ARVA_ES_GROUP_RATE) != 0u) {
             const bool ang_ok = (groups & ARVA_ES_GROUP_ANGLE) != 0u;
-            u[0] = arva_es_roll_kn[3] * (arva_es_real_t)input->rates_body_rps[0];
-            u[1] = arva_es_pitch_kn[3] * (arva_es_real_t)input->rates_body_rps[1];
+            u[0] = arva_es_roll_kn[3] * (arva_es_real_t)rates[0];
+            u[1] = arva_es_pitch_kn[3] * (arva_es_real_t)rates[1];
             if (ang_ok) {
-                u[0] = arva_es_roll_kn[2] * (arva_es_real_t)input->euler_rad[0] + u[0];
-                u[1] = arva_es_pitch_kn[2] * (arva_es_real_t)input->euler_rad[1] + u[1];
+                u[0] = arva_es_roll_kn[2] * (arva_es_real_t)euler[0] + u[0];
+                u[1] = arva_es_pitch_kn[2] * (arva_es_real_t)euler[1] + u[1];
             }
             sat[0] = arva_es_clip(&u[0], ARVA_ES_ROLL_U_MAX) << 2u;
             sat[1] = arva_es_clip(&u[1], ARVA_ES_PITCH_U_MAX) << 2u;
@@ -917,9 +1022,9 @@ static uint32_t arva_es_llc(arva_es_state_t *state, const arva_es_input_t *input
     }
     /* yaw: [wrap(yaw), rate_r], no internal model; rate damping alone without the angle */
     if ((groups & ARVA_ES_GROUP_RATE) != 0u) {
-        u[2] = arva_es_yaw_kn[1] * (arva_es_real_t)input->rates_body_rps[2];
+        u[2] = arva_es_yaw_kn[1] * (arva_es_real_t)rates[2];
         if ((groups & ARVA_ES_GROUP_ANGLE) != 0u) {
-            u[2] = arva_es_yaw_kn[0] * arva_es_wrap_pi((arva_es_real_t)input->euler_rad[2]) + u[2];
+            u[2] = arva_es_yaw_kn[0] * arva_es_wrap_pi((arva_es_real_t)euler[2]) + u[2];
         }
         sat[2] = arva_es_clip(&u[2], ARVA_ES_YAW_U_MAX) << 2u;
     } else {
@@ -952,13 +1057,17 @@ static uint32_t arva_es_llc(arva_es_state_t *state, const arva_es_input_t *input
     bits |= arva_es_sat_bit(sat[2], 2u);
     state->sat[3] = (int32_t)sat[3];
     bits |= arva_es_sat_bit(sat[3], 3u);
+    arva_es_rotor_step(state, output);
     return bits;
 }
 
 uint32_t arva_es_llc_step(arva_es_state_t *state, const arva_es_input_t *input,
                           const arva_es_real_t ref_ned[3], arva_es_output_t *output)
 {
-    return arva_es_llc(state, input, arva_es_input_groups(input), ref_ned, output);
+    const uint32_t groups = arva_es_input_groups(input);
+    const bool was_blind = state->stale != 0;
+    const bool blind = arva_es_blind(state, input, groups);
+    return arva_es_llc(state, groups, blind || was_blind, input, ref_ned, output);
 }
 
 /* The input position in the mission frame (estimator less shift) on the plane, (x_p, y_p,
@@ -1067,13 +1176,13 @@ ARVA_ES_HOT void arva_es_finish_output(const arva_es_state_t *state, const arva_
                      | (((uint32_t)state->mode << ARVA_ES_STATUS_MODE_SHIFT) & ARVA_ES_STATUS_MODE_MASK);
 }
 
-/* Integer and phase words brought back into range (a corrupted state never reaches an
- * overflowing conversion or addition). */
+/* The integer and phase words of the mission and the ES step, brought back into range before
+ * each ES step (a corrupted state never reaches an overflowing conversion or addition); the
+ * 250 Hz ticks between them only report the mode and the pattern's sign, and the ARVA sample
+ * step only compares them (a corrupted word costs at most a rejected sample until the next ES
+ * step). */
 ARVA_ES_HOT void arva_es_sanitise(arva_es_state_t *state)
 {
-    if ((state->tick < 0) || (state->tick >= ARVA_ES_TICKS_PER_ES)) {
-        state->tick = 0;
-    }
     if ((state->mode < ARVA_ES_MODE_STRIP) || (state->mode > ARVA_ES_MODE_DIG)) {
         state->mode = ARVA_ES_MODE_STRIP;
     }
@@ -1262,9 +1371,13 @@ void arva_es_tick(arva_es_state_t *state, const arva_es_input_t *input, arva_es_
     uint32_t status = 0u;
     const uint32_t groups = arva_es_groups_of(input);
     const bool nav_ok = (groups & ARVA_ES_GROUP_NAV) == ARVA_ES_GROUP_NAV;
+    const bool was_blind = state->stale != 0;
+    const bool blind = arva_es_blind(state, input, groups);
     arva_es_real_t ref_ned[3];
 
-    arva_es_sanitise(state);
+    if ((state->tick < 0) || (state->tick >= ARVA_ES_TICKS_PER_ES)) {
+        state->tick = 0;
+    }
     status |= arva_es_nav_frame(state, input, nav_ok);
     if ((state->started == 0) && nav_ok) {
         arva_es_real_t plane[3];
@@ -1285,6 +1398,7 @@ void arva_es_tick(arva_es_state_t *state, const arva_es_input_t *input, arva_es_
             status |= arva_es_arva_sample(state, input->field_strength);
         }
         if (state->tick == 0) {
+            arva_es_sanitise(state);
             arva_es_shift_check(state);
             status |= arva_es_mission_update(state, input);
             status |= arva_es_es_step(state);
@@ -1302,7 +1416,9 @@ void arva_es_tick(arva_es_state_t *state, const arva_es_input_t *input, arva_es_
             state->tick = 0;
         }
         if (nav_ok) {
-            if ((state->shaping == 0) || !arva_es_shaper_ok(state)) {
+            /* a blind stretch that ends rejoins from the vehicle, as after an outage (the
+             * prediction's position error is not flown as a step) */
+            if ((state->shaping == 0) || (was_blind && !blind) || !arva_es_shaper_ok(state)) {
                 arva_es_shaper_start(state, input);
             }
             arva_es_shaper_step(state, target, vff);
@@ -1314,6 +1430,6 @@ void arva_es_tick(arva_es_state_t *state, const arva_es_input_t *input, arva_es_
     ref_ned[0] = ref_ned[0] + state->nav_shift[0]; /* the reference in the estimator's frame */
     ref_ned[1] = ref_ned[1] + state->nav_shift[1];
     ref_ned[2] = ref_ned[2] + state->nav_shift[2];
-    status |= arva_es_llc(state, input, groups, ref_ned, output);
+    status |= arva_es_llc(state, groups, blind || was_blind, input, ref_ned, output);
     arva_es_finish_output(state, ref_ned, status, output);
 }

@@ -128,6 +128,8 @@ extern "C" {
                                                               threshold was counted, not yet used (fewer than DETECT_SAMPLES) */
 #define ARVA_ES_STATUS_NAV_RESET ((uint32_t)1u << 21)    /**< a signalled estimator reset moved the mission frame's shift */
 #define ARVA_ES_STATUS_NAV_STEP ((uint32_t)1u << 22)     /**< an unsignalled position step was taken into the shift */
+#define ARVA_ES_STATUS_BLIND ((uint32_t)1u << 23)        /**< the estimator output repeated: the law levelled the
+                                                              attitude it predicts itself */
 
 /** Input groups (arva_es_input_groups(), status bits 10..13 when invalid). */
 #define ARVA_ES_GROUP_POSITION ((uint32_t)1u << 0)
@@ -174,7 +176,7 @@ typedef struct {
     int32_t have_y; /**< nonzero once a valid ARVA sample was taken */
     int32_t since_y; /**< ES steps since the last valid sample, saturated at SINCE_MAX */
     int32_t shaping; /**< nonzero while the reference shaper follows the ES target */
-    int32_t stale; /**< consecutive ticks with the same nonzero rate triple, saturated */
+    int32_t stale; /**< blind ticks in a row (the same nonzero rate triple, bit for bit), saturated at BLIND_TICKS + 1 */
     arva_es_real_t ref_plane[2]; /**< ES reference at the start of the ES interval (x_p, y_p), m */
     arva_es_real_t delta[2]; /**< ES reference increment over the interval, interpolated per tick, m */
     arva_es_real_t phase; /**< dither phase omega t, wrapped to [-pi, pi), rad */
@@ -203,12 +205,14 @@ typedef struct {
     arva_es_real_t sh_pos[3]; /**< shaped reference on the plane (x_p, y_p, z_p), m */
     arva_es_real_t sh_vel[3]; /**< shaped reference velocity, plane axes, m/s */
     arva_es_real_t sh_acc[3]; /**< shaped reference acceleration, plane axes, m/s^2 */
-    arva_es_real_t last_rates[3]; /**< body rates of the last tick, for the stale-input check */
+    arva_es_real_t last_rates[3]; /**< body rates of the last tick, for the blind-tick check */
     arva_es_real_t nav_shift[3]; /**< estimator frame minus mission frame, NED, m (0: the two are one) */
     arva_es_real_t nav_pred[3]; /**< step detector: the smoothed mission-frame position of the last tick, NED, m */
     int32_t nav_track; /**< step detector: nonzero while nav_pred follows the position */
     uint32_t xy_count; /**< xy_reset_counter of the last tick (latched when the ES starts) */
     uint32_t z_count; /**< z_reset_counter of the last tick (latched when the ES starts) */
+    float att[6]; /**< the attitude predicted over a blind stretch (euler angles, body rates), which the law flies on while blind */
+    arva_es_real_t rotor[4]; /**< the rotor thrusts the commands make (inverse mixer, clipped, rotor lag; every tick), N */
     arva_es_real_t xi_roll[3]; /**< roll loop internal-model state */
     arva_es_real_t xi_pitch[3]; /**< pitch loop internal-model state */
     arva_es_real_t xi_vertical[3]; /**< vertical loop internal-model state */

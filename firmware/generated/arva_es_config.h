@@ -112,11 +112,33 @@
 #define ARVA_ES_MAX_TILT ((arva_es_real_t)6.10899985e-01f) /* 0.6109: largest tilt vector |(roll, pitch)| the cascade commands, rad */
 #define ARVA_ES_MAX_TILT_RATE ((arva_es_real_t)2.50000000e+00f) /* 2.5: largest roll or pitch rate the cascade commands, rad/s */
 #define ARVA_ES_HOVER_THRUST ((arva_es_real_t)1.47150002e+01f) /* 14.715: hover thrust M g, N (vertical loop offset and the safe output) */
-#define ARVA_ES_STALE_TICKS 3 /* repeats of the same nonzero rate triple after which the inputs count as frozen */
+#define ARVA_ES_BLIND_TICKS 250 /* blind ticks (the rate triple repeating) after which position and velocity count as invalid; the attitude hold goes on */
 #define ARVA_ES_INPUT_LIMIT_POSITION ((arva_es_real_t)1.00000000e+05f) /* 100000.0: input check |position|, m */
 #define ARVA_ES_INPUT_LIMIT_VELOCITY ((arva_es_real_t)1.00000000e+02f) /* 100.0: input check |velocity|, m/s */
 #define ARVA_ES_INPUT_LIMIT_ANGLE ((arva_es_real_t)6.28318548e+00f) /* 6.2831855: input check |angle|, rad */
 #define ARVA_ES_INPUT_LIMIT_RATE ((arva_es_real_t)5.00000000e+01f) /* 50.0: input check |rate|, rad/s */
+
+/* --- rotors as the vehicle makes them (mixer, clipping, lag): the blind-tick predictor's actuators --- */
+#define ARVA_ES_MIX_INV_0_0 ((arva_es_real_t)2.50000000e-01f) /* 0.25: |inverse mixer| in column 0 (T): rotor thrust per unit of T */
+#define ARVA_ES_MIX_INV_1_0 ((arva_es_real_t)1.19047618e+00f) /* 1.1904762: |inverse mixer| in column 1 (tau_x): rotor thrust per unit of tau_x */
+#define ARVA_ES_MIX_INV_2_0 ((arva_es_real_t)1.92307687e+00f) /* 1.9230769: |inverse mixer| in column 2 (tau_y): rotor thrust per unit of tau_y */
+#define ARVA_ES_MIX_INV_3_0 ((arva_es_real_t)3.96825385e+00f) /* 3.9682539: |inverse mixer| in column 3 (tau_z): rotor thrust per unit of tau_z */
+#define ARVA_ES_MIX_INV_3_1 ((arva_es_real_t)4.36507940e+00f) /* 4.3650794: |inverse mixer| in column 3 (tau_z): rotor thrust per unit of tau_z */
+#define ARVA_ES_MIX_1_0 ((arva_es_real_t)-2.19999999e-01f) /* -0.22: mixer [1][0]: tau_x per N of rotor 0 */
+#define ARVA_ES_MIX_1_1 ((arva_es_real_t)2.00000003e-01f) /* 0.2: mixer [1][1]: tau_x per N of rotor 1 */
+#define ARVA_ES_MIX_1_2 ((arva_es_real_t)2.19999999e-01f) /* 0.22: mixer [1][2]: tau_x per N of rotor 2 */
+#define ARVA_ES_MIX_1_3 ((arva_es_real_t)-2.00000003e-01f) /* -0.2: mixer [1][3]: tau_x per N of rotor 3 */
+#define ARVA_ES_MIX_2_0 ((arva_es_real_t)1.29999995e-01f) /* 0.13: mixer [2][0]: tau_y per N of rotor 0 */
+#define ARVA_ES_MIX_2_1 ((arva_es_real_t)-1.29999995e-01f) /* -0.13: mixer [2][1]: tau_y per N of rotor 1 */
+#define ARVA_ES_MIX_2_2 ((arva_es_real_t)1.29999995e-01f) /* 0.13: mixer [2][2]: tau_y per N of rotor 2 */
+#define ARVA_ES_MIX_2_3 ((arva_es_real_t)-1.29999995e-01f) /* -0.13: mixer [2][3]: tau_y per N of rotor 3 */
+#define ARVA_ES_MIX_3_0 ((arva_es_real_t)5.99999987e-02f) /* 0.06: mixer [3][0]: tau_z per N of rotor 0 */
+#define ARVA_ES_MIX_3_1 ((arva_es_real_t)5.99999987e-02f) /* 0.06: mixer [3][1]: tau_z per N of rotor 1 */
+#define ARVA_ES_MIX_3_2 ((arva_es_real_t)-5.99999987e-02f) /* -0.06: mixer [3][2]: tau_z per N of rotor 2 */
+#define ARVA_ES_MIX_3_3 ((arva_es_real_t)-5.99999987e-02f) /* -0.06: mixer [3][3]: tau_z per N of rotor 3 */
+#define ARVA_ES_ROTOR_MAX ((arva_es_real_t)7.06640005e+00f) /* 7.0664: largest rotor thrust, N */
+#define ARVA_ES_LAG_UP ((arva_es_real_t)2.73850977e-01f) /* 0.27385098: rotor lag per tick spinning up, 1 - exp(-Ts / tau_up) */
+#define ARVA_ES_LAG_DOWN ((arva_es_real_t)1.47856206e-01f) /* 0.1478562: rotor lag per tick spinning down, 1 - exp(-Ts / tau_down) */
 
 /* --- roll loop (torque x, N m): z = [e_y, v_y, phi, phi_dot, eta1, eta2, eta3] --- */
 #define ARVA_ES_ROLL_KN_0 ((arva_es_real_t)-1.85219021e+01f) /* -18.521902: roll loop -K[0] (state e_y) */
@@ -135,6 +157,8 @@
 #define ARVA_ES_ROLL_GT ((arva_es_real_t)6.07583940e-01f) /* 0.60758394: roll cascade: velocity error to tilt command, KN[1]/KN[2], rad/(m/s) */
 #define ARVA_ES_ROLL_AFF ((arva_es_real_t)1.01936802e-01f) /* 0.1019368: roll cascade: tilt per m/s^2 of reference acceleration (feed-forward), rad/(m/s^2) */
 #define ARVA_ES_ROLL_GR ((arva_es_real_t)1.12384415e+01f) /* 11.238441: roll cascade: tilt error to tilt-rate command, KN[2]/KN[3], 1/s */
+#define ARVA_ES_ROLL_BD_ANGLE ((arva_es_real_t)2.74678110e-04f) /* 0.0002746781: roll hover model B_d[angle], per unit of tau_x */
+#define ARVA_ES_ROLL_BD_RATE ((arva_es_real_t)1.37339056e-01f) /* 0.13733906: roll hover model B_d[rate], per unit of tau_x */
 #define ARVA_ES_ROLL_DPHI_0_0 ((arva_es_real_t)0.00000000e+00f) /* 0.0: roll internal model Phi_d - I, [0][0] */
 #define ARVA_ES_ROLL_DPHI_0_1 ((arva_es_real_t)3.99999553e-03f) /* 0.0039999955: roll internal model Phi_d - I, [0][1] */
 #define ARVA_ES_ROLL_DPHI_0_2 ((arva_es_real_t)7.99999543e-06f) /* 7.999995e-06: roll internal model Phi_d - I, [0][2] */
@@ -165,6 +189,8 @@
 #define ARVA_ES_PITCH_GT ((arva_es_real_t)-6.07583940e-01f) /* -0.60758394: pitch cascade: velocity error to tilt command, KN[1]/KN[2], rad/(m/s) */
 #define ARVA_ES_PITCH_AFF ((arva_es_real_t)-1.01936802e-01f) /* -0.1019368: pitch cascade: tilt per m/s^2 of reference acceleration (feed-forward), rad/(m/s^2) */
 #define ARVA_ES_PITCH_GR ((arva_es_real_t)1.12384415e+01f) /* 11.238441: pitch cascade: tilt error to tilt-rate command, KN[2]/KN[3], 1/s */
+#define ARVA_ES_PITCH_BD_ANGLE ((arva_es_real_t)2.74678110e-04f) /* 0.0002746781: pitch hover model B_d[angle], per unit of tau_y */
+#define ARVA_ES_PITCH_BD_RATE ((arva_es_real_t)1.37339056e-01f) /* 0.13733906: pitch hover model B_d[rate], per unit of tau_y */
 #define ARVA_ES_PITCH_DPHI_0_0 ((arva_es_real_t)0.00000000e+00f) /* 0.0: pitch internal model Phi_d - I, [0][0] */
 #define ARVA_ES_PITCH_DPHI_0_1 ((arva_es_real_t)3.99999553e-03f) /* 0.0039999955: pitch internal model Phi_d - I, [0][1] */
 #define ARVA_ES_PITCH_DPHI_0_2 ((arva_es_real_t)7.99999543e-06f) /* 7.999995e-06: pitch internal model Phi_d - I, [0][2] */
@@ -183,6 +209,8 @@
 #define ARVA_ES_YAW_KN_1 ((arva_es_real_t)-4.53168958e-01f) /* -0.45316896: yaw loop -K[1] (state psi_dot) */
 #define ARVA_ES_YAW_U_MIN ((arva_es_real_t)-6.98471844e-01f) /* -0.69847184: yaw loop lower saturation of tau_z */
 #define ARVA_ES_YAW_U_MAX ((arva_es_real_t)6.98471844e-01f) /* 0.69847184: yaw loop upper saturation of tau_z */
+#define ARVA_ES_YAW_BD_ANGLE ((arva_es_real_t)1.44861930e-04f) /* 0.00014486193: yaw hover model B_d[angle], per unit of tau_z */
+#define ARVA_ES_YAW_BD_RATE ((arva_es_real_t)7.24309608e-02f) /* 0.07243096: yaw hover model B_d[rate], per unit of tau_z */
 
 /* --- vertical loop (thrust, N): z = [e_z, v_z, eta1, eta2, eta3] --- */
 #define ARVA_ES_VERTICAL_KN_0 ((arva_es_real_t)7.88709183e+01f) /* 78.87092: vertical loop -K[0] (state e_z) */

@@ -16,7 +16,7 @@ import numpy as np
 
 from arva_es.design.aperture import entry_radius, pattern_steps
 from arva_es.design.config import strip_lines
-from arva_es.design.design import INPUT_LIMITS, STALE_TICKS, TRIG_RANGE
+from arva_es.design.design import BLIND_MAX_S, INPUT_LIMITS, TRIG_RANGE
 from arva_es.design.firmware_spec import DIG_OVER_M, NAV_GAIN
 
 from .float32 import HALF, ONE, ZERO, cbrtf, cosf, from_u32, isfinite32, sinf, u32, wrap_pi
@@ -24,7 +24,9 @@ from .protocol import (
     GROUP_ALL,
     GROUP_ANGLE,
     GROUP_NAV,
+    GROUP_POSITION,
     GROUP_RATE,
+    GROUP_VELOCITY,
     STATUS_ARVA_GATED,
     STATUS_GROUP_SHIFT,
     STATUS_REF_INVALID,
@@ -40,6 +42,7 @@ from .protocol import (
     STATUS_ARVA_FAINT,
     STATUS_ARVA_PENDING,
     STATUS_ARVA_REJECTED,
+    STATUS_BLIND,
     STATUS_DIG_OVER,
     STATUS_DIG_REFUSED,
     STATUS_ES_RAN,
@@ -86,6 +89,10 @@ _SAT = tuple(_WORDS[f"sat[{i}]"] for i in range(len(LOOP_ORDER)))
 _SHAPING = _WORDS["shaping"]
 _STALE = _WORDS["stale"]
 _LAST_RATES = tuple(_WORDS[f"last_rates[{i}]"] for i in range(3))
+_ATT = tuple(_WORDS[f"att[{i}]"] for i in range(6))
+_ROTOR = tuple(_WORDS[f"rotor[{i}]"] for i in range(4))
+#: The attitude loops by body axis (roll, pitch, yaw: euler and rate word k, torque k).
+_ATT_LOOPS = ("roll", "pitch", "yaw")
 _SH_POS, _SH_VEL, _SH_ACC = (tuple(_WORDS[f"{n}[{i}]"] for i in range(3))
                              for n in ("sh_pos", "sh_vel", "sh_acc"))
 _NAV_SHIFT, _NAV_PRED = (tuple(_WORDS[f"{n}[{i}]"] for i in range(3)) for n in ("nav_shift", "nav_pred"))
@@ -190,6 +197,21 @@ class MILController:
         self.o_p = tuple(f32(v) for v in np.asarray(geo.plane_origin))
         self.max_pos_err = f32(design.config.llc.max_position_error_m)
         self.hover_thrust = f32(design.limits.hover_thrust_n)
+        # the blind ticks' rotor model and attitude prediction (CONTROLLER.md, "Blind ticks")
+        veh, ts = design.config.vehicle, design.rates.ts_llc
+        mix = np.asarray(design.mixer, dtype=float)         # rows T, tau_x, tau_y, tau_z
+        self.mix = tuple(tuple(f32(v) for v in row) for row in mix)
+        self.mix_inv = tuple(tuple(f32(v) for v in row) for row in np.linalg.inv(mix))
+        self.rotor_max = f32(design.limits.rotor_max_n)
+        self.rotor_mid = f32(0.5) * self.rotor_max
+        self.lag_up = f32(1.0 - np.exp(-ts / veh.motor_tau_up_s))
+        self.lag_down = f32(1.0 - np.exp(-ts / veh.motor_tau_down_s))
+        self.blind_ticks = int(round(BLIND_MAX_S * design.rates.llc_hz))
+        self.att_model = []
+        for name in _ATT_LOOPS:          # angle, rate: states 2, 3 of a lateral loop, 0, 1 of yaw
+            a, b = np.asarray(design.loops[name].a_d, float), np.asarray(design.loops[name].b_d, float).ravel()
+            i, j = (0, 1) if name == "yaw" else (2, 3)
+            self.att_model.append((f32(b[i]), f32(b[j])))       # A_d[i][j] is the tick
         self.input_limits = tuple(f32(INPUT_LIMITS[g])
                                   for g in ("position", "velocity", "angle", "rate"))
         self.gate_step = f32(arva.gate_step)
@@ -238,7 +260,10 @@ class MILController:
         status = 0
         groups = self.input_groups(x)
         nav_ok = (groups & GROUP_NAV) == GROUP_NAV
-        self._sanitise()
+        was_blind = si[_STALE] != 0
+        blind = self._blind(x, groups)
+        if si[_TICK] < 0 or si[_TICK] >= self.ticks_per_es:
+            si[_TICK] = 0
         status = self.nav_frame(x, nav_ok)
         if not si[_STARTED] and nav_ok:
             s[_REF[0]], s[_REF[1]] = self.ned_to_plane(self.mission_pos(x))
@@ -249,6 +274,7 @@ class MILController:
             if xi[_IN["arva_new"]]:
                 status |= self.arva_sample(x[_IN["field_strength"]])
             if si[_TICK] == 0:
+                self._sanitise()
                 self._shift_check()
                 status |= self.mission_update(x)
                 status |= self.es_step()
@@ -259,14 +285,15 @@ class MILController:
             if si[_TICK] >= self.ticks_per_es:
                 si[_TICK] = 0
             if nav_ok:
-                if not si[_SHAPING] or not self._shaper_ok():
+                if not si[_SHAPING] or (was_blind and not blind) or not self._shaper_ok():
                     self._shaper_start(x)
                 self._shaper_step(target, vff)
             else:
                 si[_SHAPING] = 0
         ref_ned = self.plane3_to_ned(tuple(s[w] for w in _SH_POS))
         ref_ned = tuple(ref_ned[i] + s[_NAV_SHIFT[i]] for i in range(3))     # the estimator's frame
-        status |= self._llc(x, ref_ned, self._rotate_to_ned(_SH_VEL), self._rotate_to_ned(_SH_ACC), of)
+        status |= self._llc(x, groups, blind or was_blind, ref_ned, self._rotate_to_ned(_SH_VEL),
+                            self._rotate_to_ned(_SH_ACC), of)
         of[_OUT["ref_ned_m[0]"]], of[_OUT["ref_ned_m[1]"]], of[_OUT["ref_ned_m[2]"]] = ref_ned
         of[_OUT["ref_plane_m[0]"]], of[_OUT["ref_plane_m[1]"]] = s[_SH_POS[0]], s[_SH_POS[1]]
         of[_OUT["dig_plane_m[0]"]], of[_OUT["dig_plane_m[1]"]] = s[_DIG_TARGET[0]], s[_DIG_TARGET[1]]
@@ -284,9 +311,8 @@ class MILController:
         return out.reshape(())
 
     def _sanitise(self) -> None:
+        """``arva_es_sanitise``: the mission's and the ES step's words, back in range (at each ES step)."""
         s, si = self._f, self._i
-        if si[_TICK] < 0 or si[_TICK] >= self.ticks_per_es:
-            si[_TICK] = 0
         if si[_MODE] < MODE_STRIP or si[_MODE] > MODE_DIG:
             si[_MODE] = MODE_STRIP
         if si[_STRIP_WP] < 0 or si[_STRIP_WP] >= self.strip_cycle:
@@ -676,7 +702,11 @@ class MILController:
         """
         out = np.zeros(1, OUTPUT_DTYPE)
         x = np.asarray(inp, dtype=INPUT_DTYPE).reshape(1).view(np.float32)
-        status = self._llc(x, tuple(f32(v) for v in ref_ned), self._rotate_to_ned(_SH_VEL), self._rotate_to_ned(_SH_ACC), out.view(np.float32))
+        groups = self.input_groups(x)
+        was_blind = self._i[_STALE] != 0
+        blind = self._blind(x, groups)
+        status = self._llc(x, groups, blind or was_blind, tuple(f32(v) for v in ref_ned),
+                           self._rotate_to_ned(_SH_VEL), self._rotate_to_ned(_SH_ACC), out.view(np.float32))
         return status, out.reshape(())
 
     # ------------------------------------------------------------------ shaper
@@ -765,29 +795,67 @@ class MILController:
             return lo
         return u if u >= lo else fb
 
-    def _fresh_groups(self, x) -> int:
+    def _predict(self, x) -> None:
+        """``arva_es_predict``: att one tick on under the torques the rotor words deliver (a
+        stretch starts from the input)."""
+        s, si = self._f, self._i
+        att = [x[6 + i] for i in range(6)] if si[_STALE] == 0 else [s[w] for w in _ATT]   # a stretch starts at the input
+        for w in _ROTOR:
+            if not (ZERO <= s[w] <= self.rotor_max):
+                s[w] = self.rotor_mid
+        f = [s[w] for w in _ROTOR]
+        for i in range(3):
+            m = self.mix[i + 1]
+            tau = ((m[0] * f[0] + m[1] * f[1]) + m[2] * f[2]) + m[3] * f[3]
+            bd_a, bd_r = self.att_model[i]
+            a, w = att[i], att[3 + i]
+            s[_ATT[i]] = (a + self.ts_llc * w) + bd_a * tau
+            s[_ATT[3 + i]] = w + bd_r * tau
+        st = si[_STALE]
+        si[_STALE] = st + 1 if 0 <= st <= self.blind_ticks else self.blind_ticks + 1
+
+    def _blind(self, x, groups) -> bool:
+        """``arva_es_blind``: whether this tick is blind (the law holds the predicted attitude)."""
         s, si = self._f, self._i
         r = (x[9], x[10], x[11])
-        same = all(not (r[i] < s[_LAST_RATES[i]]) and not (r[i] > s[_LAST_RATES[i]]) for i in range(3))
-        zero = all(not (v < ZERO) and not (v > ZERO) for v in r)
-        if same and not zero:
-            st = si[_STALE]
-            si[_STALE] = st + 1 if (0 <= st < STALE_TICKS) else STALE_TICKS
-        else:
-            si[_STALE] = 0
+        same = all(u32(r[i]) == u32(s[_LAST_RATES[i]]) for i in range(3))      # bit for bit
+        zero = all(u32(v) << 1 & 0xFFFFFFFF == 0 for v in r)                   # +0 or -0
         for i in range(3):
             s[_LAST_RATES[i]] = r[i]
-        return 0 if si[_STALE] >= STALE_TICKS else self.input_groups(x)
+        blind = bool(same and not zero and groups == GROUP_ALL)
+        if blind:
+            self._predict(x)
+        else:
+            si[_STALE] = 0
+        return blind
 
-    def _llc(self, x, ref_ned, ref_vel, ref_acc, of) -> int:
-        groups = self._fresh_groups(x)
+    def _rotor_step(self, of) -> None:
+        """``arva_es_rotor_step``: the rotor thrusts the output words make (mixer, clip, lag)."""
+        s, mi = self._f, self.mix_inv
+        w = [of[_OUT[n]] for n in ("thrust_n", "torque_nm[0]", "torque_nm[1]", "torque_nm[2]")]
+        for r in range(4):
+            t = ((mi[r][0] * w[0] + mi[r][1] * w[1]) + mi[r][2] * w[2]) + mi[r][3] * w[3]
+            if t > self.rotor_max:
+                t = self.rotor_max
+            elif t < ZERO:
+                t = ZERO
+            fr = s[_ROTOR[r]]
+            s[_ROTOR[r]] = fr + (self.lag_up if t > fr else self.lag_down) * (t - fr)
+
+    def _llc(self, x_in, groups, hold, ref_ned, ref_vel, ref_acc, of) -> int:
+        bits = 0
+        if self._i[_STALE] != 0:        # blind (the caller ran the check)
+            bits = STATUS_BLIND
+            if self._i[_STALE] > self.blind_ticks:
+                bits |= STATUS_INPUT_INVALID | ((GROUP_POSITION | GROUP_VELOCITY) << STATUS_GROUP_SHIFT)
+        # the law's words: position and velocity measured, the attitude predicted when blind
+        x = list(x_in[0:6]) + ([self._f[w] for w in _ATT] if self._i[_STALE] != 0 else list(x_in[6:12]))
         lp, lv = self.input_limits[0], self.input_limits[1]
         ref_ok = all(-lp <= r <= lp for r in ref_ned) and all(-lv <= r <= lv for r in ref_vel)
         sat = [0, 0, 0, 0]
         u = [ZERO] * 4
-        bits = 0
         L = self.loops
-        if groups == GROUP_ALL and ref_ok:
+        if groups == GROUP_ALL and ref_ok and not hold:
             lim, nlim = self.max_pos_err, -self.max_pos_err
             e = []
             for i in range(3):
@@ -818,9 +886,10 @@ class MILController:
                 if sat[idx] == 0:
                     self._im_update(name, ei)
         else:
-            bits = (STATUS_INPUT_INVALID | ((~groups & GROUP_ALL) << STATUS_GROUP_SHIFT)
-                    | (0 if ref_ok else STATUS_REF_INVALID))
             u[3] = self.hover_thrust
+            if not hold:    # a blind tick levels the predicted attitude, without these bits
+                bits |= (STATUS_INPUT_INVALID | ((~groups & GROUP_ALL) << STATUS_GROUP_SHIFT)
+                         | (0 if ref_ok else STATUS_REF_INVALID))
             if groups & GROUP_RATE:
                 u[0] = L["roll"].kn[3] * x[9]
                 u[1] = L["pitch"].kn[3] * x[10]
@@ -850,6 +919,7 @@ class MILController:
             self._i[_SAT[i]] = sat[i]
             if sat[i]:
                 bits |= 1 << (STATUS_SAT_SHIFT + i)
+        self._rotor_step(of)
         return bits
 
 

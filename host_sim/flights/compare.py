@@ -231,7 +231,8 @@ def synthetic_inputs(design, n_ticks: int, seed: int = 0) -> np.ndarray:
     position, 1 Hz ARVA samples (NaN, Inf, zero, negative, too small, too large and the
     exact window edges among them), a signal loss long enough for HOLD followed by recovery
     to SEEK, position offsets and rates that saturate every loop, yaw beyond +-pi (wrap),
-    invalid inputs (NaN, Inf, beyond the plausibility limits) in every group, and dig
+    invalid inputs (NaN, Inf, beyond the plausibility limits) in every group, frozen estimator
+    output (blind ticks, one freeze beyond the horizon where the sequence is long enough), and dig
     estimates that enter, follow and leave DIG (NaN, Inf, negative, far, unconfident,
     withdrawn) from SEEK and from HOLD, and the mission frame's events (signalled resets, one
     with a NaN delta; an unsignalled step; an absurd jump; a frozen estimator output).  The
@@ -314,7 +315,15 @@ def synthetic_inputs(design, n_ticks: int, seed: int = 0) -> np.ndarray:
     resets = {int(0.27 * n): ("xy", (2.0, -1.0)), int(0.28 * n): ("z", 1.5),
               int(0.29 * n): ("xy", (np.nan, 3.0))}
     counters = {"xy": 7, "z": 255}
-    frozen = range(int(0.33 * n), int(0.33 * n) + 6)
+
+    # frozen estimator output (the 12 navigation words of the tick before, repeated): 6 ticks,
+    # 0.1 s, and one longer than the blind-tick horizon where the sequence is long enough
+    frozen = np.zeros(n, bool)
+    frozen[int(0.33 * n):int(0.33 * n) + 6] = True
+    frozen[int(0.12 * n):int(0.12 * n) + 25] = True
+    k0, long_freeze = int(0.60 * n), design.rates.blind_ticks + 30
+    if k0 + long_freeze < int(0.85 * n):
+        frozen[k0:k0 + long_freeze] = True
 
     dig = _dig_offers(t / t[-1])
     anchors: dict[int, tuple] = {}
@@ -334,7 +343,7 @@ def synthetic_inputs(design, n_ticks: int, seed: int = 0) -> np.ndarray:
             seq["delta_xy_m" if axis == "xy" else "delta_z_m"][k] = delta
         seq["xy_reset_counter"][k] = counters["xy"]
         seq["z_reset_counter"][k] = counters["z"]
-        if k in frozen:
+        if frozen[k]:
             for name in ("pos_ned_m", "vel_ned_mps", "euler_rad", "rates_body_rps"):
                 seq[name][k] = seq[name][k - 1]
         for name, i, v in overrides.get(k, ()):

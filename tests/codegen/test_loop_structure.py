@@ -30,9 +30,13 @@ def test_generated_c_sizes_are_the_declared_ones():
             assert f"_internal_model(arva_es_real_t xi[{lp.im_order}], arva_es_real_t e)" in c
         assert f"output->{lp.output_word} = (float)arva_es_safe_clamp(u[{lp.index}]" in c
     assert f"arva_es_real_t u[{len(LOOPS)}];" in c and f"int32_t sat[{len(LOOPS)}];" in c
-    for lp in LOOPS:
+    for lp in LOOPS:      # the law reads the attitude through euler/rates (measured or predicted)
         for s in lp.states[1:]:
-            assert f"input->{s.word}" in c, s.word
+            if s.role in ("angle", "rate"):
+                word = f"{'euler' if s.field == 'euler_rad' else 'rates'}[{s.axis}]"
+                assert f"(arva_es_real_t){word}" in c, s.word
+            else:
+                assert f"input->{s.word}" in c, s.word
     h = (GENERATED / "arva_es_config.h").read_text()
     for lp in LOOPS:
         assert f"/* --- {lp.title} --- */" in h

@@ -38,8 +38,9 @@ def test_firmware_metrics_json(capsys):
     # software double on a single-precision FPU costs several times the float build
     assert m["double_over_float"]["llc_tick"] > 2
     assert m["double_over_float"]["es_tick"] > 2
-    # -Os is smaller than -O2
-    assert m["Os"]["flash_bytes"] < m["O2"]["flash_bytes"]
+    # -Os is about -O2's size: -O2 compiles the tick path for size too (arva_es.c.j2, arva_es_blind:
+    # the tick calls that out-of-line check first, so GCC takes the tick for rarely run)
+    assert m["Os"]["flash_bytes"] < 1.01 * m["O2"]["flash_bytes"]
     # the localisation unit, on the same (2) samples: too few for a fit, every step waits
     loc = m["locate"]
     assert loc["work_hz"] == 50 and loc["state_bytes"] > 0
@@ -113,3 +114,40 @@ def test_linked_footprint_drops_what_the_flight_build_does_not_call(paper_design
     image = build_design_image(paper_design, opt="O2")
     fp = fm.footprint(image)
     assert 1000 < fp["flash_bytes"] < fp["object_flash_bytes"]
+
+
+@pytest.mark.arm
+def test_blind_ticks_stay_within_the_instruction_budgets(paper_design):
+    """Freezes of 1 s and of 1.4 s (beyond the horizon) at twice the estimator noise, replayed
+    through both ARM builds: every blind tick, of every class (the ones past the horizon,
+    flagged INPUT_INVALID, classed as if they were not) and the ticks that end and follow a
+    stretch, within its budget; the outputs are the host's."""
+    require_tool("arm-none-eabi-gcc", "apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi")
+    require_tool("gcc")
+    require_module("unicorn")
+    import numpy as np
+    from arva_es.codegen.generator import generate_sources
+    from arva_es.codegen.layout import STATUS_BLIND, STATUS_INPUT_INVALID
+    from arva_es.host_sim.controllers.sil import SILController
+    from arva_es.host_sim.loops.closed_loop import simulate
+    from arva_es.host_sim.plant.faults import Fault, FaultScenario
+    fs = FaultScenario(faults=(Fault("frozen_measurements", 12.0, 1.0), Fault("frozen_measurements", 16.0, 1.4)),
+                       noise_scale=2.0)
+    run = simulate(paper_design, SILController(paper_design), 19.0, seed=1, faults=fs)
+    blind = (run.outputs["status"] & STATUS_BLIND) != 0
+    assert np.count_nonzero(blind) == 250 + 350
+    sources = generate_sources(paper_design)
+    for opt in ("O2", "Os"):
+        counts = fm.replay_counts(paper_design, run.inputs, opt, sources=sources)
+        assert np.array_equal(counts.outputs.view(np.uint32), np.ascontiguousarray(run.outputs).view(np.uint32))
+        near = blind.copy()
+        near[1:] |= blind[:-1]
+        near[2:] |= blind[:-2]            # the tick that ends a stretch and the next (the rejoin)
+        beyond = blind & ((counts.status & STATUS_INPUT_INVALID) != 0)
+        assert np.count_nonzero(beyond) > 0
+        status = counts.status.copy()
+        status[blind] &= ~np.uint32(STATUS_INPUT_INVALID)
+        for name, mask in fm.classify_ticks(status).items():
+            sel = counts.instructions[mask & near]
+            assert sel.size, (opt, name)
+            assert sel.max() <= fm.TARGETS[name], (opt, name, int(sel.max()))

@@ -29,8 +29,9 @@ def sil(paper_design):
 
 @pytest.fixture(scope="module")
 def vectors(paper_design, sil):
-    """Recorded closed-loop inputs, plus a stretch of bad inputs (NaN / out-of-range field
-    samples, an absurd position, a non-finite rate) appended after them."""
+    """Recorded closed-loop inputs, then a frozen estimator (the last record repeated beyond the
+    blind-tick horizon), then a stretch of bad inputs (NaN / out-of-range field samples, an
+    absurd position, a non-finite rate) appended after them."""
     from arva_es.host_sim.loops.closed_loop import simulate
     from arva_es.host_sim.controllers.protocol import INPUT_DTYPE
     run = simulate(paper_design, sil, RECORD_S, seed=3)
@@ -41,7 +42,8 @@ def vectors(paper_design, sil):
     bad["field_strength"][50::75] = 2.0         # above MAX_FIELD
     bad["pos_ned_m"][100, 0] = 1e6
     bad["rates_body_rps"][200, 2] = np.inf
-    x = np.concatenate([run.inputs, bad]).astype(INPUT_DTYPE)
+    frozen = np.repeat(run.inputs[-1:], paper_design.rates.blind_ticks + 30)
+    x = np.concatenate([run.inputs, frozen, bad]).astype(INPUT_DTYPE)
     return x
 
 
@@ -67,10 +69,12 @@ def _words(a):
 
 
 def test_vectors_cover_every_path(host_result):
-    from arva_es.host_sim.controllers.protocol import (STATUS_ARVA_ACCEPTED, STATUS_ARVA_REJECTED, STATUS_ES_RAN,
-                                     STATUS_INPUT_INVALID)
+    from arva_es.host_sim.controllers.protocol import (STATUS_ARVA_ACCEPTED, STATUS_ARVA_REJECTED, STATUS_BLIND,
+                                                       STATUS_ES_RAN, STATUS_INPUT_INVALID)
     status = host_result[0]["status"]
-    for bit in (STATUS_ARVA_ACCEPTED, STATUS_ARVA_REJECTED, STATUS_ES_RAN, STATUS_INPUT_INVALID):
+    # the frozen stretch: blind ticks, beyond the horizon too
+    assert np.any((status & STATUS_BLIND != 0) & (status & STATUS_INPUT_INVALID != 0))
+    for bit in (STATUS_ARVA_ACCEPTED, STATUS_ARVA_REJECTED, STATUS_ES_RAN, STATUS_INPUT_INVALID, STATUS_BLIND):
         assert np.any(status & bit), f"status bit {bit:#x} never set by the vectors"
 
 

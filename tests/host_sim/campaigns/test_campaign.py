@@ -95,6 +95,17 @@ def test_default_spec_is_valid_and_runs_are_reproducible(paper_design):
         assert 6.0 <= depth <= 16.0
 
 
+def test_a_thousand_run_default_campaign_draws_a_hundred_freezes(default_design):
+    """The default spec's estimator freezes (0.1-1 s): enough of them in a 1000-run campaign to
+    see a rare bad one (at least 100), each within the range the blind ticks are flown for."""
+    from arva_es.host_sim.campaigns.spec import load_spec, sample_run
+    spec = load_spec()
+    freezes = [f for i in range(spec.runs) for f in sample_run(spec, default_design, i).faults.faults
+               if f.kind == "frozen_measurements"]
+    assert len(freezes) >= 100
+    assert all(0.1 <= f.duration_s <= 1.0 for f in freezes)
+
+
 def test_wide_spec_is_wider_than_the_default_along_every_axis():
     """configs/campaign-wide.toml parses, and every range holds the default's (at least one
     end strictly beyond it where the comments say so); every fault kind is drawn with p >= 0.2,

@@ -462,8 +462,8 @@ def test_invalid_inputs_give_hover_thrust_and_change_nothing(mil, paper_design, 
     assert out["thrust_n"] == f32(paper_design.limits.hover_thrust_n)
     assert np.all(out["torque_nm"] == 0)
     after = mil.state()
-    for name in STATE_DTYPE.names:                   # the stale check remembers the rates
-        if name not in ("last_rates", "stale"):
+    for name in STATE_DTYPE.names:    # the blind-tick check remembers the rates, the state used
+        if name not in ("last_rates", "stale", "att", "rotor"):   # and the rotors
             assert after[name].tobytes() == before[name].tobytes(), name
 
 
@@ -598,16 +598,54 @@ def test_nan_reference_is_rejected(mil, paper_design):
         assert np.array_equal(mil.state()[name], before[name])
 
 
-def test_frozen_rates_count_as_invalid_after_stale_ticks(mil, paper_design):
-    from arva_es.design.design import STALE_TICKS
+def test_repeated_rates_hold_the_predicted_attitude(mil, paper_design):
+    """A repeated nonzero rate triple (every group valid) is a blind tick: the law levels the
+    predicted attitude (no INPUT_INVALID) for BLIND_TICKS ticks, then says the position and
+    velocity are invalid and holds on; the prediction moves with the torques the rotors
+    deliver and the hold levels it; fresh rates end it, and the law reads the input again."""
+    from arva_es.host_sim.controllers.protocol import GROUP_POSITION, GROUP_VELOCITY, STATUS_BLIND
     inp = _tilted_input(paper_design)
     ref = np.asarray(paper_design.config.scenario.start_ned_m, np.float32)
-    statuses = [mil.llc_step(inp, ref)[0] for _ in range(STALE_TICKS + 2)]
-    assert [bool(s & STATUS_INPUT_INVALID) for s in statuses] == [False] * STALE_TICKS + [True] * 2
-    _, out = mil.llc_step(inp, ref)
-    assert np.all(out["torque_nm"] == 0)
+    first, _ = mil.llc_step(inp, ref)
+    assert not first & (STATUS_BLIND | STATUS_INPUT_INVALID)
+    blind_ticks = paper_design.rates.blind_ticks
+    statuses, torques = [], []
+    for _ in range(blind_ticks + 2):
+        status, out = mil.llc_step(inp, ref)
+        statuses.append(status)
+        torques.append(float(out["torque_nm"][0]))
+    assert all(s & STATUS_BLIND for s in statuses)
+    assert not any(s & STATUS_INPUT_INVALID for s in statuses[:blind_ticks])
+    nav_bits = (GROUP_POSITION | GROUP_VELOCITY) << STATUS_GROUP_SHIFT
+    assert all(s & STATUS_INPUT_INVALID and s & nav_bits == nav_bits for s in statuses[blind_ticks:])
+    assert len(set(torques[:20])) > 1          # the predicted attitude moves: the torque is not held
+    state = mil.state()
+    assert state["stale"] == blind_ticks + 1
+    assert abs(float(state["att"][0])) < 0.05 and abs(float(state["att"][3])) < 0.1   # levelled
     inp["rates_body_rps"][0] = f32(0.51)                     # fresh again
-    assert not mil.llc_step(inp, ref)[0] & STATUS_INPUT_INVALID
+    status, _ = mil.llc_step(inp, ref)
+    assert not status & (STATUS_INPUT_INVALID | STATUS_BLIND) and mil.state()["stale"] == 0
+    other = MILController(paper_design)                       # the same state but a wild prediction
+    st = mil.state()
+    st["att"] = [3.0, -3.0, 1.0, 9.0, -9.0, 5.0]
+    other.set_state(st)
+    inp["rates_body_rps"][0] = f32(0.52)
+    _, out = mil.llc_step(inp, ref)
+    _, out_other = other.llc_step(inp, ref)
+    assert out.tobytes() == out_other.tobytes()
+
+
+def test_a_vehicle_at_rest_is_not_blind(mil, paper_design):
+    """Exactly zero rates repeating (a vehicle at rest, a noise-free estimator) are flown as
+    measured: the full law, never a blind tick or a fallback."""
+    from arva_es.host_sim.controllers.protocol import STATUS_BLIND
+    inp = hover_input(paper_design)
+    ref = np.asarray(inp["pos_ned_m"], np.float32)
+    mil.reset()
+    for _ in range(5):
+        status, out = mil.llc_step(inp, ref)
+        assert not status & (STATUS_BLIND | STATUS_INPUT_INVALID), status
+    assert mil.state()["stale"] == 0
 
 
 def test_corrupted_state_gives_bounded_outputs_and_words_back_in_range(mil, paper_design):
@@ -778,7 +816,7 @@ def test_orbit_schedule_count_is_sanitised(schedule_design):
     m = _seek(schedule_design)
     for bad in (-1, schedule_design.es.settle_orbits + 1, 2 ** 31 - 1):
         st = m.state()
-        st["settled"] = bad
+        st["settled"], st["tick"] = bad, 0        # the next tick runs the ES step
         m.set_state(st)
         m.tick(hover_input(schedule_design))
         assert m.state()["settled"] == 0

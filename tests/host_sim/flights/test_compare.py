@@ -79,7 +79,7 @@ def test_word_names_cover_output_and_state():
     from arva_es.codegen.layout import OUTPUT_FIELDS, STATE_FIELDS
     assert WORD_NAMES[0] == "output.thrust_n" and "state.sat[3]" == WORD_NAMES[-1]
     n_words = sum(f.count for f in OUTPUT_FIELDS) + sum(f.count for f in STATE_FIELDS)
-    assert len(WORD_NAMES) == len(set(WORD_NAMES)) == n_words == 15 + 74
+    assert len(WORD_NAMES) == len(set(WORD_NAMES)) == n_words == 15 + 84
 
 
 def test_needs_two_implementations(paper_design, sequence):
