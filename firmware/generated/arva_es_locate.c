@@ -723,9 +723,12 @@ uint32_t arva_es_locate_step(arva_es_locate_state_t *s, arva_es_locate_estimate_
 
 #define MAXT ARVA_ES_LOCATE_MAX_TRANSMITTERS
 
-/* Slot i free: no identifier, no fit, no estimate. */
+/* Slot i free: no identifier, no samples, no estimate.  Of the fit only the words read before
+   they are written are cleared (counters and flags): the sample arrays of a zeroed slot cost
+   6 kB of stores, and nothing reads them past the counters. */
 static void free_slot(arva_es_locate_tracks_t *t, int32_t i)
 {
+    arva_es_locate_state_t *s = &t->fit[i];
     uint8_t *b = (uint8_t *)&t->est[i];
     uint32_t k;
     t->used[i] = 0;
@@ -733,7 +736,14 @@ static void free_slot(arva_es_locate_tracks_t *t, int32_t i)
     t->heard[i] = 0;
     t->strikes[i] = 0;
     t->have_est[i] = 0;
-    init_fit(&t->fit[i]);
+    s->anchor_set = 0;
+    s->ring_count = 0;
+    s->ring_head = 0;
+    s->ring_thinned = 0;
+    s->arch_count = 0;
+    s->phase = ARVA_ES_LOCATE_PHASE_IDLE;
+    s->have_warm = 0;
+    s->cycles = 0;
     for (k = 0u; k < (uint32_t)sizeof(t->est[i]); ++k) {
         b[k] = 0u;
     }
@@ -747,6 +757,7 @@ void arva_es_locate_tracks_init(arva_es_locate_tracks_t *t)
     int32_t i;
     t->current = -1;
     for (i = 0; i < MAXT; ++i) {
+        init_fit(&t->fit[i]);
         free_slot(t, i);
     }
     t->clock = 0;

@@ -44,6 +44,7 @@ class LocateTracksReference:
         t = self.t
         t["current"] = -1
         for i in range(self.n):
+            self.fits[i].init()
             self._free(i)
         t["clock"], t["next"], t["merges"] = 0, 0, 0
 
@@ -53,7 +54,11 @@ class LocateTracksReference:
     def _free(self, i: int) -> None:
         t = self.t
         t["used"][i], t["ident"][i], t["heard"][i], t["strikes"][i], t["have_est"][i] = 0, spec.NO_TRACK, 0, 0, 0
-        self.fits[i].init()
+        f = t["fit"][i:i + 1].reshape(())       # the counters and flags only (LOCATE.md, "Tracks")
+        for name in ("anchor_set", "ring_count", "ring_head", "ring_thinned", "arch_count",
+                     "have_warm", "cycles"):
+            f[name] = 0
+        f["phase"] = IDLE
         self._est(i)[...] = np.zeros((), spec.ESTIMATE_DTYPE)
         if t["current"] == i:
             t["current"] = -1
