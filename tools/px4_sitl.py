@@ -209,6 +209,11 @@ END_FAULT_S = 3.0
 #: The module's watchdog (codegen.px4.TICK_WATCHDOG_US) plus two of its runs and the
 #: commander's reaction; the arming-check timeout alone takes 0.95-1.25 s.
 HANDOVER_BOUND_S = 0.3
+#: Before the take-off the plane's pitch parameter is set this far off the compiled value for
+#: REFUSAL_S simulated seconds and back: the arming check must refuse the mode with its reason
+#: (the event ``<name>_params_mismatch``, sent on by the commander and logged).
+REFUSAL_PITCH_OFFSET_RAD = 0.1
+REFUSAL_S = 3.0
 #: Simulated second after the entry at which `work_queue status` and the module's status
 #: (its perf counters) are read in the mode.
 THREADS_AT_S = 30.0
@@ -216,7 +221,8 @@ THREADS_AT_S = 30.0
 
 def fly(design, build: Path, work: Path, mode: str, duration_s: float, speed: float,
         locate_fault: tuple[float, float] | None = None, end_fault: str | None = None) -> Path:
-    """One flight in Search mode, with the localisation stopped for ``locate_fault`` =
+    """One flight in Search mode, after a refused entry (:data:`REFUSAL_PITCH_OFFSET_RAD`
+    before the take-off), with the localisation stopped for ``locate_fault`` =
     (start, length) s after the entry if given, and ``end_fault`` (``stall`` or ``stop``) once
     ``duration_s`` is flown; `work_queue status` and the module's status are kept beside the
     log (``threads_*.txt``); returns its ULog."""
@@ -247,6 +253,11 @@ def fly(design, build: Path, work: Path, mode: str, duration_s: float, speed: fl
         # that the take-off height and the airframe are in force before anything moves
         t_set = sitl.sim_time_s()
         sitl.wait_for("the parameters to apply", lambda: sitl.sim_time_s() >= t_set + 2.0, 120)
+        pitch = float(design.config.scenario.plane_rpy_rad[1])
+        for value in (pitch + REFUSAL_PITCH_OFFSET_RAD, pitch):   # a refusal with its reason, then back
+            sitl.cmd("param", "set", "ARVA_PLN_PITCH", f"{value:.9g}")
+            t_set = sitl.sim_time_s()
+            sitl.wait_for(f"{REFUSAL_S:g} s", lambda: sitl.sim_time_s() >= t_set + REFUSAL_S, 120, 0.2)
         sitl.wait_for("arming and take-off", lambda: _try_takeoff(sitl), 180, 2.0)
         sitl.wait_for("the take-off", lambda: (sitl.field("vehicle_status", "nav_state") == NAV_AUTO_LOITER
                                                and (sitl.field("vehicle_local_position", "z") or 0.0)
@@ -429,7 +440,7 @@ def dig_point_event_figures(design, data: dict, messages, t_entry_s: float, dura
     import struct
 
     out = {"dig_events": 0, "dig_event_error_m": None, "dig_event_lat_lon": None,
-           "dig_event_alt_m": None, "dig_event_text": None, "dig_home_events": 0}
+           "dig_event_alt_m": None, "dig_event_text": None, "dig_home_events": 0, "refusal_events": 0}
     texts = [m.message[m.message.index("Search: dig point"):] for m in messages if "Search: dig point" in m.message
              and (duration_s is None or m.timestamp * 1e-6 - t_entry_s <= duration_s)]
     placed = [text for text in texts if "AMSL" in text]       # the one with latitude and longitude
@@ -438,6 +449,7 @@ def dig_point_event_figures(design, data: dict, messages, t_entry_s: float, dura
     if ev is None or gt is None:
         return out
     t = ev["timestamp"] * 1e-6 - t_entry_s
+    out["refusal_events"] = int(np.count_nonzero((t < 0) & (ev["id"] == event_id(DEFAULT_NAME + "_params_mismatch"))))
     keep = t <= (np.inf if duration_s is None else duration_s)
     out["dig_home_events"] = int(np.count_nonzero(keep & (ev["id"] == event_id(DEFAULT_NAME + "_dig_point_home"))))
     rows = np.nonzero(keep & (ev["id"] == event_id(DEFAULT_NAME + "_dig_point")))[0]
@@ -666,7 +678,8 @@ def cmd_fly(args) -> int:
             "no tick after the switch": r["handover_ticks_after"] == 0,
             f"dig point event within {DIG_TOLERANCE_M:g} m of the victim's latitude and longitude": (
                 r["dig_event_error_m"] is not None and r["dig_event_error_m"] <= DIG_TOLERANCE_M),
-            "dig point from Home sent": r["dig_home_events"] > 0})
+            "dig point from Home sent": r["dig_home_events"] > 0,
+            "the refusal's reason sent (params_mismatch event)": r["refusal_events"] > 0})
         ok = all(checks.values())
         passed, failed = passed + ok, failed + (not ok)
         print(f"{mode:9s}  DIG at {_fmt(r['t_dig_entry_s'])} (over it at {_fmt(r['t_dig_over_s'])}, "
@@ -690,6 +703,7 @@ def cmd_fly(args) -> int:
                  f"{replayed.unchecked_ticks} unchecked)  ")
               + f"dig point events {r['dig_events']} (last {_m(r['dig_event_error_m'])} from the victim's "
               f"latitude and longitude), text \"{r['dig_event_text']}\"  "
+              + f"refusal events {r['refusal_events']}  "
               + f"{END_FAULT[mode]}: mode left {_s2(r['handover_mode_left_s'])} and rate control on "
               f"{_s2(r['handover_rates_s'])} after the last tick (nav_state {r['handover_nav_state']})  "
               + f"({r['flown_s']:.0f} s flown, {r['wall_s']:.0f} s wall; log {ulog})  "

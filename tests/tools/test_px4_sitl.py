@@ -232,18 +232,18 @@ def test_dig_point_event_figures(tool, paper_design):
     good = struct.pack("<iifff", round(lat * 1e7), round(lon * 1e7), 488.2, 0.24, 1.5) + bytes(5)
     far = struct.pack("<iifff", round((lat + 10 * metre) * 1e7), round(lon * 1e7), 488.2, 0.24, 1.5) + bytes(5)
     t_entry = 10.0
-    ids = [tool.event_id("arva_search_dig_point"), tool.event_id("arva_search_dig_point_home"),
-           tool.event_id("arva_search_dig_point")]
-    ev = {"timestamp": np.array([50.0, 50.0, 400.0]) * 1e6 + t_entry * 1e6, "id": np.array(ids)}
+    ids = [tool.event_id("arva_search_params_mismatch"), tool.event_id("arva_search_dig_point"),
+           tool.event_id("arva_search_dig_point_home"), tool.event_id("arva_search_dig_point")]
+    ev = {"timestamp": np.array([-5.0, 50.0, 50.0, 400.0]) * 1e6 + t_entry * 1e6, "id": np.array(ids)}
     for j in range(25):
-        ev[f"arguments[{j}]"] = np.array([good[j], 0, far[j]])
+        ev[f"arguments[{j}]"] = np.array([0, good[j], 0, far[j]])
     data = {"event": ev, "vehicle_local_position_groundtruth": {"ref_lat": np.array([lat0]), "ref_lon": np.array([lon0])}}
     msgs = [SimpleNamespace(message="[arva_search] Search: dig point 47.1 8.5, 488.2 m AMSL", timestamp=50e6 + t_entry * 1e6),
             SimpleNamespace(message="[arva_search] Search: dig point 1.0 m north, 2.0 m east of Home",
                             timestamp=50e6 + t_entry * 1e6),
             SimpleNamespace(message="Search: dig point later", timestamp=400e6 + t_entry * 1e6)]
     r = tool.dig_point_event_figures(paper_design, data, msgs, t_entry, 300.0)
-    assert r["dig_events"] == 1 and r["dig_home_events"] == 1
+    assert r["dig_events"] == 1 and r["dig_home_events"] == 1 and r["refusal_events"] == 1
     assert r["dig_event_error_m"] == pytest.approx(0.3, abs=0.02) and r["dig_event_alt_m"] == pytest.approx(488.2)
     assert r["dig_event_text"] == "Search: dig point 47.1 8.5, 488.2 m AMSL"
     r = tool.dig_point_event_figures(paper_design, data, msgs, t_entry, None)     # the later, 10 m off
