@@ -24,7 +24,10 @@ def _check(**mission):
 
 
 def test_default_is_tuned_with_the_pattern_on():
-    assert tomllib.loads(_text("default.toml")) == {"extends": "tuned", "mission": {"aperture_time_s": 60.0}}
+    assert tomllib.loads(_text("default.toml")) == {
+        "extends": "tuned",
+        "mission": {"aperture_time_s": 60.0, "aperture_entry_radius_m": 10.0, "dig_release_radius_m": 2.0},
+        "locate": {"work_hz": 125}}
     paper = parse_config(_text("paper.toml")).mission
     assert paper.aperture_time_s == 0.0 and entry_radius(paper) == -1.0 and pattern_steps(paper, 0.1) == 0
 
