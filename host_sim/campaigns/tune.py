@@ -3,8 +3,9 @@
 Each trial (optuna's multivariate TPE sampler, seeded) writes a configuration with new values
 (:data:`SPACE`): the ES (:data:`ES_SPACE`: the orbit alpha_max, the gain kappa*alpha, omega,
 the alpha-filter lambda, the ARVA low-pass cutoff, and the orbit schedule's
-alpha_near/alpha_max, settle_step_m and settle_orbits) and the mission (:data:`MISSION_SPACE`:
-the first-signal rule, the strip resume and the aperture pattern), computes its design, and
+alpha_near/alpha_max, settle_step_m and settle_orbits), the mission (:data:`MISSION_SPACE`:
+the first-signal rule, the strip resume, the aperture pattern and DIG's release radius) and
+the localisation's work rate (:data:`LOCATE_SPACE`), computes its design, and
 flies a campaign of ``--runs`` runs of the spec in ``--out/trial-NNN`` (records and report as
 ``arva-es campaign`` writes them).  The objective is the mission's: the median time to find over all runs (a run not
 found counts as the campaign duration); a trial whose design fails its checks, that held a
@@ -71,13 +72,18 @@ ES_SPACE = (("alpha_max", 1.0, 40.0, True), ("kappa_alpha", 0.2, 5.0, True), ("o
 #: aperture pattern: off (the paper's mission) or at most aperture_time_s (one turn of the orbit
 #: at the design depth, 40 s with the shipped pattern values, must fit: check aperture) for fits
 #: whose radius is at most aperture_entry_radius_m.  A value a switch makes moot (the margin of
-#: the paper's rule, the pattern's values when it is off) is not written.
+#: the paper's rule, the pattern's values when it is off) is not written.  DIG is left above
+#: dig_release_radius_m (from the paper's 1 m to 3 m).
 MISSION_SPACE = (("detect_above_floor", False, True, False), ("detect_margin", 1.3, 6.0, True),
                  ("detect_samples", 1, 5, False), ("strip_resume_s", 30.0, 86400.0, True),
                  ("aperture_on", False, True, False), ("aperture_time_s", 45.0, 180.0, True),
-                 ("aperture_entry_radius_m", 1.0, 8.0, True))
+                 ("aperture_entry_radius_m", 1.0, 12.0, True), ("dig_release_radius_m", 1.0, 3.0, True))
+#: The localisation's work rate: how soon an estimate the samples allow reaches the mission.
+#: One of :data:`WORK_HZ`, the rates from the paper's 50 Hz up that divide the 250 Hz tick.
+LOCATE_SPACE = (("work_hz", 50, 250, False),)
+WORK_HZ = (50, 125, 250)
 #: Every searched parameter.
-SPACE = ES_SPACE + MISSION_SPACE
+SPACE = ES_SPACE + MISSION_SPACE + LOCATE_SPACE
 #: Significant digits of a written value: a configuration a person can read, the same for the
 #: starting values (kappa * alpha / alpha gives the paper's 0.07 back, not 0.07000000000000001).
 DIGITS = 4
@@ -106,7 +112,7 @@ def start_params(config_text: str) -> dict[str, float]:
                                                      "alpha_filter_lambda_s", "lowpass_cutoff_hz",
                                                      "settle_step_m", "settle_orbits", "detect_margin",
                                                      "detect_samples", "strip_resume_s", "aperture_time_s",
-                                                     "aperture_entry_radius_m")}
+                                                     "aperture_entry_radius_m", "dig_release_radius_m", "work_hz")}
     return {"alpha_max": n["alpha_max"], "kappa_alpha": _rounded(n["kappa"] * n["alpha_max"]),
             "omega_rad_s": n["omega_rad_s"], "alpha_filter_lambda_s": n["alpha_filter_lambda_s"],
             "lowpass_cutoff_hz": n["lowpass_cutoff_hz"], "alpha_near_ratio": _rounded(n["alpha_near"] / n["alpha_max"]),
@@ -116,7 +122,8 @@ def start_params(config_text: str) -> dict[str, float]:
             "detect_samples": int(n["detect_samples"]), "strip_resume_s": n["strip_resume_s"],
             "aperture_on": n["aperture_time_s"] > 0.0,
             "aperture_time_s": _within("aperture_time_s", n["aperture_time_s"]),
-            "aperture_entry_radius_m": n["aperture_entry_radius_m"]}
+            "aperture_entry_radius_m": n["aperture_entry_radius_m"],
+            "dig_release_radius_m": n["dig_release_radius_m"], "work_hz": int(n["work_hz"])}
 
 
 def _rounded(x: float) -> float:
@@ -141,7 +148,8 @@ def config_values(params: dict[str, float]) -> dict[str, float]:
               "detect_margin": _rounded(params["detect_margin"]) if params["detect_above_floor"] else 0.0,
               "detect_samples": int(params["detect_samples"]),
               "strip_resume_s": _rounded(params["strip_resume_s"]),
-              "aperture_time_s": _rounded(params["aperture_time_s"]) if params["aperture_on"] else 0.0}
+              "aperture_time_s": _rounded(params["aperture_time_s"]) if params["aperture_on"] else 0.0,
+              "dig_release_radius_m": _rounded(params["dig_release_radius_m"]), "work_hz": int(params["work_hz"])}
     if params["aperture_on"]:
         values["aperture_entry_radius_m"] = _rounded(params["aperture_entry_radius_m"])
     return values
@@ -155,6 +163,8 @@ def trial_config(config_text: str, params: dict[str, float]) -> str:
 def suggest(trial) -> dict[str, float]:
     """A trial's parameters, drawn by optuna over :data:`SPACE` (a switch as a category)."""
     def one(name, lo, hi, log):
+        if name == "work_hz":
+            return trial.suggest_categorical(name, list(WORK_HZ))
         if isinstance(lo, bool):
             return trial.suggest_categorical(name, [False, True])
         if isinstance(lo, int) and isinstance(hi, int):

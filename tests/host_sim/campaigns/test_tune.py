@@ -117,7 +117,8 @@ def test_two_trials_write_the_tuned_configuration(tmp_path, capsys):
 
 def test_trial_parameters_map_to_the_configuration():
     """The gain is searched as kappa*alpha and the small orbit as a ratio of the large one, the
-    first-signal rule and the aperture pattern with a switch each; trial 0, the starting
+    first-signal rule and the aperture pattern with a switch each, the localisation's work rate
+    among the divisors of the tick's; trial 0, the starting
     configuration's own parameters, writes it back unchanged."""
     from importlib import resources
 
@@ -126,7 +127,8 @@ def test_trial_parameters_map_to_the_configuration():
     params = {"alpha_max": 5.0, "kappa_alpha": 1.5, "omega_rad_s": 0.6, "alpha_filter_lambda_s": 3.0,
               "lowpass_cutoff_hz": 0.2, "alpha_near_ratio": 0.3, "settle_step_m": 0.8, "settle_orbits": 1,
               "detect_above_floor": True, "detect_margin": 2.0, "detect_samples": 2, "strip_resume_s": 90.0,
-              "aperture_on": True, "aperture_time_s": 80.0, "aperture_entry_radius_m": 4.0}
+              "aperture_on": True, "aperture_time_s": 80.0, "aperture_entry_radius_m": 4.0,
+              "dig_release_radius_m": 1.5, "work_hz": 250}
     for name, start in (("tuned.toml", (5.0, 2.0, 0.3, 2, True, False)),
                         ("paper.toml", (20.0, 1.4, 1.0, 2, False, False)),
                         ("default.toml", (5.0, 2.0, 0.3, 2, True, True))):
@@ -141,6 +143,7 @@ def test_trial_parameters_map_to_the_configuration():
         assert (es.omega_rad_s, es.alpha_filter_lambda_s) == (0.6, 3.0)
         assert (mis.detect_margin, mis.detect_samples, mis.strip_resume_s) == (2.0, 2, 90.0)
         assert (mis.aperture_time_s, mis.aperture_entry_radius_m) == (80.0, 4.0)
+        assert (mis.dig_release_radius_m, cfg.locate.work_hz) == (1.5, 250)
         off = parse_config(trial_config(text, {**params, "detect_above_floor": False, "aperture_on": False}))
         assert (off.mission.detect_margin, off.mission.aperture_time_s) == (0.0, 0.0)   # the paper's rule, no pattern
         start_cfg = parse_config(text)
