@@ -408,7 +408,10 @@ def test_threads_outside_and_inside_the_mode(files):
     assert "if (!_triggers_registered) {\n\t\tregister_triggers();" in run
     assert run.rstrip().endswith("set_driver(driver); // last: it may move the work item to another queue")
     start = run[run.index("case ARVA_PX4_START:"):run.index("case ARVA_PX4_RUN:")]
-    assert "Driver::ANGULAR_VELOCITY : Driver::LOCAL_POSITION" in start and "tick(" not in start
+    # both output modes tick on the gyro (fresh rates each tick); only full control on rate_ctrl
+    assert "driver = Driver::ANGULAR_VELOCITY;" in start and "tick(" not in start
+    assert ("const bool rate_ctrl = driver == Driver::ANGULAR_VELOCITY && _active_output == OutputMode::FULL_CONTROL;"
+            in _function(cpp, "void ArvaSearch::set_driver("))
     stop = run[run.index("case ARVA_PX4_STOP:"):run.index("case ARVA_PX4_START:")]
     assert "driver = Driver::NONE;" in stop
     ticking = run[run.index("case ARVA_PX4_RUN:"):]
