@@ -216,7 +216,12 @@ def test_local_campaign_writes_records_and_report(local_campaign):
     assert {r["mission_outcome"] for r in recs} <= set(MISSION_OUTCOMES) - {"not_flown"}
     for r in recs:
         m = r["mission"]
-        assert m["dig_estimates"] > 0 and m["dig_point_error_m"] >= 0.0 and r["es_flight"] == "mission"
+        assert m["dig_estimates"] > 0 and m["dig_point_error_m"] >= 0.0
+        # a mission that digs before its loiter centre reached the 1x1 m box is judged, as an
+        # ES, on its flight without the localisation (fly_and_judge); it did enter DIG
+        assert r["es_flight"] in ("mission", "es_only")
+        if r["es_flight"] == "es_only":
+            assert m["t_dig_entry_s"] is not None
         assert m["confidently_wrong"] == (r["mission_outcome"] == "confidently_wrong")
     assert rep["runs_with_localisation"] == 8 and sum(rep["mission_outcomes"].values()) == 8
     assert rep["dig_point_fraction"] == 1.0
