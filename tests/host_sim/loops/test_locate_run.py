@@ -9,12 +9,13 @@ from arva_es import cli
 
 
 @pytest.mark.slow
-def test_sim_json_reports_the_dig_point(tmp_path, capsys, paper_design):
-    """Paper scenario, 150 s: the dig point is found (within 0.5 m, and stays) and is much
-    closer to the victim's projection than p* (3.62 m off)."""
+def test_sim_json_reports_the_dig_point(tmp_path, capsys, default_design):
+    """Paper scenario with the recommended configuration (sim's default), 150 s: the dig point
+    is found (within 0.5 m, and stays) and is much closer to the victim's projection than p*
+    (3.62 m off); the localisation's work step ran at its configured rate all along."""
     assert cli.main(["sim", "--duration", "150", "--json", "--out", str(tmp_path)]) == 0
     m = json.loads(capsys.readouterr().out)
-    assert m["dig_estimates"] > 0 and m["locate_calls"] == 150 * 50
+    assert m["dig_estimates"] > 0 and m["locate_calls"] == 150 * default_design.config.locate.work_hz
     assert m["dig_point_error_m"] <= 0.25 < m["p_star_to_projection_m"]
     assert m["t_dig_s"] is not None and m["t_dig_s"] <= 150
     assert m["t_dig_after_first_sample_s"] <= m["t_dig_s"]
