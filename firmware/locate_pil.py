@@ -29,19 +29,19 @@ def build_pil_image(design, opt: str = "O2", sources=None):
                        harness=PIL_HARNESS, keep=PIL_ENTRY_POINTS)
 
 
-class LocatePIL:
-    """The Cortex-M4F build of the unit under unicorn; ``last_instructions`` is the cost of
-    the last push or step call (including the harness wrapper's few instructions)."""
+class _EmulatedUnit:
+    """What both harness interfaces share: the emulator over an image, the harness globals'
+    addresses (the state's and the estimate's sizes checked against codegen/locate.py),
+    the counted call and the state read; ``prefix`` names the harness wrappers."""
 
     name = "pil"
+    prefix = ""
 
-    def __init__(self, design, opt: str = "O2", sources=None):
-        self.image = build_pil_image(design, opt=opt, sources=sources)
-        self._emu = CortexM4Emulator(self.image.elf, count_instructions=True)
-        self.dtype = spec.state_dtype(design.config)
-        sym = {n: self._emu.symbol(n) for n in ("pil_locate_state", "pil_locate_estimate",
-                                                "pil_locate_pos", "pil_locate_field")}
-        for n, dt in (("pil_locate_state", self.dtype), ("pil_locate_estimate", ESTIMATE_DTYPE)):
+    def _bind(self, image, dtype, names, sized) -> None:
+        self.image, self.dtype = image, dtype
+        self._emu = CortexM4Emulator(image.elf, count_instructions=True)
+        sym = {n: self._emu.symbol(n) for n in names}
+        for n, dt in sized:
             if sym[n].size != dt.itemsize:
                 raise EmulationError(f"{n} is {sym[n].size} bytes in the ARM image, "
                                      f"{dt.itemsize} in codegen/locate.py")
@@ -54,16 +54,32 @@ class LocatePIL:
         self.last_instructions = self._emu.last_instructions
         return int(r)
 
-    def init(self) -> None:
-        self._call("pil_locate_init")
-
-    def state(self) -> np.ndarray:
-        raw = self._emu.read(self._addr["pil_locate_state"], self.dtype.itemsize)
-        return np.frombuffer(raw, dtype=self.dtype).reshape(()).copy()
-
-    def push(self, pos_ned, field) -> int:
+    def _write_sample(self, pos_ned, field) -> None:
         self._emu.write(self._addr["pil_locate_pos"], np.asarray(pos_ned, np.float32).tobytes())
         self._emu.write(self._addr["pil_locate_field"], np.float32(field).tobytes())
+
+    def init(self) -> None:
+        self._call(f"{self.prefix}_init")
+
+    def state(self) -> np.ndarray:
+        raw = self._emu.read(self._addr[f"{self.prefix}_state"], self.dtype.itemsize)
+        return np.frombuffer(raw, dtype=self.dtype).reshape(()).copy()
+
+
+class LocatePIL(_EmulatedUnit):
+    """The Cortex-M4F build of the unit under unicorn; ``last_instructions`` is the cost of
+    the last push or step call (including the harness wrapper's few instructions)."""
+
+    prefix = "pil_locate"
+
+    def __init__(self, design, opt: str = "O2", sources=None):
+        dtype = spec.state_dtype(design.config)
+        self._bind(build_pil_image(design, opt=opt, sources=sources), dtype,
+                   ("pil_locate_state", "pil_locate_estimate", "pil_locate_pos", "pil_locate_field"),
+                   (("pil_locate_state", dtype), ("pil_locate_estimate", ESTIMATE_DTYPE)))
+
+    def push(self, pos_ned, field) -> int:
+        self._write_sample(pos_ned, field)
         return self._call("pil_locate_push")
 
     def step(self, estimate: np.ndarray) -> int:
@@ -75,41 +91,21 @@ class LocatePIL:
         return bits
 
 
-class LocateTracksPIL:
+class LocateTracksPIL(_EmulatedUnit):
     """The Cortex-M4F build of the tracks under unicorn (interface of
     host_sim/controllers/locate_tracks_ref.py); ``last_instructions`` as :class:`LocatePIL`."""
 
-    name = "pil"
+    prefix = "pil_tracks"
 
     def __init__(self, design, opt: str = "O2", sources=None, image=None):
-        self.image = build_pil_image(design, opt=opt, sources=sources) if image is None else image
-        self._emu = CortexM4Emulator(self.image.elf, count_instructions=True)
-        self.dtype = spec.tracks_dtype(design.config)
-        names = ("pil_tracks_state", "pil_locate_pos", "pil_locate_field", "pil_tracks_track",
-                 "pil_tracks_flags")
-        sym = {n: self._emu.symbol(n) for n in names}
-        if sym["pil_tracks_state"].size != self.dtype.itemsize:
-            raise EmulationError(f"pil_tracks_state is {sym['pil_tracks_state'].size} bytes in the ARM "
-                                 f"image, {self.dtype.itemsize} in codegen/locate.py")
-        self._addr = {n: s.address for n, s in sym.items()}
-        self.last_instructions = 0
-        self.init()
-
-    def _call(self, fn: str) -> int:
-        r = self._emu.call(fn)
-        self.last_instructions = self._emu.last_instructions
-        return int(r)
-
-    def init(self) -> None:
-        self._call("pil_tracks_init")
-
-    def state(self) -> np.ndarray:
-        raw = self._emu.read(self._addr["pil_tracks_state"], self.dtype.itemsize)
-        return np.frombuffer(raw, dtype=self.dtype).reshape(()).copy()
+        dtype = spec.tracks_dtype(design.config)
+        self._bind(build_pil_image(design, opt=opt, sources=sources) if image is None else image, dtype,
+                   ("pil_tracks_state", "pil_locate_pos", "pil_locate_field", "pil_tracks_track",
+                    "pil_tracks_flags"),
+                   (("pil_tracks_state", dtype),))
 
     def push(self, pos_ned, field, track: int, flags: int) -> int:
-        self._emu.write(self._addr["pil_locate_pos"], np.asarray(pos_ned, np.float32).tobytes())
-        self._emu.write(self._addr["pil_locate_field"], np.float32(field).tobytes())
+        self._write_sample(pos_ned, field)
         self._emu.write(self._addr["pil_tracks_track"], np.int32(track).tobytes())
         self._emu.write(self._addr["pil_tracks_flags"], np.uint32(flags).tobytes())
         return self._call("pil_tracks_push")
